@@ -409,6 +409,7 @@ def format_mean_sd(agg: pd.DataFrame, digits: int = 2) -> pd.DataFrame:
 # -- baselines ----------------------------------------------------------------------------------
 #: Baselines by name, in report order, with their labels.
 BASELINE_LABELS: dict[str, str] = {
+    "floor": "physics floor: Eq. 16 from low-passed a_x, a_y; planar axle Fy; wheel-spin Fx",
     "kmeans-rbf": "the paper's K-means-RBF: same features, modules and splits (Tables 8-10)",
     "physobs": "stand-in for [25]: load transfer + wheel-torque KF + planar axle forces",
     "dugoff": "stand-in for [25]: Dugoff tire model on estimated slips, nominal mu 0.85",
@@ -486,7 +487,11 @@ def build_baselines(
     conditioning = getattr(config, "conditioning", "default")
     out: dict[str, Any] = {}
     for name in names:
-        if name in PHYSICS_BASELINES:
+        if name == "floor":
+            from tireforce.baselines.floor import PhysicsFloor
+
+            out[name] = PhysicsFloor(vehicle)
+        elif name in PHYSICS_BASELINES:
             out[name] = PHYSICS_BASELINES[name](vehicle, conditioning=conditioning)
         elif name == "kmeans-rbf":
             if not train_datasets:

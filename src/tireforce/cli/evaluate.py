@@ -50,7 +50,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(
                 "--baselines",
                 help="Baselines to run beside tireforce: all, none, or a comma list of "
-                "kmeans-rbf, physobs, dugoff, pure-physics.",
+                "floor, kmeans-rbf, physobs, dugoff, pure-physics.",
             ),
         ] = "none",
         train_data: Annotated[
