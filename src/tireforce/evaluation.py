@@ -515,10 +515,8 @@ def train_kmeans_rbf(config, vehicle, train_datasets, kmeans_params=None, progre
     """
     import dataclasses
 
-    from tireforce.baselines import register_learners
     from tireforce.pipeline import EstimatorConfig, OnlineEstimator
 
-    register_learners()
     base = config if config is not None else EstimatorConfig()
     cfg = dataclasses.replace(
         base,

@@ -11,35 +11,41 @@ Layout::
       history.json          training history per module (rule count, loss; Figs. 7-8)
 
 No pickle anywhere: everything is JSON, and the learners restore through their own
-``from_dict`` (registered in :data:`tireforce.pipeline.LEARNERS`).
+``from_dict`` (:mod:`tireforce.learners`). :func:`save_model` writes a
+:class:`tireforce.training.FittedModel`; :func:`load_model` validates every file and key
+and returns one, or raises :class:`~tireforce.errors.ModelFileError` with a one-line
+message naming the file and the key.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tireforce import __version__
-from tireforce.errors import ModelFileError, OutputExistsError
+from tireforce.errors import ModelFileError, OutputExistsError, TireforceError
 
 FORMAT = "tireforce-model"
 FORMAT_VERSION = 1
+RETRAIN = "retrain it with `tireforce train`"
 
 
 def _module_file(name: str) -> str:
     return "modules/" + name.replace("/", "__") + ".json"
 
 
-def save_model(estimator, model_dir, *, force: bool = False) -> Path:
-    """Write ``estimator`` (fitted :class:`~tireforce.pipeline.OnlineEstimator`) to ``model_dir``.
+def save_model(model, model_dir, *, force: bool = False) -> Path:
+    """Write a fitted model to ``model_dir``.
 
     Parameters
     ----------
-    estimator : OnlineEstimator
+    model : FittedModel
     model_dir : path
         Created; an existing directory is an error unless ``force``.
     force : bool
@@ -49,7 +55,6 @@ def save_model(estimator, model_dir, *, force: bool = False) -> Path:
     -------
     Path
     """
-    estimator._check_fitted()
     model_dir = Path(model_dir)
     if model_dir.exists():
         if not force:
@@ -72,7 +77,7 @@ def save_model(estimator, model_dir, *, force: bool = False) -> Path:
         shutil.rmtree(tmp)
     (tmp / "modules").mkdir(parents=True)
     modules = {}
-    for name, mod in estimator.modules_.items():
+    for name, mod in model.modules.items():
         rel = _module_file(name)
         (tmp / rel).write_text(json.dumps(mod.to_dict()))
         modules[name] = {
@@ -83,28 +88,29 @@ def save_model(estimator, model_dir, *, force: bool = False) -> Path:
             "road": mod.road,
             "n_rules": mod.n_rules,
         }
+    cfg = model.config
     manifest: dict[str, Any] = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "package_version": __version__,
-        "vehicle": estimator.vehicle.to_dict(),
-        "config": estimator.config.to_dict(),
-        "feature_set": estimator.config.feature_set,
-        "conditioning": estimator.config.conditioning,
-        "has_torque": bool(estimator.has_torque_),
-        "road_types": [[n, m] for n, m in estimator.config.road_types],
-        "sets": estimator.sets_,
+        "vehicle": model.vehicle.to_dict(),
+        "config": cfg.to_dict(),
+        "feature_set": cfg.feature_set,
+        "conditioning": cfg.conditioning,
+        "has_torque": bool(model.has_torque),
+        "road_types": [[n, m] for n, m in cfg.road_types],
+        "sets": list(model.sets),
         "modules": modules,
-        "training_data_hash": estimator.metadata_.get("training_data_hash"),
-        "training_ranges": estimator.training_ranges_,
+        "training_data_hash": model.metadata.get("training_data_hash"),
+        "training_ranges": dict(model.training_ranges),
         "mu_sigma_table": {
             "accel_g_edges": [float(x) for x in _edges()],
-            "sigma": [float(x) for x in estimator.sigma_table_],
+            "sigma": [float(x) for x in model.sigma_table],
         },
-        "metadata": estimator.metadata_,
+        "metadata": dict(model.metadata),
     }
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, default=_default))
-    (tmp / "history.json").write_text(json.dumps(estimator.training_history_, default=_default))
+    (tmp / "history.json").write_text(json.dumps(dict(model.history), default=_default))
     tmp.replace(model_dir)
     return model_dir
 
@@ -123,87 +129,188 @@ def _default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+# ----------------------------------------------------------------------- validation
+def _bad(path, key: str, what: str) -> ModelFileError:
+    return ModelFileError(f"{path}: {key}: {what}; {RETRAIN}")
+
+
+def _get(d, key: str, kind, path, where: str = ""):
+    """``d[key]`` checked to be of ``kind``."""
+    name = f"{where}{key}"
+    if not isinstance(d, Mapping):
+        return _raise(_bad(path, where.rstrip(".") or "top level", "not an object"))
+    if key not in d:
+        raise _bad(path, name, "missing")
+    v = d[key]
+    if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
+        raise _bad(path, name, f"expected {_kind_name(kind)}, got {type(v).__name__}")
+    return v
+
+
+def _raise(exc):
+    raise exc
+
+
+def _kind_name(kind) -> str:
+    if isinstance(kind, tuple):
+        return " or ".join(k.__name__ for k in kind)
+    return kind.__name__
+
+
+def _number(v, path, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise _bad(path, key, f"expected a finite number, got {v!r:.40}")
+    return float(v)
+
+
+def _names(v, path, key: str) -> tuple[str, ...]:
+    if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        raise _bad(path, key, "expected a list of names")
+    return tuple(v)
+
+
+def _read_json(path: Path, what: str):
+    if not path.is_file():
+        raise ModelFileError(f"{path}: {what} is missing; {RETRAIN}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelFileError(f"{path}: not valid JSON ({str(exc)[:80]}); {RETRAIN}") from None
+    except OSError as exc:
+        raise ModelFileError(f"{path}: cannot be read ({exc.strerror})") from None
+
+
 def read_manifest(model_dir) -> dict[str, Any]:
-    """Read and check the manifest of a model directory."""
+    """Read and check the top level of the manifest of a model directory."""
     model_dir = Path(model_dir)
     path = model_dir / "manifest.json"
     if not path.is_file():
         raise ModelFileError(f"{model_dir}: not a tireforce model directory (no manifest.json)")
-    try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ModelFileError(f"{path}: not valid JSON ({exc})") from None
-    if manifest.get("format") != FORMAT:
+    manifest = _read_json(path, "the manifest")
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise ModelFileError(f"{path}: not a tireforce model manifest")
     if manifest.get("format_version") != FORMAT_VERSION:
         raise ModelFileError(
-            f"{path}: model format version {manifest.get('format_version')!r} is not "
-            f"supported (this tireforce reads version {FORMAT_VERSION})"
+            f"{path}: format_version: {manifest.get('format_version')!r} is not supported "
+            f"(this tireforce reads version {FORMAT_VERSION}); {RETRAIN}"
         )
-    for key in ("vehicle", "config", "modules", "sets", "training_ranges", "mu_sigma_table"):
-        if key not in manifest:
-            raise ModelFileError(f"{path}: manifest lacks {key!r}")
+    for key, kind in (
+        ("vehicle", dict),
+        ("config", dict),
+        ("modules", dict),
+        ("sets", list),
+        ("training_ranges", dict),
+        ("mu_sigma_table", dict),
+    ):
+        _get(manifest, key, kind, path)
     return manifest
 
 
-def load_model(model_dir):
-    """Load an :class:`~tireforce.pipeline.OnlineEstimator` from ``model_dir``."""
+def _load_module(model_dir: Path, name: str, info, path):
     from tireforce.forces.modules import Module
+
+    where = f"modules.{name}."
+    rel = _get(info, "file", str, path, where)
+    mpath = model_dir / rel
+    if not mpath.resolve().is_relative_to(model_dir.resolve()):
+        raise _bad(path, where + "file", "points outside the model directory")
+    data = _read_json(mpath, f"module file of {name!r}")
+    for key, kind in (("name", str), ("learner", str), ("model", dict)):
+        _get(data, key, kind, mpath)
+    inputs = _names(_get(data, "inputs", list, mpath), mpath, "inputs")
+    outputs = _names(_get(data, "outputs", list, mpath), mpath, "outputs")
+    if data.get("prior") is not None and not isinstance(data["prior"], dict):
+        raise _bad(mpath, "prior", "expected an object")
+    try:
+        mod = Module.from_dict(data)
+        y = np.asarray(mod.predict_one(np.zeros(len(inputs))), float)
+    except TireforceError as exc:
+        raise ModelFileError(f"{mpath}: model: {str(exc)[:160]}; {RETRAIN}") from None
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise ModelFileError(
+            f"{mpath}: model: {type(exc).__name__}: {str(exc)[:120]}; {RETRAIN}"
+        ) from None
+    if y.shape != (len(outputs),) or not np.all(np.isfinite(y)):
+        raise _bad(mpath, "model", f"gives {y.shape} outputs, the module names {len(outputs)}")
+    return mod
+
+
+def load_model(model_dir):
+    """Load and validate a model directory; returns a :class:`tireforce.training.FittedModel`."""
+    from tireforce.config import EstimatorConfig
+    from tireforce.friction.gate import SIGMA_EDGES
     from tireforce.params import vehicle_from_mapping
-    from tireforce.pipeline import EstimatorConfig, OnlineEstimator, get_learner
+    from tireforce.training import FittedModel
 
     model_dir = Path(model_dir)
+    path = model_dir / "manifest.json"
     manifest = read_manifest(model_dir)
     try:
-        vehicle = vehicle_from_mapping(manifest["vehicle"], source=f"{model_dir} manifest")
+        vehicle = vehicle_from_mapping(manifest["vehicle"], source=f"{path} vehicle")
+    except TireforceError as exc:
+        raise ModelFileError(f"{path}: vehicle: {str(exc)[:160]}") from None
+    except (ValueError, TypeError, KeyError) as exc:
+        raise _bad(path, "vehicle", str(exc)[:160]) from None
+    try:
         config = EstimatorConfig.from_dict(manifest["config"])
-    except (ValueError, TypeError) as exc:
-        raise ModelFileError(f"{model_dir}: invalid manifest ({exc})") from None
-    est = OnlineEstimator(vehicle, config)
-    est.has_torque_ = bool(manifest.get("has_torque", False))
-    learners = {}
+    except (ValueError, TypeError, KeyError, AttributeError) as exc:
+        raise _bad(path, "config", str(exc)[:160]) from None
+    has_torque = manifest.get("has_torque", False)
+    if not isinstance(has_torque, bool):
+        raise _bad(path, "has_torque", "expected true or false")
+    modules = {}
     for name, info in manifest["modules"].items():
-        kind = info["learner"]
-        if kind not in learners:
-            learners[kind] = get_learner(kind)
-        path = model_dir / info["file"]
-        if not path.is_file():
-            raise ModelFileError(f"{model_dir}: module file {info['file']} is missing")
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ModelFileError(f"{path}: not valid JSON ({exc})") from None
-        est.modules_[name] = Module.from_dict(data, learners)
-    if "mu" not in est.modules_:
-        raise ModelFileError(f"{model_dir}: the model has no mu module")
-    est.sets_ = list(manifest["sets"])
-    for s in est.sets_:
-        for m in s["modules"]:
-            if m not in est.modules_:
-                raise ModelFileError(f"{model_dir}: road set {s['name']!r} names missing {m!r}")
-    est.training_ranges_ = {
-        k: [float(a), float(b)] for k, (a, b) in manifest["training_ranges"].items()
-    }
-    sig = np.asarray(manifest["mu_sigma_table"]["sigma"], float)
-    if sig.shape != est.sigma_table_.shape or not np.all(np.isfinite(sig)):
-        raise ModelFileError(f"{model_dir}: invalid mu_sigma_table")
-    est.sigma_table_ = sig
-    est.metadata_ = dict(manifest.get("metadata", {}))
+        modules[name] = _load_module(model_dir, name, info, path)
+    if "mu" not in modules:
+        raise _bad(path, "modules", "the model has no mu module")
+    sets = []
+    for k, s in enumerate(manifest["sets"]):
+        where = f"sets[{k}]."
+        for key, kind in (("name", str), ("road", str), ("modules", list)):
+            _get(s, key, kind, path, where)
+        mr = _get(s, "mu_range", list, path, where)
+        if len(mr) != 2:
+            raise _bad(path, where + "mu_range", "expected [lo, hi]")
+        lo, hi = (_number(x, path, where + "mu_range") for x in mr)
+        if len(s["modules"]) != 3 or any(m not in modules for m in s["modules"]):
+            raise _bad(path, where + "modules", f"must name three modules of the model: {s['modules']!r:.80}")
+        sets.append({**s, "mu_range": [lo, hi]})
+    if not sets:
+        raise _bad(path, "sets", "the model has no force modules")
+    roads = [n for n, _ in config.road_types]
+    if config.road_modules == "per-road" and any(s["road"] not in roads for s in sets):
+        raise _bad(path, "sets", "a set names a road type the config does not have")
+    ranges = {}
+    for key, rng in manifest["training_ranges"].items():
+        if not isinstance(rng, list) or len(rng) != 2:
+            raise _bad(path, f"training_ranges.{key}", "expected [lo, hi]")
+        ranges[key] = [_number(x, path, f"training_ranges.{key}") for x in rng]
+    sig = _get(manifest["mu_sigma_table"], "sigma", list, path, "mu_sigma_table.")
+    sig = np.array([_number(x, path, "mu_sigma_table.sigma") for x in sig])
+    if sig.shape != (len(SIGMA_EDGES) - 1,) or np.any(sig <= 0):
+        raise _bad(path, "mu_sigma_table.sigma", f"expected {len(SIGMA_EDGES) - 1} positive values")
+    metadata = manifest.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise _bad(path, "metadata", "expected an object")
+    stiff = metadata.get("front_axle_stiffness")
+    if stiff is not None:
+        _number(stiff, path, "metadata.front_axle_stiffness")
+    history = {}
     hist = model_dir / "history.json"
     if hist.is_file():
         try:
-            est.training_history_ = json.loads(hist.read_text())
-        except json.JSONDecodeError:
-            est.training_history_ = {}
-    est._setup_roads()
-    for name, mod in est.modules_.items():
+            history = json.loads(hist.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            history = {}  # the history is documentation, not needed to estimate
+    model = FittedModel(vehicle, config, modules, tuple(sets), ranges, sig, has_torque, metadata, history)
+    layout = model.layout
+    for name, mod in modules.items():
         direction = "mu" if name == "mu" else name.rsplit("/", 1)[-1]
-        expected = est._inputs.get(direction)
-        if expected is not None and tuple(mod.inputs) != tuple(expected):
-            raise ModelFileError(
-                f"{model_dir}: module {name!r} has inputs {list(mod.inputs)}, the manifest's "
-                f"feature set {config.feature_set!r} needs {list(expected)}"
+        expected = layout.inputs.get(direction)
+        if expected is None or tuple(mod.inputs) != tuple(expected):
+            raise _bad(
+                path,
+                f"modules.{name}",
+                f"inputs {list(mod.inputs)!r:.80} do not match the feature set {config.feature_set!r}",
             )
-    est.fitted_ = True
-    est.reset()
-    return est
+    return model

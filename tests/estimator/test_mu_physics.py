@@ -26,6 +26,7 @@ from tireforce.friction.gate import SIGMA_EDGES
 from tireforce.friction.physics import N_SATURATION_STATE
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics import dugoff_forces
+from tireforce.assembly import front_stages, run_recording
 from tireforce.pipeline import EstimatorConfig, OnlineEstimator
 
 NUMERIC = ["mu", "mu_sigma", "fx_fl", "fy_fr", "fz_rl", "ltr", "flags", "mu_confidence"]
@@ -164,13 +165,8 @@ def test_mu_scores_all_observable_and_jump():
 def eager(trained):
     """The toy model with a saturation observation that fires on ordinary samples."""
     est0, _ = trained
-    est = OnlineEstimator.__new__(OnlineEstimator)
-    est.__dict__.update(est0.__dict__)
     sat = SaturationSettings(rho_max=2.0, alpha_min=0.0, accel_min=0.02, persist=3, hold=0.3)
-    est.config = est0.config.replace(saturation=sat)
-    est._setup_roads()
-    est.reset()
-    return est
+    return est0.with_settings(saturation=sat)
 
 
 def test_saturation_fusion_batch_equals_stream_and_is_causal(eager, toy):
@@ -189,10 +185,7 @@ def test_saturation_fusion_batch_equals_stream_and_is_causal(eager, toy):
     )
     assert np.isfinite(batch[NUMERIC].to_numpy(float)).all()
     # the observation is active: mu differs from the model without it
-    plain = OnlineEstimator.__new__(OnlineEstimator)
-    plain.__dict__.update(est.__dict__)
-    plain.config = est.config.replace(saturation=SaturationSettings(enabled=False))
-    plain._setup_roads()
+    plain = est.with_settings(saturation=SaturationSettings(enabled=False))
     assert not np.allclose(plain.predict(df)["mu"], batch["mu"])
 
 
@@ -200,7 +193,7 @@ def test_reported_mu_respects_the_friction_circle(trained, toy):
     est, _ = trained
     df = toy(800, seed=33, mu=0.25, steer_amp=0.06)
     p = est.predict(df)
-    OUT, BASE = est._condition(df)
+    BASE = run_recording(front_stages(est.vehicle, est.config), df)["base"]
     obs = p["mu_observable"].to_numpy()
     bound = BASE[:, B_ACCEL_G] - est.config.friction.bound_margin
     assert obs.any()
@@ -218,4 +211,6 @@ def test_config_and_model_keep_the_saturation_settings(trained, tmp_path):
     est.save(tmp_path / "m")
     loaded = OnlineEstimator.load(tmp_path / "m")
     assert loaded.metadata_["front_axle_stiffness"] == est.metadata_["front_axle_stiffness"]
-    np.testing.assert_array_equal(loaded._sprm, est._sprm)
+    np.testing.assert_array_equal(
+        loaded.stages_[3].saturation, est.stages_[3].saturation
+    )

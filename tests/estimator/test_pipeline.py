@@ -39,11 +39,7 @@ def test_predict_has_contract_columns_and_no_nan(trained, toy):
 @pytest.mark.parametrize("decision", ["mu", "physics"])
 def test_predict_equals_step_sample_by_sample(trained, toy, decision):
     est0, _ = trained
-    est = OnlineEstimator.__new__(OnlineEstimator)
-    est.__dict__.update(est0.__dict__)
-    est.config = est0.config.replace(road_decision=decision)
-    est._setup_roads()
-    est.reset()
+    est = est0.with_settings(road_decision=decision)
     df = toy(600, seed=12, mu=np.r_[np.full(300, 0.85), np.full(300, 0.25)])
     batch = est.predict(df)
     stream = _stream(est, df)

@@ -74,7 +74,6 @@ def test_module_learns_the_residual(vehicle):
 
 
 def test_module_round_trip_keeps_the_prior(vehicle):
-    from tireforce.pipeline import LEARNERS
 
     X = _data(300)
     Y = vertical_loads(X[:, 3], X[:, 4], vehicle)
@@ -86,7 +85,7 @@ def test_module_round_trip_keeps_the_prior(vehicle):
         "sofnn",
         prior=make_prior("physics", "fz", INPUTS, vehicle),
     ).fit(X, Y)
-    back = Module.from_dict(mod.to_dict(), LEARNERS)
+    back = Module.from_dict(mod.to_dict())
     assert isinstance(back.prior, LoadTransferPrior)
     np.testing.assert_array_equal(back.predict(X), mod.predict(X))
 

@@ -1,7 +1,7 @@
 """Comparison methods run on the same data, splits and metrics as tireforce.
 
 * :class:`KMeansRBFRegressor`: the paper's K-means-RBF (Tables 8-10), a learner that plugs into
-  the estimator (registry name ``"kmeans-rbf"``), so the baseline has the same features, modules
+  the estimator (registry name ``"kmeans-rbf"`` in :mod:`tireforce.learners`), so the baseline has the same features, modules
   and splits as LM-MMSOFNN.
 * Physics observers (:mod:`tireforce.baselines.physics`): ``PhysObs`` and ``DugoffObserver``
   (stand-ins for the paper's reference [25], which could not be identified) and ``PurePhysics``.
@@ -11,24 +11,6 @@ from __future__ import annotations
 
 from tireforce.baselines.kmeans_rbf import KMeansRBFRegressor, moody_darken_widths
 
-
-def register_learners() -> bool:
-    """Register ``"kmeans-rbf"`` in :data:`tireforce.pipeline.LEARNERS`.
-
-    Returns
-    -------
-    bool
-        ``True`` when the registry exists (the estimator is installed), else ``False``.
-    """
-    try:
-        from tireforce.pipeline import LEARNERS
-    except ImportError:
-        return False
-    LEARNERS.setdefault("kmeans-rbf", KMeansRBFRegressor)
-    return True
-
-
-register_learners()
 
 _PHYSICS = ("PhysObs", "DugoffObserver", "PurePhysics", "PHYSICS_BASELINES")
 
@@ -45,6 +27,5 @@ def __getattr__(name: str):
 __all__ = [
     "KMeansRBFRegressor",
     "moody_darken_widths",
-    "register_learners",
     *_PHYSICS,
 ]

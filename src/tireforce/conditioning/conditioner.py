@@ -61,9 +61,10 @@ from tireforce.sensors.guard import (
     TORQUE,
     U_GPS,
     GuardSettings,
-    guard_kernel,
     sample_to_array,
 )
+from tireforce.sensors.stage import InputGuardStage
+from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS, ConditionedState
 
 # layout of the kernel output row
@@ -94,22 +95,17 @@ OUTPUT_COLUMNS: tuple[str, ...] = (
 
 MODES = {"paper": PAPER_WINDOW, "default": DEFAULT_WINDOW}
 
-_MISSING = FLAG_BITS["missing_input"]
 _WARMING = FLAG_BITS["warming_up"]
 _MAX_DT = 0.1  # a longer gap is integrated as 0.1 s (the filter re-converges)
 
 
-# layout of the packed float state of the kernels (offsets into one float64 array)
-F_LAST = 0  # guard: last value per channel (C)
-F_RUN = F_LAST + N_CHANNELS  # guard: time the value first appeared (C)
-F_LO = F_RUN + N_CHANNELS  # plausibility limits (C)
-F_HI = F_LO + N_CHANNELS
-F_X = F_HI + N_CHANNELS  # EKF state (7)
+# layout of the packed float state of the filter (offsets into one float64 array)
+F_X = 0  # EKF state (7)
 F_P = F_X + N_STATES  # EKF covariance (49)
 F_PRM = F_P + N_STATES * N_STATES  # EKF parameters
 F_GEO = F_PRM + N_PARAMS  # geometry (11)
-F_ST = F_GEO + 11  # [t_prev, n_samples, ma_position, ma_count, initialised, warmup_n, stale_time]
-F_HOLD = F_ST + 7  # last good delta_fl, delta_fr, torque_fl..rr (6)
+F_ST = F_GEO + 11  # [unused, n_samples, ma_position, ma_count, initialised, warmup_n]
+F_HOLD = F_ST + 6  # last good delta_fl, delta_fr, torque_fl..rr (6)
 F_H = F_HOLD + 6  # work: measurement row (7)
 F_WORK = F_H + N_STATES  # work (7)
 F_WORK2 = F_WORK + N_STATES  # work (49)
@@ -117,46 +113,27 @@ F_STEER = F_WORK2 + N_STATES * N_STATES  # steer per wheel (4)
 F_SLIP = F_STEER + 4  # work: apparent wheel slips (4)
 F_ROW = F_SLIP + 4  # work: the MA input row (2)
 N_FLOAT = F_ROW + 2
-# bool state: present (C), ok (C), check_stale (C)
-B_PRESENT, B_OK, B_STALE = 0, N_CHANNELS, 2 * N_CHANNELS
-N_BOOL = 3 * N_CHANNELS
 
 
 @njit(cache=True)
-def conditioner_kernel(z, t, fs, bs, ma_buf, out):
-    """One sample through guard, EKF and MA; fills ``out`` (layout ``OUTPUT_COLUMNS``).
+def filter_kernel(z, ok, t, dt, flags, has_u, fs, ma_buf, out):
+    """One guarded sample through the EKF (S30-S33) and the MA (S34); fills ``out``.
 
-    ``fs`` is the packed float state (offsets ``F_*``), ``bs`` the packed bool state
-    (``B_*``), ``ma_buf`` the (N, 2) ring buffer of the moving average.
+    ``z``/``ok`` are the channel values and the guard's usable mask, ``t``/``dt`` the
+    repaired time stamp and its step [s], ``flags`` the guard's bits; ``fs`` is the packed
+    float state (offsets ``F_*``), ``ma_buf`` the (N, 2) ring buffer of the moving average.
+    ``out`` has the layout :data:`OUTPUT_COLUMNS`.
     """
-    present = bs[B_PRESENT : B_PRESENT + N_CHANNELS]
-    ok = bs[B_OK : B_OK + N_CHANNELS]
-    check_stale = bs[B_STALE : B_STALE + N_CHANNELS]
     x = fs[F_X : F_X + N_STATES]
     P = fs[F_P : F_P + N_STATES * N_STATES].reshape((N_STATES, N_STATES))
     prm = fs[F_PRM : F_PRM + N_PARAMS]
     geo = fs[F_GEO : F_GEO + 11]
-    st = fs[F_ST : F_ST + 7]
+    st = fs[F_ST : F_ST + 6]
     hold = fs[F_HOLD : F_HOLD + 6]
     H = fs[F_H : F_H + N_STATES]
     work = fs[F_WORK : F_WORK + N_STATES]
     work2 = fs[F_WORK2 : F_WORK2 + N_STATES * N_STATES].reshape((N_STATES, N_STATES))
     steer = fs[F_STEER : F_STEER + 4]
-    flags = guard_kernel(
-        z,
-        present,
-        t,
-        fs[F_LO : F_LO + N_CHANNELS],
-        fs[F_HI : F_HI + N_CHANNELS],
-        check_stale,
-        st[6],
-        fs[F_LAST : F_LAST + N_CHANNELS],
-        fs[F_RUN : F_RUN + N_CHANNELS],
-        ok,
-    )
-    if not math.isfinite(t):
-        t = st[0] + prm[P_DT]
-        flags |= _MISSING
     for k in range(2):
         if ok[DELTA_FL + k]:
             hold[k] = z[DELTA_FL + k]
@@ -168,10 +145,9 @@ def conditioner_kernel(z, t, fs, bs, ma_buf, out):
     steer[2] = 0.0
     steer[3] = 0.0
     if st[4] == 0.0:
-        initialise(x, P, z, ok, present[U_GPS], geo)
+        initialise(x, P, z, ok, has_u, geo)
         st[4] = 1.0
     else:
-        dt = t - st[0]
         if not (dt > 0.0 and math.isfinite(dt)):
             dt = prm[P_DT]
         if dt > _MAX_DT:
@@ -184,7 +160,6 @@ def conditioner_kernel(z, t, fs, bs, ma_buf, out):
         else:
             out[O_OMEGA + k] = wheel_speed_model(x, steer, geo, k) / geo[8]
     update(x, P, z, ok, steer, prm, geo, H, work, fs[F_SLIP : F_SLIP + 4])
-    st[0] = t
     st[1] += 1.0
     row = fs[F_ROW : F_ROW + 2]
     row[0] = x[A_X]
@@ -210,14 +185,79 @@ def conditioner_kernel(z, t, fs, bs, ma_buf, out):
 
 
 @njit(cache=True)
-def conditioner_run_kernel(Z, T, fs, bs, ma_buf, OUT):
-    """:func:`conditioner_kernel` over every row of ``Z`` (n, C); fills ``OUT`` (n, N_OUT)."""
+def filter_run_kernel(Z, OK, T, DT, FLAGS, has_u, fs, ma_buf, OUT):
+    """:func:`filter_kernel` over every row."""
     for i in range(Z.shape[0]):
-        conditioner_kernel(Z[i], T[i], fs, bs, ma_buf, OUT[i])
+        filter_kernel(Z[i], OK[i], T[i, 0], DT[i, 0], FLAGS[i, 0], has_u, fs, ma_buf, OUT[i])
+
+
+class ConditioningStage(Stage):
+    """The conditioning stage: planar EKF with wheel-speed fusion + causal moving average.
+
+    Reads the guard's fields (``z``, ``ok``, ``t``, ``dt``, ``flags``) and writes
+    ``conditioned`` (layout :data:`OUTPUT_COLUMNS`: t, u, v, yaw rate and acceleration,
+    filtered a_x and a_y, bridged wheel speeds, held steer angles and torques, flags with
+    ``warming_up`` added during the first ``max(window, 50)`` samples).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    window : int
+        Moving-average window [samples].
+    dt : float
+        Nominal sample time [s].
+    ekf : EKFSettings, optional
+    """
+
+    name = "conditioning"
+    reads = ("z", "ok", "t", "dt", "flags")
+    writes = {"conditioned": (N_OUT, float)}
+
+    def __init__(self, vehicle, window: int, dt: float = 0.01, ekf=None) -> None:
+        self.vehicle = vehicle
+        self.window = int(window)
+        self.dt = float(dt)
+        self.ekf_settings = ekf or EKFSettings()
+        self.has_u = False
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: identity covariance, empty average."""
+        fs = np.zeros(N_FLOAT)
+        fs[F_P : F_P + N_STATES * N_STATES] = np.eye(N_STATES).ravel()
+        fs[F_PRM : F_PRM + N_PARAMS] = self.ekf_settings.to_array(self.dt)
+        fs[F_GEO : F_GEO + 11] = vehicle_geometry(self.vehicle)
+        fs[F_ST + 5] = float(max(self.window, 50))
+        self.fs = fs
+        self.ma_buf = np.zeros((self.window, 2))
+
+    def step(self, s) -> None:
+        """One sample."""
+        filter_kernel(
+            s["z"],
+            s["ok"],
+            s["t"][0],
+            s["dt"][0],
+            s["flags"][0],
+            self.has_u,
+            self.fs,
+            self.ma_buf,
+            s["conditioned"],
+        )
+
+    def run(self, S) -> None:
+        """A recording."""
+        filter_run_kernel(
+            S["z"], S["ok"], S["t"], S["dt"], S["flags"], self.has_u, self.fs, self.ma_buf,
+            S["conditioned"],
+        )
 
 
 class Conditioner:
     """Input guard + EKF + moving average, one sample at a time or over a DataFrame.
+
+    The composition of :class:`tireforce.sensors.stage.InputGuardStage` and
+    :class:`ConditioningStage` for use outside the estimator (baselines, studies).
 
     Parameters
     ----------
@@ -263,58 +303,39 @@ class Conditioner:
         if self.window < 1:
             raise ValueError(f"ma_window must be >= 1, got {self.window}")
         self.dt = float(dt) if dt is not None else 0.01
-        self.ekf_settings = ekf or EKFSettings()
-        self.guard_settings = guard or GuardSettings()
-        self.lo, self.hi, self.check_stale = self.guard_settings.limits()
-        self.prm = self.ekf_settings.to_array(self.dt)
-        self.geo = vehicle_geometry(self.vehicle)
-        self.warmup_n = float(max(self.window, 50))
+        self.guard = InputGuardStage(guard, self.dt)
+        self.filter = ConditioningStage(self.vehicle, self.window, self.dt, ekf)
         self._fixed_present = None if present is None else tuple(present)
+        self.stages = (self.guard, self.filter)
         self.reset()
 
     # ----------------------------------------------------------------- state
     def reset(self) -> None:
         """Return to the initial state (a new stream)."""
-        fs = np.zeros(N_FLOAT)
-        fs[F_LAST : F_LAST + N_CHANNELS] = np.nan
-        fs[F_LO : F_LO + N_CHANNELS] = self.lo
-        fs[F_HI : F_HI + N_CHANNELS] = self.hi
-        fs[F_P : F_P + N_STATES * N_STATES] = np.eye(N_STATES).ravel()
-        fs[F_PRM : F_PRM + N_PARAMS] = self.prm
-        fs[F_GEO : F_GEO + 11] = self.geo
-        fs[F_ST + 5] = self.warmup_n
-        fs[F_ST + 6] = self.guard_settings.stale_time
-        self._fs = fs
-        bs = np.zeros(N_BOOL, dtype=np.bool_)
-        bs[B_STALE : B_STALE + N_CHANNELS] = self.check_stale
-        self._bs = bs
-        self.present = bs[B_PRESENT : B_PRESENT + N_CHANNELS]
-        self.ok = bs[B_OK : B_OK + N_CHANNELS]
-        self.present[:U_GPS] = True
         self._detected = False
         self._has_torque = False
+        self.guard.present[U_GPS:] = False
+        for st in self.stages:
+            st.reset()
         if self._fixed_present is not None:
             self._set_present(self._fixed_present)
-        self.ma_buf = np.zeros((self.window, 2))
-        self._out = np.zeros(N_OUT)
-        self._z = np.empty(N_CHANNELS)
+        self._s = allocate_sample()
 
     @property
     def x(self) -> np.ndarray:
         """EKF state [u, v, r, r_dot, a_x, a_y, b_x] (a view)."""
-        return self._fs[F_X : F_X + N_STATES]
+        return self.filter.fs[F_X : F_X + N_STATES]
 
     @property
     def P(self) -> np.ndarray:
         """EKF covariance (a view)."""
-        return self._fs[F_P : F_P + N_STATES * N_STATES].reshape(N_STATES, N_STATES)
+        return self.filter.fs[F_P : F_P + N_STATES * N_STATES].reshape(N_STATES, N_STATES)
 
     def _set_present(self, names) -> None:
-        names = set(names)
-        for i in range(U_GPS, N_CHANNELS):
-            self.present[i] = CHANNELS[i] in names
+        self.guard.set_present(names)
+        self.filter.has_u = bool(self.guard.present[U_GPS])
         self._detected = True
-        self._has_torque = bool(self.present[TORQUE : TORQUE + 4].all())
+        self._has_torque = bool(self.guard.present[TORQUE : TORQUE + 4].all())
 
     @property
     def has_torque(self) -> bool:
@@ -335,8 +356,12 @@ class Conditioner:
         ndarray, shape (N_OUT,)
             The kernel output row (an internal buffer: copy it to keep it).
         """
-        conditioner_kernel(z, t, self._fs, self._bs, self.ma_buf, self._out)
-        return self._out
+        s = self._s
+        s["z"][:] = z
+        s["t_in"][0] = t
+        self.guard.step(s)
+        self.filter.step(s)
+        return s["conditioned"]
 
     def step(self, sample: Mapping[str, float]) -> ConditionedState:
         """Condition one sample (a mapping of contract sensor columns to SI values).
@@ -345,13 +370,7 @@ class Conditioner:
         """
         if not self._detected:
             self._set_present(sample.keys())
-        z = sample_to_array(sample, self._z)
-        t = sample.get("t", math.nan)
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            t = math.nan
-        return self.state_from_row(self.step_array(z, t))
+        return self.state_from_row(self.step_array(sample_to_array(sample), sample_time(sample)))
 
     def state_from_row(self, o: np.ndarray) -> ConditionedState:
         """Build a :class:`ConditionedState` from one kernel output row."""
@@ -399,16 +418,10 @@ class Conditioner:
 
     def run_arrays(self, Z: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Continue the stream over arrays; returns the kernel output rows (n, N_OUT)."""
-        OUT = np.empty((Z.shape[0], N_OUT))
-        conditioner_run_kernel(
-            np.ascontiguousarray(Z, dtype=float),
-            np.asarray(T, float),
-            self._fs,
-            self._bs,
-            self.ma_buf,
-            OUT,
-        )
-        return OUT
+        S = allocate_recording(np.ascontiguousarray(Z, dtype=float), T)
+        self.guard.run(S)
+        self.filter.run(S)
+        return S["conditioned"]
 
     def run(self, df: pd.DataFrame) -> pd.DataFrame:
         """Condition a whole recording (resets first); identical to stepping every row.
@@ -441,3 +454,31 @@ class Conditioner:
 
     def __repr__(self) -> str:
         return f"Conditioner(mode={self.mode!r}, window={self.window}, dt={self.dt})"
+
+
+#: The raw input fields of the estimator's per-sample state: channel values, time stamp.
+INPUT_FIELDS = {"z": (N_CHANNELS, float), "t_in": (1, float)}
+_COND_FIELDS = {**INPUT_FIELDS, **InputGuardStage.writes, **ConditioningStage.writes}
+
+
+def sample_time(sample: Mapping[str, float]) -> float:
+    """The time stamp of a sample mapping [s] (NaN when absent or not numeric)."""
+    t = sample.get("t", math.nan)
+    try:
+        return float(t)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def allocate_sample() -> dict[str, np.ndarray]:
+    """Per-sample buffers of the input, guard and conditioning fields."""
+    return {k: np.zeros(w, dtype=d) for k, (w, d) in _COND_FIELDS.items()}
+
+
+def allocate_recording(Z: np.ndarray, T: np.ndarray) -> dict[str, np.ndarray]:
+    """Recording arrays of the input, guard and conditioning fields (inputs filled)."""
+    n = Z.shape[0]
+    S = {k: np.zeros((n, w), dtype=d) for k, (w, d) in _COND_FIELDS.items()}
+    S["z"] = Z
+    S["t_in"] = np.asarray(T, float).reshape(n, 1)
+    return S

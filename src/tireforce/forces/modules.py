@@ -2,7 +2,7 @@
 
 The learner is any regressor with the SOFNN API (``fit``, ``predict``, ``predict_one``,
 optional ``learn_one``, ``to_dict``, ``from_dict``, ``n_rules_``); it is created and
-restored through a registry of learner classes (``tireforce.pipeline.LEARNERS``).
+restored through the learner registry (:mod:`tireforce.learners`).
 """
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from tireforce.errors import ModelFileError
+from tireforce.errors import ModelFileError, TireforceError
 from tireforce.forces.priors import prior_from_dict
+from tireforce.learners import get_learner
 
 
 class Module:
@@ -104,16 +105,18 @@ class Module:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], learners: Mapping[str, type]) -> Module:
-        """Restore a module; ``learners`` maps learner names to classes."""
+    def from_dict(cls, data: Mapping[str, Any], learners: Mapping[str, type] | None = None) -> Module:
+        """Restore a module; ``learners`` maps learner names to classes (default: the
+        registry of :mod:`tireforce.learners`)."""
         try:
             kind = data["learner"]
-            if kind not in learners:
+            try:
+                cls_ = learners[kind] if learners is not None else get_learner(kind)
+            except (KeyError, TireforceError):
                 raise ModelFileError(
-                    f"module {data.get('name')!r} needs learner {kind!r}, which is not "
-                    f"registered (known: {sorted(learners)})"
-                )
-            learner = learners[kind].from_dict(data["model"])
+                    f"module {data.get('name')!r} needs learner {kind!r}, which is not registered"
+                ) from None
+            learner = cls_.from_dict(data["model"])
             prior = prior_from_dict(data.get("prior"), data["inputs"])
             return cls(
                 data["name"],

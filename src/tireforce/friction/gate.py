@@ -165,7 +165,24 @@ def friction_kernel(mu_raw, accel_g, u, t, warming, st, prm, edges, values, out)
 
 def mu_confidence(sigma, sigma_max: float = 0.3):
     """Confidence in [0, 1] of a friction estimate with uncertainty ``sigma``: 1 - sigma/sigma_max."""
-    return np.clip(1.0 - np.asarray(sigma, float) / sigma_max, 0.0, 1.0)
+    sigma = np.asarray(sigma, float)
+    flat = sigma.ravel()
+    out = np.empty(flat.shape)
+    _confidence_rows(np.ascontiguousarray(flat), float(sigma_max), out)
+    return out.reshape(sigma.shape)
+
+
+@njit(cache=True)
+def _confidence_rows(sigma, sigma_max, out):
+    for i in range(sigma.shape[0]):
+        out[i] = confidence_one(sigma[i], sigma_max)
+
+
+@njit(cache=True)
+def confidence_one(sigma, sigma_max):
+    """:func:`mu_confidence` of one sample [-] (compiled)."""
+    c = 1.0 - sigma / sigma_max
+    return 0.0 if c < 0.0 else (1.0 if c > 1.0 else c)
 
 
 def sigma_table(accel_g, error, *, edges=SIGMA_EDGES, sigma_max=0.3, min_count=20):

@@ -6,6 +6,7 @@ Paper Eq. (16) / design note S29 (full track widths) and the LTR of Section 4 / 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from tireforce.params.vehicle import GRAVITY
 
@@ -91,11 +92,26 @@ def load_transfer_ratio(fz):
         LTR [-].
     """
     fz = np.asarray(fz, float)
-    total = fz.sum(axis=-1)
-    diff = fz[..., 0] + fz[..., 2] - fz[..., 1] - fz[..., 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ltr = np.where(total > 0, diff / np.where(total > 0, total, 1.0), 0.0)
-    return np.clip(ltr, -1.0, 1.0)
+    flat = np.ascontiguousarray(fz.reshape(-1, 4))
+    out = np.empty(len(flat))
+    _ltr_rows(flat, out)
+    return out.reshape(fz.shape[:-1])
+
+
+@njit(cache=True)
+def _ltr_rows(FZ, out):
+    for i in range(FZ.shape[0]):
+        out[i] = ltr_one(FZ[i])
+
+
+@njit(cache=True)
+def ltr_one(fz):
+    """:func:`load_transfer_ratio` of one sample's four loads [-] (compiled)."""
+    total = fz[0] + fz[1] + fz[2] + fz[3]
+    if not total > 0.0:
+        return 0.0
+    ltr = (fz[0] + fz[2] - fz[1] - fz[3]) / total
+    return min(max(ltr, -1.0), 1.0)
 
 
 def rollover_flag(ltr, limit=ROLLOVER_LTR_LIMIT):

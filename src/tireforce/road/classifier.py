@@ -68,8 +68,36 @@ def nearest_road(mu, prototypes) -> np.ndarray:
         Prototype friction coefficient of each road type [-].
     """
     mu = np.asarray(mu, float)
+    p = np.ascontiguousarray(prototypes, float)
+    flat = np.ascontiguousarray(mu.ravel())
+    out = np.empty(flat.shape, np.int64)
+    _nearest_rows(flat, p, out)
+    return out.reshape(mu.shape)
+
+
+def decision_intervals(prototypes) -> tuple[np.ndarray, np.ndarray]:
+    """Interval of mu each road type is nearest for: between the midpoints to its neighbours.
+
+    Returns
+    -------
+    lo, hi : ndarray
+        Per road type (configuration order) [-]; -inf / inf at the ends.
+    """
     p = np.asarray(prototypes, float)
-    return np.argmin(np.abs(mu[..., None] - p), axis=-1)
+    order = np.argsort(p)
+    sp = p[order]
+    mids = (sp[1:] + sp[:-1]) / 2
+    lo = np.empty(len(sp))
+    hi = np.empty(len(sp))
+    lo[order] = np.r_[-np.inf, mids]
+    hi[order] = np.r_[mids, np.inf]
+    return lo, hi
+
+
+@njit(cache=True)
+def _nearest_rows(mu, protos, out):
+    for i in range(mu.shape[0]):
+        out[i] = _nearest(mu[i], protos)
 
 
 @njit(cache=True)

@@ -6,8 +6,9 @@ the estimated yaw acceleration wins. The squared, normalised residual
 
     cost_r = ((ax_r - ax)^2 + (ay_r - ay)^2) / s_a^2 + (rdot_r - rdot)^2 / s_r^2
 
-is smoothed by a causal exponential average over about 0.5 s before the argmin. It is a
-diagnostic and a tie-breaker: mu_hat decides the road type.
+with s_a = :data:`ACCEL_SCALE` and s_r = :data:`YAW_ACCEL_SCALE`; the physics-check stage
+(:class:`tireforce.road.stage.PhysicsCheckStage`) smooths it over about 0.5 s before the
+argmin. With ``road_decision="physics"`` (the default) that argmin decides the road type.
 """
 
 from __future__ import annotations
@@ -15,6 +16,11 @@ from __future__ import annotations
 import math
 
 from numba import njit
+
+#: Normalisation of the acceleration residuals [m/s^2].
+ACCEL_SCALE = 0.5
+#: Normalisation of the yaw-acceleration residual [rad/s^2].
+YAW_ACCEL_SCALE = 0.5
 
 
 @njit(cache=True)

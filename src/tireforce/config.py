@@ -1,0 +1,189 @@
+"""Configuration of the online estimator (:class:`EstimatorConfig`), stored with a model."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from tireforce.conditioning.conditioner import MODES
+from tireforce.forces.features import FEATURE_SETS
+from tireforce.forces.priors import PRIOR_KINDS
+from tireforce.friction.gate import FrictionSettings
+from tireforce.friction.physics import SaturationSettings
+from tireforce.road.classifier import DEFAULT_ROAD_TYPES, RoadSettings
+
+#: Learner keyword defaults of the estimator (``EstimatorConfig.learner_params`` overrides
+#: them). For the SOFNN: at most 10 rules, an LM step every 40 samples in the sequential
+#: pass and 20 batch LM epochs after it. Measured on the train-mix: the sequential pass
+#: alone leaves the network tuned to its last window (in-sample NRMS of Fy 35-47 %);
+#: 20 batch epochs bring it to 1.6-2.7 % for about 10 s per module (docs/estimator.md).
+LEARNER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "sofnn": {"max_rules": 10, "lm_every": 40, "batch_epochs": 20},
+}
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Configuration of :class:`OnlineEstimator` (JSON-serialisable, stored with a model).
+
+    Attributes
+    ----------
+    feature_set : {"extended", "paper"}
+        Module inputs (see :mod:`tireforce.forces.features`). ``extended`` is the default:
+        it is measured against ``paper`` in ``docs/estimator.md``.
+    conditioning : {"default", "paper"}
+        Moving-average window 10 or 100 samples.
+    road_types : tuple of (str, float)
+        Road names and prototype friction coefficients.
+    road_modules : {"per-road", "single"}
+        One module set per road type, or one for all roads (an ablation).
+    learner : str
+        Name in the learner registry (:mod:`tireforce.learners`).
+    learner_params : dict
+        Keyword arguments of the learner (e.g. ``{"structure": "fixed"}``).
+    mu_learner_params : dict, optional
+        Overrides ``learner_params`` for the mu module.
+    seed : int
+        Seed of every learner (module k gets ``seed + k``).
+    friction : FrictionSettings
+        Excitation gate, filter and hold of mu.
+    saturation : SaturationSettings
+        Front-axle saturation observation of mu (physics: S18/S19 forces, S22 slip
+        angles, S29 loads, the stiffness learned in the linear region) and its fusion with
+        the network estimate (:func:`tireforce.friction.physics.saturation_kernel`).
+    road : RoadSettings
+        Hysteresis, dwell and cross-fade of the classifier.
+    physics_check : bool
+        Run the planar-equation cross-check of the road type (every ``check_every``
+        samples, smoothed with ``check_time_constant`` [s]).
+    road_decision : {"mu", "physics"}
+        What the classifier (hysteresis, dwell, hold) decides on: the friction estimate
+        (the paper's nearest prototype, I1) or the prototype of the road whose force
+        modules best satisfy the planar equations (I3, needs ``physics_check``). ``physics``
+        is the default: measured road-type accuracy 0.48 against 0.17 on the test-mix
+        (docs/estimator.md).
+    mu_output : {"road", "network"}
+        ``road``: the reported mu is the network's estimate when it lies inside the decision
+        interval of the classified road (between the midpoints to its neighbours), else
+        the road's prototype, so mu and road type never contradict each other;
+        ``network``: the filtered network estimate as it is.
+    use_torque : bool, optional
+        Use hub torques in the extended Fx inputs; ``None``: when all training data has them.
+    train_stride : int
+        Train on every k-th sample (speed; 2 by default: at 100 Hz neighbouring samples
+        carry little new information).
+    mu_train_min_accel : float
+        The mu module is trained on samples with |a|/g at least this [-].
+    min_road_samples : int
+        A road type needs this many training samples for its own modules.
+    low_speed : float
+        Below this speed the ``low_speed`` flag is raised [m/s].
+    range_margin : float
+        Inputs more than this fraction of the training span outside the training range
+        raise ``out_of_training_range`` [-].
+    online_learning : bool
+        Learn from truth passed to ``step(sample, truth)``.
+    force_prior : {"physics", "none"} or None
+        Physics prior of the vertical-force modules (:mod:`tireforce.forces.priors`, beyond
+        the paper): the Fz modules learn the residual over the Eq. (16) load transfer.
+        ``None`` (default) means ``"physics"`` with the extended features and ``"none"``
+        with the paper's.
+    """
+
+    feature_set: str = "extended"
+    conditioning: str = "default"
+    road_types: tuple[tuple[str, float], ...] = DEFAULT_ROAD_TYPES
+    road_modules: str = "per-road"
+    learner: str = "sofnn"
+    learner_params: Mapping[str, Any] = field(default_factory=dict)
+    mu_learner_params: Mapping[str, Any] | None = None
+    seed: int = 0
+    friction: FrictionSettings = field(default_factory=FrictionSettings)
+    saturation: SaturationSettings = field(default_factory=SaturationSettings)
+    road: RoadSettings = field(default_factory=RoadSettings)
+    physics_check: bool = True
+    road_decision: str = "physics"
+    mu_output: str = "road"
+    check_every: int = 10
+    check_time_constant: float = 0.5
+    use_torque: bool | None = None
+    train_stride: int = 2
+    mu_train_min_accel: float = 0.05
+    min_road_samples: int = 200
+    low_speed: float = 2.0
+    range_margin: float = 0.1
+    online_learning: bool = True
+    force_prior: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.feature_set not in FEATURE_SETS:
+            raise ValueError(f"feature_set must be one of {sorted(FEATURE_SETS)}")
+        if self.conditioning not in MODES:
+            raise ValueError(f"conditioning must be one of {sorted(MODES)}")
+        if self.road_modules not in ("per-road", "single"):
+            raise ValueError("road_modules must be 'per-road' or 'single'")
+        roads = tuple((str(n), float(m)) for n, m in self.road_types)
+        if not roads:
+            raise ValueError("road_types must not be empty")
+        if len({n for n, _ in roads}) != len(roads):
+            raise ValueError(f"road type names must be unique: {roads}")
+        for n, m in roads:
+            if not (0.0 < m < 2.0):
+                raise ValueError(f"road type {n!r}: mu {m} outside (0, 2)")
+        object.__setattr__(self, "road_types", roads)
+        object.__setattr__(self, "learner_params", dict(self.learner_params))
+        if self.mu_learner_params is not None:
+            object.__setattr__(self, "mu_learner_params", dict(self.mu_learner_params))
+        if isinstance(self.friction, Mapping):
+            object.__setattr__(self, "friction", FrictionSettings(**self.friction))
+        if isinstance(self.saturation, Mapping):
+            object.__setattr__(self, "saturation", SaturationSettings(**self.saturation))
+        if isinstance(self.road, Mapping):
+            object.__setattr__(self, "road", RoadSettings(**self.road))
+        if self.road_decision not in ("mu", "physics"):
+            raise ValueError("road_decision must be 'mu' or 'physics'")
+        if self.mu_output not in ("road", "network"):
+            raise ValueError("mu_output must be 'road' or 'network'")
+        if self.road_decision == "physics" and not self.physics_check:
+            raise ValueError("road_decision='physics' needs physics_check=True")
+        if int(self.check_every) < 1 or int(self.train_stride) < 1:
+            raise ValueError("check_every and train_stride must be >= 1")
+        if self.force_prior not in (None, *PRIOR_KINDS):
+            raise ValueError(f"force_prior must be one of {PRIOR_KINDS} or None")
+
+    @property
+    def force_prior_kind(self) -> str:
+        """The force prior in effect (``None`` resolved by the feature set)."""
+        if self.force_prior is not None:
+            return self.force_prior
+        return "none" if self.feature_set == "paper" else "physics"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict (inverse of :meth:`from_dict`)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["road_types"] = [[n, m] for n, m in self.road_types]
+        d["friction"] = self.friction.to_dict()
+        d["saturation"] = self.saturation.to_dict()
+        d["road"] = self.road.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EstimatorConfig:
+        """Build a config from :meth:`to_dict` output (unknown keys are an error)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown estimator config key(s): {unknown}")
+        d = dict(data)
+        if "road_types" in d:
+            d["road_types"] = tuple(tuple(x) for x in d["road_types"])
+        return cls(**d)
+
+    def replace(self, **changes: Any) -> EstimatorConfig:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+__all__ = ["LEARNER_DEFAULTS", "EstimatorConfig"]

@@ -1,0 +1,82 @@
+"""The kinematics stage: wheel slips (S21-S23) and the base feature vector of each sample.
+
+Reads ``conditioned`` (layout :data:`tireforce.conditioning.conditioner.OUTPUT_COLUMNS`);
+writes ``slips`` (slip ratio (4), slip angle (4), wheel-centre speed v_x (4), wheels fl,
+fr, rl, rr) and ``base`` (layout :data:`tireforce.forces.features.BASE_NAMES`, the vector
+every module reads its inputs from). Stateless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from tireforce.conditioning.conditioner import (
+    O_AX,
+    O_AY,
+    O_OMEGA,
+    O_R,
+    O_RDOT,
+    O_STEER,
+    O_TORQUE,
+    O_U,
+    O_V,
+)
+from tireforce.forces.features import N_BASE, fill_base
+from tireforce.kinematics.slips import slips_kernel, wheel_geometry
+from tireforce.stage import Stage
+
+
+@njit(cache=True)
+def kinematics_kernel(o, geo, slips, base):
+    """Slips (S21-S23) and the base feature vector of one conditioned row ``o``."""
+    slips_kernel(o[O_U], o[O_V], o[O_R], o[O_STEER : O_STEER + 4], o[O_OMEGA : O_OMEGA + 4], geo, slips)
+    fill_base(
+        o[O_STEER],
+        o[O_STEER + 1],
+        o[O_R],
+        o[O_U],
+        o[O_V],
+        o[O_RDOT],
+        o[O_AX],
+        o[O_AY],
+        o[O_OMEGA : O_OMEGA + 4],
+        o[O_TORQUE : O_TORQUE + 4],
+        slips,
+        base,
+    )
+
+
+@njit(cache=True)
+def kinematics_run_kernel(COND, geo, SLIPS, BASE):
+    """:func:`kinematics_kernel` over every row."""
+    for i in range(COND.shape[0]):
+        kinematics_kernel(COND[i], geo, SLIPS[i], BASE[i])
+
+
+class KinematicsStage(Stage):
+    """Wheel slips and module features from the conditioned state.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Wheel positions and radius.
+    """
+
+    name = "kinematics"
+    reads = ("conditioned",)
+    writes = {"slips": (12, float), "base": (N_BASE, float)}
+
+    def __init__(self, vehicle) -> None:
+        self.geo = wheel_geometry(vehicle)
+
+    def step(self, s) -> None:
+        """One sample."""
+        kinematics_kernel(s["conditioned"], self.geo, s["slips"], s["base"])
+
+    def run(self, S) -> None:
+        """A recording."""
+        kinematics_run_kernel(S["conditioned"], self.geo, S["slips"], S["base"])
+
+
+__all__ = ["KinematicsStage", "kinematics_kernel", "kinematics_run_kernel"]

@@ -1,0 +1,200 @@
+"""The output stage: reported mu, flags, load-transfer ratio, confidence, the ``Estimate``.
+
+Reads ``conditioned`` (time, input flags), ``base``, ``friction``, ``road``, ``fz`` and
+``road_physics``; writes ``report`` = [mu, ltr, mu_confidence] and ``status`` = [flags,
+road of the physics check]. The flags add to the input guard's bits
+``mu_unobservable``, ``out_of_training_range`` (a module input outside the training
+range plus a margin), ``low_speed`` and ``rollover_risk`` (|LTR| above 0.8, S39).
+
+With ``mu_from_road`` the reported mu is mu_hat inside the classified road's decision
+interval (or while a saturation value is held), else the road's prototype, unless that
+prototype lies below the friction-circle bound |a|/g - margin on an observable sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from tireforce.conditioning.conditioner import O_FLAGS, O_T
+from tireforce.contract import FORCE_COLUMNS
+from tireforce.forces.features import B_ACCEL_G, B_U
+from tireforce.friction.gate import confidence_one
+from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT, ltr_one
+from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS, Estimate
+
+_UNOBS = FLAG_BITS["mu_unobservable"]
+_OOR = FLAG_BITS["out_of_training_range"]
+_ROLL = FLAG_BITS["rollover_risk"]
+_LOW = FLAG_BITS["low_speed"]
+_BAD = FLAG_BITS["missing_input"] | FLAG_BITS["stale_input"] | FLAG_BITS["implausible_input"]
+
+#: Columns of :meth:`OnlineEstimator.predict` (the contract's estimate columns, then
+#: confidences and flags).
+PREDICT_COLUMNS: tuple[str, ...] = (
+    "t",
+    "mu",
+    "road_type",
+    *FORCE_COLUMNS["fx"],
+    *FORCE_COLUMNS["fy"],
+    *FORCE_COLUMNS["fz"],
+    "ltr",
+    "mu_sigma",
+    "mu_observable",
+    "rollover",
+    "valid",
+    "flags",
+    "mu_confidence",
+    "road_physics",
+)
+
+
+@njit(cache=True)
+def outputs_kernel(cond, base, fr, road, fz, best, prm, road_lo, road_hi, protos, used, lo, hi, rep, status):
+    """One sample's report [mu, ltr, confidence] and status [flags, checked road].
+
+    ``prm`` = [mu_from_road, bound_margin, low_speed, sigma_max].
+    """
+    flags = int(cond[O_FLAGS])
+    mu_hat = fr[0]
+    observable = fr[2] > 0.5
+    cur = int(road[0])
+    mu = mu_hat
+    if prm[0] > 0.5 and fr[3] < 0.5 and not (road_lo[cur] <= mu_hat <= road_hi[cur]):
+        mu = protos[cur]
+        if observable and mu < base[B_ACCEL_G] - prm[1]:
+            mu = mu_hat  # the prototype contradicts mu >= |a|/g: report mu_hat
+    for j in range(used.shape[0]):
+        x = base[used[j]]
+        if x < lo[j] or x > hi[j]:
+            flags |= _OOR
+    if not observable:
+        flags |= _UNOBS
+    if base[B_U] < prm[2]:
+        flags |= _LOW
+    ltr = ltr_one(fz)
+    if abs(ltr) > ROLLOVER_LTR_LIMIT:
+        flags |= _ROLL
+    rep[0] = mu
+    rep[1] = ltr
+    rep[2] = confidence_one(fr[1], prm[3])
+    status[0] = flags
+    status[1] = best[0] if best[0] >= 0 else cur
+
+
+@njit(cache=True)
+def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, road_lo, road_hi, protos, used, lo, hi, REP, STATUS):
+    """:func:`outputs_kernel` over every row."""
+    for i in range(COND.shape[0]):
+        outputs_kernel(
+            COND[i], BASE[i], FR[i], ROAD[i], FZ[i], BEST[i], prm, road_lo, road_hi, protos,
+            used, lo, hi, REP[i], STATUS[i],
+        )
+
+
+class OutputStage(Stage):
+    """Flags, LTR, confidence and the reported mu; builds the ``Estimate`` and the frame.
+
+    Parameters
+    ----------
+    road_names : sequence of str
+    prototypes, road_lo, road_hi : ndarray
+        Prototype mu and decision interval of each road type [-].
+    used, lo, hi : ndarray
+        Base-vector positions of the module inputs and their allowed range.
+    mu_from_road : bool
+    bound_margin : float
+        Margin of the friction-circle bound (inf: no bound) [-].
+    low_speed : float
+        [m/s].
+    sigma_max : float
+        sigma of zero confidence [-].
+    """
+
+    name = "outputs"
+    reads = ("conditioned", "base", "friction", "road", "fz")
+    writes = {"report": (3, float), "status": (2, np.int64)}
+
+    def __init__(self, road_names, prototypes, road_lo, road_hi, used, lo, hi, *, mu_from_road,
+                 bound_margin, low_speed, sigma_max, checked: bool) -> None:
+        self.road_names = tuple(road_names)
+        self.prm = np.array([float(mu_from_road), bound_margin, low_speed, sigma_max])
+        self.tables = (np.asarray(road_lo, float), np.asarray(road_hi, float),
+                       np.asarray(prototypes, float), np.asarray(used, np.int64),
+                       np.asarray(lo, float), np.asarray(hi, float))
+        if checked:
+            self.reads = (*self.reads, "road_physics")
+        self._unchecked = np.full(1, -1, np.int64)
+
+    def _best(self, s):
+        return s["road_physics"] if "road_physics" in self.reads else None
+
+    def step(self, s) -> None:
+        """One sample."""
+        best = self._best(s)
+        outputs_kernel(
+            s["conditioned"], s["base"], s["friction"], s["road"], s["fz"],
+            self._unchecked if best is None else best, self.prm, *self.tables,
+            s["report"], s["status"],
+        )
+
+    def run(self, S) -> None:
+        """A recording."""
+        best = self._best(S)
+        if best is None:
+            best = np.full((len(S["base"]), 1), -1, np.int64)
+        outputs_run_kernel(
+            S["conditioned"], S["base"], S["friction"], S["road"], S["fz"], best, self.prm,
+            *self.tables, S["report"], S["status"],
+        )
+
+    def estimate(self, s) -> Estimate:
+        """The :class:`Estimate` of the sample in ``s``."""
+        mu, ltr, conf = s["report"].tolist()
+        flags, best = s["status"].tolist()
+        fr = s["friction"]
+        names = self.road_names
+        return Estimate(
+            s["conditioned"][O_T].item(),
+            mu,
+            fr[1].item(),
+            bool(fr[2] > 0.5),
+            names[int(s["road"][0])],
+            s["fx"].copy(),
+            s["fy"].copy(),
+            s["fz"].copy(),
+            ltr,
+            flags,
+            {"mu_confidence": conf, "road_physics": names[best]},
+        )
+
+    def frame(self, S, index) -> pd.DataFrame:
+        """The :data:`PREDICT_COLUMNS` frame of a recording."""
+        names = np.array(self.road_names, dtype=object)
+        flags = S["status"][:, 0]
+        fr = S["friction"]
+        cols = {
+            "t": S["conditioned"][:, O_T],
+            "mu": S["report"][:, 0],
+            "road_type": names[S["road"][:, 0].astype(np.int64)],
+        }
+        for d in ("fx", "fy", "fz"):
+            for k, c in enumerate(FORCE_COLUMNS[d]):
+                cols[c] = S[d][:, k]
+        cols["ltr"] = S["report"][:, 1]
+        cols["mu_sigma"] = fr[:, 1]
+        cols["mu_observable"] = fr[:, 2] > 0.5
+        cols["rollover"] = (flags & _ROLL) != 0
+        cols["valid"] = (flags & _BAD) == 0
+        cols["flags"] = flags
+        cols["mu_confidence"] = S["report"][:, 2]
+        cols["road_physics"] = names[S["status"][:, 1]]
+        out = pd.DataFrame(cols, index=index)
+        out["road_type"] = out["road_type"].astype(str)
+        out["road_physics"] = out["road_physics"].astype(str)
+        return out
+
+
+__all__ = ["PREDICT_COLUMNS", "OutputStage", "outputs_kernel"]

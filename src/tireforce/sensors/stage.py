@@ -1,0 +1,127 @@
+"""The input-guard stage: per-sample validation of the sensor channels, time-stamp repair.
+
+Wraps :func:`tireforce.sensors.guard.guard_kernel` (missing, non-finite, implausible and
+stale channels) in the stage protocol (:mod:`tireforce.stage`). Further per-sample
+detectors are called from :func:`input_guard_kernel`, OR-ing their bits into the flags
+and clearing ``ok`` of the channels they reject; the conditioning then bridges those.
+
+Fields: reads ``z`` (channel values, ``CHANNELS`` order, NaN = no measurement) and
+``t_in`` (the time stamp as given); writes ``ok`` (usable channels), ``t`` (the time
+stamp, a missing one replaced by the previous plus the nominal sample time), ``dt``
+(t minus the previous sample's t [s]) and ``flags`` (fault bits of
+:data:`tireforce.types.FLAG_BITS`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.sensors.guard import CHANNELS, N_CHANNELS, U_GPS, GuardSettings, guard_kernel
+from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_MISSING = FLAG_BITS["missing_input"]
+C = N_CHANNELS
+# float state: last value (C), run start (C), lo (C), hi (C), t_prev, stale_time, dt_nominal
+G_LAST, G_RUN, G_LO, G_HI = 0, C, 2 * C, 3 * C
+G_TPREV, G_STALE, G_DT = 4 * C, 4 * C + 1, 4 * C + 2
+N_GUARD_FLOAT = 4 * C + 3
+# bool state: present (C), check_stale (C)
+N_GUARD_BOOL = 2 * C
+
+
+@njit(cache=True)
+def input_guard_kernel(z, t, gf, gb, ok, t_out, dt_out, flags):
+    """One sample: validate ``z`` (fills ``ok``), repair ``t``, write the fault bits.
+
+    ``gf``/``gb`` are the packed float/bool state (offsets ``G_*``).
+    """
+    f = guard_kernel(
+        z,
+        gb[0:C],
+        t,
+        gf[G_LO : G_LO + C],
+        gf[G_HI : G_HI + C],
+        gb[C : 2 * C],
+        gf[G_STALE],
+        gf[G_LAST : G_LAST + C],
+        gf[G_RUN : G_RUN + C],
+        ok,
+    )
+    # further detector kernels of the input guard go here (f |= ..., ok[k] = False)
+    if not math.isfinite(t):
+        t = gf[G_TPREV] + gf[G_DT]
+        f |= _MISSING
+    t_out[0] = t
+    dt_out[0] = t - gf[G_TPREV]
+    gf[G_TPREV] = t
+    flags[0] = f
+
+
+@njit(cache=True)
+def input_guard_run_kernel(Z, T, gf, gb, OK, T_OUT, DT_OUT, FLAGS):
+    """:func:`input_guard_kernel` over every row."""
+    for i in range(Z.shape[0]):
+        input_guard_kernel(Z[i], T[i, 0], gf, gb, OK[i], T_OUT[i], DT_OUT[i], FLAGS[i])
+
+
+class InputGuardStage(Stage):
+    """The input guard as a stage.
+
+    Parameters
+    ----------
+    settings : GuardSettings, optional
+        Plausibility limits and stale timeout.
+    dt : float
+        Nominal sample time [s], used for a missing time stamp.
+    """
+
+    name = "guard"
+    reads = ("z", "t_in")
+    writes = {"ok": (C, np.bool_), "t": (1, float), "dt": (1, float), "flags": (1, np.int64)}
+
+    def __init__(self, settings: GuardSettings | None = None, dt: float = 0.01) -> None:
+        self.settings = settings or GuardSettings()
+        self.dt = float(dt)
+        self.present = np.zeros(C, dtype=np.bool_)
+        self.present[:U_GPS] = True
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream's history (last values, stale timers, previous time)."""
+        lo, hi, stale = self.settings.limits()
+        gf = np.zeros(N_GUARD_FLOAT)
+        gf[G_LAST : G_LAST + C] = np.nan
+        gf[G_LO : G_LO + C] = lo
+        gf[G_HI : G_HI + C] = hi
+        gf[G_STALE] = self.settings.stale_time
+        gf[G_DT] = self.dt
+        self.gf = gf
+        self.gb = np.zeros(N_GUARD_BOOL, dtype=np.bool_)
+        self.gb[C:] = stale
+        self.gb[:C] = self.present
+
+    def set_present(self, names) -> None:
+        """Mark the optional channels (``u``, ``torque_*``) the stream carries."""
+        names = set(names)
+        for i in range(U_GPS, C):
+            self.present[i] = CHANNELS[i] in names
+        self.gb[:C] = self.present
+
+    def step(self, s) -> None:
+        """One sample."""
+        input_guard_kernel(
+            s["z"], s["t_in"][0], self.gf, self.gb, s["ok"], s["t"], s["dt"], s["flags"]
+        )
+
+    def run(self, S) -> None:
+        """A recording."""
+        input_guard_run_kernel(
+            S["z"], S["t_in"], self.gf, self.gb, S["ok"], S["t"], S["dt"], S["flags"]
+        )
+
+
+__all__ = ["InputGuardStage", "input_guard_kernel", "input_guard_run_kernel"]

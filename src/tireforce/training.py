@@ -1,0 +1,437 @@
+"""Training of the estimator: a :class:`Trainer` returns a frozen :class:`FittedModel`.
+
+Training features come from the sensor columns through the same causal stages as
+estimation (guard, conditioning, kinematics, the friction gate); truth (``mu``, ``fx_*``,
+``fy_*``, ``fz_*``) gives the targets and, snapped to the nearest road prototype, the road
+of each sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tireforce.assembly import (
+    Layout,
+    force_bank,
+    friction_stage,
+    front_stages,
+    road_sets,
+    run_recording,
+)
+from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
+from tireforce.conditioning.conditioner import O_FLAGS
+from tireforce.contract import ESTIMATOR_INPUTS, FORCE_COLUMNS, WHEELS
+from tireforce.errors import DataContractError, TireforceError
+from tireforce.forces.features import B_ACCEL_G, B_ALPHA, B_AY, B_RDOT, B_U, BASE_NAMES
+from tireforce.forces.modules import Module
+from tireforce.forces.priors import make_prior
+from tireforce.forces.stage import DIRECTIONS
+from tireforce.friction.gate import SIGMA_EDGES, sigma_table
+from tireforce.friction.physics import axle_lateral_forces, linear_axle_stiffness
+from tireforce.learners import get_learner
+from tireforce.road.classifier import nearest_road
+from tireforce.road.stage import RoadStage
+from tireforce.sensors.guard import CHANNELS
+from tireforce.types import FLAG_BITS
+
+_WARMING = FLAG_BITS["warming_up"]
+TRUTH_COLUMNS = ("mu", *FORCE_COLUMNS["fx"], *FORCE_COLUMNS["fy"], *FORCE_COLUMNS["fz"])
+
+
+@dataclass(frozen=True)
+class FittedModel:
+    """Everything a trained estimator consists of (what a model directory stores).
+
+    Attributes
+    ----------
+    vehicle : VehicleParams
+    config : EstimatorConfig
+        The configuration it was trained with (road types included).
+    modules : dict of str -> Module
+        ``"mu"`` and ``"<road>/fx"``, ``"<road>/fy"``, ``"<road>/fz"``.
+    sets : tuple of dict
+        Module sets: name, road, mu_range, modules, n_samples.
+    training_ranges : dict of str -> [lo, hi]
+        Per module input, the range seen in training.
+    sigma_table : ndarray
+        Learned sigma of mu per |a|/g bin.
+    has_torque : bool
+        The Fx modules read hub torques.
+    metadata : dict
+        Training-data hash, sample counts per road, road fallbacks, front-axle stiffness.
+    history : dict
+        Per module, the learner's ``history_``.
+    """
+
+    vehicle: Any
+    config: EstimatorConfig
+    modules: Mapping[str, Module]
+    sets: tuple
+    training_ranges: Mapping[str, list]
+    sigma_table: np.ndarray
+    has_torque: bool
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    history: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def layout(self) -> Layout:
+        """Module inputs of the model."""
+        return Layout.of(self.config.feature_set, self.has_torque)
+
+    def replace(self, **changes) -> FittedModel:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+def check_stream(names, has_torque: bool) -> None:
+    """Refuse a stream that lacks a required channel (or the torques a model reads)."""
+    names = set(names)
+    missing = [c for c in ESTIMATOR_INPUTS[:10] if c not in names]
+    if missing:
+        raise DataContractError(f"input lacks required sensor column(s) {', '.join(missing)}")
+    if has_torque and not all(f"torque_{w}" in names for w in WHEELS):
+        raise DataContractError(
+            "the model was trained with hub torques (torque_fl..rr) in its Fx inputs; "
+            "the input lacks them (train with use_torque=False for such data)"
+        )
+
+
+def sensor_columns(df: pd.DataFrame):
+    """The contract sensor columns ``df`` carries."""
+    return df.columns[df.columns.isin(ESTIMATOR_INPUTS)]
+
+
+class Trainer:
+    """Trains the mu module, the confidence table and the per-road force modules.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    config : EstimatorConfig
+    """
+
+    def __init__(self, vehicle, config: EstimatorConfig) -> None:
+        self.vehicle = vehicle
+        self.config = config
+
+    # ------------------------------------------------------------------ helpers
+    def _make_learner(self, k: int, *, mu: bool = False):
+        cfg = self.config
+        cls = get_learner(cfg.learner)
+        params = dict(LEARNER_DEFAULTS.get(cfg.learner, {}))
+        params.update(cfg.learner_params)
+        if mu and cfg.mu_learner_params is not None:
+            params.update(cfg.mu_learner_params)
+        params.setdefault("seed", int(cfg.seed) + k)
+        return cls(**params)
+
+    def _front(self, df):
+        S = run_recording(front_stages(self.vehicle, self.config), df)
+        return S["conditioned"], S["base"]
+
+    def _mu_stream(self, friction, OUT, BASE, decide_road=False):
+        """Friction (and, optionally, the mu-decided road) over a recording."""
+        S = {"conditioned": OUT, "base": BASE, "mu_raw": np.zeros((len(BASE), 1)),
+             "friction": np.zeros((len(BASE), 4)), "road": np.zeros((len(BASE), 3))}
+        friction.reset()
+        friction.run(S)
+        if decide_road:
+            protos = np.array([m for _, m in self.config.road_types], float)
+            RoadStage(protos, self.config.road.to_array(), False).run(S)
+        return S
+
+    def _front_stiffness(self, prepared) -> float:
+        """Front-axle cornering stiffness learned in the linear region of the training data
+        (S18/S19 axle force against tan of the mean front slip angle) [N/rad]."""
+        fy, alpha, acc = [], [], []
+        for _OUT, BASE, _truth, keep in prepared:
+            ok = keep & (BASE[:, B_U] > self.config.saturation.speed_min)
+            fy.append(axle_lateral_forces(BASE[ok, B_AY], BASE[ok, B_RDOT], self.vehicle)[0])
+            alpha.append(BASE[ok, B_ALPHA : B_ALPHA + 2].mean(axis=1))
+            acc.append(BASE[ok, B_ACCEL_G])
+        try:
+            return linear_axle_stiffness(np.concatenate(fy), np.concatenate(alpha), np.concatenate(acc))
+        except ValueError:
+            return 2.0 * self.vehicle.cornering_stiffness_front
+
+    def _force_module(self, name, d, layout, k_seed, road):
+        cfg = self.config
+        return Module(
+            name,
+            layout.inputs[d],
+            FORCE_COLUMNS[d],
+            self._make_learner(k_seed),
+            cfg.learner,
+            road=road,
+            prior=make_prior(cfg.force_prior_kind, d, layout.inputs[d], self.vehicle),
+        )
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, datasets: Sequence[pd.DataFrame], progress: Callable | None = None) -> FittedModel:
+        """Train on contract datasets with truth, each one continuous recording.
+
+        Parameters
+        ----------
+        datasets : sequence of DataFrame
+        progress : callable, optional
+            ``progress(done, total)``.
+
+        Returns
+        -------
+        FittedModel
+        """
+        datasets = list(datasets)
+        if not datasets:
+            raise DataContractError("fit needs at least one dataset")
+        cfg = self.config
+        for k, df in enumerate(datasets):
+            check_stream(sensor_columns(df), False)
+            missing = [c for c in TRUTH_COLUMNS if c not in df.columns]
+            if missing:
+                raise DataContractError(f"training dataset {k} lacks truth column(s) {missing}")
+        all_torque = all(all(f"torque_{w}" in df.columns for w in WHEELS) for df in datasets)
+        torque = all_torque if cfg.use_torque is None else bool(cfg.use_torque)
+        if torque and not all_torque:
+            raise DataContractError("use_torque=True but not every dataset has torque_fl..rr")
+        layout = Layout.of(cfg.feature_set, torque)
+        idx = layout.indices
+        names = [n for n, _ in cfg.road_types]
+        protos = np.array([m for _, m in cfg.road_types], float)
+        n_sets = 1 if cfg.road_modules == "single" else len(names)
+        total = 2 + 3 * n_sets
+        done = 0
+
+        def tick():
+            nonlocal done
+            done += 1
+            if progress is not None:
+                progress(done, total)
+
+        prepared = []
+        for df in datasets:
+            OUT, BASE = self._front(df)
+            truth = {c: df[c].to_numpy(dtype=float) for c in TRUTH_COLUMNS}
+            keep = (OUT[:, O_FLAGS].astype(np.int64) & _WARMING) == 0
+            keep &= np.isfinite(truth["mu"])
+            prepared.append((OUT, BASE, truth, keep))
+        tick()
+        stiffness = self._front_stiffness(prepared)
+        stride = int(cfg.train_stride)
+        # --- mu module (all roads) ------------------------------------------------
+        X, Y = [], []
+        for _OUT, BASE, truth, keep in prepared:
+            rows = np.flatnonzero(keep & (BASE[:, B_ACCEL_G] >= cfg.mu_train_min_accel))[::stride]
+            X.append(BASE[rows][:, idx["mu"]])
+            Y.append(truth["mu"][rows, None])
+        X, Y = np.concatenate(X), np.concatenate(Y)
+        if len(X) < 20:
+            raise DataContractError("too few excited training samples for the mu module")
+        mu_mod = Module("mu", layout.inputs["mu"], ("mu",), self._make_learner(0, mu=True), cfg.learner)
+        mu_mod.fit(X, Y)
+        tick()
+        # --- mu stream, confidence table and road labels ------------------------------
+        friction = friction_stage(
+            self.vehicle, cfg, layout, mu_mod,
+            np.full(len(SIGMA_EDGES) - 1, cfg.friction.sigma_max),
+            {"front_axle_stiffness": stiffness},
+        )
+        paper_single = cfg.feature_set == "paper" and cfg.road_modules == "single"
+        streams = [self._mu_stream(friction, OUT, BASE, paper_single) for OUT, BASE, _, _ in prepared]
+        acc, err = [], []
+        for (_OUT, BASE, truth, keep), S in zip(prepared, streams, strict=True):
+            obs = keep & (S["friction"][:, 2] > 0.5)
+            acc.append(BASE[obs, B_ACCEL_G])
+            err.append(S["friction"][obs, 0] - truth["mu"][obs])
+        table = sigma_table(np.concatenate(acc), np.concatenate(err), sigma_max=cfg.friction.sigma_max)
+        # --- force modules --------------------------------------------------------
+        labels = [nearest_road(t["mu"], protos) for _, _, t, _ in prepared]
+        modules = {"mu": mu_mod}
+        sets, counts = [], {}
+        groups = [("all", None)] if cfg.road_modules == "single" else list(zip(names, range(len(names))))
+        k_seed = 1
+        for set_name, r in groups:
+            rows_l = []
+            for (_OUT, _BASE, _truth, keep), lab in zip(prepared, labels, strict=True):
+                rows = keep if r is None else keep & (lab == r)
+                rows_l.append(np.flatnonzero(rows)[::stride])
+            n_rows = int(sum(len(x) for x in rows_l))
+            counts[set_name] = n_rows
+            if n_rows < cfg.min_road_samples:
+                for _ in DIRECTIONS:
+                    tick()
+                continue
+            mu_true = np.concatenate([p[2]["mu"][rw] for p, rw in zip(prepared, rows_l, strict=True)])
+            mu_range = [float(mu_true.min()), float(mu_true.max())]
+            mu_hat = np.concatenate([S["friction"][rw, 0] for S, rw in zip(streams, rows_l, strict=True)])
+            if cfg.feature_set == "paper":
+                if r is None:  # single set: the classified road's prototype
+                    road_hat = np.concatenate(
+                        [S["road"][rw, 0].astype(int) for S, rw in zip(streams, rows_l, strict=True)]
+                    )
+                    mu_in = protos[road_hat]
+                else:
+                    mu_in = np.full(n_rows, protos[r])
+            else:
+                mu_in = np.clip(mu_hat, *mu_range)
+            set_modules = []
+            for d in DIRECTIONS:
+                Xd = np.concatenate([p[1][rw][:, idx[d]] for p, rw in zip(prepared, rows_l, strict=True)])
+                Xd = np.column_stack([Xd, mu_in])
+                Yd = np.concatenate(
+                    [
+                        np.column_stack([p[2][c][rw] for c in FORCE_COLUMNS[d]])
+                        for p, rw in zip(prepared, rows_l, strict=True)
+                    ]
+                )
+                ok = np.all(np.isfinite(Yd), axis=1)
+                mod = self._force_module(f"{set_name}/{d}", d, layout, k_seed, set_name)
+                k_seed += 1
+                mod.fit(Xd[ok], Yd[ok])
+                modules[mod.name] = mod
+                set_modules.append(mod.name)
+                tick()
+            sets.append(
+                {"name": set_name, "road": set_name, "mu_range": mu_range, "modules": set_modules,
+                 "n_samples": n_rows}
+            )
+        if not sets:
+            raise DataContractError(f"no road type has {cfg.min_road_samples} training samples: {counts}")
+        # --- training ranges, history, metadata ----------------------------------------
+        allB = np.concatenate([p[1][p[3]] for p in prepared])
+        ranges = {BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used}
+        metadata = {
+            "training_data_hash": dataset_hash(datasets),
+            "n_datasets": len(datasets),
+            "n_samples": int(sum(len(df) for df in datasets)),
+            "samples_per_road": counts,
+            "has_torque": torque,
+            "lateral_velocity": "EKF (rear-axle pseudo-measurement)",
+            "front_axle_stiffness": stiffness,
+            "road_fallback": road_sets(cfg, sets)[3],
+        }
+        return FittedModel(
+            self.vehicle, cfg, modules, tuple(sets), ranges, table, torque, metadata,
+            {name: jsonable(getattr(m.learner, "history_", {})) for name, m in modules.items()},
+        )
+
+    # ------------------------------------------------------------------ new road
+    def add_road(self, model: FittedModel, name: str, mu: float, datasets) -> FittedModel:
+        """A copy of ``model`` with one more road type, trained on its Fx, Fy, Fz only."""
+        cfg = model.config
+        if cfg.road_modules != "per-road":
+            raise TireforceError("add_road_type needs road_modules='per-road'")
+        if name in [n for n, _ in cfg.road_types]:
+            raise TireforceError(f"road type {name!r} exists already")
+        layout = model.layout
+        friction = friction_stage(self.vehicle, cfg, layout, model.modules["mu"], model.sigma_table, model.metadata)
+        rows_X = {d: [] for d in DIRECTIONS}
+        rows_Y = {d: [] for d in DIRECTIONS}
+        mu_true, prepared = [], []
+        for df in datasets:
+            check_stream(sensor_columns(df), model.has_torque)
+            OUT, BASE = self._front(df)
+            S = self._mu_stream(friction, OUT, BASE)
+            keep = (OUT[:, O_FLAGS].astype(np.int64) & _WARMING) == 0
+            prepared.append((BASE, S["friction"], keep, df))
+            if "mu" in df.columns:
+                mu_true.append(df["mu"].to_numpy(float)[keep])
+        if mu_true and np.isfinite(np.concatenate(mu_true)).any():
+            mt = np.concatenate(mu_true)
+            mu_range = [float(np.nanmin(mt)), float(np.nanmax(mt))]
+        else:
+            mu_range = [float(mu), float(mu)]
+        for BASE, FR, keep, df in prepared:
+            mu_in = (
+                np.full(int(keep.sum()), float(mu))
+                if cfg.feature_set == "paper"
+                else np.clip(FR[keep, 0], *mu_range)
+            )
+            for d in DIRECTIONS:
+                rows_X[d].append(np.column_stack([BASE[keep][:, layout.indices[d]], mu_in]))
+                rows_Y[d].append(df[list(FORCE_COLUMNS[d])].to_numpy(float)[keep])
+        k_seed = len(model.modules)
+        modules, history = dict(model.modules), dict(model.history)
+        names = []
+        for d in DIRECTIONS:
+            X, Y = np.concatenate(rows_X[d]), np.concatenate(rows_Y[d])
+            ok = np.all(np.isfinite(Y), axis=1)
+            mod = self._force_module(f"{name}/{d}", d, layout, k_seed, name)
+            k_seed += 1
+            mod.fit(X[ok], Y[ok])
+            modules[mod.name] = mod
+            history[mod.name] = jsonable(getattr(mod.learner, "history_", {}))
+            names.append(mod.name)
+        sets = (*model.sets, {"name": name, "road": name, "mu_range": mu_range, "modules": names,
+                              "n_samples": int(sum(len(x) for x in rows_X["fx"]))})
+        config = cfg.replace(road_types=(*cfg.road_types, (name, float(mu))))
+        metadata = {**model.metadata, "road_fallback": road_sets(config, sets)[3]}
+        return model.replace(config=config, modules=modules, sets=sets, history=history, metadata=metadata)
+
+
+def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> None:
+    """One online learning step of the modules from this sample's truth (a force-hub rig).
+
+    The mu module learns on excited samples; the force modules of the true road (the
+    classified one without mu truth) learn Fx, Fy, Fz, never another road's forces.
+    """
+    cfg = model.config
+    base = s["base"]
+    friction = next(st for st in stages if st.name == "friction")
+    bank = next(st for st in stages if st.name == "forces").bank
+    mu_t = truth.get("mu")
+    mu_t = float(mu_t) if mu_t is not None else math.nan
+    mu_mod = model.modules["mu"]
+    if math.isfinite(mu_t) and mu_mod.can_learn and base[B_ACCEL_G] >= cfg.mu_train_min_accel:
+        mu_mod.learn_one(base[friction.indices], np.array([mu_t]))
+    protos = np.array([m for _, m in cfg.road_types], float)
+    r = int(nearest_road(mu_t, protos)) if math.isfinite(mu_t) else int(s["road"][0])
+    k = bank.set_of[r]
+    if cfg.road_modules == "per-road" and model.sets[k]["road"] != cfg.road_types[r][0]:
+        return  # never teach one road's modules another road's forces
+    mu_in = bank.mu_input(r, float(s["friction"][0]))
+    for d, mod in zip(DIRECTIONS, bank.modules[k], strict=True):
+        try:
+            y = np.array([float(truth[c]) for c in FORCE_COLUMNS[d]])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if not np.all(np.isfinite(y)) or not mod.can_learn:
+            continue
+        x = np.empty(len(bank.indices[d]) + 1)
+        x[:-1] = base[bank.indices[d]]
+        x[-1] = mu_in
+        mod.learn_one(x, y)
+
+
+def jsonable(obj):
+    """Convert numpy scalars/arrays inside histories to plain JSON types."""
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def dataset_hash(datasets: Sequence[pd.DataFrame]) -> str:
+    """SHA-256 of the sensor and truth columns of the training datasets (in order)."""
+    h = hashlib.sha256()
+    for df in datasets:
+        for c in (*CHANNELS, "t", *TRUTH_COLUMNS):
+            if c in df.columns:
+                h.update(c.encode())
+                h.update(np.ascontiguousarray(df[c].to_numpy(dtype=float)).tobytes())
+    return h.hexdigest()
+
+
+__all__ = ["FittedModel", "Trainer", "check_stream", "dataset_hash", "learn_sample"]
