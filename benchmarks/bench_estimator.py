@@ -78,7 +78,6 @@ def run() -> list[dict]:
 
     from tireforce.conditioning import Conditioner
     from tireforce.contract import ESTIMATOR_INPUTS
-    from tireforce.pipeline import LEARNERS
 
     rows: list[dict] = []
     with threadpool_limits(1):
@@ -90,12 +89,7 @@ def run() -> list[dict]:
         est.predict(test.iloc[:500])  # warm the kernels
         _time_steps(est, records[:300])
         t_full = _time_steps(est, records)
-        cfg = est.config
-        est.config = cfg.replace(physics_check=False, road_decision="mu")
-        est._setup_roads()
-        t_nc = _time_steps(est, records)
-        est.config = cfg
-        est._setup_roads()
+        t_nc = _time_steps(est.with_settings(physics_check=False, road_decision="mu"), records)
         cond = Conditioner(est.vehicle)
         cond.reset()
         tc = []
@@ -154,12 +148,7 @@ def run() -> list[dict]:
         },
         {"name": "fit (3 runs x 20 s, 10 modules, fixed 10 rules)", "value": fit_s, "unit": "s"},
     ]
-    if "kmeans-rbf" not in LEARNERS:
-        try:
-            import tireforce.baselines  # noqa: F401  (registers kmeans-rbf)
-        except Exception:  # pragma: no cover - optional peer
-            pass
-    if "kmeans-rbf" in LEARNERS:
+    if True:  # the paper's K-means-RBF as the learner: a peer in the same process
         with threadpool_limits(1):
             est_k, fit_k = _bench_model(runs, learner="kmeans-rbf")
             est_k.predict(test.iloc[:500])

@@ -188,7 +188,9 @@ def model_stages(vehicle, config, model) -> list:
     lo, hi = layout.range_limits(model.training_ranges, config.range_margin)
     fr = config.friction
     stages = [
-        friction_stage(vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata),
+        friction_stage(
+            vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
+        ),
         RoadStage(protos, config.road.to_array(), config.road_decision == "physics"),
         ForceStage(bank),
     ]

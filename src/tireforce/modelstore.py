@@ -29,7 +29,12 @@ from typing import Any
 import numpy as np
 
 from tireforce import __version__
+from tireforce.config import EstimatorConfig
 from tireforce.errors import ModelFileError, OutputExistsError, TireforceError
+from tireforce.forces.modules import Module
+from tireforce.friction.gate import SIGMA_EDGES
+from tireforce.params import vehicle_from_mapping
+from tireforce.training import FittedModel
 
 FORMAT = "tireforce-model"
 FORMAT_VERSION = 1
@@ -104,7 +109,7 @@ def save_model(model, model_dir, *, force: bool = False) -> Path:
         "training_data_hash": model.metadata.get("training_data_hash"),
         "training_ranges": dict(model.training_ranges),
         "mu_sigma_table": {
-            "accel_g_edges": [float(x) for x in _edges()],
+            "accel_g_edges": [float(x) for x in SIGMA_EDGES],
             "sigma": [float(x) for x in model.sigma_table],
         },
         "metadata": dict(model.metadata),
@@ -113,12 +118,6 @@ def save_model(model, model_dir, *, force: bool = False) -> Path:
     (tmp / "history.json").write_text(json.dumps(dict(model.history), default=_default))
     tmp.replace(model_dir)
     return model_dir
-
-
-def _edges():
-    from tireforce.friction.gate import SIGMA_EDGES
-
-    return SIGMA_EDGES
 
 
 def _default(obj):
@@ -207,8 +206,6 @@ def read_manifest(model_dir) -> dict[str, Any]:
 
 
 def _load_module(model_dir: Path, name: str, info, path):
-    from tireforce.forces.modules import Module
-
     where = f"modules.{name}."
     rel = _get(info, "file", str, path, where)
     mpath = model_dir / rel
@@ -237,11 +234,6 @@ def _load_module(model_dir: Path, name: str, info, path):
 
 def load_model(model_dir):
     """Load and validate a model directory; returns a :class:`tireforce.training.FittedModel`."""
-    from tireforce.config import EstimatorConfig
-    from tireforce.friction.gate import SIGMA_EDGES
-    from tireforce.params import vehicle_from_mapping
-    from tireforce.training import FittedModel
-
     model_dir = Path(model_dir)
     path = model_dir / "manifest.json"
     manifest = read_manifest(model_dir)
@@ -273,7 +265,11 @@ def load_model(model_dir):
             raise _bad(path, where + "mu_range", "expected [lo, hi]")
         lo, hi = (_number(x, path, where + "mu_range") for x in mr)
         if len(s["modules"]) != 3 or any(m not in modules for m in s["modules"]):
-            raise _bad(path, where + "modules", f"must name three modules of the model: {s['modules']!r:.80}")
+            raise _bad(
+                path,
+                where + "modules",
+                f"must name three modules of the model: {s['modules']!r:.80}",
+            )
         sets.append({**s, "mu_range": [lo, hi]})
     if not sets:
         raise _bad(path, "sets", "the model has no force modules")
@@ -302,7 +298,9 @@ def load_model(model_dir):
             history = json.loads(hist.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError):
             history = {}  # the history is documentation, not needed to estimate
-    model = FittedModel(vehicle, config, modules, tuple(sets), ranges, sig, has_torque, metadata, history)
+    model = FittedModel(
+        vehicle, config, modules, tuple(sets), ranges, sig, has_torque, metadata, history
+    )
     layout = model.layout
     for name, mod in modules.items():
         direction = "mu" if name == "mu" else name.rsplit("/", 1)[-1]

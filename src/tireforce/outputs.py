@@ -52,7 +52,9 @@ PREDICT_COLUMNS: tuple[str, ...] = (
 
 
 @njit(cache=True)
-def outputs_kernel(cond, base, fr, road, fz, best, prm, road_lo, road_hi, protos, used, lo, hi, rep, status):
+def outputs_kernel(
+    cond, base, fr, road, fz, best, prm, road_lo, road_hi, protos, used, lo, hi, rep, status
+):
     """One sample's report [mu, ltr, confidence] and status [flags, checked road].
 
     ``prm`` = [mu_from_road, bound_margin, low_speed, sigma_max].
@@ -85,12 +87,27 @@ def outputs_kernel(cond, base, fr, road, fz, best, prm, road_lo, road_hi, protos
 
 
 @njit(cache=True)
-def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, road_lo, road_hi, protos, used, lo, hi, REP, STATUS):
+def outputs_run_kernel(
+    COND, BASE, FR, ROAD, FZ, BEST, prm, road_lo, road_hi, protos, used, lo, hi, REP, STATUS
+):
     """:func:`outputs_kernel` over every row."""
     for i in range(COND.shape[0]):
         outputs_kernel(
-            COND[i], BASE[i], FR[i], ROAD[i], FZ[i], BEST[i], prm, road_lo, road_hi, protos,
-            used, lo, hi, REP[i], STATUS[i],
+            COND[i],
+            BASE[i],
+            FR[i],
+            ROAD[i],
+            FZ[i],
+            BEST[i],
+            prm,
+            road_lo,
+            road_hi,
+            protos,
+            used,
+            lo,
+            hi,
+            REP[i],
+            STATUS[i],
         )
 
 
@@ -117,13 +134,32 @@ class OutputStage(Stage):
     reads = ("conditioned", "base", "friction", "road", "fz")
     writes = {"report": (3, float), "status": (2, np.int64)}
 
-    def __init__(self, road_names, prototypes, road_lo, road_hi, used, lo, hi, *, mu_from_road,
-                 bound_margin, low_speed, sigma_max, checked: bool) -> None:
+    def __init__(
+        self,
+        road_names,
+        prototypes,
+        road_lo,
+        road_hi,
+        used,
+        lo,
+        hi,
+        *,
+        mu_from_road,
+        bound_margin,
+        low_speed,
+        sigma_max,
+        checked: bool,
+    ) -> None:
         self.road_names = tuple(road_names)
         self.prm = np.array([float(mu_from_road), bound_margin, low_speed, sigma_max])
-        self.tables = (np.asarray(road_lo, float), np.asarray(road_hi, float),
-                       np.asarray(prototypes, float), np.asarray(used, np.int64),
-                       np.asarray(lo, float), np.asarray(hi, float))
+        self.tables = (
+            np.asarray(road_lo, float),
+            np.asarray(road_hi, float),
+            np.asarray(prototypes, float),
+            np.asarray(used, np.int64),
+            np.asarray(lo, float),
+            np.asarray(hi, float),
+        )
         if checked:
             self.reads = (*self.reads, "road_physics")
         self._unchecked = np.full(1, -1, np.int64)
@@ -135,9 +171,16 @@ class OutputStage(Stage):
         """One sample."""
         best = self._best(s)
         outputs_kernel(
-            s["conditioned"], s["base"], s["friction"], s["road"], s["fz"],
-            self._unchecked if best is None else best, self.prm, *self.tables,
-            s["report"], s["status"],
+            s["conditioned"],
+            s["base"],
+            s["friction"],
+            s["road"],
+            s["fz"],
+            self._unchecked if best is None else best,
+            self.prm,
+            *self.tables,
+            s["report"],
+            s["status"],
         )
 
     def run(self, S) -> None:
@@ -146,8 +189,16 @@ class OutputStage(Stage):
         if best is None:
             best = np.full((len(S["base"]), 1), -1, np.int64)
         outputs_run_kernel(
-            S["conditioned"], S["base"], S["friction"], S["road"], S["fz"], best, self.prm,
-            *self.tables, S["report"], S["status"],
+            S["conditioned"],
+            S["base"],
+            S["friction"],
+            S["road"],
+            S["fz"],
+            best,
+            self.prm,
+            *self.tables,
+            S["report"],
+            S["status"],
         )
 
     def estimate(self, s) -> Estimate:

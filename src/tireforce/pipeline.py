@@ -26,6 +26,7 @@ from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.errors import DataContractError, TireforceError
 from tireforce.forces.features import BASE_NAMES
 from tireforce.learners import LEARNERS, get_learner
+from tireforce.modelstore import load_model, save_model
 from tireforce.outputs import PREDICT_COLUMNS
 from tireforce.params import VehicleParams, load_vehicle, vehicle_from_mapping
 from tireforce.sensors.guard import sample_to_array
@@ -74,7 +75,9 @@ class OnlineEstimator:
     def with_settings(self, **changes) -> OnlineEstimator:
         """The same fitted model with estimation settings changed (e.g. ``road_decision``)."""
         self._check_fitted()
-        return OnlineEstimator.from_model(self.model_.replace(config=self.model_.config.replace(**changes)))
+        return OnlineEstimator.from_model(
+            self.model_.replace(config=self.model_.config.replace(**changes))
+        )
 
     def _use(self, model: FittedModel) -> None:
         self.model_ = model
@@ -243,15 +246,11 @@ class OnlineEstimator:
     # ------------------------------------------------------------------ persistence
     def save(self, model_dir, force: bool = False):
         """Write the model directory (JSON manifest + one JSON file per module; no pickle)."""
-        from tireforce.modelstore import save_model
-
         return save_model(self._model(), model_dir, force=force)
 
     @classmethod
     def load(cls, model_dir) -> OnlineEstimator:
         """Load a model directory written by :meth:`save`."""
-        from tireforce.modelstore import load_model
-
         return cls.from_model(load_model(model_dir))
 
     def __repr__(self) -> str:

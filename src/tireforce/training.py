@@ -20,14 +20,13 @@ import pandas as pd
 
 from tireforce.assembly import (
     Layout,
-    force_bank,
     friction_stage,
     front_stages,
     road_sets,
     run_recording,
 )
-from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.conditioning.conditioner import O_FLAGS
+from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.contract import ESTIMATOR_INPUTS, FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, TireforceError
 from tireforce.forces.features import B_ACCEL_G, B_ALPHA, B_AY, B_RDOT, B_U, BASE_NAMES
@@ -139,8 +138,13 @@ class Trainer:
 
     def _mu_stream(self, friction, OUT, BASE, decide_road=False):
         """Friction (and, optionally, the mu-decided road) over a recording."""
-        S = {"conditioned": OUT, "base": BASE, "mu_raw": np.zeros((len(BASE), 1)),
-             "friction": np.zeros((len(BASE), 4)), "road": np.zeros((len(BASE), 3))}
+        S = {
+            "conditioned": OUT,
+            "base": BASE,
+            "mu_raw": np.zeros((len(BASE), 1)),
+            "friction": np.zeros((len(BASE), 4)),
+            "road": np.zeros((len(BASE), 3)),
+        }
         friction.reset()
         friction.run(S)
         if decide_road:
@@ -158,7 +162,9 @@ class Trainer:
             alpha.append(BASE[ok, B_ALPHA : B_ALPHA + 2].mean(axis=1))
             acc.append(BASE[ok, B_ACCEL_G])
         try:
-            return linear_axle_stiffness(np.concatenate(fy), np.concatenate(alpha), np.concatenate(acc))
+            return linear_axle_stiffness(
+                np.concatenate(fy), np.concatenate(alpha), np.concatenate(acc)
+            )
         except ValueError:
             return 2.0 * self.vehicle.cornering_stiffness_front
 
@@ -175,7 +181,9 @@ class Trainer:
         )
 
     # ------------------------------------------------------------------ fit
-    def fit(self, datasets: Sequence[pd.DataFrame], progress: Callable | None = None) -> FittedModel:
+    def fit(
+        self, datasets: Sequence[pd.DataFrame], progress: Callable | None = None
+    ) -> FittedModel:
         """Train on contract datasets with truth, each one continuous recording.
 
         Parameters
@@ -234,28 +242,39 @@ class Trainer:
         X, Y = np.concatenate(X), np.concatenate(Y)
         if len(X) < 20:
             raise DataContractError("too few excited training samples for the mu module")
-        mu_mod = Module("mu", layout.inputs["mu"], ("mu",), self._make_learner(0, mu=True), cfg.learner)
+        mu_mod = Module(
+            "mu", layout.inputs["mu"], ("mu",), self._make_learner(0, mu=True), cfg.learner
+        )
         mu_mod.fit(X, Y)
         tick()
         # --- mu stream, confidence table and road labels ------------------------------
         friction = friction_stage(
-            self.vehicle, cfg, layout, mu_mod,
+            self.vehicle,
+            cfg,
+            layout,
+            mu_mod,
             np.full(len(SIGMA_EDGES) - 1, cfg.friction.sigma_max),
             {"front_axle_stiffness": stiffness},
         )
         paper_single = cfg.feature_set == "paper" and cfg.road_modules == "single"
-        streams = [self._mu_stream(friction, OUT, BASE, paper_single) for OUT, BASE, _, _ in prepared]
+        streams = [
+            self._mu_stream(friction, OUT, BASE, paper_single) for OUT, BASE, _, _ in prepared
+        ]
         acc, err = [], []
         for (_OUT, BASE, truth, keep), S in zip(prepared, streams, strict=True):
             obs = keep & (S["friction"][:, 2] > 0.5)
             acc.append(BASE[obs, B_ACCEL_G])
             err.append(S["friction"][obs, 0] - truth["mu"][obs])
-        table = sigma_table(np.concatenate(acc), np.concatenate(err), sigma_max=cfg.friction.sigma_max)
+        table = sigma_table(
+            np.concatenate(acc), np.concatenate(err), sigma_max=cfg.friction.sigma_max
+        )
         # --- force modules --------------------------------------------------------
         labels = [nearest_road(t["mu"], protos) for _, _, t, _ in prepared]
         modules = {"mu": mu_mod}
         sets, counts = [], {}
-        groups = [("all", None)] if cfg.road_modules == "single" else list(zip(names, range(len(names))))
+        groups = (
+            [("all", None)] if cfg.road_modules == "single" else [(n, r) for r, n in enumerate(names)]
+        )
         k_seed = 1
         for set_name, r in groups:
             rows_l = []
@@ -268,13 +287,20 @@ class Trainer:
                 for _ in DIRECTIONS:
                     tick()
                 continue
-            mu_true = np.concatenate([p[2]["mu"][rw] for p, rw in zip(prepared, rows_l, strict=True)])
+            mu_true = np.concatenate(
+                [p[2]["mu"][rw] for p, rw in zip(prepared, rows_l, strict=True)]
+            )
             mu_range = [float(mu_true.min()), float(mu_true.max())]
-            mu_hat = np.concatenate([S["friction"][rw, 0] for S, rw in zip(streams, rows_l, strict=True)])
+            mu_hat = np.concatenate(
+                [S["friction"][rw, 0] for S, rw in zip(streams, rows_l, strict=True)]
+            )
             if cfg.feature_set == "paper":
                 if r is None:  # single set: the classified road's prototype
                     road_hat = np.concatenate(
-                        [S["road"][rw, 0].astype(int) for S, rw in zip(streams, rows_l, strict=True)]
+                        [
+                            S["road"][rw, 0].astype(int)
+                            for S, rw in zip(streams, rows_l, strict=True)
+                        ]
                     )
                     mu_in = protos[road_hat]
                 else:
@@ -283,7 +309,9 @@ class Trainer:
                 mu_in = np.clip(mu_hat, *mu_range)
             set_modules = []
             for d in DIRECTIONS:
-                Xd = np.concatenate([p[1][rw][:, idx[d]] for p, rw in zip(prepared, rows_l, strict=True)])
+                Xd = np.concatenate(
+                    [p[1][rw][:, idx[d]] for p, rw in zip(prepared, rows_l, strict=True)]
+                )
                 Xd = np.column_stack([Xd, mu_in])
                 Yd = np.concatenate(
                     [
@@ -299,14 +327,23 @@ class Trainer:
                 set_modules.append(mod.name)
                 tick()
             sets.append(
-                {"name": set_name, "road": set_name, "mu_range": mu_range, "modules": set_modules,
-                 "n_samples": n_rows}
+                {
+                    "name": set_name,
+                    "road": set_name,
+                    "mu_range": mu_range,
+                    "modules": set_modules,
+                    "n_samples": n_rows,
+                }
             )
         if not sets:
-            raise DataContractError(f"no road type has {cfg.min_road_samples} training samples: {counts}")
+            raise DataContractError(
+                f"no road type has {cfg.min_road_samples} training samples: {counts}"
+            )
         # --- training ranges, history, metadata ----------------------------------------
         allB = np.concatenate([p[1][p[3]] for p in prepared])
-        ranges = {BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used}
+        ranges = {
+            BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used
+        }
         metadata = {
             "training_data_hash": dataset_hash(datasets),
             "n_datasets": len(datasets),
@@ -318,7 +355,14 @@ class Trainer:
             "road_fallback": road_sets(cfg, sets)[3],
         }
         return FittedModel(
-            self.vehicle, cfg, modules, tuple(sets), ranges, table, torque, metadata,
+            self.vehicle,
+            cfg,
+            modules,
+            tuple(sets),
+            ranges,
+            table,
+            torque,
+            metadata,
             {name: jsonable(getattr(m.learner, "history_", {})) for name, m in modules.items()},
         )
 
@@ -331,7 +375,9 @@ class Trainer:
         if name in [n for n, _ in cfg.road_types]:
             raise TireforceError(f"road type {name!r} exists already")
         layout = model.layout
-        friction = friction_stage(self.vehicle, cfg, layout, model.modules["mu"], model.sigma_table, model.metadata)
+        friction = friction_stage(
+            self.vehicle, cfg, layout, model.modules["mu"], model.sigma_table, model.metadata
+        )
         rows_X = {d: [] for d in DIRECTIONS}
         rows_Y = {d: [] for d in DIRECTIONS}
         mu_true, prepared = [], []
@@ -369,11 +415,21 @@ class Trainer:
             modules[mod.name] = mod
             history[mod.name] = jsonable(getattr(mod.learner, "history_", {}))
             names.append(mod.name)
-        sets = (*model.sets, {"name": name, "road": name, "mu_range": mu_range, "modules": names,
-                              "n_samples": int(sum(len(x) for x in rows_X["fx"]))})
+        sets = (
+            *model.sets,
+            {
+                "name": name,
+                "road": name,
+                "mu_range": mu_range,
+                "modules": names,
+                "n_samples": int(sum(len(x) for x in rows_X["fx"])),
+            },
+        )
         config = cfg.replace(road_types=(*cfg.road_types, (name, float(mu))))
         metadata = {**model.metadata, "road_fallback": road_sets(config, sets)[3]}
-        return model.replace(config=config, modules=modules, sets=sets, history=history, metadata=metadata)
+        return model.replace(
+            config=config, modules=modules, sets=sets, history=history, metadata=metadata
+        )
 
 
 def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> None:

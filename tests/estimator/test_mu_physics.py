@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from tireforce.assembly import front_stages, run_recording
 from tireforce.forces.features import B_ACCEL_G
 from tireforce.friction import (
     FrictionSettings,
@@ -26,7 +27,6 @@ from tireforce.friction.gate import SIGMA_EDGES
 from tireforce.friction.physics import N_SATURATION_STATE
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics import dugoff_forces
-from tireforce.assembly import front_stages, run_recording
 from tireforce.pipeline import EstimatorConfig, OnlineEstimator
 
 NUMERIC = ["mu", "mu_sigma", "fx_fl", "fy_fr", "fz_rl", "ltr", "flags", "mu_confidence"]
@@ -211,6 +211,4 @@ def test_config_and_model_keep_the_saturation_settings(trained, tmp_path):
     est.save(tmp_path / "m")
     loaded = OnlineEstimator.load(tmp_path / "m")
     assert loaded.metadata_["front_axle_stiffness"] == est.metadata_["front_axle_stiffness"]
-    np.testing.assert_array_equal(
-        loaded.stages_[3].saturation, est.stages_[3].saturation
-    )
+    np.testing.assert_array_equal(loaded.stages_[3].saturation, est.stages_[3].saturation)

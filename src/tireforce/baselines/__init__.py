@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from tireforce.baselines.kmeans_rbf import KMeansRBFRegressor, moody_darken_widths
 
-
 _PHYSICS = ("PhysObs", "DugoffObserver", "PurePhysics", "PHYSICS_BASELINES")
 
 

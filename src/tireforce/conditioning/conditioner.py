@@ -248,7 +248,14 @@ class ConditioningStage(Stage):
     def run(self, S) -> None:
         """A recording."""
         filter_run_kernel(
-            S["z"], S["ok"], S["t"], S["dt"], S["flags"], self.has_u, self.fs, self.ma_buf,
+            S["z"],
+            S["ok"],
+            S["t"],
+            S["dt"],
+            S["flags"],
+            self.has_u,
+            self.fs,
+            self.ma_buf,
             S["conditioned"],
         )
 

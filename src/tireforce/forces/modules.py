@@ -105,7 +105,9 @@ class Module:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], learners: Mapping[str, type] | None = None) -> Module:
+    def from_dict(
+        cls, data: Mapping[str, Any], learners: Mapping[str, type] | None = None
+    ) -> Module:
         """Restore a module; ``learners`` maps learner names to classes (default: the
         registry of :mod:`tireforce.learners`)."""
         try:

@@ -65,7 +65,11 @@ class ForceBank:
     def mu_input(self, r: int, mu_hat):
         """Friction input of road r's modules (scalar or array)."""
         if self.fixed_mu is not None:
-            return self._fixed[r] if np.ndim(mu_hat) == 0 else np.full(np.shape(mu_hat), self._fixed[r])
+            return (
+                self._fixed[r]
+                if np.ndim(mu_hat) == 0
+                else np.full(np.shape(mu_hat), self._fixed[r])
+            )
         if np.ndim(mu_hat) == 0:
             return min(max(mu_hat, self._lo[r]), self._hi[r])
         return np.clip(mu_hat, self._lo[r], self._hi[r])
@@ -144,5 +148,6 @@ class ForceStage(Stage):
             wf = w[fading, None]
             for d in DIRECTIONS:
                 S[d][fading] = wf * S[d][fading] + (1.0 - wf) * previous[d][fading]
+
 
 __all__ = ["DIRECTIONS", "ForceBank", "ForceStage"]

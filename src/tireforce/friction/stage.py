@@ -99,13 +99,17 @@ class FrictionStage(Stage):
         base = s["base"]
         mu_raw = s["mu_raw"]
         mu_raw[0] = self._predict_one(base[self.indices])[0]
-        friction_stage_kernel(mu_raw[0], base, s["conditioned"], *self._kernel_args(), s["friction"])
+        friction_stage_kernel(
+            mu_raw[0], base, s["conditioned"], *self._kernel_args(), s["friction"]
+        )
 
     def run(self, S) -> None:
         """A recording."""
         BASE = S["base"]
         S["mu_raw"][:, 0] = self.module.predict(BASE[:, self.indices])[:, 0]
-        friction_run_kernel(S["mu_raw"], BASE, S["conditioned"], *self._kernel_args(), S["friction"])
+        friction_run_kernel(
+            S["mu_raw"], BASE, S["conditioned"], *self._kernel_args(), S["friction"]
+        )
 
 
 __all__ = ["FrictionStage", "friction_stage_kernel", "friction_run_kernel"]

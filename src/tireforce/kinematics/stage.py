@@ -8,7 +8,6 @@ every module reads its inputs from). Stateless.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from tireforce.conditioning.conditioner import (
@@ -30,7 +29,9 @@ from tireforce.stage import Stage
 @njit(cache=True)
 def kinematics_kernel(o, geo, slips, base):
     """Slips (S21-S23) and the base feature vector of one conditioned row ``o``."""
-    slips_kernel(o[O_U], o[O_V], o[O_R], o[O_STEER : O_STEER + 4], o[O_OMEGA : O_OMEGA + 4], geo, slips)
+    slips_kernel(
+        o[O_U], o[O_V], o[O_R], o[O_STEER : O_STEER + 4], o[O_OMEGA : O_OMEGA + 4], geo, slips
+    )
     fill_base(
         o[O_STEER],
         o[O_STEER + 1],

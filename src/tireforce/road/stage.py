@@ -44,8 +44,15 @@ def road_run_kernel(FRICTION, COND, BEST, physics, protos, prm, st, OUT):
     for i in range(FRICTION.shape[0]):
         best_prev = BEST[i - 1, 0] if i > 0 else -1
         road_stage_kernel(
-            FRICTION[i, 0], FRICTION[i, 2] > 0.5, COND[i, O_T], best_prev, physics, protos, prm,
-            st, OUT[i],
+            FRICTION[i, 0],
+            FRICTION[i, 2] > 0.5,
+            COND[i, O_T],
+            best_prev,
+            physics,
+            protos,
+            prm,
+            st,
+            OUT[i],
         )
 
 
@@ -82,16 +89,29 @@ class RoadStage(Stage):
         fr = s["friction"]
         best = int(s["road_physics"][0]) if self.physics_decides else -1
         road_stage_kernel(
-            fr[0], fr[2] > 0.5, s["conditioned"][O_T], best, self.physics_decides,
-            self.prototypes, self.settings, self.st, s["road"],
+            fr[0],
+            fr[2] > 0.5,
+            s["conditioned"][O_T],
+            best,
+            self.physics_decides,
+            self.prototypes,
+            self.settings,
+            self.st,
+            s["road"],
         )
 
     def run(self, S) -> None:
         """A recording (after the check's run when the physics decides)."""
         best = S["road_physics"] if self.physics_decides else np.full((len(S["road"]), 1), -1)
         road_run_kernel(
-            S["friction"], S["conditioned"], best, self.physics_decides, self.prototypes,
-            self.settings, self.st, S["road"],
+            S["friction"],
+            S["conditioned"],
+            best,
+            self.physics_decides,
+            self.prototypes,
+            self.settings,
+            self.st,
+            S["road"],
         )
 
 
@@ -105,8 +125,19 @@ def check_kernel(FX, FY, cond, wx, wy, mass, yaw_inertia, a, cost, st, work):
     steer = cond[O_STEER : O_STEER + 4]
     for r in range(FX.shape[0]):
         c = planar_cost_kernel(
-            FX[r], FY[r], steer, cond[O_AX], cond[O_AY], cond[O_RDOT], wx, wy, mass, yaw_inertia,
-            ACCEL_SCALE, YAW_ACCEL_SCALE, work,
+            FX[r],
+            FY[r],
+            steer,
+            cond[O_AX],
+            cond[O_AY],
+            cond[O_RDOT],
+            wx,
+            wy,
+            mass,
+            yaw_inertia,
+            ACCEL_SCALE,
+            YAW_ACCEL_SCALE,
+            work,
         )
         if st[0] > 0.0:
             cost[r] += a * (c - cost[r])
@@ -123,7 +154,9 @@ def check_run_kernel(FX, FY, COND, rows, wx, wy, mass, yaw_inertia, a, cost, st,
     j = 0
     for i in range(BEST.shape[0]):
         if j < rows.shape[0] and rows[j] == i:
-            best = check_kernel(FX[:, j], FY[:, j], COND[i], wx, wy, mass, yaw_inertia, a, cost, st, work)
+            best = check_kernel(
+                FX[:, j], FY[:, j], COND[i], wx, wy, mass, yaw_inertia, a, cost, st, work
+            )
             j += 1
         BEST[i, 0] = best
 
