@@ -136,12 +136,21 @@ class EstimatorConfig:
         object.__setattr__(self, "learner_params", dict(self.learner_params))
         if self.mu_learner_params is not None:
             object.__setattr__(self, "mu_learner_params", dict(self.mu_learner_params))
-        if isinstance(self.friction, Mapping):
-            object.__setattr__(self, "friction", FrictionSettings(**self.friction))
-        if isinstance(self.saturation, Mapping):
-            object.__setattr__(self, "saturation", SaturationSettings(**self.saturation))
-        if isinstance(self.road, Mapping):
-            object.__setattr__(self, "road", RoadSettings(**self.road))
+        for name, kind in (
+            ("friction", FrictionSettings),
+            ("saturation", SaturationSettings),
+            ("road", RoadSettings),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                value = kind(**value)
+                object.__setattr__(self, name, value)
+            if not isinstance(value, kind):
+                raise TypeError(f"{name} must be a {kind.__name__} or a mapping")
+            for f in dataclasses.fields(value):
+                v = getattr(value, f.name)
+                if not isinstance(v, bool | int | float):
+                    raise TypeError(f"{name}.{f.name} must be a number, got {v!r:.40}")
         if self.road_decision not in ("mu", "physics"):
             raise ValueError("road_decision must be 'mu' or 'physics'")
         if self.mu_output not in ("road", "network"):

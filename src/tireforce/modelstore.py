@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba.core.errors import NumbaError
 
 from tireforce import __version__
 from tireforce.config import EstimatorConfig
@@ -264,7 +265,8 @@ def load_model(model_dir):
         if len(mr) != 2:
             raise _bad(path, where + "mu_range", "expected [lo, hi]")
         lo, hi = (_number(x, path, where + "mu_range") for x in mr)
-        if len(s["modules"]) != 3 or any(m not in modules for m in s["modules"]):
+        mods = _names(s["modules"], path, where + "modules")
+        if len(mods) != 3 or any(m not in modules for m in mods):
             raise _bad(
                 path,
                 where + "modules",
@@ -311,4 +313,32 @@ def load_model(model_dir):
                 f"modules.{name}",
                 f"inputs {list(mod.inputs)!r:.80} do not match the feature set {config.feature_set!r}",
             )
+    _try_estimate(model, path)
     return model
+
+
+def _try_estimate(model, path) -> None:
+    """Build the stages and estimate one made-up sample: settings that parse but cannot
+    be used (a string where a number belongs) are refused here, not mid-stream."""
+    from tireforce.assembly import estimator_stages, set_present
+    from tireforce.conditioning.conditioner import INPUT_FIELDS
+    from tireforce.stage import allocate
+
+    try:
+        stages = estimator_stages(model.vehicle, model.config, model)
+        set_present(stages, ())
+        s = allocate(stages, None, INPUT_FIELDS)
+        s["z"][:] = 1.0
+        for st in stages:
+            st.step(s)
+    except (
+        TypeError,
+        ValueError,
+        KeyError,
+        IndexError,
+        AttributeError,
+        ZeroDivisionError,
+        NumbaError,
+    ) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise _bad(path, "config", f"{type(exc).__name__}: {first[:120]}") from None

@@ -273,7 +273,9 @@ class Trainer:
         modules = {"mu": mu_mod}
         sets, counts = [], {}
         groups = (
-            [("all", None)] if cfg.road_modules == "single" else [(n, r) for r, n in enumerate(names)]
+            [("all", None)]
+            if cfg.road_modules == "single"
+            else [(n, r) for r, n in enumerate(names)]
         )
         k_seed = 1
         for set_name, r in groups:
