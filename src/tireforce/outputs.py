@@ -131,7 +131,7 @@ class OutputStage(Stage):
     """
 
     name = "outputs"
-    reads = ("conditioned", "base", "friction", "road", "fz")
+    reads = ("conditioned", "base", "friction", "road", "fx", "fy", "fz")
     writes = {"report": (3, float), "status": (2, np.int64)}
 
     def __init__(

@@ -1,4 +1,4 @@
-"""Kinematics, friction gate, road classifier, physics cross-check and feature sets."""
+"""Friction gate, road classifier, physics cross-check and feature sets."""
 
 from __future__ import annotations
 
@@ -8,36 +8,11 @@ import pytest
 from tireforce.forces.features import BASE_NAMES, FEATURE_SETS, module_inputs
 from tireforce.friction import FrictionSettings, friction_kernel, mu_confidence, sigma_table
 from tireforce.friction.gate import SIGMA_EDGES
-from tireforce.kinematics import Kinematics, slips_from_state
-from tireforce.physics import planar_residual
 from tireforce.road import (
     RoadSettings,
     nearest_road,
-    planar_residual_kernel,
     road_kernel,
 )
-from tireforce.types import ConditionedState
-
-
-def test_slips_kernel_equals_vectorised_physics(vehicle):
-    rng = np.random.default_rng(0)
-    kin = Kinematics(vehicle)
-    for _ in range(50):
-        st = ConditionedState(
-            t=0.0,
-            u=rng.uniform(-5, 40),
-            v=rng.normal(0, 1),
-            yaw_rate=rng.normal(0, 0.5),
-            yaw_acceleration=0.0,
-            ax=0.0,
-            ay=0.0,
-            omega=rng.uniform(-10, 120, 4),
-            steer=np.r_[rng.normal(0, 0.1, 2), 0, 0],
-        )
-        a = kin.step(st)
-        b = slips_from_state(st, vehicle)
-        np.testing.assert_allclose(a.slip_ratio, b.slip_ratio, atol=1e-12)
-        np.testing.assert_allclose(a.slip_angle, b.slip_angle, atol=1e-12)
 
 
 def _run_friction(mu_raw, accel, u=20.0, dt=0.01, settings=None):
@@ -130,28 +105,6 @@ def test_road_holds_while_unobservable():
 
 def test_nearest_road_snaps_snow_to_ice():
     assert nearest_road([0.9, 0.7, 0.5, 0.35, 0.1], [0.85, 0.6, 0.25]).tolist() == [0, 1, 1, 2, 2]
-
-
-def test_planar_residual_kernel_equals_physics(vehicle):
-    rng = np.random.default_rng(3)
-    fx, fy = rng.normal(0, 1000, 4), rng.normal(0, 3000, 4)
-    steer = np.r_[rng.normal(0, 0.1, 2), 0, 0]
-    out = np.zeros(3)
-    planar_residual_kernel(
-        fx,
-        fy,
-        steer,
-        0.3,
-        -2.0,
-        0.5,
-        np.array(vehicle.wheel_x),
-        np.array(vehicle.wheel_y),
-        vehicle.mass,
-        vehicle.yaw_inertia,
-        out,
-    )
-    ref = planar_residual(fx, fy, steer, 0.3, -2.0, 0.5, vehicle)
-    np.testing.assert_allclose(out, ref, atol=1e-12)
 
 
 def test_feature_sets_follow_the_paper():

@@ -50,7 +50,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from tireforce.sensors.guard import AX, AY, DELTA_FL, DELTA_FR, OMEGA, U_GPS, YAW_RATE
+from tireforce.physics.kinematics import wheel_centre_velocity_one
+from tireforce.sensors.guard import AX, AY, OMEGA, U_GPS, YAW_RATE
 
 N_STATES = 7
 U, V, R, RDOT, A_X, A_Y, B_X = range(N_STATES)
@@ -212,9 +213,7 @@ def predict(x, P, dt, prm, work2):
 @njit(cache=True)
 def wheel_speed_model(x, steer, geo, i):
     """Predicted wheel-centre speed along wheel i's heading, S21 [m/s]."""
-    vxb = x[U] - x[R] * geo[4 + i]
-    vyb = x[V] + x[R] * geo[i]
-    return vxb * math.cos(steer[i]) + vyb * math.sin(steer[i])
+    return wheel_centre_velocity_one(x[U], x[V], x[R], steer[i], geo[i], geo[4 + i])[0]
 
 
 @njit(cache=True)
@@ -332,8 +331,3 @@ def update(x, P, z, ok, steer, prm, geo, H, work, slip):
     for i in range(n):
         if P[i, i] < 1e-12:
             P[i, i] = 1e-12
-
-
-def steer_from_sample(z) -> np.ndarray:
-    """Steer-angle array (fl, fr, rl, rr) of a sample array (rear 0)."""
-    return np.array([z[DELTA_FL], z[DELTA_FR], 0.0, 0.0])

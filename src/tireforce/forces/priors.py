@@ -8,9 +8,10 @@ the quasi-static load transfer the paper itself writes down (Eq. 16 / S29). With
     Fz = Fz_Eq16(a_x, a_y) + SOFNN(x),
 
 trained on the residual Fz - Fz_Eq16 (suspension transients, roll-centre and pitch effects
-Eq. 16 ignores). The network is a normalised fuzzy system, so its output stays bounded far
-from the training data and the estimate falls back to the physics there. The prior uses
-only module inputs (the filtered a_x, a_y), never truth.
+Eq. 16 ignores), with Fz_Eq16 from :func:`tireforce.physics.load_transfer.vertical_loads_one`.
+The network is a normalised fuzzy system: far from the training data its output is the
+residual of the nearest rules (bounded by the training residuals), not zero. The prior
+uses only module inputs (the filtered a_x, a_y), never truth.
 
 Measured (6 train-mix runs for training, 4 held-out test-mix runs; NRMS mean over wheels):
 Fz 6.65 % without the prior, 5.05 % with it, Fx and Fy unchanged. Priors for Fy (steady-state
@@ -29,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.errors import ModelFileError
-from tireforce.params.vehicle import GRAVITY
+from tireforce.physics.load_transfer import load_transfer_params, vertical_loads_one
 
 PRIOR_KINDS = ("none", "physics")
 _VEHICLE_KEYS = ("mass", "a", "b", "cg_height", "track_front", "track_rear")
@@ -37,20 +38,8 @@ _VEHICLE_KEYS = ("mass", "a", "b", "cg_height", "track_front", "track_rear")
 
 @njit(cache=True)
 def _load_transfer_kernel(x, i_ax, i_ay, prm, out):  # pragma: no cover - numba
-    """Eq. (16) vertical loads [N] of one sample ``x`` into ``out`` (4,)."""
-    m, a, b, h, tf, tr, g = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6]
-    l = a + b
-    ax = x[i_ax]
-    ay = x[i_ay]
-    lon = m * ax * h / (2.0 * l)
-    lat_f = m * ay * h * b / (tf * l)
-    lat_r = m * ay * h * a / (tr * l)
-    f_static = m * g * b / (2.0 * l)
-    r_static = m * g * a / (2.0 * l)
-    out[0] = f_static - lat_f - lon
-    out[1] = f_static + lat_f - lon
-    out[2] = r_static - lat_r + lon
-    out[3] = r_static + lat_r + lon
+    """Eq. (16) vertical loads [N] of one module input ``x`` into ``out`` (4,)."""
+    vertical_loads_one(x[i_ax], x[i_ay], prm, out)
 
 
 class LoadTransferPrior:
@@ -77,7 +66,7 @@ class LoadTransferPrior:
             self.vehicle = {k: float(getattr(vehicle, k)) for k in _VEHICLE_KEYS}
         self._i_ax = inputs.index("ax")
         self._i_ay = inputs.index("ay")
-        self._prm = np.array([self.vehicle[k] for k in _VEHICLE_KEYS] + [GRAVITY])
+        self._prm = load_transfer_params(self.vehicle)
         self._out = np.empty(4)
 
     def one(self, x: np.ndarray) -> np.ndarray:

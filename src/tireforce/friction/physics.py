@@ -19,8 +19,9 @@ Measured on the train-mix (24 runs; EKF slip angles, learned front stiffness): t
 friction of the front axle has MAE 0.11 (bias -0.11) where rho < 0.3 and 0.12-0.22 for
 0.3 <= rho < 0.9, against a spread of the true mu of 0.2 in those bins; the rear slip angle
 is tied to a linear rear tire by the EKF's pseudo-measurement, so the rear ratio carries no
-friction information (docs/estimator.md). The estimator therefore uses only the
-friction-circle bound (:mod:`tireforce.friction.gate`) by default.
+friction information (docs/estimator.md). The estimator uses the friction-circle bound
+(:mod:`tireforce.friction.gate`) and, by default, the front-axle saturation observation
+(:func:`saturation_kernel`, :class:`SaturationSettings`); Dugoff is not used.
 """
 
 from __future__ import annotations
@@ -56,8 +57,15 @@ def axle_lateral_forces(ay, yaw_acceleration, vehicle):
     """
     ay = np.asarray(ay, float)
     rdot = np.asarray(yaw_acceleration, float)
-    m, iz, a, b = vehicle.mass, vehicle.yaw_inertia, vehicle.a, vehicle.b
-    l = vehicle.wheelbase
+    return axle_lateral_forces_kernel(
+        ay, rdot, vehicle.mass, vehicle.yaw_inertia, vehicle.a, vehicle.b
+    )
+
+
+@njit(cache=True)
+def axle_lateral_forces_kernel(ay, rdot, m, iz, a, b):
+    """:func:`axle_lateral_forces` on scalars or arrays (compiled; one implementation)."""
+    l = a + b
     return (m * ay * b + iz * rdot) / l, (m * ay * a - iz * rdot) / l
 
 
@@ -71,10 +79,14 @@ def axle_loads(ax, vehicle):
     vehicle : VehicleParams
     """
     ax = np.asarray(ax, float)
-    m, h, l = vehicle.mass, vehicle.cg_height, vehicle.wheelbase
-    front = m * GRAVITY * vehicle.b / l - m * ax * h / l
-    rear = m * GRAVITY * vehicle.a / l + m * ax * h / l
-    return front, rear
+    return axle_loads_kernel(ax, vehicle.mass, vehicle.a, vehicle.b, vehicle.cg_height)
+
+
+@njit(cache=True)
+def axle_loads_kernel(ax, m, a, b, h):
+    """:func:`axle_loads` on scalars or arrays (compiled; one implementation)."""
+    l = a + b
+    return m * GRAVITY * b / l - m * ax * h / l, m * GRAVITY * a / l + m * ax * h / l
 
 
 def linear_axle_stiffness(force, alpha, accel_g, *, max_accel_g=0.15, min_alpha=0.01):
@@ -278,9 +290,8 @@ def saturation_kernel(ay, rdot, ax, alpha_fl, alpha_fr, u, accel_g, t, st, prm, 
     """
     if prm[S_ON] < 0.5:
         return
-    l = prm[S_A] + prm[S_B]
-    fyf = (prm[S_MASS] * ay * prm[S_B] + prm[S_IZ] * rdot) / l
-    fzf = prm[S_MASS] * 9.80665 * prm[S_B] / l - prm[S_MASS] * ax * prm[S_H] / l
+    fyf = axle_lateral_forces_kernel(ay, rdot, prm[S_MASS], prm[S_IZ], prm[S_A], prm[S_B])[0]
+    fzf = axle_loads_kernel(ax, prm[S_MASS], prm[S_A], prm[S_B], prm[S_H])[0]
     alpha = 0.5 * (alpha_fl + alpha_fr)
     tan_a = math.tan(alpha)
     dt = t - st[4]

@@ -7,7 +7,10 @@ trailing axis of length 4 in the order fl, fr, rl, rr.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 #: Speed below which slips are regularised [m/s] (design note S23: v_min = 1 m/s).
 V_MIN = 1.0
@@ -176,3 +179,27 @@ def slip_angle(v_x, v_y, v_min=V_MIN):
     """
     v_x = np.asarray(v_x, float)
     return -np.arctan2(np.asarray(v_y, float), np.maximum(np.abs(v_x), v_min))
+
+
+@njit(cache=True)
+def wheel_centre_velocity_one(u, v, yaw_rate, steer, x, y):
+    """:func:`wheel_centre_velocity` of one wheel at (x, y) with steer angle ``steer``
+    (compiled, scalars): returns (v_x, v_y) [m/s]."""
+    vxb = u - yaw_rate * y
+    vyb = v + yaw_rate * x
+    c = math.cos(steer)
+    s = math.sin(steer)
+    return vxb * c + vyb * s, -vxb * s + vyb * c
+
+
+@njit(cache=True)
+def slip_ratio_one(omega, v_x, wheel_radius, v_min):
+    """:func:`slip_ratio` of one wheel (compiled, scalars) [-]."""
+    vw = omega * wheel_radius
+    return (vw - v_x) / max(max(abs(vw), abs(v_x)), v_min)
+
+
+@njit(cache=True)
+def slip_angle_one(v_x, v_y, v_min):
+    """:func:`slip_angle` of one wheel (compiled, scalars) [rad]."""
+    return -math.atan2(v_y, max(abs(v_x), v_min))

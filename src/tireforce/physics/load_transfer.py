@@ -57,19 +57,49 @@ def vertical_loads(ax, ay, vehicle):
     ndarray, shape (..., 4)
         Vertical load per wheel [N].
     """
-    ax = np.asarray(ax, float)[..., None]
-    ay = np.asarray(ay, float)[..., None]
-    m, h, l = vehicle.mass, vehicle.cg_height, vehicle.wheelbase
-    lat = np.array(
-        [
-            -vehicle.b / (vehicle.track_front * l),
-            vehicle.b / (vehicle.track_front * l),
-            -vehicle.a / (vehicle.track_rear * l),
-            vehicle.a / (vehicle.track_rear * l),
-        ]
+    ax, ay = np.broadcast_arrays(np.asarray(ax, float), np.asarray(ay, float))
+    out = np.empty((ax.size, 4))
+    _vertical_loads_rows(
+        np.ascontiguousarray(ax.ravel()),
+        np.ascontiguousarray(ay.ravel()),
+        load_transfer_params(vehicle),
+        out,
     )
-    lon = np.array([-1.0, -1.0, 1.0, 1.0]) / (2 * l)
-    return static_loads(vehicle) + m * h * (ay * lat + ax * lon)
+    return out.reshape((*ax.shape, 4))
+
+
+def load_transfer_params(vehicle) -> np.ndarray:
+    """[m, a, b, h, T_f, T_r, g] of :func:`vertical_loads_one` [SI]."""
+    if isinstance(vehicle, np.ndarray):
+        return vehicle
+    get = vehicle.get if isinstance(vehicle, dict) else lambda k: getattr(vehicle, k)
+    keys = ("mass", "a", "b", "cg_height", "track_front", "track_rear")
+    return np.array([float(get(k)) for k in keys] + [GRAVITY])
+
+
+@njit(cache=True)
+def vertical_loads_one(ax, ay, prm, out):
+    """:func:`vertical_loads` of one sample into ``out`` (4,) [N] (compiled).
+
+    ``prm`` = :func:`load_transfer_params`.
+    """
+    m, a, b, h, tf, tr, g = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6]
+    l = a + b
+    lon = m * ax * h / (2.0 * l)
+    lat_f = m * ay * h * b / (tf * l)
+    lat_r = m * ay * h * a / (tr * l)
+    f_static = m * g * b / (2.0 * l)
+    r_static = m * g * a / (2.0 * l)
+    out[0] = f_static - lat_f - lon
+    out[1] = f_static + lat_f - lon
+    out[2] = r_static - lat_r + lon
+    out[3] = r_static + lat_r + lon
+
+
+@njit(cache=True)
+def _vertical_loads_rows(ax, ay, prm, out):
+    for i in range(ax.shape[0]):
+        vertical_loads_one(ax[i], ay[i], prm, out[i])
 
 
 def load_transfer_ratio(fz):

@@ -7,7 +7,10 @@ a_y = dv/dt + r u), which is what a level accelerometer measures.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 
 def body_forces(fx, fy, steer, wheel_x, wheel_y):
@@ -34,14 +37,8 @@ def body_forces(fx, fy, steer, wheel_x, wheel_y):
     force_x, force_y, moment_z : ndarray
         Total longitudinal and lateral force [N] and yaw moment about the CG [N m].
     """
-    fx = np.asarray(fx, float)
-    fy = np.asarray(fy, float)
-    steer = np.asarray(steer, float)
-    c, s = np.cos(steer), np.sin(steer)
-    fxb = fx * c - fy * s
-    fyb = fx * s + fy * c
-    mz = (np.asarray(wheel_x) * fyb - np.asarray(wheel_y) * fxb).sum(axis=-1)
-    return fxb.sum(axis=-1), fyb.sum(axis=-1), mz
+    r = _residuals(fx, fy, steer, 0.0, 0.0, 0.0, 0.0, wheel_x, wheel_y, 1.0, 1.0)
+    return r[..., 0], r[..., 1], r[..., 2]
 
 
 def planar_accelerations(fx, fy, steer, vehicle, external_fx=0.0):
@@ -65,8 +62,20 @@ def planar_accelerations(fx, fy, steer, vehicle, external_fx=0.0):
     yaw_acceleration : ndarray
         dr/dt [rad/s^2].
     """
-    f_x, f_y, m_z = body_forces(fx, fy, steer, vehicle.wheel_x, vehicle.wheel_y)
-    return (f_x + external_fx) / vehicle.mass, f_y / vehicle.mass, m_z / vehicle.yaw_inertia
+    r = _residuals(
+        fx,
+        fy,
+        steer,
+        0.0,
+        0.0,
+        0.0,
+        external_fx,
+        vehicle.wheel_x,
+        vehicle.wheel_y,
+        vehicle.mass,
+        vehicle.yaw_inertia,
+    )
+    return r[..., 0], r[..., 1], r[..., 2]
 
 
 def planar_residual(fx, fy, steer, ax, ay, yaw_acceleration, vehicle, external_fx=0.0):
@@ -93,12 +102,78 @@ def planar_residual(fx, fy, steer, ax, ay, yaw_acceleration, vehicle, external_f
     ndarray, shape (..., 3)
         (ax_model - ax, ay_model - ay, yaw_acc_model - yaw_acc) [m/s^2, m/s^2, rad/s^2].
     """
-    ax_m, ay_m, r_m = planar_accelerations(fx, fy, steer, vehicle, external_fx)
-    return np.stack(
-        np.broadcast_arrays(
-            ax_m - np.asarray(ax, float),
-            ay_m - np.asarray(ay, float),
-            r_m - np.asarray(yaw_acceleration, float),
-        ),
-        axis=-1,
+    return _residuals(
+        fx,
+        fy,
+        steer,
+        ax,
+        ay,
+        yaw_acceleration,
+        external_fx,
+        vehicle.wheel_x,
+        vehicle.wheel_y,
+        vehicle.mass,
+        vehicle.yaw_inertia,
     )
+
+
+def _residuals(fx, fy, steer, ax, ay, rdot, ext, wheel_x, wheel_y, mass, yaw_inertia):
+    """:func:`planar_residual_one` over broadcast arrays, shape (..., 3)."""
+    fx, fy, steer = (np.asarray(x, float) for x in (fx, fy, steer))
+    shape = np.broadcast_shapes(
+        fx.shape[:-1], fy.shape[:-1], steer.shape[:-1], *(np.shape(x) for x in (ax, ay, rdot, ext))
+    )
+
+    def wheels(x):
+        return np.ascontiguousarray(np.broadcast_to(x, (*shape, 4)).reshape(-1, 4))
+
+    def scalars(x):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), shape).reshape(-1))
+
+    out = np.empty((int(np.prod(shape, dtype=int)), 3))
+    _residual_rows(
+        wheels(fx),
+        wheels(fy),
+        wheels(steer),
+        scalars(ax),
+        scalars(ay),
+        scalars(rdot),
+        scalars(ext),
+        np.asarray(wheel_x, float),
+        np.asarray(wheel_y, float),
+        float(mass),
+        float(yaw_inertia),
+        out,
+    )
+    return out.reshape((*shape, 3))
+
+
+@njit(cache=True)
+def _residual_rows(FX, FY, STEER, AX, AY, R, EXT, wx, wy, mass, yaw_inertia, out):
+    for i in range(FX.shape[0]):
+        planar_residual_one(
+            FX[i], FY[i], STEER[i], AX[i], AY[i], R[i], EXT[i], wx, wy, mass, yaw_inertia, out[i]
+        )
+
+
+@njit(cache=True)
+def planar_residual_one(fx, fy, steer, ax, ay, rdot, ext_fx, wx, wy, mass, yaw_inertia, out):
+    """:func:`planar_residual` of one sample into ``out`` (3,) (compiled).
+
+    ``fx``, ``fy``, ``steer``, ``wx``, ``wy`` have shape (4,); ``ext_fx`` a further
+    longitudinal body force [N]; mass [kg], yaw inertia [kg m^2].
+    """
+    fxb = 0.0
+    fyb = 0.0
+    mz = 0.0
+    for k in range(4):
+        c = math.cos(steer[k])
+        s = math.sin(steer[k])
+        bx = fx[k] * c - fy[k] * s
+        by = fx[k] * s + fy[k] * c
+        fxb += bx
+        fyb += by
+        mz += wx[k] * by - wy[k] * bx
+    out[0] = (fxb + ext_fx) / mass - ax
+    out[1] = fyb / mass - ay
+    out[2] = mz / yaw_inertia - rdot

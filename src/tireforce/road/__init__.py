@@ -13,13 +13,12 @@ from tireforce.road.classifier import (
     nearest_road,
     road_kernel,
 )
-from tireforce.road.crosscheck import planar_cost_kernel, planar_residual_kernel
+from tireforce.road.crosscheck import planar_cost_kernel
 
 __all__ = [
     "DEFAULT_ROAD_TYPES",
     "RoadSettings",
     "nearest_road",
     "planar_cost_kernel",
-    "planar_residual_kernel",
     "road_kernel",
 ]

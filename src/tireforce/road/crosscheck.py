@@ -13,9 +13,9 @@ argmin. With ``road_decision="physics"`` (the default) that argmin decides the r
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
+
+from tireforce.physics.planar import planar_residual_one
 
 #: Normalisation of the acceleration residuals [m/s^2].
 ACCEL_SCALE = 0.5
@@ -24,29 +24,7 @@ YAW_ACCEL_SCALE = 0.5
 
 
 @njit(cache=True)
-def planar_residual_kernel(fx, fy, steer, ax, ay, rdot, wx, wy, mass, yaw_inertia, out):
-    """Residual of S17-S19 for one sample: out = (ax_model - ax, ay_model - ay, rdot_model - rdot).
-
-    Same equations as :func:`tireforce.physics.planar_residual` (no external forces).
-    """
-    fxb = 0.0
-    fyb = 0.0
-    mz = 0.0
-    for k in range(4):
-        c = math.cos(steer[k])
-        s = math.sin(steer[k])
-        bx = fx[k] * c - fy[k] * s
-        by = fx[k] * s + fy[k] * c
-        fxb += bx
-        fyb += by
-        mz += wx[k] * by - wy[k] * bx
-    out[0] = fxb / mass - ax
-    out[1] = fyb / mass - ay
-    out[2] = mz / yaw_inertia - rdot
-
-
-@njit(cache=True)
 def planar_cost_kernel(fx, fy, steer, ax, ay, rdot, wx, wy, mass, yaw_inertia, sa, sr, work):
     """Normalised squared planar residual of one road's forces at one sample [-]."""
-    planar_residual_kernel(fx, fy, steer, ax, ay, rdot, wx, wy, mass, yaw_inertia, work)
+    planar_residual_one(fx, fy, steer, ax, ay, rdot, 0.0, wx, wy, mass, yaw_inertia, work)
     return (work[0] ** 2 + work[1] ** 2) / (sa * sa) + work[2] ** 2 / (sr * sr)
