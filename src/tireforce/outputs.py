@@ -52,13 +52,19 @@ PREDICT_COLUMNS: tuple[str, ...] = (
 
 
 @njit(cache=True)
-def outputs_kernel(
-    cond, base, fr, road, fz, best, prm, road_lo, road_hi, protos, used, lo, hi, rep, status
-):
+def outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status):
     """One sample's report [mu, ltr, confidence] and status [flags, checked road].
 
-    ``prm`` = [mu_from_road, bound_margin, low_speed, sigma_max].
+    ``prm`` = [mu_from_road, bound_margin, low_speed, sigma_max, then per road type its
+    decision interval lo, hi and prototype (3 n_roads), then per used feature its allowed
+    lo, hi (2 n_used)]; ``used`` the base-vector positions of the used features.
     """
+    n_roads = (prm.shape[0] - 4 - 2 * used.shape[0]) // 3
+    road_lo = prm[4 : 4 + n_roads]
+    road_hi = prm[4 + n_roads : 4 + 2 * n_roads]
+    protos = prm[4 + 2 * n_roads : 4 + 3 * n_roads]
+    lo = prm[4 + 3 * n_roads : 4 + 3 * n_roads + used.shape[0]]
+    hi = prm[4 + 3 * n_roads + used.shape[0] :]
     flags = int(cond[O_FLAGS])
     mu_hat = fr[0]
     observable = fr[2] > 0.5
@@ -87,9 +93,7 @@ def outputs_kernel(
 
 
 @njit(cache=True)
-def outputs_run_kernel(
-    COND, BASE, FR, ROAD, FZ, BEST, prm, road_lo, road_hi, protos, used, lo, hi, REP, STATUS
-):
+def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, used, REP, STATUS):
     """:func:`outputs_kernel` over every row."""
     for i in range(COND.shape[0]):
         outputs_kernel(
@@ -100,12 +104,7 @@ def outputs_run_kernel(
             FZ[i],
             BEST[i],
             prm,
-            road_lo,
-            road_hi,
-            protos,
             used,
-            lo,
-            hi,
             REP[i],
             STATUS[i],
         )
@@ -151,14 +150,17 @@ class OutputStage(Stage):
         checked: bool,
     ) -> None:
         self.road_names = tuple(road_names)
-        self.prm = np.array([float(mu_from_road), bound_margin, low_speed, sigma_max])
-        self.tables = (
-            np.asarray(road_lo, float),
-            np.asarray(road_hi, float),
-            np.asarray(prototypes, float),
-            np.asarray(used, np.int64),
-            np.asarray(lo, float),
-            np.asarray(hi, float),
+        self.used = np.asarray(used, np.int64)
+        self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
+        self.prm = np.concatenate(
+            [
+                [float(mu_from_road), bound_margin, low_speed, sigma_max],
+                np.asarray(road_lo, float),
+                np.asarray(road_hi, float),
+                np.asarray(prototypes, float),
+                self.lo,
+                self.hi,
+            ]
         )
         if checked:
             self.reads = (*self.reads, "road_physics")
@@ -178,7 +180,7 @@ class OutputStage(Stage):
             s["fz"],
             self._unchecked if best is None else best,
             self.prm,
-            *self.tables,
+            self.used,
             s["report"],
             s["status"],
         )
@@ -196,7 +198,7 @@ class OutputStage(Stage):
             S["fz"],
             best,
             self.prm,
-            *self.tables,
+            self.used,
             S["report"],
             S["status"],
         )

@@ -29,7 +29,7 @@ from tireforce.learners import LEARNERS, get_learner
 from tireforce.modelstore import load_model, save_model
 from tireforce.outputs import PREDICT_COLUMNS
 from tireforce.params import VehicleParams, load_vehicle, vehicle_from_mapping
-from tireforce.sensors.guard import sample_to_array
+from tireforce.sensors.guard import CHANNELS, sample_to_array
 from tireforce.stage import allocate
 from tireforce.training import (
     FittedModel,
@@ -39,6 +39,8 @@ from tireforce.training import (
     learn_sample,
     sensor_columns,
 )
+
+_NAN = float("nan")
 
 
 class OnlineEstimator:
@@ -192,7 +194,11 @@ class OnlineEstimator:
             set_present(self.stages_, sample.keys())
             self._detected = True
         s = self._s
-        sample_to_array(sample, s["z"])
+        get = sample.get
+        try:  # the fast path; non-numeric values go through the guard's reader
+            s["z"][:] = [get(name, _NAN) for name in CHANNELS]
+        except (TypeError, ValueError):
+            sample_to_array(sample, s["z"])
         s["t_in"][0] = sample_time(sample)
         for st in self.stages_:
             st.step(s)
@@ -233,7 +239,7 @@ class OnlineEstimator:
         self._check_fitted()
         S = run_recording(self.stages_[:3], df)
         out = self.stages_[-1]
-        _, _, _, used, lo, hi = out.tables
+        used, lo, hi = out.used, out.lo, out.hi
         report = {}
         for j, i in enumerate(used):
             col = S["base"][:, i]
