@@ -58,9 +58,12 @@ class Module:
         return self
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """Batch prediction, shape (n, m)."""
+        """Batch prediction, shape (n, m): the learner's per-sample code over the rows
+        (``predict_rows``) where it has one, else its ``predict``."""
         X = np.asarray(X, float)
-        y = np.asarray(self.learner.predict(X), float).reshape(len(X), -1)
+        rows = getattr(self.learner, "predict_rows", None)
+        y = rows(X) if rows is not None else self.learner.predict(X)
+        y = np.asarray(y, float).reshape(len(X), -1)
         if self.prior is not None:
             y = y + self.prior.batch(X)
         return y

@@ -42,6 +42,12 @@ def _load_transfer_kernel(x, i_ax, i_ay, prm, out):  # pragma: no cover - numba
     vertical_loads_one(x[i_ax], x[i_ay], prm, out)
 
 
+@njit(cache=True)
+def _load_transfer_rows(X, i_ax, i_ay, prm, out):  # pragma: no cover - numba
+    for k in range(X.shape[0]):
+        _load_transfer_kernel(X[k], i_ax, i_ay, prm, out[k])
+
+
 class LoadTransferPrior:
     """The Eq. (16) prior of a vertical-force module.
 
@@ -76,10 +82,9 @@ class LoadTransferPrior:
 
     def batch(self, X: np.ndarray) -> np.ndarray:
         """Prior of every row of ``X`` (n, d), shape (n, 4) [N] (the same kernel as one())."""
-        X = np.asarray(X, float)
+        X = np.ascontiguousarray(X, dtype=float)
         out = np.empty((len(X), 4))
-        for k in range(len(X)):
-            _load_transfer_kernel(X[k], self._i_ax, self._i_ay, self._prm, out[k])
+        _load_transfer_rows(X, self._i_ax, self._i_ay, self._prm, out)
         return out
 
     def to_dict(self) -> dict[str, Any]:

@@ -326,3 +326,25 @@ def predict_one_linear_kernel(
     for k in range(m):
         out[k] = out[k] * y_span[k] + y_low[k]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def predict_rows_kernel(
+    X, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT
+):  # pragma: no cover - jit
+    """:func:`predict_one_kernel` over every row of ``X`` (the per-sample code, compiled once)."""
+    for i in range(X.shape[0]):
+        predict_one_kernel(
+            X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT[i]
+        )
+
+
+@numba.njit(cache=True, nogil=True)
+def predict_rows_linear_kernel(
+    X, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT
+):  # pragma: no cover - jit
+    """:func:`predict_one_linear_kernel` over every row of ``X``."""
+    for i in range(X.shape[0]):
+        predict_one_linear_kernel(
+            X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT[i]
+        )

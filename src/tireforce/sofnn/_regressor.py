@@ -38,6 +38,8 @@ from tireforce.sofnn._network import (
     outputs_from_rules,
     predict_one_kernel,
     predict_one_linear_kernel,
+    predict_rows_kernel,
+    predict_rows_linear_kernel,
     rule_exponents,
     rule_outputs,
     rule_outputs_one_kernel,
@@ -711,6 +713,38 @@ class SOFNNRegressor(RegressorMixin, BaseEstimator):
             self._out,
         )
         return float(out[0]) if self._y_1d else out.copy()
+
+    def predict_rows(self, X):
+        """Every row through the per-sample kernel of :meth:`predict_one` (compiled loop).
+
+        The estimator's batch path uses this, so a recording gives the numbers of stepping.
+
+        Parameters
+        ----------
+        X : array-like, shape (N, n)
+
+        Returns
+        -------
+        ndarray, shape (N, m), or (N,) when fitted with a 1-D ``y``
+        """
+        check_is_fitted(self, "centres_")
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        out = np.empty((X.shape[0], self.weights_.shape[-1]))
+        kernel = predict_rows_linear_kernel if self.weights_.ndim == 3 else predict_rows_kernel
+        kernel(
+            X,
+            self._x_scale.low,
+            self._x_scale.span,
+            self.centres_,
+            self._inv_w,
+            self.weights_,
+            self._y_scale.low,
+            self._y_scale.span,
+            bool(self.normalized),
+            np.empty(self.centres_.shape[0]),
+            out,
+        )
+        return out[:, 0] if self._y_1d else out
 
     # ------------------------------------------------------------------ serialization
     def to_dict(self) -> dict:
