@@ -1,0 +1,300 @@
+"""Lateral tire forces from the planar equations of the body, split per wheel.
+
+With Fy_i = s_i Fy_axle(i), s_i the wheel's share of its axle's force, the lateral-force and
+yaw-moment equations S18-S19 (paper Eqs. 2-3, every force in its wheel frame rotated by its
+steer angle) are two linear equations in (Fy_front, Fy_rear):
+
+    sum_i s_i cos(d_i) Fy_axle(i)                  = m a_y   - sum_i Fx_i sin(d_i)
+    sum_i s_i (x_i cos d_i + y_i sin d_i) Fy_axle(i) = I_z r' - sum_i Fx_i (x_i sin d_i - y_i cos d_i)
+
+(design note S37-S38). a_y is the planar lateral acceleration (the accelerometer freed of
+roll gravity, :mod:`tireforce.observers.vertical_load`); r' comes from a Kalman filter on the
+yaw rate (:mod:`tireforce.observers.rate_filter`), which does not amplify the gyro's
+quantisation. The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or, given the slip
+angles, by load and slip angle, s_i proportional to Fz_i (max(alpha_i sgn, 0) + alpha_0)
+with sgn the sign of the axle's summed slip angle: a tire of load-proportional cornering
+stiffness (Pacejka 2012, sec. 3.2), blended to the load split at small slip (alpha_0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.observers import rate_filter as rf
+from tireforce.params import load_vehicle
+
+#: Default time constant of the yaw-acceleration filter [s] (chosen on validation runs).
+YAW_TIME_CONSTANT = 0.08
+#: Yaw-rate noise density the filter assumes, (0.002 rad/s)^2 x 0.01 s [rad^2/s].
+YAW_NOISE_DENSITY = 0.002**2 * 0.01
+#: Slip angle below which the split tends to the load split [rad].
+SPLIT_SLIP_ANGLE = 0.01
+
+P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0 = 0, 1, 2, 6, 10, 11, 12
+N_PARAM = 13
+# state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
+S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
+N_STATE = rf.N_STATE + 10
+O_FY, O_RDOT, O_MISSING = 0, 4, 5
+N_OUT = 6
+
+
+def pack_params(vehicle, yaw_time_constant=YAW_TIME_CONSTANT, split_slip_angle=SPLIT_SLIP_ANGLE):
+    """Parameter array of the lateral observer from a :class:`VehicleParams`."""
+    p = np.zeros(N_PARAM)
+    p[P_M], p[P_IZ] = vehicle.mass, vehicle.yaw_inertia
+    p[P_X : P_X + 4] = vehicle.wheel_x
+    p[P_Y : P_Y + 4] = vehicle.wheel_y
+    p[P_S] = YAW_NOISE_DENSITY
+    p[P_Q] = rf.intensity_for(yaw_time_constant, YAW_NOISE_DENSITY)
+    p[P_ALPHA0] = split_slip_angle
+    return p
+
+
+@njit(cache=True)
+def axle_split(fz, alpha, alpha0, share):
+    """Each wheel's share of its axle's lateral force (module docstring), in place.
+
+    ``alpha`` NaN (any wheel of an axle): that axle splits by load alone. 0.5 each where the
+    weights vanish.
+    """
+    for j in range(2):
+        i0, i1 = 2 * j, 2 * j + 1
+        w0 = fz[i0] if fz[i0] > 0.0 else 0.0
+        w1 = fz[i1] if fz[i1] > 0.0 else 0.0
+        if math.isfinite(alpha[i0]) and math.isfinite(alpha[i1]):
+            sgn = 1.0 if alpha[i0] + alpha[i1] >= 0.0 else -1.0
+            a0 = sgn * alpha[i0]
+            a1 = sgn * alpha[i1]
+            w0 *= (a0 if a0 > 0.0 else 0.0) + alpha0
+            w1 *= (a1 if a1 > 0.0 else 0.0) + alpha0
+        tot = w0 + w1
+        if tot > 0.0:
+            share[i0] = w0 / tot
+            share[i1] = w1 / tot
+        else:
+            share[i0] = 0.5
+            share[i1] = 0.5
+
+
+@njit(cache=True)
+def planar_axle_forces(share, fx, steer, ay, rdot, m, iz, x, y, fy):
+    """Solve S18-S19 for the two axle forces and write Fy per wheel [N] into ``fy``.
+
+    Parameters
+    ----------
+    share : ndarray, shape (4,)
+        Each wheel's share of its axle force [-].
+    fx : ndarray, shape (4,)
+        Longitudinal forces, wheel frames [N].
+    steer : ndarray, shape (4,)
+        Steer angles [rad].
+    ay : float
+        Planar lateral acceleration of the CG [m/s^2].
+    rdot : float
+        Yaw acceleration [rad/s^2].
+    m, iz : float
+        Mass [kg] and yaw inertia [kg m^2].
+    x, y : ndarray, shape (4,)
+        Wheel positions from the CG [m].
+    fy : ndarray, shape (4,)
+        Output.
+    """
+    a11 = a12 = a21 = a22 = 0.0
+    fyb_fx = mz_fx = 0.0
+    for i in range(4):
+        c, s = math.cos(steer[i]), math.sin(steer[i])
+        fyb_fx += fx[i] * s
+        mz_fx += fx[i] * (x[i] * s - y[i] * c)
+        lever = share[i] * (x[i] * c + y[i] * s)
+        if i < 2:
+            a11 += share[i] * c
+            a21 += lever
+        else:
+            a12 += share[i] * c
+            a22 += lever
+    b1 = m * ay - fyb_fx
+    b2 = iz * rdot - mz_fx
+    det = a11 * a22 - a12 * a21  # about -(a + b) at small steer: never near zero
+    front = (b1 * a22 - a12 * b2) / det
+    rear = (a11 * b2 - a21 * b1) / det
+    fy[0] = share[0] * front
+    fy[1] = share[1] * front
+    fy[2] = share[2] * rear
+    fy[3] = share[3] * rear
+
+
+@njit(cache=True)
+def planar_axle_forces_rows(share, fx, steer, ay, rdot, m, iz, x, y, fy):
+    """:func:`planar_axle_forces` for every row of (n, 4) arrays."""
+    for k in range(ay.shape[0]):
+        planar_axle_forces(share[k], fx[k], steer[k], ay[k], rdot[k], m, iz, x, y, fy[k])
+
+
+@njit(cache=True)
+def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
+    """One sample of the lateral observer, in place.
+
+    Parameters
+    ----------
+    st : ndarray, shape (N_STATE,)
+        Yaw-rate filter state, held steer angles, Fx and Fz (all zeros: fresh stream).
+    p : ndarray, shape (N_PARAM,)
+        :func:`pack_params`.
+    t, ay, r, d_fl, d_fr : float
+        Time [s], planar a_y [m/s^2], yaw rate [rad/s], front wheel angles [rad].
+    fx, fz, alpha : ndarray, shape (4,)
+        Fx [N], Fz [N] and slip angles [rad] (NaN alpha: load split; NaN Fx/Fz: held).
+    out : ndarray, shape (N_OUT,)
+        Fy fl..rr [N], r' [rad/s^2], missing (0/1).
+    work : ndarray, shape (12,)
+        Scratch.
+    """
+    missing = not rf.rate_kf_step(st[S_RF : S_RF + rf.N_STATE], r, t, p[P_Q], p[P_S])
+    for j, d in enumerate((d_fl, d_fr)):
+        if math.isfinite(d):
+            st[S_STEER + j] = d
+        else:
+            missing = True
+    for i in range(4):
+        if math.isfinite(fx[i]):
+            st[S_FX + i] = fx[i]
+        if math.isfinite(fz[i]):
+            st[S_FZ + i] = fz[i]
+    if not math.isfinite(ay):
+        missing = True
+        ay = 0.0
+    steer = work[0:4]
+    steer[0] = st[S_STEER]
+    steer[1] = st[S_STEER + 1]
+    steer[2] = 0.0
+    steer[3] = 0.0
+    share = work[4:8]
+    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], share)
+    rdot = st[S_RF + rf.XDOT]
+    fy = work[8:12]
+    planar_axle_forces(
+        share, st[S_FX : S_FX + 4], steer, ay, rdot, p[P_M], p[P_IZ],
+        p[P_X : P_X + 4], p[P_Y : P_Y + 4], fy,
+    )  # fmt: skip
+    for i in range(4):
+        out[O_FY + i] = fy[i]
+    out[O_RDOT] = rdot
+    out[O_MISSING] = 1.0 if missing else 0.0
+
+
+@njit(cache=True)
+def axle_lateral_run(st, p, T, AY, R, DFL, DFR, FX, FZ, ALPHA, OUT):
+    """:func:`axle_lateral_step` over every row (the batch path: the same kernel)."""
+    work = np.empty(12)
+    row = np.empty(N_OUT)
+    for k in range(T.shape[0]):
+        axle_lateral_step(
+            st, p, T[k], AY[k], R[k], DFL[k], DFR[k], FX[k], FZ[k], ALPHA[k], row, work
+        )
+        for j in range(N_OUT):
+            OUT[k, j] = row[j]
+
+
+class AxleLateralObserver:
+    """Fy per wheel from the planar equations (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Table 4 by default (mass, yaw inertia, geometry).
+    yaw_time_constant : float, optional
+        Time constant of the yaw-acceleration Kalman filter [s].
+    split_slip_angle : float, optional
+        alpha_0 of the load-and-slip split [rad].
+    """
+
+    def __init__(
+        self,
+        vehicle=None,
+        *,
+        yaw_time_constant: float = YAW_TIME_CONSTANT,
+        split_slip_angle: float = SPLIT_SLIP_ANGLE,
+    ):
+        self.vehicle = vehicle
+        self.yaw_time_constant = yaw_time_constant
+        self.split_slip_angle = split_slip_angle
+
+    def reset(self) -> None:
+        """Start a new stream."""
+        veh = self.vehicle if self.vehicle is not None else load_vehicle()
+        self._p = pack_params(veh, self.yaw_time_constant, self.split_slip_angle)
+        self._st = np.zeros(N_STATE)
+        self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
+
+    def run(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None):
+        """Continue the stream over arrays of samples (the same kernel as :meth:`step`).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Time stamps [s].
+        ay : array_like, shape (n,)
+            Planar lateral acceleration [m/s^2] (``VerticalLoadObserver`` output ``ay``).
+        yaw_rate : array_like, shape (n,)
+            Measured yaw rate [rad/s].
+        delta_fl, delta_fr : array_like, shape (n,)
+            Front wheel angles [rad].
+        fx, fz : array_like, shape (n, 4)
+            Longitudinal forces and vertical loads [N].
+        slip_angle : array_like, shape (n, 4), optional
+            Estimated slip angles [rad]; ``None``: split by load alone.
+
+        Returns
+        -------
+        dict
+            ``fy`` (n, 4) [N], ``yaw_acceleration`` (n,) [rad/s^2], ``missing`` (n,) bool.
+        """
+        if not hasattr(self, "_st"):
+            self.reset()
+        T = np.ascontiguousarray(t, dtype=float).ravel()
+        n = T.size
+        alpha = (
+            np.full((n, 4), np.nan)
+            if slip_angle is None
+            else np.ascontiguousarray(slip_angle, float).reshape(n, 4)
+        )
+
+        def vec(v):
+            return np.ascontiguousarray(v, dtype=float).ravel()
+
+        OUT = np.empty((n, N_OUT))
+        axle_lateral_run(
+            self._st, self._p, T, vec(ay), vec(yaw_rate), vec(delta_fl), vec(delta_fr),
+            np.ascontiguousarray(fx, float).reshape(n, 4),
+            np.ascontiguousarray(fz, float).reshape(n, 4), alpha, OUT,
+        )  # fmt: skip
+        return {
+            "fy": OUT[:, O_FY : O_FY + 4],
+            "yaw_acceleration": OUT[:, O_RDOT],
+            "missing": OUT[:, O_MISSING] > 0.5,
+        }
+
+    def step(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None):
+        """One sample; the same outputs as :meth:`run` with n = 1."""
+        one = np.array([t], float)
+        return self.run(
+            one, [ay], [yaw_rate], [delta_fl], [delta_fr],
+            np.reshape(fx, (1, 4)), np.reshape(fz, (1, 4)),
+            None if slip_angle is None else np.reshape(slip_angle, (1, 4)),
+        )  # fmt: skip
+
+    def __repr__(self) -> str:
+        return f"AxleLateralObserver(yaw_time_constant={self.yaw_time_constant})"
+
+
+__all__ = [
+    "AxleLateralObserver",
+    "YAW_TIME_CONSTANT",
+    "axle_split",
+    "planar_axle_forces",
+    "planar_axle_forces_rows",
+]

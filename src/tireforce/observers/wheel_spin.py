@@ -1,0 +1,321 @@
+"""Longitudinal tire forces from the wheel-spin equation, or from the body's m a_x.
+
+With hub torques (design note S36), per wheel
+
+    I_w dω/dt = T - c_rr Fz R_eff - R_eff Fx   =>   Fx = (T - c_rr Fz R_eff - I_w dω/dt) / R_eff
+
+with dω/dt from a Kalman filter on (ω, dω/dt) (:mod:`tireforce.observers.rate_filter`). That
+filter is the random-walk Fx filter of S36 written in the spin speed: a random-walk Fx that
+follows every change of the torque input (the tire force follows the hub torque within the
+slip relaxation time) leaves dω/dt = (T - R Fx)/I_w a random walk, i.e. the white-jerk model
+of the rate filter. Its time constant is in seconds, so a wheel-speed quantisation step LSB
+moves Fx by at most about I_w LSB / (R tau), whatever the sample rate.
+
+R_eff, the effective rolling radius, is estimated online per wheel while the wheel rolls free
+(hub force, |a_x|, |a_y|, yaw rate and steer small, speed above :data:`FREE_ROLL_SPEED`):
+R = sum(u_w ω) / sum(ω^2) with exponential forgetting (time constant ``radius_time_constant``)
+and a prior of the vehicle file's ``wheel_radius``, u_w = u - r y_i the wheel-centre speed
+from the GPS/INS speed u. Without u the nominal radius stays. The spin inertia I_w and c_rr
+come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
+``rolling_resistance``, 0.012).
+
+Without hub torques: the body equation sum Fx = m a_x + rho c_d A u|u|/2 (S17 at small steer,
+a_x the planar acceleration) with each wheel's rolling resistance -c_rr Fz_i and the rest,
+the drive or brake force, shared in proportion to the vertical loads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.observers import rate_filter as rf
+from tireforce.params import load_vehicle
+
+#: Default time constant of the spin-acceleration filter [s] (chosen on validation runs).
+SPIN_TIME_CONSTANT = 0.05
+#: Wheel-speed noise density the filter assumes, (0.05 rad/s)^2 x 0.01 s [rad^2/s].
+SPIN_NOISE_DENSITY = 0.05**2 * 0.01
+#: Forgetting time constant of the rolling-radius estimate [s].
+RADIUS_TIME_CONSTANT = 20.0
+#: Weight of the nominal radius in the estimate [s of free rolling].
+RADIUS_PRIOR = 2.0
+#: Free rolling: speed above [m/s], hub force below [N], |a_x|, |a_y| below [m/s^2], |r| below
+#: [rad/s], |steer| below [rad].
+FREE_ROLL_SPEED = 5.0
+FREE_ROLL_FORCE = 150.0
+FREE_ROLL_AX = 0.3
+FREE_ROLL_AY = 0.5
+FREE_ROLL_YAW_RATE = 0.05
+FREE_ROLL_STEER = 0.02
+
+(
+    P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
+    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_Y,
+) = range(16)  # fmt: skip
+N_PARAM = 20  # P_Y .. P_Y + 3: lateral wheel positions
+# state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
+S_RF = 0
+S_TQ = 4 * rf.N_STATE
+S_SUW = S_TQ + 4
+S_SWW = S_SUW + 4
+S_FZ = S_SWW + 4
+N_STATE = S_FZ + 4
+O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
+N_OUT = 13
+_OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
+
+
+def pack_params(
+    vehicle,
+    spin_time_constant=SPIN_TIME_CONSTANT,
+    radius_time_constant=RADIUS_TIME_CONSTANT,
+    radius_prior=RADIUS_PRIOR,
+):
+    """Parameter array of the wheel-spin observer from a :class:`VehicleParams`."""
+    if not radius_time_constant > 0 or not radius_prior > 0:
+        raise ValueError("radius_time_constant and radius_prior must be positive [s]")
+    p = np.zeros(N_PARAM)
+    p[P_IW], p[P_R0], p[P_CRR] = (
+        vehicle.wheel_inertia,
+        vehicle.wheel_radius,
+        vehicle.rolling_resistance,
+    )
+    p[P_S] = SPIN_NOISE_DENSITY
+    p[P_Q] = rf.intensity_for(spin_time_constant, SPIN_NOISE_DENSITY)
+    p[P_TAU_R], p[P_PRIOR] = radius_time_constant, radius_prior
+    p[P_M] = vehicle.mass
+    p[P_CDA] = 0.5 * vehicle.air_density * vehicle.drag_coefficient * vehicle.frontal_area
+    p[P_U_FREE], p[P_F_FREE] = FREE_ROLL_SPEED, FREE_ROLL_FORCE
+    p[P_AX_FREE], p[P_AY_FREE] = FREE_ROLL_AX, FREE_ROLL_AY
+    p[P_R_FREE], p[P_D_FREE] = FREE_ROLL_YAW_RATE, FREE_ROLL_STEER
+    p[P_Y : P_Y + 4] = vehicle.wheel_y
+    return p
+
+
+def new_state(p) -> np.ndarray:
+    """A fresh state: filters not started, radius sums at the prior, no torque, equal loads."""
+    st = np.zeros(N_STATE)
+    w = p[P_PRIOR] * _OMEGA_REF**2
+    st[S_SUW : S_SUW + 4] = w * p[P_R0]
+    st[S_SWW : S_SWW + 4] = w
+    st[S_FZ : S_FZ + 4] = 0.25 * p[P_M] * 9.80665
+    return st
+
+
+@njit(cache=True)
+def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out):
+    """One sample of the longitudinal observer, in place (module docstring).
+
+    Parameters
+    ----------
+    st : ndarray, shape (N_STATE,)
+        :func:`new_state`.
+    p : ndarray, shape (N_PARAM,)
+        :func:`pack_params`.
+    t : float
+        Time stamp [s].
+    omega, torque, fz : ndarray, shape (4,)
+        Wheel spin speeds [rad/s], hub torques [N m], vertical loads [N] (NaN: held, flagged).
+    has_torque : bool
+        Whether the recording reports hub torques (else the m a_x split).
+    u : float
+        GPS/INS speed [m/s] (NaN: none; the radius stays, drag from the wheel speeds).
+    ax, ay : float
+        Planar accelerations [m/s^2].
+    r, d_fl, d_fr : float
+        Yaw rate [rad/s] and front wheel angles [rad] (free-rolling test only).
+    out : ndarray, shape (N_OUT,)
+        Fx fl..rr [N], R_eff fl..rr [m], dω/dt fl..rr [rad/s^2], missing (0/1).
+    """
+    missing = False
+    dt = 0.0
+    t_last = st[S_RF + rf.T_LAST]
+    started = st[S_RF + rf.STARTED] > 0.5
+    if started and math.isfinite(t) and t > t_last:
+        dt = min(t - t_last, rf.DT_MAX)
+    for i in range(4):
+        o = S_RF + i * rf.N_STATE
+        if not rf.rate_kf_step(st[o : o + rf.N_STATE], omega[i], t, p[P_Q], p[P_S]):
+            missing = True
+        if math.isfinite(fz[i]):
+            st[S_FZ + i] = fz[i]
+        else:
+            missing = True
+        if has_torque:
+            if math.isfinite(torque[i]):
+                st[S_TQ + i] = torque[i]
+            else:
+                missing = True
+    # rolling radius while free rolling
+    if math.isfinite(u) and dt > 0.0:
+        calm = (
+            u > p[P_U_FREE]
+            and abs(ax) < p[P_AX_FREE]
+            and abs(ay) < p[P_AY_FREE]
+            and math.isfinite(r)
+            and abs(r) < p[P_R_FREE]
+            and math.isfinite(d_fl)
+            and math.isfinite(d_fr)
+            and abs(d_fl) < p[P_D_FREE]
+            and abs(d_fr) < p[P_D_FREE]
+        )
+        if calm:
+            lam = math.exp(-dt / p[P_TAU_R])
+            for i in range(4):
+                w = omega[i]
+                r_i = st[S_SUW + i] / st[S_SWW + i]
+                free = (not has_torque) or abs(st[S_TQ + i]) / r_i < p[P_F_FREE]
+                if free and math.isfinite(w) and w > 0.0:
+                    uw = u - r * p[P_Y + i]
+                    st[S_SUW + i] = lam * st[S_SUW + i] + dt * uw * w
+                    st[S_SWW + i] = lam * st[S_SWW + i] + dt * w * w
+    crr, iw = p[P_CRR], p[P_IW]
+    if has_torque:
+        for i in range(4):
+            r_i = st[S_SUW + i] / st[S_SWW + i]
+            wdot = st[S_RF + i * rf.N_STATE + rf.XDOT]
+            out[O_FX + i] = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i - iw * wdot) / r_i
+    else:
+        speed = u
+        if not math.isfinite(speed):
+            speed = 0.0
+            for i in range(4):
+                speed += 0.25 * st[S_RF + i * rf.N_STATE + rf.X] * st[S_SUW + i] / st[S_SWW + i]
+        total = p[P_M] * (ax if math.isfinite(ax) else 0.0) + p[P_CDA] * speed * abs(speed)
+        fz_sum = 0.0
+        for i in range(4):
+            fz_sum += max(st[S_FZ + i], 0.0)
+        drive = total + crr * fz_sum
+        for i in range(4):
+            fzi = max(st[S_FZ + i], 0.0)
+            share = fzi / fz_sum if fz_sum > 0.0 else 0.25
+            out[O_FX + i] = share * drive - crr * fzi
+    for i in range(4):
+        out[O_R + i] = st[S_SUW + i] / st[S_SWW + i]
+        out[O_WDOT + i] = st[S_RF + i * rf.N_STATE + rf.XDOT]
+    out[O_MISSING] = 1.0 if missing else 0.0
+
+
+@njit(cache=True)
+def wheel_spin_run(st, p, T, OMEGA, TORQUE, has_torque, FZ, U, AX, AY, R, DFL, DFR, OUT):
+    """:func:`wheel_spin_step` over every row (the batch path: the same kernel)."""
+    row = np.empty(N_OUT)
+    for k in range(T.shape[0]):
+        wheel_spin_step(
+            st, p, T[k], OMEGA[k], TORQUE[k], has_torque, FZ[k], U[k], AX[k], AY[k], R[k],
+            DFL[k], DFR[k], row,
+        )  # fmt: skip
+        for j in range(N_OUT):
+            OUT[k, j] = row[j]
+
+
+class WheelSpinObserver:
+    """Fx per wheel from the wheel-spin equation or the m a_x split (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Table 4 by default (wheel inertia, radius, rolling resistance, mass, drag).
+    spin_time_constant : float, optional
+        Time constant of the dω/dt Kalman filter [s].
+    radius_time_constant : float, optional
+        Forgetting time constant of the rolling-radius estimate [s].
+    radius_prior : float, optional
+        Weight of the nominal radius [s of free rolling].
+    """
+
+    def __init__(
+        self,
+        vehicle=None,
+        *,
+        spin_time_constant: float = SPIN_TIME_CONSTANT,
+        radius_time_constant: float = RADIUS_TIME_CONSTANT,
+        radius_prior: float = RADIUS_PRIOR,
+    ):
+        self.vehicle = vehicle
+        self.spin_time_constant = spin_time_constant
+        self.radius_time_constant = radius_time_constant
+        self.radius_prior = radius_prior
+
+    def reset(self) -> None:
+        """Start a new stream (radii back to the nominal)."""
+        veh = self.vehicle if self.vehicle is not None else load_vehicle()
+        self._p = pack_params(
+            veh, self.spin_time_constant, self.radius_time_constant, self.radius_prior
+        )
+        self._st = new_state(self._p)
+
+    def run(self, t, omega, fz, *, torque=None, u=None, ax=None, ay=None, yaw_rate=None,
+            delta_fl=None, delta_fr=None):  # fmt: skip
+        """Continue the stream over arrays of samples (the same kernel as :meth:`step`).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Time stamps [s].
+        omega : array_like, shape (n, 4)
+            Wheel spin speeds [rad/s].
+        fz : array_like, shape (n, 4)
+            Vertical loads [N].
+        torque : array_like, shape (n, 4), optional
+            Hub torques [N m]; ``None``: the m a_x split.
+        u : array_like, shape (n,), optional
+            GPS/INS speed [m/s] (rolling-radius estimate, drag).
+        ax, ay : array_like, shape (n,), optional
+            Planar accelerations [m/s^2] (needed without torques; free-rolling test).
+        yaw_rate, delta_fl, delta_fr : array_like, shape (n,), optional
+            Free-rolling test [rad/s, rad]; missing: no radius update.
+
+        Returns
+        -------
+        dict
+            ``fx`` (n, 4) [N], ``rolling_radius`` (n, 4) [m], ``spin_acceleration`` (n, 4)
+            [rad/s^2], ``missing`` (n,) bool.
+        """
+        if not hasattr(self, "_st"):
+            self.reset()
+        T = np.ascontiguousarray(t, dtype=float).ravel()
+        n = T.size
+
+        def vec(v):
+            return np.full(n, np.nan) if v is None else np.ascontiguousarray(v, float).ravel()
+
+        def mat(v):
+            if v is None:
+                return np.full((n, 4), np.nan)
+            return np.ascontiguousarray(v, float).reshape(n, 4)
+
+        OUT = np.empty((n, N_OUT))
+        wheel_spin_run(
+            self._st, self._p, T, mat(omega), mat(torque), torque is not None, mat(fz), vec(u),
+            vec(ax), vec(ay), vec(yaw_rate), vec(delta_fl), vec(delta_fr), OUT,
+        )  # fmt: skip
+        return {
+            "fx": OUT[:, O_FX : O_FX + 4],
+            "rolling_radius": OUT[:, O_R : O_R + 4],
+            "spin_acceleration": OUT[:, O_WDOT : O_WDOT + 4],
+            "missing": OUT[:, O_MISSING] > 0.5,
+        }
+
+    def step(self, t, omega, fz, **inputs):
+        """One sample; keyword inputs as in :meth:`run` (scalars, or length-4 for torque)."""
+        one = {}
+        for k, v in inputs.items():
+            if v is None:
+                one[k] = None
+            elif k == "torque":
+                one[k] = np.reshape(np.asarray(v, float), (1, 4))
+            else:
+                one[k] = np.array([v], float)
+        return self.run(
+            np.array([t], float), np.reshape(omega, (1, 4)), np.reshape(fz, (1, 4)), **one
+        )
+
+    def __repr__(self) -> str:
+        return f"WheelSpinObserver(spin_time_constant={self.spin_time_constant})"
+
+
+__all__ = ["SPIN_TIME_CONSTANT", "WheelSpinObserver", "pack_params", "wheel_spin_step"]
