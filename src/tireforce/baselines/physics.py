@@ -32,6 +32,8 @@ import numpy as np
 import pandas as pd
 
 from tireforce.conditioning import Conditioner
+from tireforce.observers.axle_lateral import planar_axle_forces_rows
+from tireforce.observers.wheel_spin import SPIN_TIME_CONSTANT, WheelSpinObserver
 from tireforce.contract import FORCE_COLUMNS, sensor_view
 from tireforce.params import load_vehicle
 from tireforce.params.vehicle import GRAVITY
@@ -51,7 +53,6 @@ NOMINAL_ROAD = "dry_asphalt"
 #: Reported one-sigma of the nominal mu: the spread of road mu between ice and dry asphalt [-].
 NOMINAL_MU_SIGMA = 0.3
 _FRONT, _REAR = slice(0, 2), slice(2, 4)
-_DT_DEFAULT, _DT_MAX = 0.01, 0.1  # [s]
 
 
 def load_split(fz: np.ndarray) -> np.ndarray:
@@ -79,6 +80,8 @@ def load_split(fz: np.ndarray) -> np.ndarray:
 def axle_lateral_forces(fx, fz, steer, ay, yaw_acceleration, vehicle) -> np.ndarray:
     """Per-wheel lateral forces from the planar equations S18-S19, split by load (S37-S38).
 
+    The solve is :func:`tireforce.observers.axle_lateral.planar_axle_forces` (one home).
+
     With Fy_i = s_i Fy_axle (s_i the wheel's share of its axle load), S18 (lateral force) and
     S19 (yaw moment) are two linear equations in (Fy_front, Fy_rear):
 
@@ -105,23 +108,22 @@ def axle_lateral_forces(fx, fz, steer, ay, yaw_acceleration, vehicle) -> np.ndar
     ndarray, shape (n, 4)
         Lateral tire forces, wheel frames [N].
     """
-    x = np.asarray(vehicle.wheel_x)
-    y = np.asarray(vehicle.wheel_y)
-    c, s = np.cos(steer), np.sin(steer)
-    share = load_split(fz)
-    fy_body_fx = (fx * s).sum(axis=1)
-    mz_fx = (fx * (x * s - y * c)).sum(axis=1)
-    lever = share * (x * c + y * s)
-    a11 = (share * c)[:, _FRONT].sum(axis=1)
-    a12 = (share * c)[:, _REAR].sum(axis=1)
-    a21 = lever[:, _FRONT].sum(axis=1)
-    a22 = lever[:, _REAR].sum(axis=1)
-    b1 = vehicle.mass * np.asarray(ay, float) - fy_body_fx
-    b2 = vehicle.yaw_inertia * np.asarray(yaw_acceleration, float) - mz_fx
-    det = a11 * a22 - a12 * a21  # about -(a + b) for small steer: never near zero
-    fy_front = (b1 * a22 - a12 * b2) / det
-    fy_rear = (a11 * b2 - a21 * b1) / det
-    return share * np.column_stack([fy_front, fy_front, fy_rear, fy_rear])
+    ay = np.ascontiguousarray(ay, dtype=float).ravel()
+    n = ay.size
+    fy = np.empty((n, 4))
+    planar_axle_forces_rows(
+        np.ascontiguousarray(load_split(fz)).reshape(n, 4),
+        np.ascontiguousarray(fx, dtype=float).reshape(n, 4),
+        np.ascontiguousarray(np.broadcast_to(steer, (n, 4)), dtype=float),
+        ay,
+        np.ascontiguousarray(yaw_acceleration, dtype=float).ravel(),
+        vehicle.mass,
+        vehicle.yaw_inertia,
+        np.asarray(vehicle.wheel_x, float),
+        np.asarray(vehicle.wheel_y, float),
+        fy,
+    )
+    return fy
 
 
 def roll_stiffness(vehicle) -> tuple[float, float]:
@@ -339,8 +341,10 @@ class PhysObs(_ConditionedBaseline):
     * a_y: the accelerometer's roll-gravity part removed with the steady-state roll gradient
       of the vehicle's springs and anti-roll bars (:func:`roll_corrected_ay`).
     * Fz: S29 with the filtered accelerations (S35).
-    * Fx with hub torques: per wheel a Kalman filter on x = [omega, Fx] with
-      J_w d(omega)/dt = T - R_w (Fx + c_rr Fz) and a random-walk Fx (S36), measurement omega.
+    * Fx with hub torques: the wheel-spin observer
+      (:class:`tireforce.observers.wheel_spin.WheelSpinObserver`, S36: the random-walk Fx
+      Kalman filter driven by the torque input, nominal rolling radius here as the conditioned
+      state carries no GPS speed).
       Without torques: Fx_total = m a_x + drag + rolling resistance, split equally when
       driving (4WID, equal torque) and by vertical load when braking (an assumption).
     * Fy: axle forces from S18-S19 with the corrected a_y and the yaw acceleration, split by
@@ -352,14 +356,8 @@ class PhysObs(_ConditionedBaseline):
         Table 4 by default (uses ``wheel_inertia`` and ``wheel_radius``).
     conditioning : {"default", "paper"}, optional
         Conditioner mode.
-    q_force : float, optional
-        Random-walk intensity of Fx [N^2/s]. With ``r_omega`` tuned on six training-mix runs
-        (never on test runs): mean Fx NRMS 4.0 % against 15.4 % for q = 2e7, r = 2.5e-3.
-    q_omega : float, optional
-        Process noise of the spin equation [(rad/s)^2/s].
-    r_omega : float, optional
-        Wheel-speed measurement variance [(rad/s)^2] (a tuning value, larger than the sensor
-        noise, that also covers the quantisation and the model error of the spin equation).
+    spin_time_constant : float, optional
+        Time constant of the spin-acceleration filter [s].
     """
 
     name = "physobs"
@@ -370,52 +368,14 @@ class PhysObs(_ConditionedBaseline):
         vehicle=None,
         conditioning: str = "default",
         *,
-        q_force: float = 2.0e4,
-        q_omega: float = 1.0e-2,
-        r_omega: float = 0.1,
+        spin_time_constant: float = SPIN_TIME_CONSTANT,
     ) -> None:
-        self.q_force, self.q_omega, self.r_omega = q_force, q_omega, r_omega
+        self.spin_time_constant = spin_time_constant
         super().__init__(vehicle, conditioning)
 
     def _reset_state(self) -> None:
-        self._x = None  # (4, 2): omega, Fx per wheel
-        self._P = None  # (4, 2, 2)
-        self._t_last = np.nan
-
-    def _torque_kf(self, t, omega, torque, fz) -> np.ndarray:
-        """Run the per-wheel [omega, Fx] Kalman filter over the rows (S36), continuing state."""
-        J, R = self.vehicle.wheel_inertia, self.vehicle.wheel_radius
-        rolling = self.vehicle.rolling_resistance * np.maximum(fz, 0.0)
-        n = t.size
-        fx = np.empty((n, 4))
-        if self._x is None:
-            self._x = np.column_stack([omega[0], torque[0] / R])
-            self._P = np.tile(np.diag([self.r_omega, 1.0e6]), (4, 1, 1))
-        x, P = self._x, self._P
-        for k in range(n):
-            dt = t[k] - self._t_last if np.isfinite(self._t_last) else _DT_DEFAULT
-            if not (np.isfinite(dt) and dt > 0):
-                dt = _DT_DEFAULT
-            dt = min(dt, _DT_MAX)
-            self._t_last = t[k] if np.isfinite(t[k]) else self._t_last
-            # predict: omega += dt (T - R Fx) / J ; Fx random walk
-            x[:, 0] += dt * (torque[k] - R * (x[:, 1] + rolling[k])) / J
-            f01 = -dt * R / J
-            p00, p01, p11 = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
-            n00 = p00 + 2 * f01 * p01 + f01 * f01 * p11 + self.q_omega * dt
-            n01 = p01 + f01 * p11
-            n11 = p11 + self.q_force * dt
-            # update with the measured omega
-            s = n00 + self.r_omega
-            k0, k1 = n00 / s, n01 / s
-            innov = omega[k] - x[:, 0]
-            x[:, 0] += k0 * innov
-            x[:, 1] += k1 * innov
-            P[:, 0, 0] = (1 - k0) * n00
-            P[:, 0, 1] = P[:, 1, 0] = (1 - k0) * n01
-            P[:, 1, 1] = n11 - k1 * n01
-            fx[k] = x[:, 1]
-        return fx
+        self._spin = WheelSpinObserver(self.vehicle, spin_time_constant=self.spin_time_constant)
+        self._spin.reset()
 
     def _forces(self, st):
         ay = roll_corrected_ay(st["ay"], self.vehicle)
@@ -424,7 +384,7 @@ class PhysObs(_ConditionedBaseline):
         # reading standing in for the roll-induced CG shift
         fz = vertical_loads(st["ax"], st["ay"], self.vehicle)
         if st["torque"] is not None:
-            fx = self._torque_kf(st["t"], st["omega"], st["torque"], fz)
+            fx = self._spin.run(st["t"], st["omega"], fz, torque=st["torque"])["fx"]
         else:
             total = self.vehicle.mass * st["ax"] + resistive_force(st["u"], fz, self.vehicle)
             by_load = np.maximum(fz, 0) / np.maximum(np.maximum(fz, 0).sum(axis=1), 1.0)[:, None]

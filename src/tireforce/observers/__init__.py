@@ -40,6 +40,8 @@ class ForceObserver:
         Table 4 by default.
     accel_time_constant, spin_time_constant, yaw_time_constant : float, optional
         Time constants of the observers' filters [s] (module defaults when ``None``).
+    load_exponent : float, optional
+        Exponent of the load in the lateral split [-] (module default when ``None``).
     """
 
     def __init__(
@@ -49,11 +51,13 @@ class ForceObserver:
         accel_time_constant: float | None = None,
         spin_time_constant: float | None = None,
         yaw_time_constant: float | None = None,
+        load_exponent: float | None = None,
     ):
         self.vehicle = vehicle
         self.accel_time_constant = accel_time_constant
         self.spin_time_constant = spin_time_constant
         self.yaw_time_constant = yaw_time_constant
+        self.load_exponent = load_exponent
 
     def _build(self):
         def kw(name, value):
@@ -66,7 +70,9 @@ class ForceObserver:
             self.vehicle, **kw("spin_time_constant", self.spin_time_constant)
         )
         self.lateral_ = AxleLateralObserver(
-            self.vehicle, **kw("yaw_time_constant", self.yaw_time_constant)
+            self.vehicle,
+            **kw("yaw_time_constant", self.yaw_time_constant),
+            **kw("load_exponent", self.load_exponent),
         )
         for obs in (self.vertical_, self.longitudinal_, self.lateral_):
             obs.reset()

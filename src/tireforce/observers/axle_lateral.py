@@ -14,6 +14,14 @@ quantisation. The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or,
 angles, by load and slip angle, s_i proportional to Fz_i (max(alpha_i sgn, 0) + alpha_0)
 with sgn the sign of the axle's summed slip angle: a tire of load-proportional cornering
 stiffness (Pacejka 2012, sec. 3.2), blended to the load split at small slip (alpha_0).
+
+A tire's cornering stiffness grows less than in proportion to its load (Pacejka 2012, eq.
+4.E25: C = p_Ky1 Fz0 sin(2 atan(Fz / (p_Ky2 Fz0))), flat near Fz = p_Ky2 Fz0), so the split
+weighs the load as Fz^p with the load exponent p (``load_exponent``; 1 is S38's load split,
+0 an equal split). By default p is the one the vehicle file implies: its front and rear
+cornering stiffness at their static loads, p = ln(C_f / C_r) / ln(Fz_f / Fz_r), clipped to
+[0, 1] (:func:`implied_load_exponent`); the choice was made on validation runs
+(benchmarks/bench_observers.py).
 """
 
 from __future__ import annotations
@@ -32,9 +40,11 @@ YAW_TIME_CONSTANT = 0.08
 YAW_NOISE_DENSITY = 0.002**2 * 0.01
 #: Slip angle below which the split tends to the load split [rad].
 SPLIT_SLIP_ANGLE = 0.01
+#: Load exponent when the vehicle file's stiffnesses do not imply one (equal static loads) [-].
+LOAD_EXPONENT_FALLBACK = 1.0
 
-P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0 = 0, 1, 2, 6, 10, 11, 12
-N_PARAM = 13
+P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP = 0, 1, 2, 6, 10, 11, 12, 13
+N_PARAM = 14
 # state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
 S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
 N_STATE = rf.N_STATE + 10
@@ -42,8 +52,20 @@ O_FY, O_RDOT, O_MISSING = 0, 4, 5
 N_OUT = 6
 
 
-def pack_params(vehicle, yaw_time_constant=YAW_TIME_CONSTANT, split_slip_angle=SPLIT_SLIP_ANGLE):
-    """Parameter array of the lateral observer from a :class:`VehicleParams`."""
+def pack_params(
+    vehicle,
+    yaw_time_constant=YAW_TIME_CONSTANT,
+    split_slip_angle=SPLIT_SLIP_ANGLE,
+    load_exponent=None,
+):
+    """Parameter array of the lateral observer from a :class:`VehicleParams`.
+
+    ``load_exponent`` None: :func:`implied_load_exponent`.
+    """
+    if load_exponent is None:
+        load_exponent = implied_load_exponent(vehicle)
+    if not 0.0 <= load_exponent <= 1.0:
+        raise ValueError(f"load_exponent must be in [0, 1], got {load_exponent!r}")
     p = np.zeros(N_PARAM)
     p[P_M], p[P_IZ] = vehicle.mass, vehicle.yaw_inertia
     p[P_X : P_X + 4] = vehicle.wheel_x
@@ -51,11 +73,37 @@ def pack_params(vehicle, yaw_time_constant=YAW_TIME_CONSTANT, split_slip_angle=S
     p[P_S] = YAW_NOISE_DENSITY
     p[P_Q] = rf.intensity_for(yaw_time_constant, YAW_NOISE_DENSITY)
     p[P_ALPHA0] = split_slip_angle
+    p[P_LOADEXP] = load_exponent
     return p
 
 
+def implied_load_exponent(vehicle) -> float:
+    """Load exponent p of C ~ Fz^p through the file's front and rear cornering stiffness.
+
+    p = ln(C_f / C_r) / ln(Fz_f / Fz_r) at the static loads, clipped to [0, 1];
+    :data:`LOAD_EXPONENT_FALLBACK` when the static loads are equal. Table 4:
+    ln(34400 / 30200) / ln(1.895 / 1.015) = 0.130 / 0.624 = 0.21.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+
+    Returns
+    -------
+    float
+        p [-].
+    """
+    ratio_load = vehicle.b / vehicle.a  # Fz_f / Fz_r = b / a
+    if abs(math.log(ratio_load)) < 1e-3:
+        return LOAD_EXPONENT_FALLBACK
+    p = math.log(vehicle.cornering_stiffness_front / vehicle.cornering_stiffness_rear) / math.log(
+        ratio_load
+    )
+    return float(min(max(p, 0.0), 1.0))
+
+
 @njit(cache=True)
-def axle_split(fz, alpha, alpha0, share):
+def axle_split(fz, alpha, alpha0, load_exponent, share):
     """Each wheel's share of its axle's lateral force (module docstring), in place.
 
     ``alpha`` NaN (any wheel of an axle): that axle splits by load alone. 0.5 each where the
@@ -63,8 +111,8 @@ def axle_split(fz, alpha, alpha0, share):
     """
     for j in range(2):
         i0, i1 = 2 * j, 2 * j + 1
-        w0 = fz[i0] if fz[i0] > 0.0 else 0.0
-        w1 = fz[i1] if fz[i1] > 0.0 else 0.0
+        w0 = fz[i0] ** load_exponent if fz[i0] > 0.0 else 0.0
+        w1 = fz[i1] ** load_exponent if fz[i1] > 0.0 else 0.0
         if math.isfinite(alpha[i0]) and math.isfinite(alpha[i1]):
             sgn = 1.0 if alpha[i0] + alpha[i1] >= 0.0 else -1.0
             a0 = sgn * alpha[i0]
@@ -173,7 +221,7 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
     steer[2] = 0.0
     steer[3] = 0.0
     share = work[4:8]
-    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], share)
+    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], p[P_LOADEXP], share)
     rdot = st[S_RF + rf.XDOT]
     fy = work[8:12]
     planar_axle_forces(
@@ -210,6 +258,8 @@ class AxleLateralObserver:
         Time constant of the yaw-acceleration Kalman filter [s].
     split_slip_angle : float, optional
         alpha_0 of the load-and-slip split [rad].
+    load_exponent : float, optional
+        p of the split's load weight Fz^p [-]; ``None``: implied by the vehicle file.
     """
 
     def __init__(
@@ -218,15 +268,19 @@ class AxleLateralObserver:
         *,
         yaw_time_constant: float = YAW_TIME_CONSTANT,
         split_slip_angle: float = SPLIT_SLIP_ANGLE,
+        load_exponent: float | None = None,
     ):
         self.vehicle = vehicle
         self.yaw_time_constant = yaw_time_constant
         self.split_slip_angle = split_slip_angle
+        self.load_exponent = load_exponent
 
     def reset(self) -> None:
         """Start a new stream."""
         veh = self.vehicle if self.vehicle is not None else load_vehicle()
-        self._p = pack_params(veh, self.yaw_time_constant, self.split_slip_angle)
+        self._p = pack_params(
+            veh, self.yaw_time_constant, self.split_slip_angle, self.load_exponent
+        )
         self._st = np.zeros(N_STATE)
         self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
 
@@ -294,6 +348,7 @@ class AxleLateralObserver:
 __all__ = [
     "AxleLateralObserver",
     "YAW_TIME_CONSTANT",
+    "implied_load_exponent",
     "axle_split",
     "planar_axle_forces",
     "planar_axle_forces_rows",
