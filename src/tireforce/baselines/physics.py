@@ -32,9 +32,9 @@ import numpy as np
 import pandas as pd
 
 from tireforce.conditioning import Conditioner
+from tireforce.contract import FORCE_COLUMNS, sensor_view
 from tireforce.observers.axle_lateral import planar_axle_forces_rows
 from tireforce.observers.wheel_spin import SPIN_TIME_CONSTANT, WheelSpinObserver
-from tireforce.contract import FORCE_COLUMNS, sensor_view
 from tireforce.params import load_vehicle
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics import (

@@ -41,7 +41,10 @@ class ForceObserver:
     accel_time_constant, spin_time_constant, yaw_time_constant : float, optional
         Time constants of the observers' filters [s] (module defaults when ``None``).
     load_exponent : float, optional
-        Exponent of the load in the lateral split [-] (module default when ``None``).
+        Exponent of the load in the lateral split [-] (implied by the vehicle when ``None``).
+    relaxation_length : float, optional
+        Tire longitudinal relaxation length of the Fx observer [m] (module default when
+        ``None``).
     """
 
     def __init__(
@@ -52,12 +55,14 @@ class ForceObserver:
         spin_time_constant: float | None = None,
         yaw_time_constant: float | None = None,
         load_exponent: float | None = None,
+        relaxation_length: float | None = None,
     ):
         self.vehicle = vehicle
         self.accel_time_constant = accel_time_constant
         self.spin_time_constant = spin_time_constant
         self.yaw_time_constant = yaw_time_constant
         self.load_exponent = load_exponent
+        self.relaxation_length = relaxation_length
 
     def _build(self):
         def kw(name, value):
@@ -67,7 +72,9 @@ class ForceObserver:
             self.vehicle, **kw("accel_time_constant", self.accel_time_constant)
         )
         self.longitudinal_ = WheelSpinObserver(
-            self.vehicle, **kw("spin_time_constant", self.spin_time_constant)
+            self.vehicle,
+            **kw("spin_time_constant", self.spin_time_constant),
+            **kw("relaxation_length", self.relaxation_length),
         )
         self.lateral_ = AxleLateralObserver(
             self.vehicle,
@@ -107,6 +114,11 @@ class ForceObserver:
             v = cols.get(c)
             return np.full(n, np.nan) if v is None else np.asarray(v, float)
 
+        # an optional column that is present but has no sample there is a missing input too
+        optional_missing = np.zeros(n, dtype=bool)
+        for c in ("u", *_TORQUES):
+            if c in cols:
+                optional_missing |= ~np.isfinite(col(c))
         vz = self.vertical_.run(t, col("ax"), col("ay"))
         omega = np.column_stack([col(c) for c in _OMEGAS])
         torque = (
@@ -132,15 +144,13 @@ class ForceObserver:
             "ay": vz["ay"],
             "yaw_acceleration": vy["yaw_acceleration"],
             "rolling_radius": vx["rolling_radius"],
-            "missing": vz["missing"] | vx["missing"] | vy["missing"],
+            "missing": vz["missing"] | vx["missing"] | vy["missing"] | optional_missing,
         }
 
     def step(self, sample: Mapping[str, float], slip_angle=None) -> dict:
         """One sample (a mapping of contract sensor columns); outputs as :meth:`run_arrays`."""
         cols = {c: np.array([_float(v)]) for c, v in sample.items()}
-        return self.run_arrays(
-            cols, None if slip_angle is None else np.reshape(slip_angle, (1, 4))
-        )
+        return self.run_arrays(cols, None if slip_angle is None else np.reshape(slip_angle, (1, 4)))
 
     def run(self, df: pd.DataFrame, slip_angle=None) -> pd.DataFrame:
         """A whole recording as a fresh stream; the force columns ``fx_* fy_* fz_*`` and more.

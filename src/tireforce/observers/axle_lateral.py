@@ -21,7 +21,10 @@ weighs the load as Fz^p with the load exponent p (``load_exponent``; 1 is S38's 
 0 an equal split). By default p is the one the vehicle file implies: its front and rear
 cornering stiffness at their static loads, p = ln(C_f / C_r) / ln(Fz_f / Fz_r), clipped to
 [0, 1] (:func:`implied_load_exponent`); the choice was made on validation runs
-(benchmarks/bench_observers.py).
+(benchmarks/bench_observers.py). Near the friction limit a tire's force is mu Fz, in
+proportion to its load, so the exponent rises with the grip utilisation
+eta = |a_y| / (mu g) to p + (1 - p) min(eta, 1)^2 (mu from the friction stage when given,
+else :data:`NOMINAL_MU`).
 """
 
 from __future__ import annotations
@@ -35,16 +38,18 @@ from tireforce.observers import rate_filter as rf
 from tireforce.params import load_vehicle
 
 #: Default time constant of the yaw-acceleration filter [s] (chosen on validation runs).
-YAW_TIME_CONSTANT = 0.08
+YAW_TIME_CONSTANT = 0.015
 #: Yaw-rate noise density the filter assumes, (0.002 rad/s)^2 x 0.01 s [rad^2/s].
 YAW_NOISE_DENSITY = 0.002**2 * 0.01
 #: Slip angle below which the split tends to the load split [rad].
 SPLIT_SLIP_ANGLE = 0.01
+#: Friction coefficient assumed for the grip utilisation when none is given [-] (dry road).
+NOMINAL_MU = 1.0
 #: Load exponent when the vehicle file's stiffnesses do not imply one (equal static loads) [-].
 LOAD_EXPONENT_FALLBACK = 1.0
 
-P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP = 0, 1, 2, 6, 10, 11, 12, 13
-N_PARAM = 14
+P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0 = 0, 1, 2, 6, 10, 11, 12, 13, 14
+N_PARAM = 15
 # state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
 S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
 N_STATE = rf.N_STATE + 10
@@ -74,6 +79,7 @@ def pack_params(
     p[P_Q] = rf.intensity_for(yaw_time_constant, YAW_NOISE_DENSITY)
     p[P_ALPHA0] = split_slip_angle
     p[P_LOADEXP] = load_exponent
+    p[P_MU0] = NOMINAL_MU
     return p
 
 
@@ -105,6 +111,8 @@ def implied_load_exponent(vehicle) -> float:
 @njit(cache=True)
 def axle_split(fz, alpha, alpha0, load_exponent, share):
     """Each wheel's share of its axle's lateral force (module docstring), in place.
+
+    ``load_exponent`` is the effective exponent (after the utilisation blend).
 
     ``alpha`` NaN (any wheel of an axle): that axle splits by load alone. 0.5 each where the
     weights vanish.
@@ -183,7 +191,7 @@ def planar_axle_forces_rows(share, fx, steer, ay, rdot, m, iz, x, y, fy):
 
 
 @njit(cache=True)
-def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
+def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, work):
     """One sample of the lateral observer, in place.
 
     Parameters
@@ -196,6 +204,8 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
         Time [s], planar a_y [m/s^2], yaw rate [rad/s], front wheel angles [rad].
     fx, fz, alpha : ndarray, shape (4,)
         Fx [N], Fz [N] and slip angles [rad] (NaN alpha: load split; NaN Fx/Fz: held).
+    mu_est : float
+        Estimated road friction [-] (NaN: :data:`NOMINAL_MU`).
     out : ndarray, shape (N_OUT,)
         Fy fl..rr [N], r' [rad/s^2], missing (0/1).
     work : ndarray, shape (12,)
@@ -221,7 +231,10 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
     steer[2] = 0.0
     steer[3] = 0.0
     share = work[4:8]
-    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], p[P_LOADEXP], share)
+    mu = p[P_MU0] if not (math.isfinite(mu_est) and mu_est > 0.05) else mu_est
+    eta = min(abs(ay) / (mu * 9.80665), 1.0)
+    pexp = p[P_LOADEXP] + (1.0 - p[P_LOADEXP]) * eta * eta
+    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], pexp, share)
     rdot = st[S_RF + rf.XDOT]
     fy = work[8:12]
     planar_axle_forces(
@@ -235,13 +248,13 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, out, work):
 
 
 @njit(cache=True)
-def axle_lateral_run(st, p, T, AY, R, DFL, DFR, FX, FZ, ALPHA, OUT):
+def axle_lateral_run(st, p, T, AY, R, DFL, DFR, FX, FZ, ALPHA, MU, OUT):
     """:func:`axle_lateral_step` over every row (the batch path: the same kernel)."""
     work = np.empty(12)
     row = np.empty(N_OUT)
     for k in range(T.shape[0]):
         axle_lateral_step(
-            st, p, T[k], AY[k], R[k], DFL[k], DFR[k], FX[k], FZ[k], ALPHA[k], row, work
+            st, p, T[k], AY[k], R[k], DFL[k], DFR[k], FX[k], FZ[k], ALPHA[k], MU[k], row, work
         )
         for j in range(N_OUT):
             OUT[k, j] = row[j]
@@ -284,7 +297,7 @@ class AxleLateralObserver:
         self._st = np.zeros(N_STATE)
         self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
 
-    def run(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None):
+    def run(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None, mu=None):
         """Continue the stream over arrays of samples (the same kernel as :meth:`step`).
 
         Parameters
@@ -301,6 +314,8 @@ class AxleLateralObserver:
             Longitudinal forces and vertical loads [N].
         slip_angle : array_like, shape (n, 4), optional
             Estimated slip angles [rad]; ``None``: split by load alone.
+        mu : array_like, shape (n,), optional
+            Estimated road friction [-] for the grip utilisation; ``None``: nominal.
 
         Returns
         -------
@@ -324,7 +339,8 @@ class AxleLateralObserver:
         axle_lateral_run(
             self._st, self._p, T, vec(ay), vec(yaw_rate), vec(delta_fl), vec(delta_fr),
             np.ascontiguousarray(fx, float).reshape(n, 4),
-            np.ascontiguousarray(fz, float).reshape(n, 4), alpha, OUT,
+            np.ascontiguousarray(fz, float).reshape(n, 4), alpha,
+            np.full(n, np.nan) if mu is None else vec(mu), OUT,
         )  # fmt: skip
         return {
             "fy": OUT[:, O_FY : O_FY + 4],
@@ -332,13 +348,14 @@ class AxleLateralObserver:
             "missing": OUT[:, O_MISSING] > 0.5,
         }
 
-    def step(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None):
+    def step(self, t, ay, yaw_rate, delta_fl, delta_fr, fx, fz, slip_angle=None, mu=None):
         """One sample; the same outputs as :meth:`run` with n = 1."""
         one = np.array([t], float)
         return self.run(
             one, [ay], [yaw_rate], [delta_fl], [delta_fr],
             np.reshape(fx, (1, 4)), np.reshape(fz, (1, 4)),
             None if slip_angle is None else np.reshape(slip_angle, (1, 4)),
+            None if mu is None else [mu],
         )  # fmt: skip
 
     def __repr__(self) -> str:

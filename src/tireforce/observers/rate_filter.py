@@ -3,7 +3,7 @@
 The white-jerk ("constant-velocity") model of Bar-Shalom et al., *Estimation with Applications
 to Tracking and Navigation* (2001), sec. 6.2.2, per channel:
 
-    x_k   = F x_{k-1} + w_k,   F = [[1, dt], [0, 1]],
+    x_k   = F x_{k-1} + B u_k + w_k,   F = [[1, dt], [0, 1]],  B u_k = [dt/2, 1] du_k,
     Q     = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]            (q: rate-of-rate intensity)
     z_k   = H x_k + v_k,       H = [1, 0],   R = s / dt    (s: noise density)
 
@@ -12,7 +12,7 @@ Because q and s are densities, the filter behaves the same at 50, 100 or 200 Hz 
 jitter: in steady state it is a second-order low-pass of natural frequency (q/s)^(1/4) and
 damping sqrt(2)/2 (Bar-Shalom 2001, eq. 6.5.3-18), so the class takes that as a time
 constant tau = (s/q)^(1/4) [s]. A quantisation step of the input moves the rate estimate by
-at most about step / tau.
+at most about step / tau. A known change du of the rate (a control input) enters the prediction.
 
 A non-finite sample (or time stamp) holds the whole state; the gap enters the next prediction,
 at most :data:`DT_MAX`.
@@ -33,7 +33,7 @@ N_STATE = 7
 
 
 @njit(cache=True)
-def rate_kf_step(state, z, t, q, s):
+def rate_kf_step(state, z, t, q, s, rate_input=0.0):
     """One predict/update of the (x, dx/dt) filter of one channel, in place.
 
     Parameters
@@ -48,6 +48,9 @@ def rate_kf_step(state, z, t, q, s):
         Rate-of-rate intensity [unit^2/s^3].
     s : float
         Measurement noise density [unit^2 s].
+    rate_input : float, optional
+        Known change of the rate over this step (a control input, B u) [unit/s]; added to the
+        predicted rate, and half of it to the predicted signal.
 
     Returns
     -------
@@ -72,8 +75,8 @@ def rate_kf_step(state, z, t, q, s):
         dt = DT_MAX
     state[T_LAST] = t
     # predict: x = F x, P = F P F^T + Q
-    x = state[X] + dt * state[XDOT]
-    v = state[XDOT]
+    x = state[X] + dt * (state[XDOT] + 0.5 * rate_input)
+    v = state[XDOT] + rate_input
     p00 = state[P00] + 2.0 * dt * state[P01] + dt * dt * state[P11] + q * dt**3 / 3.0
     p01 = state[P01] + dt * state[P11] + q * dt * dt / 2.0
     p11 = state[P11] + q * dt

@@ -41,7 +41,7 @@ from tireforce.physics import static_loads
 
 #: Default low-pass time constant of the measured accelerations [s] (chosen on validation runs,
 #: see benchmarks/bench_observers.py).
-ACCEL_TIME_CONSTANT = 0.03
+ACCEL_TIME_CONSTANT = 0.01
 #: Largest integration sub-step of the ride model [s] (stable and accurate to < 0.1 % for
 #: ride frequencies up to 3 Hz).
 SUBSTEP = 0.002

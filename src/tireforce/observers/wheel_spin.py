@@ -5,11 +5,15 @@ With hub torques (design note S36), per wheel
     I_w dω/dt = T - c_rr Fz R_eff - R_eff Fx   =>   Fx = (T - c_rr Fz R_eff - I_w dω/dt) / R_eff
 
 with dω/dt from a Kalman filter on (ω, dω/dt) (:mod:`tireforce.observers.rate_filter`). That
-filter is the random-walk Fx filter of S36 written in the spin speed: a random-walk Fx that
-follows every change of the torque input (the tire force follows the hub torque within the
-slip relaxation time) leaves dω/dt = (T - R Fx)/I_w a random walk, i.e. the white-jerk model
-of the rate filter. Its time constant is in seconds, so a wheel-speed quantisation step LSB
-moves Fx by at most about I_w LSB / (R tau), whatever the sample rate.
+filter is the random-walk Fx filter of S36 written in the spin speed, driven by the torque
+input: the tire force follows a change of the hub torque through a first-order lag of
+time constant tau_t = I_w v / (R^2 C_x) + sigma_x / v (the wheel-tire mode of the spin
+equation with Fx = C_x kappa, plus the tire's longitudinal relaxation length sigma_x over the
+speed v; Pacejka 2012, sec. 7.2), so the part of the torque the tire has not yet taken,
+h = T/R - lag(T/R), accelerates the wheel: the filter's rate I_w dω/dt / R is h plus a random
+walk (the white-jerk model with h as a known input). Its time constant is in seconds, so a
+wheel-speed quantisation step LSB moves Fx by at most about I_w LSB / (R tau), whatever the
+sample rate.
 
 R_eff, the effective rolling radius, is estimated online per wheel while the wheel rolls free
 (hub force, |a_x|, |a_y|, yaw rate and steer small, speed above :data:`FREE_ROLL_SPEED`):
@@ -38,6 +42,9 @@ from tireforce.params import load_vehicle
 SPIN_TIME_CONSTANT = 0.05
 #: Wheel-speed noise density the filter assumes, (0.05 rad/s)^2 x 0.01 s [rad^2/s].
 SPIN_NOISE_DENSITY = 0.05**2 * 0.01
+#: Longitudinal relaxation length of the tire [m]: of the order of 0.1-0.3 m for passenger
+#: tires (Pacejka 2012, sec. 7.2; tireforce's simulator tire: 0.15 m); chosen on validation.
+RELAXATION_LENGTH = 0.15
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -53,16 +60,19 @@ FREE_ROLL_STEER = 0.02
 
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
-    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_Y,
-) = range(16)  # fmt: skip
-N_PARAM = 20  # P_Y .. P_Y + 3: lateral wheel positions
+    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_Y,
+) = range(18)  # fmt: skip
+N_PARAM = 22  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
 S_TQ = 4 * rf.N_STATE
 S_SUW = S_TQ + 4
 S_SWW = S_SUW + 4
 S_FZ = S_SWW + 4
-N_STATE = S_FZ + 4
+S_LAG = S_FZ + 4  # lagged T/R per wheel [N]
+S_H = S_LAG + 4  # untaken torque force h per wheel [N]
+S_TQ_OK = S_H + 4  # 1 once the torque lag started
+N_STATE = S_TQ_OK + 1
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -73,8 +83,11 @@ def pack_params(
     spin_time_constant=SPIN_TIME_CONSTANT,
     radius_time_constant=RADIUS_TIME_CONSTANT,
     radius_prior=RADIUS_PRIOR,
+    relaxation_length=RELAXATION_LENGTH,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`."""
+    if not relaxation_length >= 0:
+        raise ValueError("relaxation_length must be >= 0 [m]")
     if not radius_time_constant > 0 or not radius_prior > 0:
         raise ValueError("radius_time_constant and radius_prior must be positive [s]")
     p = np.zeros(N_PARAM)
@@ -91,6 +104,8 @@ def pack_params(
     p[P_U_FREE], p[P_F_FREE] = FREE_ROLL_SPEED, FREE_ROLL_FORCE
     p[P_AX_FREE], p[P_AY_FREE] = FREE_ROLL_AX, FREE_ROLL_AY
     p[P_R_FREE], p[P_D_FREE] = FREE_ROLL_YAW_RATE, FREE_ROLL_STEER
+    p[P_CX] = vehicle.longitudinal_stiffness
+    p[P_SIGMA] = relaxation_length
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -136,19 +151,36 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
     started = st[S_RF + rf.STARTED] > 0.5
     if started and math.isfinite(t) and t > t_last:
         dt = min(t - t_last, rf.DT_MAX)
+    crr, iw = p[P_CRR], p[P_IW]
     for i in range(4):
-        o = S_RF + i * rf.N_STATE
-        if not rf.rate_kf_step(st[o : o + rf.N_STATE], omega[i], t, p[P_Q], p[P_S]):
-            missing = True
         if math.isfinite(fz[i]):
             st[S_FZ + i] = fz[i]
         else:
             missing = True
+        rate_input = 0.0
         if has_torque:
             if math.isfinite(torque[i]):
                 st[S_TQ + i] = torque[i]
             else:
                 missing = True
+            r_i = st[S_SUW + i] / st[S_SWW + i]
+            f_t = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i) / r_i  # torque as a force [N]
+            if st[S_TQ_OK] < 0.5:
+                st[S_LAG + i] = f_t
+                st[S_H + i] = 0.0
+            elif dt > 0.0:
+                o = S_RF + i * rf.N_STATE
+                v = max(abs(st[o + rf.X]) * r_i, 1.0)
+                tau_t = iw * v / (r_i * r_i * p[P_CX]) + p[P_SIGMA] / v
+                st[S_LAG + i] += (1.0 - math.exp(-dt / tau_t)) * (f_t - st[S_LAG + i])
+                h = f_t - st[S_LAG + i]
+                rate_input = (h - st[S_H + i]) * r_i / iw  # [rad/s^2]
+                st[S_H + i] = h
+        o = S_RF + i * rf.N_STATE
+        if not rf.rate_kf_step(st[o : o + rf.N_STATE], omega[i], t, p[P_Q], p[P_S], rate_input):
+            missing = True
+    if has_torque:
+        st[S_TQ_OK] = 1.0
     # rolling radius while free rolling
     if math.isfinite(u) and dt > 0.0:
         calm = (
@@ -172,7 +204,6 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                     uw = u - r * p[P_Y + i]
                     st[S_SUW + i] = lam * st[S_SUW + i] + dt * uw * w
                     st[S_SWW + i] = lam * st[S_SWW + i] + dt * w * w
-    crr, iw = p[P_CRR], p[P_IW]
     if has_torque:
         for i in range(4):
             r_i = st[S_SUW + i] / st[S_SWW + i]
@@ -225,6 +256,9 @@ class WheelSpinObserver:
         Forgetting time constant of the rolling-radius estimate [s].
     radius_prior : float, optional
         Weight of the nominal radius [s of free rolling].
+    relaxation_length : float, optional
+        Longitudinal relaxation length of the tire [m] (0: the tire takes a torque change at
+        once).
     """
 
     def __init__(
@@ -234,8 +268,10 @@ class WheelSpinObserver:
         spin_time_constant: float = SPIN_TIME_CONSTANT,
         radius_time_constant: float = RADIUS_TIME_CONSTANT,
         radius_prior: float = RADIUS_PRIOR,
+        relaxation_length: float = RELAXATION_LENGTH,
     ):
         self.vehicle = vehicle
+        self.relaxation_length = relaxation_length
         self.spin_time_constant = spin_time_constant
         self.radius_time_constant = radius_time_constant
         self.radius_prior = radius_prior
@@ -244,7 +280,11 @@ class WheelSpinObserver:
         """Start a new stream (radii back to the nominal)."""
         veh = self.vehicle if self.vehicle is not None else load_vehicle()
         self._p = pack_params(
-            veh, self.spin_time_constant, self.radius_time_constant, self.radius_prior
+            veh,
+            self.spin_time_constant,
+            self.radius_time_constant,
+            self.radius_prior,
+            self.relaxation_length,
         )
         self._st = new_state(self._p)
 

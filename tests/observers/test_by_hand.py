@@ -1,0 +1,145 @@
+"""The observers' parts against hand-computed values (arithmetic in the tests)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tireforce.contract import ESTIMATOR_INPUTS
+from tireforce.observers import ForceObserver, WheelSpinObserver
+from tireforce.observers import rate_filter as rf
+from tireforce.observers.axle_lateral import (
+    axle_split,
+    implied_load_exponent,
+    planar_axle_forces,
+)
+
+from ._helpers import WHEELS
+
+
+@pytest.mark.parametrize("dt", [0.005, 0.01, 0.02])
+def test_rate_filter_tracks_a_ramp_at_any_rate(dt):
+    """x = 2 + 3 t: the rate converges to 3 and the estimate to the ramp."""
+    q = rf.intensity_for(0.05, 1e-6)
+    st = rf.new_state(1)[0]
+    for k in range(int(2.0 / dt)):
+        t = k * dt
+        assert rf.rate_kf_step(st, 2.0 + 3.0 * t, t, q, 1e-6)
+    assert st[rf.XDOT] == pytest.approx(3.0, abs=1e-6)
+    assert st[rf.X] == pytest.approx(2.0 + 3.0 * t, abs=1e-6)
+
+
+def test_rate_filter_natural_frequency_is_one_over_tau():
+    """Steady-state step response: the rate peaks near 0.46 step / tau whatever the rate.
+
+    The steady-state filter is a second-order low-pass with natural frequency 1/tau and
+    damping sqrt(2)/2; for a unit step of x its rate output is the impulse response
+    (1/tau)/sqrt(1 - zeta^2) e^(-zeta t/tau) sin(sqrt(1 - zeta^2) t/tau), whose peak at
+    t = tau atan(sqrt(1 - zeta^2)/zeta)/sqrt(1 - zeta^2) = tau pi/4 / 0.7071 = 1.111 tau is
+    sqrt(2) e^(-0.7854) sin(0.7854) / tau = 0.4559 / tau.
+    """
+    tau = 0.1
+    peaks = []
+    for dt in (0.005, 0.01, 0.02):
+        q = rf.intensity_for(tau, 1e-6)
+        st = rf.new_state(1)[0]
+        for k in range(int(5.0 / dt)):  # converge P on a constant
+            rf.rate_kf_step(st, 0.0, k * dt, q, 1e-6)
+        t0 = int(5.0 / dt) * dt
+        peak = 0.0
+        for k in range(int(1.0 / dt)):
+            rf.rate_kf_step(st, 1.0, t0 + k * dt, q, 1e-6)
+            peak = max(peak, st[rf.XDOT])
+        peaks.append(peak)
+    # discrete sampling: the 20 ms case sits a little above the continuous 4.56
+    np.testing.assert_allclose(peaks, 0.4559 / tau, rtol=0.15)
+
+
+def test_rate_filter_holds_on_missing_samples():
+    q = rf.intensity_for(0.05, 1e-6)
+    st = rf.new_state(1)[0]
+    for k in range(50):
+        rf.rate_kf_step(st, 0.1 * k, 0.01 * k, q, 1e-6)
+    before = st.copy()
+    assert not rf.rate_kf_step(st, np.nan, 0.5, q, 1e-6)
+    assert not rf.rate_kf_step(st, 1.0, np.nan, q, 1e-6)
+    np.testing.assert_array_equal(st, before)
+
+
+def test_implied_load_exponent_of_table4(vehicles):
+    # ln(34400 / 30200) / ln(1.895 / 1.015) = 0.13022 / 0.62431 = 0.2086
+    assert implied_load_exponent(vehicles["table4"]) == pytest.approx(0.2086, abs=1e-3)
+
+
+def test_axle_split_by_hand():
+    share = np.empty(4)
+    fz = np.array([3000.0, 6000.0, 1000.0, 3000.0])
+    nan4 = np.full(4, np.nan)
+    axle_split(fz, nan4, 0.01, 1.0, share)  # S38: by load
+    np.testing.assert_allclose(share, [1 / 3, 2 / 3, 0.25, 0.75])
+    axle_split(fz, nan4, 0.01, 0.0, share)  # exponent 0: equal
+    np.testing.assert_allclose(share, 0.5)
+    axle_split(fz, nan4, 0.01, 0.5, share)  # sqrt(3000) : sqrt(6000) = 1 : 1.4142
+    np.testing.assert_allclose(share[:2], [1 / 2.41421, 1.41421 / 2.41421], rtol=1e-5)
+    # with slip angles: w = Fz (alpha + alpha0): front 3000 x 0.05 vs 6000 x 0.03 -> 150 : 180
+    alpha = np.array([0.04, 0.02, np.nan, 0.01])
+    axle_split(fz, alpha, 0.01, 1.0, share)
+    np.testing.assert_allclose(share[:2], [150 / 330, 180 / 330])
+    np.testing.assert_allclose(share[2:], [0.25, 0.75])  # rear: an alpha missing -> load
+
+
+def test_planar_axle_forces_by_hand(vehicles):
+    """No steer, no Fx: F_yf = (b m a_y + I_z r') / l, F_yr = (a m a_y - I_z r') / l."""
+    veh = vehicles["table4"]
+    fy = np.empty(4)
+    share = np.array([0.4, 0.6, 0.5, 0.5])
+    ay, rdot = 3.0, 0.8
+    planar_axle_forces(
+        share, np.zeros(4), np.zeros(4), ay, rdot, veh.mass, veh.yaw_inertia,
+        np.array(veh.wheel_x), np.array(veh.wheel_y), fy,
+    )  # fmt: skip
+    front = (1.895 * 1412 * 3.0 + 1536.7 * 0.8) / 2.91  # 3180.8 N
+    rear = (1.015 * 1412 * 3.0 - 1536.7 * 0.8) / 2.91  # 1055.0 N
+    np.testing.assert_allclose(fy, [0.4 * front, 0.6 * front, 0.5 * rear, 0.5 * rear])
+
+
+def test_wheel_spin_steady_torque_by_hand(vehicles):
+    """Constant spin speed, 200 N m, Fz 4000 N: Fx = 200 / 0.353 - 0.012 x 4000 = 518.6 N."""
+    veh = vehicles["table4"]
+    n = 300
+    t = np.arange(n) * 0.01
+    ws = WheelSpinObserver(veh)
+    out = ws.run(t, np.full((n, 4), 60.0), np.full((n, 4), 4000.0), torque=np.full((n, 4), 200.0))
+    np.testing.assert_allclose(out["fx"][-1], 200 / 0.353 - 0.012 * 4000, rtol=1e-6)
+
+
+def test_wheel_spin_sees_the_inertia_of_a_decelerating_wheel(vehicles):
+    """ω falls at 10 rad/s^2 with zero torque: Fx = -I_w dω/dt / R - c_rr Fz = 1.2 x 10 /
+    0.353 - 48 = 33.99 - 48 = -14.0 N."""
+    veh = vehicles["table4"]
+    n = 300
+    t = np.arange(n) * 0.01
+    omega = np.repeat((60.0 - 10.0 * t)[:, None], 4, axis=1)
+    out = WheelSpinObserver(veh).run(t, omega, np.full((n, 4), 4000.0), torque=np.zeros((n, 4)))
+    np.testing.assert_allclose(out["spin_acceleration"][-1], -10.0, rtol=1e-4)
+    np.testing.assert_allclose(out["fx"][-1], 1.2 * 10 / 0.353 - 0.012 * 4000, rtol=1e-3)
+
+
+def test_rolling_radius_converges_while_free_rolling(runs, vehicles):
+    """The car rolls on 0.353 m; told 0.360 m, the observer finds 0.353 m within 0.2 %."""
+    df = runs[("table4", "straight", 100.0)]
+    told = vehicles["table4"].replace(wheel_radius=0.360)
+    out = ForceObserver(told).run(df)
+    for w in WHEELS:
+        assert out[f"rolling_radius_{w}"].iloc[-1] == pytest.approx(0.353, rel=2e-3)
+    # and the Fx estimate is then better than with the nominal radius kept
+    ws = WheelSpinObserver(told, radius_prior=1e9)
+    fixed = ForceObserver(told)
+    fixed._build()
+    fixed.longitudinal_ = ws
+    ws.reset()
+    kept = fixed.run_arrays({c: df[c].to_numpy() for c in ESTIMATOR_INPUTS if c in df.columns})
+    truth = df[[f"fx_{w}" for w in WHEELS]].to_numpy()
+    err_est = np.sqrt(np.mean((out[[f"fx_{w}" for w in WHEELS]].to_numpy() - truth)[-500:] ** 2))
+    err_kept = np.sqrt(np.mean((kept["fx"] - truth)[-500:] ** 2))
+    assert err_est < err_kept
