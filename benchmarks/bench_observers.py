@@ -171,16 +171,19 @@ def choose_on_validation(val_runs):
         "spin_time_constant": ("fx", [0.02, 0.05, 0.1]),
         "relaxation_length": ("fx", [0.0, 0.15, 0.3]),
         "accel_time_constant": (("fy", "fz"), [0.005, 0.01, 0.02]),
+        "split_slip_ratio": ("fx", [0.0, 0.002, 0.005, 0.02]),  # scored without hub torques
     }
     chosen, scores, moved_val = {}, {}, {}
     for name, (d, values) in grid.items():
         scores[name], moved_val[name] = {}, {}
         for v in values:
             tabs, mv = [], 0.0
+            torque = name != "split_slip_ratio"
             for r in val_runs:
-                o = observer_out(r["df"], r["vehicle"], **{name: v})
+                o = observer_out(r["df"], r["vehicle"], torque, **{name: v})
                 tabs.append(nrms_table(o, r["df"]))
-                oq = observer_out(quantised(r["df"], r["vehicle"]), r["vehicle"], **{name: v})
+                q = quantised(r["df"], r["vehicle"])
+                oq = observer_out(q, r["vehicle"], torque, **{name: v})
                 mv = max(mv, max(max(x) for x in moved(oq, o, r["vehicle"]).values()))
             chans = (d,) if isinstance(d, str) else d
             scores[name][str(v)] = float(np.mean([mean_channel(tabs, c) for c in chans]))
@@ -281,6 +284,7 @@ def defaults_match(chosen) -> bool:
     shipped = {
         "load_exponent": None,
         "relaxation_length": wheel_spin.RELAXATION_LENGTH,
+        "split_slip_ratio": wheel_spin.SPLIT_SLIP_RATIO,
         "yaw_time_constant": axle_lateral.YAW_TIME_CONSTANT,
         "spin_time_constant": wheel_spin.SPIN_TIME_CONSTANT,
         "accel_time_constant": vertical_load.ACCEL_TIME_CONSTANT,
@@ -345,6 +349,11 @@ def main(out_path="results/observers.json"):
             m: {d: float(np.mean([np.array(r[m][d]) < np.array(r["floor"][d]) for r in rows]))
                 for d in DIRS}
             for m in ("observer", "observer+residual")
+        }  # fmt: skip
+        summary[f"{int(rate)}hz"]["beats_floor_share"]["observer_no_torque"] = {
+            d: float(np.mean([np.array(r["observer_no_torque"][d])
+                              < np.array(r["floor_no_torque"][d]) for r in rows]))
+            for d in DIRS
         }  # fmt: skip
     summary["quantisation_max_moved_pct"] = {
         m: {d: float(max(max(q[m][d]) for q in result["quantisation"])) for d in DIRS}

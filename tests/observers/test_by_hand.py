@@ -143,3 +143,58 @@ def test_rolling_radius_converges_while_free_rolling(runs, vehicles):
     err_est = np.sqrt(np.mean((out[[f"fx_{w}" for w in WHEELS]].to_numpy() - truth)[-500:] ** 2))
     err_kept = np.sqrt(np.mean((kept["fx"] - truth)[-500:] ** 2))
     assert err_est < err_kept
+
+
+def _steady(veh, ax_m, ay_m, seconds=8.0):
+    from tireforce.observers import VerticalLoadObserver
+
+    n = int(seconds / 0.01)
+    obs = VerticalLoadObserver(veh)
+    return obs.run(np.arange(n) * 0.01, np.full(n, ax_m), np.full(n, ay_m))
+
+
+def test_steady_braking_is_eq16_plus_the_pitched_cg_shift(vehicles):
+    """Steady a_x: moment balance about the ground gives the axle loads of Eq. (16)
+    (tireforce.physics.vertical_loads) plus the forward shift of the pitched sprung CG,
+    m_s h_s g sin(theta) / l on the front axle (taken off the rear)."""
+    from tireforce.physics import vertical_loads
+
+    veh = vehicles["other"]
+    out = _steady(veh, -4.0, 0.0)
+    ax, theta, fz = out["ax"][-1], out["pitch"][-1], out["fz"][-1]
+    eq16 = vertical_loads(ax, 0.0, veh)
+    ms = veh.mass - 4 * veh.unsprung_mass
+    hs = (veh.mass * veh.cg_height - 4 * veh.unsprung_mass * veh.wheel_radius) / ms
+    shift = ms * hs * 9.80665 * np.sin(theta) / veh.wheelbase
+    assert theta > 0.005  # nose down
+    assert fz[:2].sum() == pytest.approx(eq16[:2].sum() + shift, rel=1e-4)
+    assert fz.sum() == pytest.approx(veh.mass * 9.80665, rel=1e-6)
+    # and the planar a_x is the reading with the pitch gravity removed: (a_m + g sin) / cos
+    assert ax == pytest.approx((-4.0 + 9.80665 * np.sin(theta)) / np.cos(theta), rel=1e-9)
+
+
+def test_steady_cornering_moment_balance_and_roll_stiffness_split(vehicles):
+    """Steady a_y: the lateral transfer moments sum to m h a_y + m_s g h_phi sin(phi), and the
+    elastic part splits front/rear as the roll stiffnesses K = K_arb + k T^2 / 2."""
+    veh = vehicles["other"]
+    out = _steady(veh, 0.0, 4.0)
+    ay, phi, fz = out["ay"][-1], out["roll"][-1], out["fz"][-1]
+    ms = veh.mass - 4 * veh.unsprung_mass
+    hs = (veh.mass * veh.cg_height - 4 * veh.unsprung_mass * veh.wheel_radius) / ms
+    l = veh.wheelbase
+    h_axis = veh.roll_centre_height_front + (
+        veh.roll_centre_height_rear - veh.roll_centre_height_front
+    ) * (veh.a / l)
+    h_phi = hs - h_axis
+    moment = 0.5 * (fz[1] - fz[0]) * veh.track_front + 0.5 * (fz[3] - fz[2]) * veh.track_rear
+    expected = veh.mass * veh.cg_height * ay + ms * 9.80665 * h_phi * np.sin(phi)
+    assert phi > 0.01  # left side up in a left turn
+    assert moment == pytest.approx(expected, rel=1e-4)
+    k_f = veh.anti_roll_front + veh.spring_rate_front * veh.track_front**2 / 2
+    k_r = veh.anti_roll_rear + veh.spring_rate_rear * veh.track_rear**2 / 2
+    geo_f = (
+        ms * veh.b / l * veh.roll_centre_height_front + 2 * veh.unsprung_mass * veh.wheel_radius
+    ) * ay
+    elastic_f = 0.5 * (fz[1] - fz[0]) * veh.track_front - geo_f
+    assert elastic_f == pytest.approx(k_f * phi, rel=1e-3)
+    assert k_f / (k_f + k_r) != pytest.approx(veh.b / l, abs=0.05)  # a split Eq. 16 lacks

@@ -45,6 +45,8 @@ class ForceObserver:
     relaxation_length : float, optional
         Tire longitudinal relaxation length of the Fx observer [m] (module default when
         ``None``).
+    split_slip_ratio : float, optional
+        kappa_0 of the torque-free Fx split [-] (module default when ``None``).
     """
 
     def __init__(
@@ -56,6 +58,7 @@ class ForceObserver:
         yaw_time_constant: float | None = None,
         load_exponent: float | None = None,
         relaxation_length: float | None = None,
+        split_slip_ratio: float | None = None,
     ):
         self.vehicle = vehicle
         self.accel_time_constant = accel_time_constant
@@ -63,6 +66,7 @@ class ForceObserver:
         self.yaw_time_constant = yaw_time_constant
         self.load_exponent = load_exponent
         self.relaxation_length = relaxation_length
+        self.split_slip_ratio = split_slip_ratio
 
     def _build(self):
         def kw(name, value):
@@ -75,6 +79,7 @@ class ForceObserver:
             self.vehicle,
             **kw("spin_time_constant", self.spin_time_constant),
             **kw("relaxation_length", self.relaxation_length),
+            **kw("split_slip_ratio", self.split_slip_ratio),
         )
         self.lateral_ = AxleLateralObserver(
             self.vehicle,

@@ -25,7 +25,10 @@ come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
 
 Without hub torques: the body equation sum Fx = m a_x + rho c_d A u|u|/2 (S17 at small steer,
 a_x the planar acceleration) with each wheel's rolling resistance -c_rr Fz_i and the rest,
-the drive or brake force, shared in proportion to the vertical loads.
+the drive or brake force F, shared in proportion to Fz_i (max(sgn(F) kappa_i, 0) + kappa_0):
+a tire of load-proportional slip stiffness, kappa_i = (ω_i R_i - u_w) / u_w the slip ratio
+from the filtered spin speed and the calibrated radius (with GPS/INS speed u; without it, or
+with kappa_0 = 0, the split is by load alone).
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ SPIN_NOISE_DENSITY = 0.05**2 * 0.01
 #: Longitudinal relaxation length of the tire [m]: of the order of 0.1-0.3 m for passenger
 #: tires (Pacejka 2012, sec. 7.2; tireforce's simulator tire: 0.15 m); chosen on validation.
 RELAXATION_LENGTH = 0.15
+#: Slip ratio below which the torque-free split tends to the load split [-]; 0: load only.
+SPLIT_SLIP_RATIO = 0.005
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -60,9 +65,9 @@ FREE_ROLL_STEER = 0.02
 
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
-    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_Y,
-) = range(18)  # fmt: skip
-N_PARAM = 22  # P_Y .. P_Y + 3: lateral wheel positions
+    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0, P_Y,
+) = range(19)  # fmt: skip
+N_PARAM = 23  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
 S_TQ = 4 * rf.N_STATE
@@ -84,8 +89,12 @@ def pack_params(
     radius_time_constant=RADIUS_TIME_CONSTANT,
     radius_prior=RADIUS_PRIOR,
     relaxation_length=RELAXATION_LENGTH,
+    split_slip_ratio=SPLIT_SLIP_RATIO,
 ):
-    """Parameter array of the wheel-spin observer from a :class:`VehicleParams`."""
+    """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
+
+    ``split_slip_ratio`` 0: the m a_x split by load alone.
+    """
     if not relaxation_length >= 0:
         raise ValueError("relaxation_length must be >= 0 [m]")
     if not radius_time_constant > 0 or not radius_prior > 0:
@@ -106,6 +115,7 @@ def pack_params(
     p[P_R_FREE], p[P_D_FREE] = FREE_ROLL_YAW_RATE, FREE_ROLL_STEER
     p[P_CX] = vehicle.longitudinal_stiffness
     p[P_SIGMA] = relaxation_length
+    p[P_KAPPA0] = split_slip_ratio
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -220,10 +230,22 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         for i in range(4):
             fz_sum += max(st[S_FZ + i], 0.0)
         drive = total + crr * fz_sum
+        # weights: load, times the slip ratio in the direction of the force when u is known
+        sgn = 1.0 if drive >= 0.0 else -1.0
+        use_slip = math.isfinite(u) and u > p[P_U_FREE] and p[P_KAPPA0] > 0.0
+        w_sum = 0.0
+        w = np.empty(4)
         for i in range(4):
-            fzi = max(st[S_FZ + i], 0.0)
-            share = fzi / fz_sum if fz_sum > 0.0 else 0.25
-            out[O_FX + i] = share * drive - crr * fzi
+            w[i] = max(st[S_FZ + i], 0.0)
+            if use_slip:
+                r_i = st[S_SUW + i] / st[S_SWW + i]
+                vx = u - (r if math.isfinite(r) else 0.0) * p[P_Y + i]
+                kappa = (st[S_RF + i * rf.N_STATE + rf.X] * r_i - vx) / vx
+                w[i] *= max(sgn * kappa, 0.0) + p[P_KAPPA0]
+            w_sum += w[i]
+        for i in range(4):
+            share = w[i] / w_sum if w_sum > 0.0 else 0.25
+            out[O_FX + i] = share * drive - crr * max(st[S_FZ + i], 0.0)
     for i in range(4):
         out[O_R + i] = st[S_SUW + i] / st[S_SWW + i]
         out[O_WDOT + i] = st[S_RF + i * rf.N_STATE + rf.XDOT]
@@ -259,6 +281,8 @@ class WheelSpinObserver:
     relaxation_length : float, optional
         Longitudinal relaxation length of the tire [m] (0: the tire takes a torque change at
         once).
+    split_slip_ratio : float, optional
+        kappa_0 of the torque-free load-and-slip split [-] (0: by load alone).
     """
 
     def __init__(
@@ -269,9 +293,11 @@ class WheelSpinObserver:
         radius_time_constant: float = RADIUS_TIME_CONSTANT,
         radius_prior: float = RADIUS_PRIOR,
         relaxation_length: float = RELAXATION_LENGTH,
+        split_slip_ratio: float = SPLIT_SLIP_RATIO,
     ):
         self.vehicle = vehicle
         self.relaxation_length = relaxation_length
+        self.split_slip_ratio = split_slip_ratio
         self.spin_time_constant = spin_time_constant
         self.radius_time_constant = radius_time_constant
         self.radius_prior = radius_prior
@@ -285,6 +311,7 @@ class WheelSpinObserver:
             self.radius_time_constant,
             self.radius_prior,
             self.relaxation_length,
+            self.split_slip_ratio,
         )
         self._st = new_state(self._p)
 
