@@ -44,24 +44,22 @@ class ResidualModelError(TireforceError, ValueError):
     """A stored residual corrector is malformed or of an unknown version."""
 
 
-def normalised_features(obs: dict, vehicle, u=None) -> np.ndarray:
+def normalised_features(obs: dict, vehicle) -> np.ndarray:
     """Car-independent inputs of the residual learners from the observers' outputs.
 
     Columns: a_x / g, a_y / g, r' l / g (yaw acceleration as an acceleration), then per wheel
     Fx / Fz0, Fy / Fz0, Fz / Fz0 (Fz0 the static wheel load), then the roll and pitch angles
-    [rad]; with ``u`` also the yaw rate times u over g (the kinematic lateral acceleration).
+    [rad].
 
     Parameters
     ----------
     obs : dict
         :meth:`tireforce.observers.ForceObserver.run_arrays` output.
     vehicle : VehicleParams
-    u : array_like, optional
-        Vehicle speed [m/s] (with ``obs`` key ``yaw_rate``).
 
     Returns
     -------
-    ndarray, shape (n, 17) (or 18 with ``u``)
+    ndarray, shape (n, 17)
     """
     fz0 = static_loads(vehicle)
     cols = [
@@ -72,8 +70,6 @@ def normalised_features(obs: dict, vehicle, u=None) -> np.ndarray:
     for d in ("fx", "fy", "fz"):
         cols.extend((np.asarray(obs[d]) / fz0).T)
     cols.extend([np.asarray(obs["roll"]), np.asarray(obs["pitch"])])
-    if u is not None:
-        cols.append(np.asarray(obs["yaw_rate"]) * np.asarray(u) / GRAVITY)
     return np.column_stack(cols)
 
 
