@@ -308,6 +308,10 @@ def main(out_path="results/observers.json"):
                            r["df"]) for r in val]  # fmt: skip
         clip_scores[str(clip)] = float(np.mean([mean_channel(tabs, d) for d in DIRS]))
     best_clip = float(min(clip_scores, key=clip_scores.get))
+    # ablation on validation: the observers alone (no residual) beside every clip
+    tabs = [nrms_table(observer_out(r["df"], r["vehicle"]), r["df"]) for r in val]
+    clip_scores["none"] = float(np.mean([mean_channel(tabs, d) for d in DIRS]))
+    residual_helps = clip_scores[str(best_clip)] < clip_scores["none"]
     for m in models.values():
         m.clip = best_clip
     result = {"per_run": [], "quantisation": []}
@@ -372,7 +376,8 @@ def main(out_path="results/observers.json"):
         "runs": {"train": len(train), "val": len(val), "test_per_rate": len(test)},
         "quantisation_lsb": QUANT,
         "validation": {"chosen": chosen, "defaults_match_chosen": defaults_match(chosen), "scores_mean_nrms_pct": scores, **info,
-                       "residual_clip_scores": clip_scores, "residual_clip": best_clip},
+                       "residual_clip_scores": clip_scores, "residual_clip": best_clip,
+                       "residual_helps_on_validation": bool(residual_helps)},
         "summary": summary,
         "per_run": result["per_run"],
         "quantisation": result["quantisation"],
