@@ -10,7 +10,7 @@
    Plants are split into training, validation and test plants, so a test run is never of a
    vehicle the residual learners or the design choices saw.
 2. **Validation choices** (validation plants only): the lateral split's load exponent
-   (implied by the vehicle file, 0.5 or 1), the time constants of the yaw-acceleration,
+   (implied by the vehicle file, 0.5 or 1) and its friction-ellipse weight, the time constants of the yaw-acceleration,
    spin-acceleration and accelerometer filters, and the residual clip; one at a time around the
    defaults, scored by the mean per-run NRMS of the channel they act on.
 3. **Test** (test plants, scored once): per-run NRMS per wheel of the floor, the observers, and
@@ -172,6 +172,7 @@ def choose_on_validation(val_runs):
         "relaxation_length": ("fx", [0.0, 0.15, 0.3]),
         "accel_time_constant": (("fy", "fz"), [0.005, 0.01, 0.02]),
         "split_slip_ratio": ("fx", [0.0, 0.002, 0.005, 0.02]),  # scored without hub torques
+        "combined_slip": ("fy", [False, True]),
     }
     chosen, scores, moved_val = {}, {}, {}
     for name, (d, values) in grid.items():
@@ -191,7 +192,9 @@ def choose_on_validation(val_runs):
         # admissible: moves by less than half the 1 % under CAN quantisation
         ok = [k for k in scores[name] if moved_val[name][k] < 0.5] or list(scores[name])
         best = min(ok, key=scores[name].get)
-        chosen[name] = None if best == "None" else float(best)
+        chosen[name] = {"None": None, "True": True, "False": False}.get(best)
+        if best not in ("None", "True", "False"):
+            chosen[name] = float(best)
     implied = [implied_load_exponent(r["vehicle"]) for r in val_runs]
     return (
         chosen,
@@ -285,6 +288,7 @@ def defaults_match(chosen) -> bool:
         "load_exponent": None,
         "relaxation_length": wheel_spin.RELAXATION_LENGTH,
         "split_slip_ratio": wheel_spin.SPLIT_SLIP_RATIO,
+        "combined_slip": True,
         "yaw_time_constant": axle_lateral.YAW_TIME_CONSTANT,
         "spin_time_constant": wheel_spin.SPIN_TIME_CONSTANT,
         "accel_time_constant": vertical_load.ACCEL_TIME_CONSTANT,

@@ -75,17 +75,21 @@ def test_axle_split_by_hand():
     share = np.empty(4)
     fz = np.array([3000.0, 6000.0, 1000.0, 3000.0])
     nan4 = np.full(4, np.nan)
-    axle_split(fz, nan4, 0.01, 1.0, share)  # S38: by load
+    ones = np.ones(4)
+    axle_split(fz, nan4, 0.01, 1.0, ones, share)  # S38: by load
     np.testing.assert_allclose(share, [1 / 3, 2 / 3, 0.25, 0.75])
-    axle_split(fz, nan4, 0.01, 0.0, share)  # exponent 0: equal
+    axle_split(fz, nan4, 0.01, 0.0, ones, share)  # exponent 0: equal
     np.testing.assert_allclose(share, 0.5)
-    axle_split(fz, nan4, 0.01, 0.5, share)  # sqrt(3000) : sqrt(6000) = 1 : 1.4142
+    axle_split(fz, nan4, 0.01, 0.5, ones, share)  # sqrt(3000) : sqrt(6000) = 1 : 1.4142
     np.testing.assert_allclose(share[:2], [1 / 2.41421, 1.41421 / 2.41421], rtol=1e-5)
     # with slip angles: w = Fz (alpha + alpha0): front 3000 x 0.05 vs 6000 x 0.03 -> 150 : 180
     alpha = np.array([0.04, 0.02, np.nan, 0.01])
-    axle_split(fz, alpha, 0.01, 1.0, share)
+    axle_split(fz, alpha, 0.01, 1.0, ones, share)
     np.testing.assert_allclose(share[:2], [150 / 330, 180 / 330])
     np.testing.assert_allclose(share[2:], [0.25, 0.75])  # rear: an alpha missing -> load
+    # the friction ellipse: capacity 0.6 on the rear left -> 0.6 x 1000 : 3000
+    axle_split(fz, nan4, 0.01, 1.0, np.array([1.0, 1.0, 0.6, 1.0]), share)
+    np.testing.assert_allclose(share[2:], [600 / 3600, 3000 / 3600])
 
 
 def test_planar_axle_forces_by_hand(vehicles):

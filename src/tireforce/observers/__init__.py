@@ -47,6 +47,8 @@ class ForceObserver:
         ``None``).
     split_slip_ratio : float, optional
         kappa_0 of the torque-free Fx split [-] (module default when ``None``).
+    combined_slip : bool, optional
+        Friction-ellipse weight in the lateral split (module default when ``None``).
     """
 
     def __init__(
@@ -59,6 +61,7 @@ class ForceObserver:
         load_exponent: float | None = None,
         relaxation_length: float | None = None,
         split_slip_ratio: float | None = None,
+        combined_slip: bool | None = None,
     ):
         self.vehicle = vehicle
         self.accel_time_constant = accel_time_constant
@@ -67,6 +70,7 @@ class ForceObserver:
         self.load_exponent = load_exponent
         self.relaxation_length = relaxation_length
         self.split_slip_ratio = split_slip_ratio
+        self.combined_slip = combined_slip
 
     def _build(self):
         def kw(name, value):
@@ -85,6 +89,7 @@ class ForceObserver:
             self.vehicle,
             **kw("yaw_time_constant", self.yaw_time_constant),
             **kw("load_exponent", self.load_exponent),
+            **kw("combined_slip", self.combined_slip),
         )
         for obs in (self.vertical_, self.longitudinal_, self.lateral_):
             obs.reset()

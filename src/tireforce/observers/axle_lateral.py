@@ -24,7 +24,9 @@ cornering stiffness at their static loads, p = ln(C_f / C_r) / ln(Fz_f / Fz_r), 
 (benchmarks/bench_observers.py). Near the friction limit a tire's force is mu Fz, in
 proportion to its load, so the exponent rises with the grip utilisation
 eta = |a_y| / (mu g) to p + (1 - p) min(eta, 1)^2 (mu from the friction stage when given,
-else :data:`NOMINAL_MU`).
+else :data:`NOMINAL_MU`), and each wheel's weight is multiplied by the lateral grip its
+longitudinal force leaves, sqrt(1 - (Fx / (mu Fz))^2) (the friction ellipse, Pacejka 2012,
+sec. 4.3.2; ``combined_slip``).
 """
 
 from __future__ import annotations
@@ -45,11 +47,15 @@ YAW_NOISE_DENSITY = 0.002**2 * 0.01
 SPLIT_SLIP_ANGLE = 0.01
 #: Friction coefficient assumed for the grip utilisation when none is given [-] (dry road).
 NOMINAL_MU = 1.0
+#: Smallest lateral capacity the friction ellipse leaves a wheel (squared) [-].
+CAPACITY_MIN = 0.01
 #: Load exponent when the vehicle file's stiffnesses do not imply one (equal static loads) [-].
 LOAD_EXPONENT_FALLBACK = 1.0
 
-P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0 = 0, 1, 2, 6, 10, 11, 12, 13, 14
-N_PARAM = 15
+P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0, P_COMBINED = (
+    0, 1, 2, 6, 10, 11, 12, 13, 14, 15,
+)  # fmt: skip
+N_PARAM = 16
 # state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
 S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
 N_STATE = rf.N_STATE + 10
@@ -62,6 +68,7 @@ def pack_params(
     yaw_time_constant=YAW_TIME_CONSTANT,
     split_slip_angle=SPLIT_SLIP_ANGLE,
     load_exponent=None,
+    combined_slip=True,
 ):
     """Parameter array of the lateral observer from a :class:`VehicleParams`.
 
@@ -80,6 +87,7 @@ def pack_params(
     p[P_ALPHA0] = split_slip_angle
     p[P_LOADEXP] = load_exponent
     p[P_MU0] = NOMINAL_MU
+    p[P_COMBINED] = 1.0 if combined_slip else 0.0
     return p
 
 
@@ -109,18 +117,19 @@ def implied_load_exponent(vehicle) -> float:
 
 
 @njit(cache=True)
-def axle_split(fz, alpha, alpha0, load_exponent, share):
+def axle_split(fz, alpha, alpha0, load_exponent, capacity, share):
     """Each wheel's share of its axle's lateral force (module docstring), in place.
 
-    ``load_exponent`` is the effective exponent (after the utilisation blend).
+    ``load_exponent`` is the effective exponent (after the utilisation blend); ``capacity``
+    multiplies each wheel's weight (the lateral grip the longitudinal force leaves, 1: all).
 
     ``alpha`` NaN (any wheel of an axle): that axle splits by load alone. 0.5 each where the
     weights vanish.
     """
     for j in range(2):
         i0, i1 = 2 * j, 2 * j + 1
-        w0 = fz[i0] ** load_exponent if fz[i0] > 0.0 else 0.0
-        w1 = fz[i1] ** load_exponent if fz[i1] > 0.0 else 0.0
+        w0 = capacity[i0] * fz[i0] ** load_exponent if fz[i0] > 0.0 else 0.0
+        w1 = capacity[i1] * fz[i1] ** load_exponent if fz[i1] > 0.0 else 0.0
         if math.isfinite(alpha[i0]) and math.isfinite(alpha[i1]):
             sgn = 1.0 if alpha[i0] + alpha[i1] >= 0.0 else -1.0
             a0 = sgn * alpha[i0]
@@ -208,7 +217,7 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
         Estimated road friction [-] (NaN: :data:`NOMINAL_MU`).
     out : ndarray, shape (N_OUT,)
         Fy fl..rr [N], r' [rad/s^2], missing (0/1).
-    work : ndarray, shape (12,)
+    work : ndarray, shape (16,)
         Scratch.
     """
     missing = not rf.rate_kf_step(st[S_RF : S_RF + rf.N_STATE], r, t, p[P_Q], p[P_S])
@@ -234,7 +243,15 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
     mu = p[P_MU0] if not (math.isfinite(mu_est) and mu_est > 0.05) else mu_est
     eta = min(abs(ay) / (mu * 9.80665), 1.0)
     pexp = p[P_LOADEXP] + (1.0 - p[P_LOADEXP]) * eta * eta
-    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], pexp, share)
+    capacity = work[12:16]
+    for i in range(4):
+        capacity[i] = 1.0
+        fzi = st[S_FZ + i]
+        if p[P_COMBINED] > 0.5 and fzi > 0.0:
+            # friction ellipse: the lateral grip a longitudinal force leaves
+            u = st[S_FX + i] / (mu * fzi)
+            capacity[i] = math.sqrt(max(1.0 - u * u, CAPACITY_MIN))
+    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], pexp, capacity, share)
     rdot = st[S_RF + rf.XDOT]
     fy = work[8:12]
     planar_axle_forces(
@@ -250,7 +267,7 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
 @njit(cache=True)
 def axle_lateral_run(st, p, T, AY, R, DFL, DFR, FX, FZ, ALPHA, MU, OUT):
     """:func:`axle_lateral_step` over every row (the batch path: the same kernel)."""
-    work = np.empty(12)
+    work = np.empty(16)
     row = np.empty(N_OUT)
     for k in range(T.shape[0]):
         axle_lateral_step(
@@ -273,6 +290,9 @@ class AxleLateralObserver:
         alpha_0 of the load-and-slip split [rad].
     load_exponent : float, optional
         p of the split's load weight Fz^p [-]; ``None``: implied by the vehicle file.
+    combined_slip : bool, optional
+        Weigh each wheel also by the lateral grip its longitudinal force leaves,
+        sqrt(1 - (Fx / (mu Fz))^2) (the friction ellipse).
     """
 
     def __init__(
@@ -282,8 +302,10 @@ class AxleLateralObserver:
         yaw_time_constant: float = YAW_TIME_CONSTANT,
         split_slip_angle: float = SPLIT_SLIP_ANGLE,
         load_exponent: float | None = None,
+        combined_slip: bool = True,
     ):
         self.vehicle = vehicle
+        self.combined_slip = combined_slip
         self.yaw_time_constant = yaw_time_constant
         self.split_slip_angle = split_slip_angle
         self.load_exponent = load_exponent
@@ -292,8 +314,9 @@ class AxleLateralObserver:
         """Start a new stream."""
         veh = self.vehicle if self.vehicle is not None else load_vehicle()
         self._p = pack_params(
-            veh, self.yaw_time_constant, self.split_slip_angle, self.load_exponent
-        )
+            veh, self.yaw_time_constant, self.split_slip_angle, self.load_exponent,
+            self.combined_slip,
+        )  # fmt: skip
         self._st = np.zeros(N_STATE)
         self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
 
