@@ -1,0 +1,388 @@
+"""Longitudinal tire forces from the wheel-spin equation, or from the body's m a_x.
+
+With hub torques (design note S36), per wheel
+
+    I_w dω/dt = T - c_rr Fz R_eff - R_eff Fx   =>   Fx = (T - c_rr Fz R_eff - I_w dω/dt) / R_eff
+
+with dω/dt from a Kalman filter on (ω, dω/dt) (:mod:`tireforce.observers.rate_filter`). That
+filter is the random-walk Fx filter of S36 written in the spin speed, driven by the torque
+input: the tire force follows a change of the hub torque through a first-order lag of
+time constant tau_t = I_w v / (R^2 C_x) + sigma_x / v (the wheel-tire mode of the spin
+equation with Fx = C_x kappa, plus the tire's longitudinal relaxation length sigma_x over the
+speed v; Pacejka 2012, sec. 7.2), so the part of the torque the tire has not yet taken,
+h = T/R - lag(T/R), accelerates the wheel: the filter's rate I_w dω/dt / R is h plus a random
+walk (the white-jerk model with h as a known input). Its time constant is in seconds, so a
+wheel-speed quantisation step LSB moves Fx by at most about I_w LSB / (R tau), whatever the
+sample rate.
+
+R_eff, the effective rolling radius, is estimated online per wheel while the wheel rolls free
+(hub force, |a_x|, |a_y|, yaw rate and steer small, speed above :data:`FREE_ROLL_SPEED`):
+R = sum(u_w ω) / sum(ω^2) with exponential forgetting (time constant ``radius_time_constant``)
+and a prior of the vehicle file's ``wheel_radius``, u_w = u - r y_i the wheel-centre speed
+from the GPS/INS speed u. Without u the nominal radius stays. The spin inertia I_w and c_rr
+come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
+``rolling_resistance``, 0.012).
+
+Without hub torques: the body equation sum Fx = m a_x + rho c_d A u|u|/2 (S17 at small steer,
+a_x the planar acceleration) with each wheel's rolling resistance -c_rr Fz_i and the rest,
+the drive or brake force F, shared in proportion to Fz_i (max(sgn(F) kappa_i, 0) + kappa_0):
+a tire of load-proportional slip stiffness, kappa_i = (ω_i R_i - u_w) / u_w the slip ratio
+from the filtered spin speed and the calibrated radius (with GPS/INS speed u; without it, or
+with kappa_0 = 0, the split is by load alone).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.observers import rate_filter as rf
+from tireforce.params import load_vehicle
+
+#: Default time constant of the spin-acceleration filter [s] (chosen on validation runs).
+SPIN_TIME_CONSTANT = 0.05
+#: Wheel-speed noise density the filter assumes, (0.05 rad/s)^2 x 0.01 s [rad^2/s].
+SPIN_NOISE_DENSITY = 0.05**2 * 0.01
+#: Longitudinal relaxation length of the tire [m]: of the order of 0.1-0.3 m for passenger
+#: tires (Pacejka 2012, sec. 7.2; tireforce's simulator tire: 0.15 m); chosen on validation.
+RELAXATION_LENGTH = 0.15
+#: Slip ratio below which the torque-free split tends to the load split [-]; 0: load only.
+SPLIT_SLIP_RATIO = 0.005
+#: Forgetting time constant of the rolling-radius estimate [s].
+RADIUS_TIME_CONSTANT = 20.0
+#: Weight of the nominal radius in the estimate [s of free rolling].
+RADIUS_PRIOR = 2.0
+#: Free rolling: speed above [m/s], hub force below [N], |a_x|, |a_y| below [m/s^2], |r| below
+#: [rad/s], |steer| below [rad].
+FREE_ROLL_SPEED = 5.0
+FREE_ROLL_FORCE = 150.0
+FREE_ROLL_AX = 0.3
+FREE_ROLL_AY = 0.5
+FREE_ROLL_YAW_RATE = 0.05
+FREE_ROLL_STEER = 0.02
+
+(
+    P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
+    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0, P_Y,
+) = range(19)  # fmt: skip
+N_PARAM = 23  # P_Y .. P_Y + 3: lateral wheel positions
+# state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
+S_RF = 0
+S_TQ = 4 * rf.N_STATE
+S_SUW = S_TQ + 4
+S_SWW = S_SUW + 4
+S_FZ = S_SWW + 4
+S_LAG = S_FZ + 4  # lagged T/R per wheel [N]
+S_H = S_LAG + 4  # untaken torque force h per wheel [N]
+S_TQ_OK = S_H + 4  # 1 once the torque lag started
+N_STATE = S_TQ_OK + 1
+O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
+N_OUT = 13
+_OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
+
+
+def pack_params(
+    vehicle,
+    spin_time_constant=SPIN_TIME_CONSTANT,
+    radius_time_constant=RADIUS_TIME_CONSTANT,
+    radius_prior=RADIUS_PRIOR,
+    relaxation_length=RELAXATION_LENGTH,
+    split_slip_ratio=SPLIT_SLIP_RATIO,
+):
+    """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
+
+    ``split_slip_ratio`` 0: the m a_x split by load alone.
+    """
+    if not relaxation_length >= 0:
+        raise ValueError("relaxation_length must be >= 0 [m]")
+    if not radius_time_constant > 0 or not radius_prior > 0:
+        raise ValueError("radius_time_constant and radius_prior must be positive [s]")
+    p = np.zeros(N_PARAM)
+    p[P_IW], p[P_R0], p[P_CRR] = (
+        vehicle.wheel_inertia,
+        vehicle.wheel_radius,
+        vehicle.rolling_resistance,
+    )
+    p[P_S] = SPIN_NOISE_DENSITY
+    p[P_Q] = rf.intensity_for(spin_time_constant, SPIN_NOISE_DENSITY)
+    p[P_TAU_R], p[P_PRIOR] = radius_time_constant, radius_prior
+    p[P_M] = vehicle.mass
+    p[P_CDA] = 0.5 * vehicle.air_density * vehicle.drag_coefficient * vehicle.frontal_area
+    p[P_U_FREE], p[P_F_FREE] = FREE_ROLL_SPEED, FREE_ROLL_FORCE
+    p[P_AX_FREE], p[P_AY_FREE] = FREE_ROLL_AX, FREE_ROLL_AY
+    p[P_R_FREE], p[P_D_FREE] = FREE_ROLL_YAW_RATE, FREE_ROLL_STEER
+    p[P_CX] = vehicle.longitudinal_stiffness
+    p[P_SIGMA] = relaxation_length
+    p[P_KAPPA0] = split_slip_ratio
+    p[P_Y : P_Y + 4] = vehicle.wheel_y
+    return p
+
+
+def new_state(p) -> np.ndarray:
+    """A fresh state: filters not started, radius sums at the prior, no torque, equal loads."""
+    st = np.zeros(N_STATE)
+    w = p[P_PRIOR] * _OMEGA_REF**2
+    st[S_SUW : S_SUW + 4] = w * p[P_R0]
+    st[S_SWW : S_SWW + 4] = w
+    st[S_FZ : S_FZ + 4] = 0.25 * p[P_M] * 9.80665
+    return st
+
+
+@njit(cache=True)
+def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out):
+    """One sample of the longitudinal observer, in place (module docstring).
+
+    Parameters
+    ----------
+    st : ndarray, shape (N_STATE,)
+        :func:`new_state`.
+    p : ndarray, shape (N_PARAM,)
+        :func:`pack_params`.
+    t : float
+        Time stamp [s].
+    omega, torque, fz : ndarray, shape (4,)
+        Wheel spin speeds [rad/s], hub torques [N m], vertical loads [N] (NaN: held, flagged).
+    has_torque : bool
+        Whether the recording reports hub torques (else the m a_x split).
+    u : float
+        GPS/INS speed [m/s] (NaN: none; the radius stays, drag from the wheel speeds).
+    ax, ay : float
+        Planar accelerations [m/s^2].
+    r, d_fl, d_fr : float
+        Yaw rate [rad/s] and front wheel angles [rad] (free-rolling test only).
+    out : ndarray, shape (N_OUT,)
+        Fx fl..rr [N], R_eff fl..rr [m], dω/dt fl..rr [rad/s^2], missing (0/1).
+    """
+    missing = False
+    dt = 0.0
+    t_last = st[S_RF + rf.T_LAST]
+    started = st[S_RF + rf.STARTED] > 0.5
+    if started and math.isfinite(t) and t > t_last:
+        dt = min(t - t_last, rf.DT_MAX)
+    crr, iw = p[P_CRR], p[P_IW]
+    for i in range(4):
+        if math.isfinite(fz[i]):
+            st[S_FZ + i] = fz[i]
+        else:
+            missing = True
+        rate_input = 0.0
+        if has_torque:
+            if math.isfinite(torque[i]):
+                st[S_TQ + i] = torque[i]
+            else:
+                missing = True
+            r_i = st[S_SUW + i] / st[S_SWW + i]
+            f_t = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i) / r_i  # torque as a force [N]
+            if st[S_TQ_OK] < 0.5:
+                st[S_LAG + i] = f_t
+                st[S_H + i] = 0.0
+            elif dt > 0.0:
+                o = S_RF + i * rf.N_STATE
+                v = max(abs(st[o + rf.X]) * r_i, 1.0)
+                tau_t = iw * v / (r_i * r_i * p[P_CX]) + p[P_SIGMA] / v
+                st[S_LAG + i] += (1.0 - math.exp(-dt / tau_t)) * (f_t - st[S_LAG + i])
+                h = f_t - st[S_LAG + i]
+                rate_input = (h - st[S_H + i]) * r_i / iw  # [rad/s^2]
+                st[S_H + i] = h
+        o = S_RF + i * rf.N_STATE
+        if not rf.rate_kf_step(st[o : o + rf.N_STATE], omega[i], t, p[P_Q], p[P_S], rate_input):
+            missing = True
+    if has_torque:
+        st[S_TQ_OK] = 1.0
+    # rolling radius while free rolling
+    if math.isfinite(u) and dt > 0.0:
+        calm = (
+            u > p[P_U_FREE]
+            and abs(ax) < p[P_AX_FREE]
+            and abs(ay) < p[P_AY_FREE]
+            and math.isfinite(r)
+            and abs(r) < p[P_R_FREE]
+            and math.isfinite(d_fl)
+            and math.isfinite(d_fr)
+            and abs(d_fl) < p[P_D_FREE]
+            and abs(d_fr) < p[P_D_FREE]
+        )
+        if calm:
+            lam = math.exp(-dt / p[P_TAU_R])
+            for i in range(4):
+                w = omega[i]
+                r_i = st[S_SUW + i] / st[S_SWW + i]
+                free = (not has_torque) or abs(st[S_TQ + i]) / r_i < p[P_F_FREE]
+                if free and math.isfinite(w) and w > 0.0:
+                    uw = u - r * p[P_Y + i]
+                    st[S_SUW + i] = lam * st[S_SUW + i] + dt * uw * w
+                    st[S_SWW + i] = lam * st[S_SWW + i] + dt * w * w
+    if has_torque:
+        for i in range(4):
+            r_i = st[S_SUW + i] / st[S_SWW + i]
+            wdot = st[S_RF + i * rf.N_STATE + rf.XDOT]
+            out[O_FX + i] = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i - iw * wdot) / r_i
+    else:
+        speed = u
+        if not math.isfinite(speed):
+            speed = 0.0
+            for i in range(4):
+                speed += 0.25 * st[S_RF + i * rf.N_STATE + rf.X] * st[S_SUW + i] / st[S_SWW + i]
+        total = p[P_M] * (ax if math.isfinite(ax) else 0.0) + p[P_CDA] * speed * abs(speed)
+        fz_sum = 0.0
+        for i in range(4):
+            fz_sum += max(st[S_FZ + i], 0.0)
+        drive = total + crr * fz_sum
+        # weights: load, times the slip ratio in the direction of the force when u is known
+        sgn = 1.0 if drive >= 0.0 else -1.0
+        use_slip = math.isfinite(u) and u > p[P_U_FREE] and p[P_KAPPA0] > 0.0
+        w_sum = 0.0
+        w = np.empty(4)
+        for i in range(4):
+            w[i] = max(st[S_FZ + i], 0.0)
+            if use_slip:
+                r_i = st[S_SUW + i] / st[S_SWW + i]
+                vx = u - (r if math.isfinite(r) else 0.0) * p[P_Y + i]
+                kappa = (st[S_RF + i * rf.N_STATE + rf.X] * r_i - vx) / vx
+                w[i] *= max(sgn * kappa, 0.0) + p[P_KAPPA0]
+            w_sum += w[i]
+        for i in range(4):
+            share = w[i] / w_sum if w_sum > 0.0 else 0.25
+            out[O_FX + i] = share * drive - crr * max(st[S_FZ + i], 0.0)
+    for i in range(4):
+        out[O_R + i] = st[S_SUW + i] / st[S_SWW + i]
+        out[O_WDOT + i] = st[S_RF + i * rf.N_STATE + rf.XDOT]
+    out[O_MISSING] = 1.0 if missing else 0.0
+
+
+@njit(cache=True)
+def wheel_spin_run(st, p, T, OMEGA, TORQUE, has_torque, FZ, U, AX, AY, R, DFL, DFR, OUT):
+    """:func:`wheel_spin_step` over every row (the batch path: the same kernel)."""
+    row = np.empty(N_OUT)
+    for k in range(T.shape[0]):
+        wheel_spin_step(
+            st, p, T[k], OMEGA[k], TORQUE[k], has_torque, FZ[k], U[k], AX[k], AY[k], R[k],
+            DFL[k], DFR[k], row,
+        )  # fmt: skip
+        for j in range(N_OUT):
+            OUT[k, j] = row[j]
+
+
+class WheelSpinObserver:
+    """Fx per wheel from the wheel-spin equation or the m a_x split (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Table 4 by default (wheel inertia, radius, rolling resistance, mass, drag).
+    spin_time_constant : float, optional
+        Time constant of the dω/dt Kalman filter [s].
+    radius_time_constant : float, optional
+        Forgetting time constant of the rolling-radius estimate [s].
+    radius_prior : float, optional
+        Weight of the nominal radius [s of free rolling].
+    relaxation_length : float, optional
+        Longitudinal relaxation length of the tire [m] (0: the tire takes a torque change at
+        once).
+    split_slip_ratio : float, optional
+        kappa_0 of the torque-free load-and-slip split [-] (0: by load alone).
+    """
+
+    def __init__(
+        self,
+        vehicle=None,
+        *,
+        spin_time_constant: float = SPIN_TIME_CONSTANT,
+        radius_time_constant: float = RADIUS_TIME_CONSTANT,
+        radius_prior: float = RADIUS_PRIOR,
+        relaxation_length: float = RELAXATION_LENGTH,
+        split_slip_ratio: float = SPLIT_SLIP_RATIO,
+    ):
+        self.vehicle = vehicle
+        self.relaxation_length = relaxation_length
+        self.split_slip_ratio = split_slip_ratio
+        self.spin_time_constant = spin_time_constant
+        self.radius_time_constant = radius_time_constant
+        self.radius_prior = radius_prior
+
+    def reset(self) -> None:
+        """Start a new stream (radii back to the nominal)."""
+        veh = self.vehicle if self.vehicle is not None else load_vehicle()
+        self._p = pack_params(
+            veh,
+            self.spin_time_constant,
+            self.radius_time_constant,
+            self.radius_prior,
+            self.relaxation_length,
+            self.split_slip_ratio,
+        )
+        self._st = new_state(self._p)
+
+    def run(self, t, omega, fz, *, torque=None, u=None, ax=None, ay=None, yaw_rate=None,
+            delta_fl=None, delta_fr=None):  # fmt: skip
+        """Continue the stream over arrays of samples (the same kernel as :meth:`step`).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Time stamps [s].
+        omega : array_like, shape (n, 4)
+            Wheel spin speeds [rad/s].
+        fz : array_like, shape (n, 4)
+            Vertical loads [N].
+        torque : array_like, shape (n, 4), optional
+            Hub torques [N m]; ``None``: the m a_x split.
+        u : array_like, shape (n,), optional
+            GPS/INS speed [m/s] (rolling-radius estimate, drag).
+        ax, ay : array_like, shape (n,), optional
+            Planar accelerations [m/s^2] (needed without torques; free-rolling test).
+        yaw_rate, delta_fl, delta_fr : array_like, shape (n,), optional
+            Free-rolling test [rad/s, rad]; missing: no radius update.
+
+        Returns
+        -------
+        dict
+            ``fx`` (n, 4) [N], ``rolling_radius`` (n, 4) [m], ``spin_acceleration`` (n, 4)
+            [rad/s^2], ``missing`` (n,) bool.
+        """
+        if not hasattr(self, "_st"):
+            self.reset()
+        T = np.ascontiguousarray(t, dtype=float).ravel()
+        n = T.size
+
+        def vec(v):
+            return np.full(n, np.nan) if v is None else np.ascontiguousarray(v, float).ravel()
+
+        def mat(v):
+            if v is None:
+                return np.full((n, 4), np.nan)
+            return np.ascontiguousarray(v, float).reshape(n, 4)
+
+        OUT = np.empty((n, N_OUT))
+        wheel_spin_run(
+            self._st, self._p, T, mat(omega), mat(torque), torque is not None, mat(fz), vec(u),
+            vec(ax), vec(ay), vec(yaw_rate), vec(delta_fl), vec(delta_fr), OUT,
+        )  # fmt: skip
+        return {
+            "fx": OUT[:, O_FX : O_FX + 4],
+            "rolling_radius": OUT[:, O_R : O_R + 4],
+            "spin_acceleration": OUT[:, O_WDOT : O_WDOT + 4],
+            "missing": OUT[:, O_MISSING] > 0.5,
+        }
+
+    def step(self, t, omega, fz, **inputs):
+        """One sample; keyword inputs as in :meth:`run` (scalars, or length-4 for torque)."""
+        one = {}
+        for k, v in inputs.items():
+            if v is None:
+                one[k] = None
+            elif k == "torque":
+                one[k] = np.reshape(np.asarray(v, float), (1, 4))
+            else:
+                one[k] = np.array([v], float)
+        return self.run(
+            np.array([t], float), np.reshape(omega, (1, 4)), np.reshape(fz, (1, 4)), **one
+        )
+
+    def __repr__(self) -> str:
+        return f"WheelSpinObserver(spin_time_constant={self.spin_time_constant})"
+
+
+__all__ = ["SPIN_TIME_CONSTANT", "WheelSpinObserver", "pack_params", "wheel_spin_step"]
