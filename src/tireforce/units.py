@@ -5,9 +5,13 @@ Each unit a channel map may name is listed here with its physical dimension and 
 factor to the SI unit of that dimension, so that a conversion is always explicit and an
 unknown unit is an error, never a guess.
 
-Spellings are matched exactly after removing spaces, with a few ASCII aliases
-(``"m/s2"``, ``"deg/s"``, ``"1/min"``, ``"Nm"`` ...). All conversions are linear through
-zero (no offsets: no temperatures are needed).
+Spellings are matched exactly after removing spaces, then case-insensitively for units
+of more than one letter (``"Deg"``, ``"KPH"``, ``"NM"``; never ``"G"`` or ``"M"``). The
+table holds the spellings real DBC and MDF files use (:data:`DBC_SPELLINGS`: ``degrees``,
+``°``, ``Unit_KiloMeterPerHour``, ``Unit_DegreOfArc``, ``m/s²``, ``U/min`` ...). A spelling
+that could mean two units (``"km/h or MPH"``, ``"grad"``) is deliberately absent: such a
+unit must be stated in the channel map. All conversions are linear through zero (no
+offsets: no temperatures are needed).
 
 Examples
 --------
@@ -106,6 +110,70 @@ UNIT_TABLE: dict[str, tuple[str, float]] = {
     "%": ("dimensionless", 1e-2),
 }
 
+#: Spellings found in production DBC files (Vector ``Unit_*`` names of VW/Audi databases,
+#: CANdb++ defaults, German abbreviations), each an alias of a unit of :data:`UNIT_TABLE`.
+DBC_SPELLINGS: dict[str, str] = {
+    # angle
+    "degree": "deg",
+    "degrees": "deg",
+    "Deg": "deg",
+    "DEG": "deg",
+    "deg.": "deg",
+    "Unit_DegreOfArc": "deg",
+    "Unit_DegreeOfArc": "deg",
+    "radian": "rad",
+    "radians": "rad",
+    # angular velocity
+    "deg/sec": "deg/s",
+    "degrees/s": "deg/s",
+    "degree/s": "deg/s",
+    "deg/s ": "deg/s",
+    "Unit_DegreOfArcPerSecon": "deg/s",
+    "Unit_DegreOfArcPerSecond": "deg/s",
+    "Unit_DegreeOfArcPerSecond": "deg/s",
+    "rad/sec": "rad/s",
+    "Unit_RadianPerSecond": "rad/s",
+    "U/min": "rpm",
+    "1/mn": "rpm",
+    "r/min": "rpm",
+    "Unit_MinutInver": "rpm",
+    "Unit_RevolutionsPerMinut": "rpm",
+    # speed
+    "kmh": "km/h",
+    "km/hr": "km/h",
+    "kmph": "km/h",
+    "Unit_KiloMeterPerHour": "km/h",
+    "Unit_KiloMeterPerHou": "km/h",
+    "Unit_MeterPerSecond": "m/s",
+    "mi/h": "mph",
+    # acceleration
+    "m/sec^2": "m/s^2",
+    "m/s/s": "m/s^2",
+    "m/(s*s)": "m/s^2",
+    "Unit_MeterPerSeconSquar": "m/s^2",
+    "Unit_MeterPerSecondSquared": "m/s^2",
+    "Unit_Gravi": "g",
+    "Unit_Gravity": "g",
+    # torque, force
+    "Unit_NewtoMeter": "N m",
+    "Unit_NewtonMeter": "N m",
+    "Unit_Newto": "N",
+    "Unit_Newton": "N",
+    # time, length, dimensionless
+    "sec": "s",
+    "Unit_Secon": "s",
+    "Unit_Second": "s",
+    "Unit_MilliSecon": "ms",
+    "Unit_MilliSecond": "ms",
+    "Unit_Meter": "m",
+    "Unit_MilliMeter": "mm",
+    "Unit_PerCent": "%",
+    "percent": "%",
+}
+
+for _alias, _unit in DBC_SPELLINGS.items():
+    UNIT_TABLE.setdefault(_alias.strip(), UNIT_TABLE[_unit])
+
 
 class UnitError(TireforceError, ValueError):
     """A unit is not in the table, or a conversion between dimensions was asked for."""
@@ -125,6 +193,14 @@ def _lookup(unit: str) -> tuple[str, float]:
     for name, entry in UNIT_TABLE.items():
         if name.replace(" ", "") == squashed:
             return entry
+    if len(squashed) > 1 and squashed.lower() != "mg":
+        folded = [
+            entry
+            for name, entry in UNIT_TABLE.items()
+            if len(name) > 1 and name.replace(" ", "").lower() == squashed.lower()
+        ]
+        if folded and all(e == folded[0] for e in folded):
+            return folded[0]
     known = ", ".join(sorted(k for k in UNIT_TABLE if k))
     raise UnitError(f"unknown unit {unit!r}; known units: {known}")
 
@@ -207,6 +283,7 @@ def convert(values, from_unit: str, to_unit: str):
 
 
 __all__ = [
+    "DBC_SPELLINGS",
     "G",
     "SI_UNITS",
     "UNIT_TABLE",

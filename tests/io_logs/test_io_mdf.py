@@ -130,7 +130,7 @@ def test_missing_channel_and_unit_contradiction(tmp_path, run_df):
     p = write_mdf(run_df, tmp_path / "v.mf4", channels=vendor_map())
     ch = {c: {"source": s.source, "unit": s.unit} for c, s in vendor_map().entries.items()}
     ch["ax"] = {"source": "AccX", "unit": "m/s^2"}  # the file says g
-    with pytest.raises(MdfError, match="stores channel 'AccX' in 'g'"):
+    with pytest.raises(MdfError, match="file gives 'AccX' in 'g', the channel map says"):
         read_mdf(p, parse_channel_map({"channels": ch}))
     ch["ax"] = {"source": "AccXX", "unit": "g"}
     with pytest.raises(MdfError, match="channel 'AccXX' is not in the file"):

@@ -78,7 +78,12 @@ def test_speed_wheel_speed_needs_a_radius():
     [
         ({"omega_rr": None}, "not mapped: omega_rr"),
         ({"ax": {"source": "ax", "unit": "furlong"}}, "unknown unit 'furlong'"),
-        ({"ax": {"source": "ax"}}, "has no 'unit'"),
+        ({"ax": {"expression": "a ** 2", "inputs": {"a": "x"}}}, "Pow not allowed"),
+        ({"ax": {"expression": "open(a)", "inputs": {"a": "x"}}}, "only the functions"),
+        ({"ax": {"expression": "a + b", "inputs": {"a": "x"}}}, "unknown name 'b'"),
+        ({"ax": {"source": "ax", "unit": "g", "axes": "NED"}}, "axes must be one of"),
+        ({"ax": {"source": "ax", "unit": "g", "quality": {"source": "q"}}}, "valid = "),
+        ({"ax": {"source": "ax", "unit": "g", "sign_source": "s", "fine_source": "f"}}, "only one"),
         ({"omega_fl": {"source": "w", "unit": "deg"}}, "'omega_fl' is angular_velocity"),
         ({"ax": {"source": "ay", "unit": "m/s^2"}}, "duplicated mapping: source 'ay'"),
         ({"ax": {"source": "ax", "unit": "g", "gain": 2}}, "unknown key.*gain"),

@@ -22,6 +22,7 @@ Writing
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import resources
@@ -33,8 +34,10 @@ import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
+from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
-from tireforce.io.raster import Series, assemble, find_gaps, median_period
+from tireforce.io.dbc import DbcError, DbcWarning, check_signals, dbc_warnings, load_dbc_file
+from tireforce.io.raster import Series, assemble, find_gaps, hold, median_period
 
 #: Suffixes of CAN logs (``.mf4``: MDF4 bus logging, needs asammdf too).
 CAN_SUFFIXES = (".blf", ".asc", ".mf4")
@@ -78,7 +81,12 @@ def shipped_dbc(name: str) -> Path:
 
 
 def load_dbc(dbc):
-    """Load one or several DBC files into one cantools database.
+    """Load one or several DBC files into one cantools database, leniently.
+
+    Production databases are loaded non-strict, with repairs and a :class:`DbcWarning`
+    about every message whose signals overlap or do not fit (see
+    :mod:`tireforce.io.dbc`); the signals a channel map uses are checked strictly when a
+    log is read (:func:`resolve_map`).
 
     Parameters
     ----------
@@ -96,91 +104,105 @@ def load_dbc(dbc):
     items = [dbc] if isinstance(dbc, str | Path) else list(dbc)
     if not items:
         raise CanLogError("no DBC given")
-    db = None
+    paths = []
     for item in items:
         p = Path(item)
         if not p.is_file() and not str(item).endswith(".dbc"):
             p = shipped_dbc(str(item))
         if not p.is_file():
             raise CanLogError(f"{item}: DBC file not found")
+        paths.append(p)
+    try:
+        return load_dbc_file(paths)
+    except DbcError as exc:
+        raise CanLogError(str(exc)) from None
+
+
+def _find_signal(db, src: str, column: str, by_signal: Mapping[str, list[Any]]):
+    if "." in src:
+        mname, sname = src.split(".", 1)
         try:
-            if db is None:
-                db = cantools.database.load_file(str(p), database_format="dbc", strict=True)
-            else:
-                db.add_dbc_file(str(p))
-        except Exception as exc:  # cantools raises several parse error types
-            raise CanLogError(f"{p}: not a readable DBC ({exc})") from None
-    return db
+            m = db.get_message_by_name(mname)
+        except KeyError:
+            m = None
+        if m is not None:
+            sig = next((s for s in m.signals if s.name == sname), None)
+            if sig is None:
+                raise CanLogError(
+                    f"column {column!r}: message {mname!r} has no signal {sname!r} "
+                    f"(it has {', '.join(s.name for s in m.signals)})"
+                )
+            return m, sig
+    msgs = by_signal.get(src, [])
+    if not msgs:
+        names = [m.name for m in db.messages]
+        more = f", ... ({len(names)} messages)" if len(names) > 20 else ""
+        raise CanLogError(
+            f"column {column!r}: signal {src!r} is not in the DBC "
+            f"(messages: {', '.join(names[:20])}{more})"
+        )
+    if len(msgs) > 1:
+        raise CanLogError(
+            f"column {column!r}: signal {src!r} is in several messages "
+            f"({', '.join(m.name for m in msgs)}); write 'Message.{src}' in the map"
+        )
+    m = msgs[0]
+    return m, next(s for s in m.signals if s.name == src)
 
 
-def resolve_signals(db, channels: ChannelMap) -> dict[str, tuple[Any, Any]]:
-    """Find the DBC message and signal of each mapped column.
+def resolve_map(db, channels) -> tuple[ChannelMap, dict[str, tuple[Any, Any]]]:
+    """Find the DBC message and signal of every source of a channel map, check them
+    strictly and settle the units.
 
     A source is either ``"Message.Signal"`` or a signal name that occurs in exactly one
-    message.
+    message. The unit of each entry is checked against the DBC unit of its main source
+    (:meth:`ChannelSpec.resolve_unit`), or taken from it when the map gives none.
 
     Returns
     -------
-    dict
-        Column -> (cantools Message, cantools Signal).
+    (ChannelMap, dict)
+        The map with every unit set, and source -> (cantools Message, cantools Signal).
 
     Raises
     ------
     CanLogError
-        For a source that is not in the DBC or a signal name found in several messages.
+        For a source that is not in the DBC, a signal name found in several messages, or
+        a mapped signal whose layout is not decodable (overlap, outside the frame).
     """
+    cmap = as_channel_map(channels)
     by_signal: dict[str, list[Any]] = {}
     for m in db.messages:
         for s in m.signals:
             by_signal.setdefault(s.name, []).append(m)
-    out: dict[str, tuple[Any, Any]] = {}
-    for spec in channels:
-        src = spec.source
-        found = None
-        if "." in src:
-            mname, sname = src.split(".", 1)
-            try:
-                m = db.get_message_by_name(mname)
-            except KeyError:
-                m = None
-            if m is not None:
-                sig = next((s for s in m.signals if s.name == sname), None)
-                if sig is None:
-                    raise CanLogError(
-                        f"column {spec.column!r}: message {mname!r} has no signal {sname!r} "
-                        f"(it has {', '.join(s.name for s in m.signals)})"
-                    )
-                found = (m, sig)
-        if found is None:
-            msgs = by_signal.get(src, [])
-            if not msgs:
-                raise CanLogError(
-                    f"column {spec.column!r}: signal {src!r} is not in the DBC "
-                    f"(messages: {', '.join(m.name for m in db.messages)})"
-                )
-            if len(msgs) > 1:
-                raise CanLogError(
-                    f"column {spec.column!r}: signal {src!r} is in several messages "
-                    f"({', '.join(m.name for m in msgs)}); write 'Message.{src}' in the map"
-                )
-            m = msgs[0]
-            found = (m, next(s for s in m.signals if s.name == src))
-        if spec.unit and found[1].unit and not _units_agree(found[1].unit, spec.unit):
-            raise CanLogError(
-                f"column {spec.column!r}: the DBC gives signal {src!r} in {found[1].unit!r}, "
-                f"the channel map says {spec.unit!r}"
-            )
-        out[spec.column] = found
-    return out
+    sources: dict[str, tuple[Any, Any]] = {}
+    used: list[tuple[str, Any, Any]] = []
+    file_units: dict[str, str] = {}
+    for spec in cmap:
+        for src in spec.sources:
+            if src not in sources:
+                sources[src] = _find_signal(db, src, spec.column, by_signal)
+            m, s = sources[src]
+            used.append((spec.column, m, s))
+            mux = s.multiplexer_signal
+            while mux:
+                ms = m.get_signal_by_name(mux)
+                used.append((spec.column, m, ms))
+                mux = ms.multiplexer_signal if ms.multiplexer_ids else None
+        file_units[spec.column] = sources[spec.source][1].unit or ""
+    try:
+        check_signals(used)
+        entries = {
+            col: cmap[col].resolve_unit(file_units[col], f"column {col!r}") for col in cmap.columns
+        }
+    except (DbcError, ChannelMapError) as exc:
+        raise CanLogError(str(exc)) from None
+    return replace(cmap, entries=entries), sources
 
 
-def _units_agree(file_unit: str, map_unit: str) -> bool:
-    """A file's unit contradicts the map only when both are known and differ."""
-    from tireforce import units
-
-    if not units.is_known(file_unit):
-        return True
-    return units.same_unit(file_unit, map_unit)
+def resolve_signals(db, channels) -> dict[str, tuple[Any, Any]]:
+    """Column -> (Message, Signal) of each entry's main source (see :func:`resolve_map`)."""
+    cmap, sources = resolve_map(db, channels)
+    return {spec.column: sources[spec.source] for spec in cmap}
 
 
 def _fast_decodable(message, signals) -> bool:
@@ -192,7 +214,7 @@ def _fast_decodable(message, signals) -> bool:
 class _Layout:
     """Bit layout of a little-endian, non-multiplexed message, for scalar decode/encode in
     plain Python integers (the live node's per-frame path; same numbers as
-    :func:`decode_matrix`)."""
+    :func:`decode_frames`)."""
 
     __slots__ = ("length", "signals")
 
@@ -211,15 +233,20 @@ class _Layout:
             for s in signals
         )
 
-    def decode(self, data: bytes) -> dict[str, float]:
+    def decode_raw(self, data: bytes) -> dict[str, tuple[int, float]]:
+        """Signal name -> (raw integer, physical value)."""
         word = int.from_bytes(bytes(data[: self.length]), "little")
         out = {}
         for name, start, mask, sign_bit, span, scale, offset in self.signals:
             raw = (word >> start) & mask
             if sign_bit and raw >= sign_bit:
                 raw -= span
-            out[name] = raw * scale + offset
+            out[name] = (raw, raw * scale + offset)
         return out
+
+    def decode(self, data: bytes) -> dict[str, float]:
+        """Signal name -> physical value."""
+        return {k: v[1] for k, v in self.decode_raw(data).items()}
 
     def encode(self, raw: Mapping[str, int]) -> bytes:
         word = 0
@@ -228,47 +255,63 @@ class _Layout:
         return word.to_bytes(self.length, "little")
 
 
-def decode_matrix(message, data: np.ndarray, signals: Sequence[Any]) -> dict[str, np.ndarray]:
-    """Decode many frames of one DBC message at once.
+def decode_frames(
+    message, data: np.ndarray, signals: Sequence[Any]
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Decode many frames of one DBC message at once, each signal once.
+
+    Vectorised with numpy for Intel and Motorola, signed, float and multiplexed signals
+    of classic and FD frames (:func:`tireforce.io.bitfields.decode_fields`); cantools
+    frame by frame only for fields wider than 57 bits that straddle 9 bytes.
 
     Parameters
     ----------
     message : cantools Message
-        The DBC message.
     data : ndarray of uint8, shape (n, message.length)
-        Frame payloads (each at least the DBC length).
     signals : sequence of cantools Signal
-        The signals to decode.
 
     Returns
     -------
     dict
-        Signal name -> physical values (``raw * scale + offset``, numeric, enums as their
-        integer values) [DBC unit].
+        Signal name -> (raw, physical [DBC unit], present): ``present`` is False in
+        frames of another multiplexer value (``physical`` NaN there).
     """
     data = np.asarray(data, dtype=np.uint8)
-    n = data.shape[0]
-    out: dict[str, np.ndarray] = {}
-    if n == 0:
-        return {s.name: np.empty(0) for s in signals}
-    if _fast_decodable(message, signals):
-        word = np.zeros(n, dtype=np.uint64)
-        for i in range(min(message.length, data.shape[1])):
-            word |= data[:, i].astype(np.uint64) << np.uint64(8 * i)
-        for s in signals:
-            mask = np.uint64((1 << s.length) - 1)
-            raw = ((word >> np.uint64(s.start)) & mask).astype(np.int64)
-            if s.is_signed:
-                raw = np.where(raw >= (1 << (s.length - 1)), raw - (1 << s.length), raw)
-            out[s.name] = raw * float(s.scale) + float(s.offset)
-        return out
-    cols: dict[str, list[float]] = {s.name: [] for s in signals}
+    unique = list({s.name: s for s in signals}.values())
+    if fits_words(message, unique):
+        return decode_fields(message, data, unique)
+    cols = {s.name: ([], [], []) for s in unique}
     for row in data:
-        values = message.decode(bytes(row), decode_choices=False)
-        for s in signals:
-            v = values.get(s.name, math.nan)
-            cols[s.name].append(float(v))
-    return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+        try:
+            raw = message.decode(bytes(row), decode_choices=False, scaling=False)
+        except Exception:  # an unknown multiplexer value: nothing of it is present
+            raw = {}
+        for s in unique:
+            here = s.name in raw
+            r = raw.get(s.name, 0)
+            cols[s.name][0].append(r)
+            cols[s.name][1].append(float(r) * float(s.scale) + float(s.offset) if here else math.nan)
+            cols[s.name][2].append(here)
+    return {
+        k: (np.asarray(r, dtype=object if any(abs(x) >= 2**63 for x in r) else np.int64),
+            np.asarray(v, dtype=float), np.asarray(h, dtype=bool))
+        for k, (r, v, h) in cols.items()
+    }
+
+
+def decode_matrix(message, data: np.ndarray, signals: Sequence[Any]) -> dict[str, np.ndarray]:
+    """Physical values of many frames of one message (NaN where a multiplexed signal is
+    absent); see :func:`decode_frames`.
+
+    Returns
+    -------
+    dict
+        Signal name -> physical values [DBC unit], enums as their integer values.
+    """
+    data = np.asarray(data, dtype=np.uint8)
+    if data.shape[0] == 0:
+        return {s.name: np.empty(0) for s in signals}
+    return {k: v[1] for k, v in decode_frames(message, data, signals).items()}
 
 
 class FrameSorter:
@@ -280,23 +323,25 @@ class FrameSorter:
     ----------
     db : cantools Database
         The sensor DBC.
-    signals : mapping
-        Column -> (Message, Signal) from :func:`resolve_signals`.
+    sources : mapping
+        Source name -> (Message, Signal), from :func:`resolve_map`.
     """
 
-    def __init__(self, db, signals: Mapping[str, tuple[Any, Any]]) -> None:
+    def __init__(self, db, sources: Mapping[str, tuple[Any, Any]]) -> None:
         self.db = db
-        self.signals = dict(signals)
+        self.sources = dict(sources)
         self.mapped: dict[tuple[int, bool], Any] = {}
-        self.columns_of: dict[str, list[tuple[str, Any]]] = {}
-        for col, (m, s) in self.signals.items():
+        self.signals_of: dict[str, list[Any]] = {}
+        for m, s in self.sources.values():
             self.mapped[(m.frame_id, bool(m.is_extended_frame))] = m
-            self.columns_of.setdefault(m.name, []).append((col, s))
+            sigs = self.signals_of.setdefault(m.name, [])
+            if all(x.name != s.name for x in sigs):
+                sigs.append(s)
         self.known = {(m.frame_id, bool(m.is_extended_frame)): m for m in db.messages}
         self._layouts = {
-            name: _Layout(self.mapped_by_name(name), [s for _, s in cols])
-            for name, cols in self.columns_of.items()
-            if _fast_decodable(self.mapped_by_name(name), [s for _, s in cols])
+            name: _Layout(self.mapped_by_name(name), sigs)
+            for name, sigs in self.signals_of.items()
+            if _fast_decodable(self.mapped_by_name(name), sigs)
         }
         self.frames = 0
         self.unknown: dict[str, int] = {}
@@ -334,20 +379,20 @@ class FrameSorter:
             return None
         return m
 
-    def decode_one(self, message, data: bytes) -> dict[str, float]:
-        """Decode one frame of a mapped message: column -> value [DBC unit]."""
-        sigs = self.columns_of[message.name]
+    def decode_one(self, message, data: bytes) -> dict[str, tuple[float, float]]:
+        """Decode one frame of a mapped message: ``"Message.Signal"`` -> (raw, physical
+        [DBC unit]) of each mapped signal the frame carries."""
         layout = self._layouts.get(message.name)
         if layout is not None:
-            values = layout.decode(data)
-            return {col: values[s.name] for col, s in sigs}
+            values = layout.decode_raw(data)
+            return {f"{message.name}.{k}": v for k, v in values.items()}
         row = np.frombuffer(bytes(data[: message.length]), dtype=np.uint8)[None, :]
-        try:
-            arrays = decode_matrix(message, row, [s for _, s in sigs])
-        except Exception:  # cantools decode errors on malformed multiplexed frames
-            self.decode_errors[message.name] = self.decode_errors.get(message.name, 0) + 1
-            return {}
-        return {col: float(arrays[s.name][0]) for col, s in sigs}
+        fields = decode_frames(message, row, self.signals_of[message.name])
+        return {
+            f"{message.name}.{k}": (raw[0], float(phys[0]))
+            for k, (raw, phys, here) in fields.items()
+            if here[0]
+        }
 
     def counts(self) -> dict[str, Any]:
         """The frame counters as a JSON-friendly dict."""
@@ -363,6 +408,12 @@ class FrameSorter:
         }
 
 
+def source_key(sources: Mapping[str, tuple[Any, Any]], src: str) -> str:
+    """The ``"Message.Signal"`` name of a map source."""
+    m, s = sources[src]
+    return f"{m.name}.{s.name}"
+
+
 def message_period(message, times: np.ndarray | None = None) -> float:
     """Nominal period of a message: the DBC ``GenMsgCycleTime`` when set, else the median
     step of its time stamps [s]."""
@@ -371,6 +422,77 @@ def message_period(message, times: np.ndarray | None = None) -> float:
     if times is not None:
         return median_period(times)
     return float("nan")
+
+
+@dataclass(frozen=True, slots=True)
+class SignalStream:
+    """The decoded frames of one DBC signal: times [s], raw integers, physical values
+    [DBC unit] and the signal's own period [s] (a multiplexed signal: its own spacing)."""
+
+    t: np.ndarray
+    raw: np.ndarray
+    phys: np.ndarray
+    period: float
+    name: str = ""
+
+
+def column_series(
+    cmap: ChannelMap,
+    streams: Mapping[str, SignalStream],
+    wheel_radius: float | None = None,
+    raw_values: bool = True,
+) -> dict[str, Series]:
+    """Each mapped column as a :class:`Series` in SI, from its decoded signals.
+
+    The column's samples are the frames of its main source. Other inputs and quality
+    signals of the same message are read from the same frames; those of other messages
+    are held causally onto them (their newest value at or before each frame). Samples
+    that a sentinel or a quality signal invalidates stay as NaN samples (flagged), so
+    the output is NaN there rather than an older value.
+    """
+    out: dict[str, Series] = {}
+    for spec in cmap:
+        main = streams[spec.source]
+        t = main.t
+        values, raws = {}, {}
+        for src in spec.sources:
+            st = streams[src]
+            if st is main or (st.t.shape == t.shape and np.array_equal(st.t, t)):
+                values[src], raws[src] = st.phys, st.raw
+            else:
+                held, _ = hold(st.t, st.phys, t)
+                values[src] = held
+                idx = np.searchsorted(st.t, t, side="right") - 1
+                raws[src] = np.where(idx >= 0, st.raw[np.maximum(idx, 0)] if st.raw.size else 0, -1)
+        if spec.combined:
+            x = spec.combine(values, raws if raw_values else None)
+        else:
+            x = np.asarray(main.phys, dtype=float)
+        flagged = ~np.isfinite(x) & np.isfinite(np.asarray(main.phys, dtype=float))
+        out[spec.column] = Series(
+            t,
+            spec.to_si(x, cmap._fallback_radius(wheel_radius)),
+            main.period,
+            main.name,
+            flagged=flagged,
+        )
+    return out
+
+
+def signal_period(message, signal) -> float:
+    """Nominal period of a signal [s]: its message's cycle time, times the number of
+    multiplexer values the message cycles through for a multiplexed signal (NaN when the
+    DBC gives no cycle time)."""
+    p = message_period(message)
+    if signal.multiplexer_ids and math.isfinite(p):
+        ids = {
+            i
+            for s in message.signals
+            if s.multiplexer_signal == signal.multiplexer_signal
+            for i in (s.multiplexer_ids or ())
+        }
+        p *= max(len(ids), 1)
+    return p
 
 
 def _open_log(path: Path):
@@ -432,12 +554,11 @@ def read_can_log(
     path = Path(path)
     if not path.is_file():
         raise CanLogError(f"{path}: no such file")
-    cmap = as_channel_map(channels)
     db = load_dbc(dbc)
+    cmap, sources = resolve_map(db, channels)
     wheel_radius = getattr(vehicle, "wheel_radius", None)
     cmap.check_wheel_radius(wheel_radius)
-    signals = resolve_signals(db, cmap)
-    sorter = FrameSorter(db, signals)
+    sorter = FrameSorter(db, sources)
     stamps: dict[str, list[float]] = {m.name: [] for m in sorter.mapped.values()}
     payloads: dict[str, list[bytes]] = {m.name: [] for m in sorter.mapped.values()}
     t_first = None
@@ -465,18 +586,15 @@ def read_can_log(
             stop()
     if t_first is None:
         raise CanLogError(f"{path}: the log holds no frame")
-    series: dict[str, Series] = {}
+    decoded: dict[str, SignalStream] = {}
     per_message: dict[str, dict[str, Any]] = {}
     for m in sorter.mapped.values():
-        t_abs = np.asarray(stamps[m.name], dtype=float)
-        t = t_abs - t_first
+        t = np.asarray(stamps[m.name], dtype=float) - t_first
         data = (
             np.frombuffer(b"".join(payloads[m.name]), dtype=np.uint8).reshape(-1, m.length)
             if payloads[m.name]
             else np.zeros((0, m.length), dtype=np.uint8)
         )
-        cols = sorter.columns_of[m.name]
-        values = decode_matrix(m, data, [s for _, s in cols])
         period = message_period(m, t)
         per_message[m.name] = {
             "frame_id": f"0x{m.frame_id:X}",
@@ -484,10 +602,17 @@ def read_can_log(
             "period_s": period,
             "gaps": find_gaps(t, period),
         }
-        for col, s in cols:
-            series[col] = Series(
-                t, cmap.to_si(col, values[s.name], wheel_radius), period, f"{m.name}.{s.name}"
-            )
+        if t.size == 0:
+            fields = {s.name: (np.empty(0), np.empty(0), np.empty(0, bool)) for s in sorter.signals_of[m.name]}
+        else:
+            fields = decode_frames(m, data, sorter.signals_of[m.name])
+        for name, (raw, phys, here) in fields.items():
+            sig = m.get_signal_by_name(name)
+            own = median_period(t[here]) if sig.multiplexer_ids else period
+            key = f"{m.name}.{name}"
+            decoded[key] = SignalStream(t[here], raw[here], phys[here], own, key)
+    streams = {src: decoded[source_key(sources, src)] for src in sources}
+    series = column_series(cmap, streams, wheel_radius)
     raster = _choose_raster(raster, cmap, series)
     method = resample or cmap.resample or "hold"
     ages = _stale_limits(cmap, series, max_age)
@@ -507,6 +632,7 @@ def read_can_log(
         "original_names": {c: stats[c]["source"] for c in stats},
         "units": {c: cmap[c].unit for c in cmap.columns},
         "can": {**sorter.counts(), "messages": per_message},
+        "dbc_warnings": dbc_warnings(db),
         "channels": stats,
     }
     return df, meta
@@ -564,13 +690,20 @@ def encode_samples(
     t_origin: float = 0.0,
     offsets: Mapping[str, float] | None = None,
     bus_channel: int = 0,
+    extra: Mapping[str, Any] | None = None,
+    cycle_times: bool = False,
 ) -> list:
     """Encode contract samples into sensor frames through a DBC and a channel map.
 
-    One frame per DBC message that carries a mapped column, per row. A row whose mapped
-    value is NaN drops that frame (as a lost frame on the bus). DBC signals that the map
-    does not feed are encoded as 0 (clipped into their range). Values outside a signal's
-    DBC range are an error naming the signal.
+    One frame per DBC message that carries a mapped column, per row (``cycle_times``:
+    per DBC ``GenMsgCycleTime``). A row whose mapped value is NaN drops that frame (as a
+    lost frame on the bus). Combined entries are split into their signals: magnitude and
+    sign bit, coarse and fine part (the coarse part rounded down to its DBC step); the
+    inputs of expression entries and any other signal value (quality bits, sentinels) are
+    given in ``extra``. Quality signals not in ``extra`` are sent as their first valid
+    value. Other DBC signals are encoded as 0 (clipped into their range). A multiplexed
+    message cycles through the multiplexer values of its mapped signals, one per frame.
+    Values outside a signal's DBC range are an error naming the signal.
 
     Parameters
     ----------
@@ -588,6 +721,11 @@ def encode_samples(
         Message name -> extra delay within the cycle [s].
     bus_channel : int, optional
         Channel number written into the frames.
+    extra : mapping, optional
+        ``"Message.Signal"`` -> physical values (one per row, or a scalar) [DBC unit].
+    cycle_times : bool, optional
+        Send each message at its DBC cycle time (the first row of each cycle) instead
+        of every row.
 
     Returns
     -------
@@ -595,45 +733,75 @@ def encode_samples(
         Sorted by time stamp.
     """
     can, _ = _require_can()
-    cmap = as_channel_map(channels, require_sensors=False)
     db = load_dbc(dbc)
-    wheel_radius = getattr(vehicle, "wheel_radius", None)
-    signals = resolve_signals(db, cmap)
-    by_message: dict[str, list[tuple[str, Any]]] = {}
-    messages = {}
-    for col, (m, s) in signals.items():
-        if col not in df.columns:
-            continue
-        by_message.setdefault(m.name, []).append((col, s))
-        messages[m.name] = m
+    cmap, sources = resolve_map(db, as_channel_map(channels, require_sensors=False))
+    wheel_radius = cmap._fallback_radius(getattr(vehicle, "wheel_radius", None))
     t = df["t"].to_numpy(dtype=float)
+    n = t.size
+    phys: dict[str, dict[str, np.ndarray]] = {}
+    messages: dict[str, Any] = {}
+
+    def put(src_key: str, values) -> None:
+        mname, sname = src_key.split(".", 1)
+        messages[mname] = db.get_message_by_name(mname)
+        phys.setdefault(mname, {})[sname] = np.broadcast_to(
+            np.asarray(values, dtype=float), (n,)
+        ).copy()
+
+    for spec in cmap:
+        if spec.column not in df.columns:
+            continue
+        v = spec.from_si(df[spec.column].to_numpy(dtype=float), wheel_radius)
+        keys = {k: source_key(sources, src) for k, src in spec.inputs.items()}
+        if spec.form == "plain":
+            put(keys["value"], v)
+        elif spec.form == "sign":
+            other = 0.0 if spec.sign_negative != 0 else 1.0
+            put(keys["value"], np.abs(v))
+            put(keys["sign"], np.where(v < 0, spec.sign_negative, other))
+        elif spec.form == "fine":
+            coarse_sig = sources[spec.inputs["coarse"]][1]
+            fine_sig = sources[spec.inputs["fine"]][1]
+            step = abs(float(coarse_sig.scale))
+            signed_fine = fine_sig.minimum is not None and fine_sig.minimum < 0
+            k = np.round(v / step) if signed_fine else np.floor(v / step + 1e-9)
+            put(keys["coarse"], k * step)
+            put(keys["fine"], v - k * step)
+        elif not all(key in (extra or {}) for key in keys.values()):
+            raise CanLogError(
+                f"column {spec.column!r}: an expression entry cannot be inverted; give its "
+                f"inputs ({', '.join(keys.values())}) in extra="
+            )
+        for src, valid, _ in spec.quality:
+            key = source_key(sources, src)
+            if key not in (extra or {}):
+                put(key, valid[0] if valid else 0.0)
+    for key, values in (extra or {}).items():
+        put(key if "." in key else source_key(sources, key), values)
     offsets = dict(offsets or {})
     frames: list[tuple[float, int, Any]] = []
-    for order, (name, cols) in enumerate(by_message.items()):
+    for order, (name, sig_phys) in enumerate(phys.items()):
         m = messages[name]
-        phys = {}
-        for col, s in cols:
-            phys[s.name] = cmap.from_si(col, df[col].to_numpy(dtype=float), wheel_radius)
-        fixed = {}
-        for s in m.signals:
-            if s.name not in phys:
-                lo = s.minimum if s.minimum is not None else 0
-                hi = s.maximum if s.maximum is not None else 0
-                fixed[s.name] = min(max(0, lo), hi) if lo <= hi else 0
-        raw = _to_raw(m, phys, fixed)
-        ok = np.all([np.isfinite(v) for v in phys.values()], axis=0)
-        payload = _pack(m, raw)
+        rows = np.arange(n)
+        if cycle_times and m.cycle_time:
+            slot = np.floor((t - t[0]) / (m.cycle_time / 1000.0) + 1e-6)
+            rows = rows[np.r_[True, np.diff(slot) > 0]] if n else rows
+        present = _mux_rows(m, sig_phys, rows)
+        raw, ok = _to_raw(m, {k: v[rows] for k, v in sig_phys.items()}, present)
+        payload = _pack(m, raw, present)
         dt = float(offsets.get(name, 0.0))
-        for k in np.flatnonzero(ok):
+        for j in np.flatnonzero(ok):
+            ts = t_origin + t[rows[j]] + dt
             frames.append(
                 (
-                    t_origin + t[k] + dt,
+                    ts,
                     order,
                     can.Message(
-                        timestamp=t_origin + t[k] + dt,
+                        timestamp=ts,
                         arbitration_id=m.frame_id,
                         is_extended_id=bool(m.is_extended_frame),
-                        data=payload[k].tobytes(),
+                        is_fd=m.length > 8,
+                        data=payload[j].tobytes(),
                         channel=bus_channel,
                     ),
                 )
@@ -642,16 +810,49 @@ def encode_samples(
     return [f[2] for f in frames]
 
 
-def _to_raw(message, phys: Mapping[str, np.ndarray], fixed: Mapping[str, float]):
-    """Physical values -> raw integers per signal, checking the DBC ranges."""
+def _mux_rows(message, phys: Mapping[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Which frames carry which signal: a multiplexed message cycles through the
+    multiplexer values of its given signals (one value per frame); the multiplexer signal
+    itself is set accordingly in ``phys``."""
+    k = rows.size
+    present = {s.name: np.ones(k, dtype=bool) for s in message.signals}
+    muxed = [s for s in message.signals if s.multiplexer_ids]
+    if not muxed:
+        return present
+    mux_names = {s.multiplexer_signal for s in muxed}
+    if len(mux_names) > 1 or any(
+        message.get_signal_by_name(x).multiplexer_ids for x in mux_names
+    ):
+        raise CanLogError(f"message {message.name}: nested multiplexing is not encoded")
+    mux = message.get_signal_by_name(mux_names.pop())
+    values = sorted({s.multiplexer_ids[0] for s in muxed if s.name in phys}) or [
+        muxed[0].multiplexer_ids[0]
+    ]
+    branch = np.asarray(values)[np.arange(k) % len(values)]
+    full = np.zeros(len(next(iter(phys.values()))))
+    full[rows] = branch * float(mux.scale) + float(mux.offset)
+    phys[mux.name] = full
+    for s in muxed:
+        present[s.name] = np.isin(branch, s.multiplexer_ids)
+    return present
+
+
+def _to_raw(message, phys: Mapping[str, np.ndarray], present: Mapping[str, np.ndarray]):
+    """Physical values -> raw integers per signal, checking the DBC ranges; and the frames
+    whose given signals are all finite."""
     raw = {}
-    n = len(next(iter(phys.values())))
+    n = len(next(iter(present.values()))) if present else 0
+    ok = np.ones(n, dtype=bool)
     for s in message.signals:
+        here = present[s.name]
         if s.name in phys:
             v = np.asarray(phys[s.name], dtype=float)
+            ok &= np.isfinite(v) | ~here
         else:
-            v = np.full(n, float(fixed[s.name]))
-        finite = np.isfinite(v)
+            lo = s.minimum if s.minimum is not None else 0
+            hi = s.maximum if s.maximum is not None else 0
+            v = np.full(n, float(min(max(0, lo), hi) if lo <= hi else 0))
+        finite = np.isfinite(v) & here
         lo, hi = s.minimum, s.maximum
         eps = 0.5 * abs(float(s.scale))
         if lo is not None and np.any(v[finite] < lo - eps):
@@ -664,33 +865,29 @@ def _to_raw(message, phys: Mapping[str, np.ndarray], fixed: Mapping[str, float])
                 f"signal {message.name}.{s.name}: value {v[finite].max():.6g} above the DBC "
                 f"maximum {hi}"
             )
-        r = np.round((np.where(finite, v, 0.0) - float(s.offset)) / float(s.scale))
+        x = np.where(finite, v, 0.0)
+        if s.is_float:
+            raw[s.name] = (x - float(s.offset)) / float(s.scale)
+            continue
+        r = np.round((x - float(s.offset)) / float(s.scale))
         lo_raw = -(1 << (s.length - 1)) if s.is_signed else 0
         hi_raw = (1 << (s.length - 1)) - 1 if s.is_signed else (1 << s.length) - 1
         raw[s.name] = np.clip(r, lo_raw, hi_raw).astype(np.int64)
-    return raw
+    return raw, ok
 
 
-def _pack(message, raw: Mapping[str, np.ndarray]) -> np.ndarray:
+def _pack(message, raw: Mapping[str, np.ndarray], present=None) -> np.ndarray:
     """Raw integers -> payload bytes, shape (n, length)."""
     n = len(next(iter(raw.values())))
-    if _fast_decodable(message, message.signals):
-        word = np.zeros(n, dtype=np.uint64)
-        for s in message.signals:
-            mask = (1 << s.length) - 1
-            r = raw[s.name].astype(np.int64) & mask
-            word |= r.astype(np.uint64) << np.uint64(s.start)
-        out = np.zeros((n, message.length), dtype=np.uint8)
-        for i in range(message.length):
-            out[:, i] = ((word >> np.uint64(8 * i)) & np.uint64(0xFF)).astype(np.uint8)
-        return out
-    rows = [
-        np.frombuffer(
-            message.encode({k: int(v[i]) for k, v in raw.items()}, scaling=False, strict=False),
-            dtype=np.uint8,
+    if fits_words(message, message.signals):
+        return pack_fields(message, raw, present)
+    rows = []
+    for i in range(n):
+        sel = {k: v[i] for k, v in raw.items() if present is None or present[k][i]}
+        sel = {k: (float(v) if isinstance(v, float) else int(v)) for k, v in sel.items()}
+        rows.append(
+            np.frombuffer(message.encode(sel, scaling=False, strict=False), dtype=np.uint8)
         )
-        for i in range(n)
-    ]
     return np.stack(rows) if rows else np.zeros((0, message.length), dtype=np.uint8)
 
 
@@ -933,6 +1130,7 @@ __all__ = [
     "ChannelMapError",
     "FrameSorter",
     "decode_estimates",
+    "decode_frames",
     "decode_matrix",
     "encode_estimate",
     "encode_samples",
@@ -941,7 +1139,9 @@ __all__ = [
     "message_period",
     "quantize_estimates",
     "read_can_log",
+    "resolve_map",
     "resolve_signals",
+    "signal_period",
     "shipped_dbc",
     "write_can_log",
 ]

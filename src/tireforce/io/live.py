@@ -45,7 +45,9 @@ from tireforce.io.can import (
     encode_estimate,
     load_dbc,
     message_period,
-    resolve_signals,
+    resolve_map,
+    signal_period,
+    source_key,
 )
 from tireforce.io.channels import REQUIRED_COLUMNS, as_channel_map
 from tireforce.io.raster import HOLD_TOLERANCE, STALE_PERIODS
@@ -155,14 +157,21 @@ class LiveNode:
         self._can = can
         self.estimator = estimator
         self.bus = bus
-        self.cmap = as_channel_map(channels)
         self.db = load_dbc(dbc)
         self.out_db = load_dbc(out_dbc)
+        self.cmap, self.sources = resolve_map(self.db, as_channel_map(channels))
         self.wheel_radius = getattr(vehicle, "wheel_radius", None)
         self.cmap.check_wheel_radius(self.wheel_radius)
-        self.signals = resolve_signals(self.db, self.cmap)
-        self.sorter = FrameSorter(self.db, self.signals)
-        periods = {col: message_period(m) for col, (m, _) in self.signals.items()}
+        self.signals = {spec.column: self.sources[spec.source] for spec in self.cmap}
+        self.sorter = FrameSorter(self.db, self.sources)
+        periods = {col: signal_period(m, s) for col, (m, s) in self.signals.items()}
+        self._keys = {
+            col: [source_key(self.sources, src) for src in spec.sources]
+            for col, spec in ((c, self.cmap[c]) for c in self.signals)
+        }
+        self._by_main: dict[str, list[str]] = {}
+        for col, keys in self._keys.items():
+            self._by_main.setdefault(keys[0], []).append(col)
         if raster is None:
             raster = self.cmap.raster
         if raster is None:
@@ -211,6 +220,7 @@ class LiveNode:
         """Forget all received values and restart the raster (and the estimator)."""
         self.t_origin: float | None = None
         self.latest: dict[str, tuple[float, float]] = {}
+        self.latest_src: dict[str, tuple[float, Any, float]] = {}
         self.first_seen: dict[str, float] = {}
         self.t0: float | None = None
         self.k = 0
@@ -244,18 +254,43 @@ class LiveNode:
         values = self.sorter.decode_one(m, msg.data)
         if self.t_last_mapped is None or ts > self.t_last_mapped:
             self.t_last_mapped = ts
-        for col, raw in values.items():
-            v = self._specs[col].to_si_scalar(raw, self._radius)
-            if not math.isfinite(v):
+        for key, (raw, phys) in values.items():
+            old_src = self.latest_src.get(key)
+            if old_src is None or ts >= old_src[0]:
+                self.latest_src[key] = (ts, raw, phys)
+        for col in (c for key in values for c in self._by_main.get(key, ())):
+            spec = self._specs[col]
+            main = values[self._keys[col][0]][1]
+            if not math.isfinite(main):
                 continue
+            if spec.combined:
+                x = self._combine(spec, col, values)
+            else:
+                x = main
+            v = spec.to_si_scalar(x, self._radius)
             old = self.latest.get(col)
             if old is None or ts >= old[0]:
                 self.latest[col] = (ts, v)
-            self.first_seen.setdefault(col, ts)
+            if math.isfinite(v):
+                self.first_seen.setdefault(col, ts)
         if self.t0 is None and all(c in self.first_seen for c in self.required):
             self.t0 = max(self.first_seen[c] for c in self.required)
             self.k = 0
         return closed
+
+    def _combine(self, spec, col: str, values) -> float:
+        """The combined source value of ``col`` from this frame's signals, the others held
+        (NaN when one was never received), as the offline reader does."""
+        phys, raws = {}, {}
+        for src, key in zip(spec.sources, self._keys[col], strict=True):
+            if key in values:
+                raws[src], phys[src] = values[key]
+            elif key in self.latest_src:
+                _, raws[src], phys[src] = self.latest_src[key]
+            else:
+                raws[src], phys[src] = -1, math.nan
+        return float(spec.combine({k: np.array([v]) for k, v in phys.items()},
+                                  {k: np.array([v]) for k, v in raws.items()})[0])
 
     def _close_until(self, ts: float) -> int:
         """Close every raster point ``t_k`` with ``t_k + tol < ts``."""

@@ -27,7 +27,10 @@ import pandas as pd
 
 from tireforce.contract import unit_of
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
-from tireforce.io.channels import REQUIRED_COLUMNS, ChannelMap, as_channel_map
+from dataclasses import replace
+
+from tireforce.io.can import SignalStream, column_series
+from tireforce.io.channels import REQUIRED_COLUMNS, ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.raster import STALE_PERIODS, Series, assemble, median_period
 
 MDF_SUFFIXES = (".mf4", ".mdf")
@@ -179,36 +182,36 @@ def read_mdf(
     try:
         start_time = mdf.start_time
         cols = cmap.columns
+        streams: dict[str, SignalStream] = {}
+        entries = {}
         for k, col in enumerate(cols):
             spec = cmap[col]
-            g, i = locate_channel(mdf, spec.source, spec.group, col)
-            sig = mdf.get(spec.source, group=g, index=i)
-            samples = np.asarray(sig.samples)
-            if samples.dtype.kind not in "iufb":
-                raise MdfError(
-                    f"column {col!r}: channel {spec.source!r} (group {g}) is not numeric "
-                    f"(dtype {samples.dtype})"
-                )
-            unit = str(sig.unit or "")
-            file_units[col] = unit
-            if unit:
-                from tireforce.io.can import _units_agree
-
-                if not _units_agree(unit, spec.unit):
+            for src in spec.sources:
+                if src in streams:
+                    continue
+                g, i = locate_channel(mdf, src, spec.group, col)
+                sig = mdf.get(src, group=g, index=i)
+                samples = np.asarray(sig.samples)
+                if samples.dtype.kind not in "iufb":
                     raise MdfError(
-                        f"column {col!r}: the file stores channel {spec.source!r} in "
-                        f"{unit!r}, the channel map says {spec.unit!r}"
+                        f"column {col!r}: channel {src!r} (group {g}) is not numeric "
+                        f"(dtype {samples.dtype})"
                     )
-            t = np.asarray(sig.timestamps, dtype=float)
-            series[col] = Series(
-                t,
-                cmap.to_si(col, samples.astype(float), wheel_radius),
-                median_period(t),
-                f"{spec.source} [group {g}]",
-            )
-            origin[col] = f"{spec.source} [group {g}]"
+                t = np.asarray(sig.timestamps, dtype=float)
+                x = samples.astype(float)
+                streams[src] = SignalStream(t, x, x, median_period(t), f"{src} [group {g}]")
+                if src == spec.source:
+                    file_units[col] = str(sig.unit or "")
+            try:
+                entries[col] = spec.resolve_unit(file_units[col], f"column {col!r}")
+            except ChannelMapError as exc:
+                raise MdfError(str(exc)) from None
+            origin[col] = streams[spec.source].name
             if progress is not None:
                 progress(k + 1, len(cols))
+        cmap = replace(cmap, entries=entries)
+        cmap.check_wheel_radius(wheel_radius)
+        series.update(column_series(cmap, streams, wheel_radius, raw_values=False))
     finally:
         mdf.close()
     if raster is None:

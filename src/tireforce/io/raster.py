@@ -55,12 +55,16 @@ class Series:
         Nominal sample period (DBC cycle time or median step) [s].
     source : str
         Source name, for messages.
+    flagged : ndarray of bool or None
+        Samples a sentinel value or a quality signal marked invalid: they are kept as
+        NaN samples (the output is NaN while they are the newest), not skipped.
     """
 
     t: np.ndarray
     values: np.ndarray
     period: float
     source: str = ""
+    flagged: np.ndarray | None = None
 
 
 def median_period(t) -> float:
@@ -227,23 +231,28 @@ def assemble(
     for col, s in series.items():
         t = np.asarray(s.t, dtype=float)
         x = np.asarray(s.values, dtype=float)
+        flagged = (
+            np.zeros(t.size, dtype=bool) if s.flagged is None else np.asarray(s.flagged, bool)
+        )
         if t.size and np.any(np.diff(t) < 0):
             order = np.argsort(t, kind="stable")
-            t, x = t[order], x[order]
-        ok = np.isfinite(x) & np.isfinite(t)
+            t, x, flagged = t[order], x[order], flagged[order]
+        flagged = flagged & ~np.isfinite(x)
+        ok = (np.isfinite(x) | flagged) & np.isfinite(t)
         stats[col] = {
             "source": s.source,
             "samples": int(t.size),
             "invalid_samples": int((~ok).sum()),
+            "flagged_samples": int(flagged.sum()),
         }
         clean[col] = Series(t[ok], x[ok], s.period, s.source)
     for col in required:
-        if col not in clean or clean[col].t.size == 0:
+        if col not in clean or not np.isfinite(clean[col].values).any():
             src = clean[col].source if col in clean else "?"
             raise DataContractError(
                 f"{source}: required column {col!r} (source {src!r}) has no valid sample"
             )
-    t_start = max(float(clean[c].t[0]) for c in required)
+    t_start = max(float(clean[c].t[np.isfinite(clean[c].values)][0]) for c in required)
     t_end = max(float(s.t[-1]) for s in clean.values() if s.t.size)
     grid = make_raster(t_start, t_end, raster)
     if grid.size < 2:
