@@ -28,6 +28,17 @@ def _summary(meta: dict) -> list[str]:
     for col, st in meta.get("channels", {}).items():
         if st.get("stale_rows"):
             lines.append(f"  {col}: {st['stale_rows']} stale row(s) set to NaN")
+        if st.get("flagged_samples"):
+            lines.append(
+                f"  {col}: {st['flagged_samples']} sample(s) invalid (sentinel or quality "
+                "signal), NaN"
+            )
+    notes = meta.get("dbc_warnings") or []
+    if notes:
+        lines.append(f"DBC loaded non-strict ({len(notes)} note(s); unused messages only):")
+        lines.extend(f"  {n}" for n in notes[:5])
+        if len(notes) > 5:
+            lines.append(f"  ... and {len(notes) - 5} more")
     return lines
 
 

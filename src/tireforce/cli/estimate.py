@@ -28,6 +28,10 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--channels", help="Channel map TOML for MDF/CAN logs.")
         ] = None,
         dbc: Annotated[Path | None, typer.Option("--dbc", help="DBC file for CAN logs.")] = None,
+        raster: Annotated[
+            float | None,
+            typer.Option("--raster", help="Sample step in s for logs (default: wheel-speed cycle)."),
+        ] = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite the output file.")] = False,
     ) -> None:
         """Run the online estimator sample by sample over a log and write the estimate file.
@@ -47,7 +51,9 @@ def register(app: typer.Typer) -> None:
         est = OnlineEstimator.load(model)
         from tireforce.io import load_input
 
-        df, _meta = load_input(input, channels=channels, dbc=dbc, vehicle=est.vehicle)
+        df, _meta = load_input(
+            input, channels=channels, dbc=dbc, vehicle=est.vehicle, raster=raster
+        )
         sensors = df[[c for c in ESTIMATOR_INPUTS if c in df.columns]]
         report = est.range_report(sensors)
         if report:

@@ -700,8 +700,8 @@ def encode_samples(
     lost frame on the bus). Combined entries are split into their signals: magnitude and
     sign bit, coarse and fine part (the coarse part rounded down to its DBC step); the
     inputs of expression entries and any other signal value (quality bits, sentinels) are
-    given in ``extra``. Quality signals not in ``extra`` are sent as their first valid
-    value. Other DBC signals are encoded as 0 (clipped into their range). A multiplexed
+    given in ``extra`` (NaN there keeps the mapped value). Quality signals are sent as
+    their first valid value unless ``extra`` says otherwise. Other DBC signals are encoded as 0 (clipped into their range). A multiplexed
     message cycles through the multiplexer values of its mapped signals, one per frame.
     Values outside a signal's DBC range are an error naming the signal.
 
@@ -739,20 +739,28 @@ def encode_samples(
     t = df["t"].to_numpy(dtype=float)
     n = t.size
     phys: dict[str, dict[str, np.ndarray]] = {}
+    forced: dict[str, dict[str, np.ndarray]] = {}
     messages: dict[str, Any] = {}
+    shared: dict[str, list[np.ndarray]] = {}
 
-    def put(src_key: str, values) -> None:
+    def put(src_key: str, values, force: bool = False) -> None:
         mname, sname = src_key.split(".", 1)
         messages[mname] = db.get_message_by_name(mname)
-        phys.setdefault(mname, {})[sname] = np.broadcast_to(
-            np.asarray(values, dtype=float), (n,)
-        ).copy()
+        v = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
+        if force:  # extra: NaN keeps the mapped value; given values skip the range check
+            old = phys.get(mname, {}).get(sname, np.full(n, np.nan))
+            forced.setdefault(mname, {})[sname] = np.isfinite(v)
+            v = np.where(np.isfinite(v), v, old)
+        phys.setdefault(mname, {})[sname] = v
 
     for spec in cmap:
         if spec.column not in df.columns:
             continue
         v = spec.from_si(df[spec.column].to_numpy(dtype=float), wheel_radius)
         keys = {k: source_key(sources, src) for k, src in spec.inputs.items()}
+        if spec.shared:  # one source for several columns: their mean (one steering angle)
+            shared.setdefault(spec.source, []).append(v)
+            v = np.mean(shared[spec.source], axis=0)
         if spec.form == "plain":
             put(keys["value"], v)
         elif spec.form == "sign":
@@ -762,22 +770,21 @@ def encode_samples(
         elif spec.form == "fine":
             coarse_sig = sources[spec.inputs["coarse"]][1]
             fine_sig = sources[spec.inputs["fine"]][1]
-            step = abs(float(coarse_sig.scale))
+            step, fstep = abs(float(coarse_sig.scale)), abs(float(fine_sig.scale))
+            q = np.round(v / fstep) * fstep  # the resolution of coarse + fine
             signed_fine = fine_sig.minimum is not None and fine_sig.minimum < 0
-            k = np.round(v / step) if signed_fine else np.floor(v / step + 1e-9)
+            k = np.floor(q / step + (0.5 if signed_fine else 0.0) + 1e-9)
             put(keys["coarse"], k * step)
-            put(keys["fine"], v - k * step)
+            put(keys["fine"], np.round((q - k * step) / fstep) * fstep)
         elif not all(key in (extra or {}) for key in keys.values()):
             raise CanLogError(
                 f"column {spec.column!r}: an expression entry cannot be inverted; give its "
                 f"inputs ({', '.join(keys.values())}) in extra="
             )
-        for src, valid, _ in spec.quality:
-            key = source_key(sources, src)
-            if key not in (extra or {}):
-                put(key, valid[0] if valid else 0.0)
+        for src, valid, _ in spec.quality:  # "valid" unless extra says otherwise
+            put(source_key(sources, src), valid[0] if valid else 0.0)
     for key, values in (extra or {}).items():
-        put(key if "." in key else source_key(sources, key), values)
+        put(key if "." in key else source_key(sources, key), values, force=True)
     offsets = dict(offsets or {})
     frames: list[tuple[float, int, Any]] = []
     for order, (name, sig_phys) in enumerate(phys.items()):
@@ -787,7 +794,8 @@ def encode_samples(
             slot = np.floor((t - t[0]) / (m.cycle_time / 1000.0) + 1e-6)
             rows = rows[np.r_[True, np.diff(slot) > 0]] if n else rows
         present = _mux_rows(m, sig_phys, rows)
-        raw, ok = _to_raw(m, {k: v[rows] for k, v in sig_phys.items()}, present)
+        unchecked = {k: v[rows] for k, v in forced.get(name, {}).items()}
+        raw, ok = _to_raw(m, {k: v[rows] for k, v in sig_phys.items()}, present, unchecked)
         payload = _pack(m, raw, present)
         dt = float(offsets.get(name, 0.0))
         for j in np.flatnonzero(ok):
@@ -837,7 +845,12 @@ def _mux_rows(message, phys: Mapping[str, np.ndarray], rows: np.ndarray) -> dict
     return present
 
 
-def _to_raw(message, phys: Mapping[str, np.ndarray], present: Mapping[str, np.ndarray]):
+def _to_raw(
+    message,
+    phys: Mapping[str, np.ndarray],
+    present: Mapping[str, np.ndarray],
+    unchecked: Mapping[str, np.ndarray] | None = None,
+):
     """Physical values -> raw integers per signal, checking the DBC ranges; and the frames
     whose given signals are all finite."""
     raw = {}
@@ -853,6 +866,8 @@ def _to_raw(message, phys: Mapping[str, np.ndarray], present: Mapping[str, np.nd
             hi = s.maximum if s.maximum is not None else 0
             v = np.full(n, float(min(max(0, lo), hi) if lo <= hi else 0))
         finite = np.isfinite(v) & here
+        if unchecked and s.name in unchecked:
+            finite = finite & ~unchecked[s.name]
         lo, hi = s.minimum, s.maximum
         eps = 0.5 * abs(float(s.scale))
         if lo is not None and np.any(v[finite] < lo - eps):
@@ -865,7 +880,7 @@ def _to_raw(message, phys: Mapping[str, np.ndarray], present: Mapping[str, np.nd
                 f"signal {message.name}.{s.name}: value {v[finite].max():.6g} above the DBC "
                 f"maximum {hi}"
             )
-        x = np.where(finite, v, 0.0)
+        x = np.where(np.isfinite(v) & here, v, 0.0)
         if s.is_float:
             raw[s.name] = (x - float(s.offset)) / float(s.scale)
             continue
