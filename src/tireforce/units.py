@@ -75,6 +75,7 @@ UNIT_TABLE: dict[str, tuple[str, float]] = {
     "m/s²": ("acceleration", 1.0),
     "g": ("acceleration", GRAVITY),
     "mg": ("acceleration", GRAVITY * 1e-3),
+    "%g": ("acceleration", GRAVITY * 1e-2),
     # angle
     "rad": ("angle", 1.0),
     "mrad": ("angle", 1e-3),
@@ -145,6 +146,10 @@ DBC_SPELLINGS: dict[str, str] = {
     "Unit_KiloMeterPerHour": "km/h",
     "Unit_KiloMeterPerHou": "km/h",
     "Unit_MeterPerSecond": "m/s",
+    "Unit_MeterPerSecon": "m/s",
+    "Unit_KilometerPerHour": "km/h",
+    "km / h": "km/h",
+    "m/sec": "m/s",
     "mi/h": "mph",
     # acceleration
     "m/sec^2": "m/s^2",
@@ -154,6 +159,10 @@ DBC_SPELLINGS: dict[str, str] = {
     "Unit_MeterPerSecondSquared": "m/s^2",
     "Unit_Gravi": "g",
     "Unit_Gravity": "g",
+    "Unit_ForceOfGravi": "g",
+    "Unit_PerCentOfForceOfGravi": "%g",
+    "m/sec^2": "m/s^2",
+    "m/sec2": "m/s^2",
     # torque, force
     "Unit_NewtoMeter": "N m",
     "Unit_NewtonMeter": "N m",
@@ -166,9 +175,20 @@ DBC_SPELLINGS: dict[str, str] = {
     "Unit_MilliSecon": "ms",
     "Unit_MilliSecond": "ms",
     "Unit_Meter": "m",
+    "meter": "m",
     "Unit_MilliMeter": "mm",
+    "millimeter": "mm",
+    "Unit_Centimeter": "cm",
+    "Unit_KiloMeter": "km",
+    "Unit_Minut": "min",
+    "minute": "min",
+    "Unit_Hours": "h",
+    "hour": "h",
+    "Unit_KiloNewto": "kN",
     "Unit_PerCent": "%",
     "percent": "%",
+    "Unit_None": "-",
+    "unitless": "-",
 }
 
 for _alias, _unit in DBC_SPELLINGS.items():

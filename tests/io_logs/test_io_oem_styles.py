@@ -27,6 +27,26 @@ from tireforce.params import load_vehicle
 STYLES = ("vw", "toyota", "ford", "fd_mux")
 T_ORIGIN = 1765000000.0
 
+#: Production DBCs from the opendbc wheel (MIT), used when it is installed: name -> the
+#: style whose documented map fits its messages unchanged.
+PRODUCTION = {"opendbc:vw_mqb": "vw"}
+ALL = STYLES + tuple(PRODUCTION)
+
+
+def _opendbc_file(name: str):
+    try:
+        import opendbc
+    except ImportError:
+        return None
+    from pathlib import Path
+
+    p = Path(opendbc.__file__).parent / "dbc" / f"{name.split(':', 1)[1]}.dbc"
+    return p if p.is_file() else None
+
+
+def _map_style(style: str) -> str:
+    return PRODUCTION.get(style, style)
+
 #: Injected faults: style -> (signal, value [DBC unit], t_from, t_to [s]) and the column
 #: they must turn into NaN.
 FAULTS = {
@@ -39,6 +59,7 @@ FAULTS = {
 
 
 def _extra(style: str, df: pd.DataFrame) -> dict:
+    style = _map_style(style)
     t = df["t"].to_numpy()
     extra = {}
     for sig, value, t0, t1, _ in FAULTS.get(style, []):
@@ -60,28 +81,39 @@ def style_logs(tmp_path_factory, run_df, vehicle):
     """style -> (log path, DBC path): the fixture run encoded at the style's cycle times."""
     folder = tmp_path_factory.mktemp("oem")
     out = {}
-    for style in STYLES:
-        dbc = write_dbc(style, folder)
+    for style in ALL:
+        dbc = write_dbc(style, folder) if style in STYLES else _opendbc_file(style)
+        if dbc is None:
+            continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DbcWarning)
             frames = encode_samples(
                 run_df,
                 dbc,
-                doc_map(style),
+                doc_map(_map_style(style)),
                 vehicle=vehicle,
                 t_origin=T_ORIGIN,
                 extra=_extra(style, run_df),
                 cycle_times=True,
             )
-        out[style] = (write_can_log(frames, folder / f"{style}{LOG_SUFFIX[style]}"), dbc)
+        suffix = LOG_SUFFIX.get(style, ".blf")
+        out[style] = (write_can_log(frames, folder / f"{style.replace(':', '_')}{suffix}"), dbc)
     return out
 
 
+def _logs_of(style_logs, style):
+    if style not in style_logs:
+        pytest.skip(f"{style}: the opendbc package is not installed")
+    return style_logs[style]
+
+
 def _read(style_logs, style, vehicle):
-    log, dbc = style_logs[style]
+    log, dbc = _logs_of(style_logs, style)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DbcWarning)
-        return load_input(log, dbc=dbc, channels=doc_map(style), vehicle=vehicle, raster=0.01)
+        return load_input(
+            log, dbc=dbc, channels=doc_map(_map_style(style)), vehicle=vehicle, raster=0.01
+        )
 
 
 def test_strict_cantools_rejects_and_lenient_load_warns(tmp_path):
@@ -166,17 +198,17 @@ def _quantum(cmap, sources, col: str, radius: float) -> float:
     return 0.5 * step * abs(spec._factor(radius))
 
 
-@pytest.mark.parametrize("style", STYLES)
+@pytest.mark.parametrize("style", ALL)
 def test_every_column_within_quantisation_and_one_cycle(style_logs, style, run_df, vehicle):
     df, meta = _read(style_logs, style, vehicle)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DbcWarning)
-        cmap, sources = resolve_map(load_dbc(style_logs[style][1]), doc_map(style))
+        cmap, sources = resolve_map(load_dbc(style_logs[style][1]), doc_map(_map_style(style)))
     orig = run_df.set_index(np.round(run_df["t"], 6))
     rows = orig.loc[np.round(df["t"], 6)]
     assert len(df) >= len(run_df) - 12
     expected_nan = {}
-    for _, _, t0, t1, col in FAULTS.get(style, []):
+    for _, _, t0, t1, col in FAULTS.get(_map_style(style), []):
         t = df["t"].to_numpy()
         expected_nan[col] = expected_nan.get(col, False) | ((t >= t0 - 1e-6) & (t < t1 - 1e-6))
     for col in cmap.columns:
@@ -233,7 +265,7 @@ def agreement(est_log: pd.DataFrame, est_ref: pd.DataFrame, static_fz) -> dict[s
     return out
 
 
-@pytest.mark.parametrize("style", STYLES)
+@pytest.mark.parametrize("style", ALL)
 def test_estimates_from_the_log_agree_with_the_si_original(
     style_logs, style, run_df, vehicle, estimator
 ):
@@ -309,3 +341,38 @@ def test_opendbc_production_files_load_and_decode():
 
 def test_dbc_texts_are_small():
     assert all(len(t) < 4000 for t in DBC.values())
+
+
+@pytest.mark.parametrize("style", STYLES)
+def test_live_node_assembles_the_same_samples_as_the_log_reader(
+    style_logs, style, vehicle, vchannel
+):
+    import can
+    from _io_synth import PhysicsStepper
+
+    from tireforce.io.live import LiveNode
+
+    class Recorder(PhysicsStepper):
+        def reset(self):
+            super().reset()
+            self.samples = []
+
+        def step(self, sample):
+            self.samples.append(dict(sample))
+            return super().step(sample)
+
+    log, dbc = style_logs[style]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DbcWarning)
+        df, _ = load_input(log, dbc=dbc, channels=doc_map(style), vehicle=vehicle)
+        with can.Bus(interface="virtual", channel=vchannel) as bus:
+            rec = Recorder()
+            node = LiveNode(rec, bus, dbc, doc_map(style), vehicle=vehicle)
+            for msg in can.LogReader(str(log)):
+                node.feed(msg)
+            node.flush()
+    live = pd.DataFrame(rec.samples)
+    assert len(live) == len(df)
+    cols = [c for c in ESTIMATOR_INPUTS if c in df.columns]
+    np.testing.assert_allclose(live["t"], df["t"], atol=1e-9)
+    np.testing.assert_allclose(live[cols].to_numpy(), df[cols].to_numpy(), rtol=0, atol=1e-12)
