@@ -9,6 +9,13 @@
   ``step`` -> five estimate frames sent) with a physics-only stepper, and its ratio to
   the 10 ms CAN cycle; plus the unpaced throughput of the node (cycles per second).
 
+* Decoding throughput per byte order and layout (frames per second): little-endian
+  (``paper-car``), big-endian (the Toyota- and Ford-style test DBCs), multiplexed CAN FD
+  (the fd_mux style), and the production ``vw_mqb.dbc`` of the ``opendbc`` package when it
+  is installed: the vectorised decoder alone (``decode_frames`` over all frames of a
+  message) against cantools frame by frame, and ``read_can_log`` end to end on a BLF
+  (python-can's log parsing included).
+
 Sizes: ``TIREFORCE_BENCH_IO_SECONDS`` (default 120 s of log at 100 Hz) and
 ``TIREFORCE_BENCH_LIVE_SECONDS`` (default 5 s of paced replay).
 Run alone with ``python -m benchmarks.bench_io``.
@@ -160,6 +167,95 @@ def read_rows(seconds: float) -> list[dict]:
     return rows
 
 
+def _style_inputs(style: str, df: pd.DataFrame):
+    """DBC, channel map and extra signal values of a test DBC style (tests/io_logs)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "io_logs"))
+    from _oem_styles import SAS_ZERO_DEG, doc_map, write_dbc
+
+    extra = {}
+    if style == "fd_mux":
+        sw = 0.5 * (df["delta_fl"] + df["delta_fr"]).to_numpy() * 13.5
+        extra = {"SAS11.SAS_Angle": np.degrees(sw) + SAS_ZERO_DEG, "SAS_CAL.SAS_Zero": SAS_ZERO_DEG}
+    return write_dbc, doc_map(style), extra
+
+
+def decode_rows(seconds: float) -> list[dict]:
+    """Frames per second of the vectorised decoder, cantools and the whole BLF read, per
+    DBC layout."""
+    import warnings
+
+    from tireforce.io.can import (
+        decode_frames,
+        encode_samples,
+        load_dbc,
+        read_can_log,
+        resolve_map,
+        write_can_log,
+    )
+    from tireforce.io.dbc import DbcWarning
+    from tireforce.params import load_vehicle
+
+    vehicle = load_vehicle()
+    df = synthetic_run(seconds, seed=4)
+    rows: list[dict] = []
+    cases = [("little-endian", "paper-car"), ("big-endian", "toyota"), ("big-endian", "ford"),
+             ("multiplexed FD", "fd_mux")]
+    try:
+        import opendbc
+
+        mqb = Path(opendbc.__file__).parent / "dbc" / "vw_mqb.dbc"
+        if mqb.is_file():
+            cases.append(("production vw_mqb (opendbc)", "opendbc"))
+    except ImportError:
+        mqb = None
+    with tempfile.TemporaryDirectory(prefix="tireforce-bench-dec-") as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", DbcWarning)
+        tmp = Path(tmp)
+        for layout, style in cases:
+            if style == "paper-car":
+                dbc, cmap, extra = "paper-car", "paper-car", {}
+            elif style == "opendbc":
+                _, cmap, extra = _style_inputs("vw", df)
+                dbc = mqb
+            else:
+                write_dbc, cmap, extra = _style_inputs(style, df)
+                dbc = write_dbc(style, tmp)
+            frames = encode_samples(df, dbc, cmap, vehicle=vehicle, t_origin=1.0e9, extra=extra)
+            db = load_dbc(dbc)
+            _, sources = resolve_map(db, cmap)
+            by_msg: dict[str, list] = {}
+            for m, sig in sources.values():
+                by_msg.setdefault(m.name, [m, []])[1].append(sig)
+            n_dec = t_vec = t_ct = 0.0
+            n_ct = 0
+            for name, (m, sigs) in by_msg.items():
+                data = np.stack([np.frombuffer(f.data, dtype=np.uint8) for f in frames
+                                 if f.arbitration_id == m.frame_id])
+                t_vec += _best(lambda m=m, data=data, sigs=sigs: decode_frames(m, data, sigs))
+                n_dec += len(data)
+                sub = data[:2000]
+                t0 = time.perf_counter()
+                for row in sub:
+                    m.decode(bytes(row), decode_choices=False)
+                t_ct += time.perf_counter() - t0
+                n_ct += len(sub)
+            blf = write_can_log(frames, tmp / f"{style}.blf")
+            t_read = _best(lambda blf=blf, dbc=dbc, cmap=cmap: read_can_log(
+                blf, dbc, cmap, vehicle=vehicle, raster=0.01), repeat=2)
+            vec = n_dec / t_vec
+            ct = n_ct / t_ct
+            rows.append({"name": f"decode {layout} ({style}) vectorised", "value": vec,
+                         "unit": "frames/s", "ratio_to": "cantools frame by frame",
+                         "ratio": vec / ct})
+            rows.append({"name": f"decode {layout} ({style}) cantools", "value": ct,
+                         "unit": "frames/s"})
+            rows.append({"name": f"read blf {layout} ({style}) end to end",
+                         "value": len(frames) / t_read, "unit": "frames/s"})
+    return rows
+
+
 def _estimator():
     """A small trained OnlineEstimator (paper-sim, 8 s), or None without simulator/pipeline."""
     try:
@@ -264,7 +360,7 @@ def run() -> list[dict]:
     """All rows of this benchmark."""
     seconds = float(os.environ.get("TIREFORCE_BENCH_IO_SECONDS", 120))
     live = float(os.environ.get("TIREFORCE_BENCH_LIVE_SECONDS", 5))
-    rows = read_rows(seconds) + live_rows(live)
+    rows = read_rows(seconds) + decode_rows(seconds) + live_rows(live)
     for r in rows:
         r.setdefault("benchmark", "io")
     return rows

@@ -564,18 +564,34 @@ def read_can_log(
     t_first = None
     size = path.stat().st_size
     reader = _open_log(path)
+    # per mapped id: the stamp and payload lists, so that a well-formed mapped frame costs
+    # one dict lookup (python-can's parsing is the bound: ~1.5e5 frames/s for BLF)
+    fast = {
+        key: (m, m.length, stamps[m.name].append, payloads[m.name].append)
+        for key, m in sorter.mapped.items()
+    }
+    n_fast = 0
     try:
         for msg in reader:
             if bus_channel is not None and msg.channel is not None and msg.channel != bus_channel:
                 continue
             if t_first is None:
                 t_first = float(msg.timestamp)
-            m = sorter.classify(msg)
-            if m is not None:
-                stamps[m.name].append(float(msg.timestamp))
-                payloads[m.name].append(bytes(msg.data[: m.length]))
-            if progress is not None and sorter.frames % 50_000 == 0:
-                progress(sorter.frames, max(sorter.frames, size // 30))
+            hit = fast.get((msg.arbitration_id, msg.is_extended_id))
+            data = msg.data
+            if (
+                hit is not None
+                and len(data) >= hit[1]
+                and not msg.is_error_frame
+                and not msg.is_remote_frame
+            ):
+                n_fast += 1
+                hit[2](msg.timestamp)
+                hit[3](bytes(data) if len(data) == hit[1] else bytes(data[: hit[1]]))
+            else:
+                sorter.classify(msg)
+            if progress is not None and (n_fast + sorter.frames) % 50_000 == 0:
+                progress(n_fast + sorter.frames, max(n_fast + sorter.frames, size // 30))
     except CanLogError:
         raise
     except Exception as exc:
@@ -584,6 +600,7 @@ def read_can_log(
         stop = getattr(reader, "stop", None)
         if stop is not None:
             stop()
+    sorter.frames += n_fast
     if t_first is None:
         raise CanLogError(f"{path}: the log holds no frame")
     decoded: dict[str, SignalStream] = {}

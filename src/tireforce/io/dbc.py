@@ -294,6 +294,12 @@ def load_dbc_file(paths: Sequence[str | Path]):
     cantools Database
         With the warnings in :func:`dbc_warnings`.
     """
+    key = tuple((str(Path(p).resolve()), *_stamp(p)) for p in paths)
+    hit = _CACHE.get(key)
+    if hit is not None:  # parsing a production DBC takes up to a second
+        db, notes_all = hit
+        _warn(notes_all)
+        return db
     db = None
     notes_all: list[str] = []
     for p in paths:
@@ -312,16 +318,36 @@ def load_dbc_file(paths: Sequence[str | Path]):
                 db.messages.append(m)
             db.refresh()
         notes_all += _summary(p.name, notes, layout_problems(part))
-    if notes_all:
-        n = len(notes_all)
+    _warn(notes_all)
+    _WARNINGS[id(db)] = (db, notes_all)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = (db, notes_all)
+    return db
+
+
+#: Parsed databases by (path, mtime, size) of their files; the readers never modify them.
+_CACHE: dict[tuple, tuple[Any, list[str]]] = {}
+_CACHE_SIZE = 8
+
+
+def _stamp(p) -> tuple[int, int]:
+    try:
+        st = Path(p).stat()
+    except OSError:
+        return (0, 0)
+    return (st.st_mtime_ns, st.st_size)
+
+
+def _warn(notes: Sequence[str]) -> None:
+    if notes:
+        n = len(notes)
         warnings.warn(
             f"DBC loaded non-strict, {n} note(s) (messages the map does not use are not "
-            f"checked further): {notes_all[0]}" + (f" ... and {n - 1} more" if n > 1 else ""),
+            f"checked further): {notes[0]}" + (f" ... and {n - 1} more" if n > 1 else ""),
             DbcWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
-    _WARNINGS[id(db)] = (db, notes_all)
-    return db
 
 
 __all__ = [
