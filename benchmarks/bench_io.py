@@ -200,8 +200,12 @@ def decode_rows(seconds: float) -> list[dict]:
     vehicle = load_vehicle()
     df = synthetic_run(seconds, seed=4)
     rows: list[dict] = []
-    cases = [("little-endian", "paper-car"), ("big-endian", "toyota"), ("big-endian", "ford"),
-             ("multiplexed FD", "fd_mux")]
+    cases = [
+        ("little-endian", "paper-car"),
+        ("big-endian", "toyota"),
+        ("big-endian", "ford"),
+        ("multiplexed FD", "fd_mux"),
+    ]
     try:
         import opendbc
 
@@ -210,7 +214,10 @@ def decode_rows(seconds: float) -> list[dict]:
             cases.append(("production vw_mqb (opendbc)", "opendbc"))
     except ImportError:
         mqb = None
-    with tempfile.TemporaryDirectory(prefix="tireforce-bench-dec-") as tmp, warnings.catch_warnings():
+    with (
+        tempfile.TemporaryDirectory(prefix="tireforce-bench-dec-") as tmp,
+        warnings.catch_warnings(),
+    ):
         warnings.simplefilter("ignore", DbcWarning)
         tmp = Path(tmp)
         for layout, style in cases:
@@ -230,9 +237,14 @@ def decode_rows(seconds: float) -> list[dict]:
                 by_msg.setdefault(m.name, [m, []])[1].append(sig)
             n_dec = t_vec = t_ct = 0.0
             n_ct = 0
-            for name, (m, sigs) in by_msg.items():
-                data = np.stack([np.frombuffer(f.data, dtype=np.uint8) for f in frames
-                                 if f.arbitration_id == m.frame_id])
+            for m, sigs in by_msg.values():
+                data = np.stack(
+                    [
+                        np.frombuffer(f.data, dtype=np.uint8)
+                        for f in frames
+                        if f.arbitration_id == m.frame_id
+                    ]
+                )
                 t_vec += _best(lambda m=m, data=data, sigs=sigs: decode_frames(m, data, sigs))
                 n_dec += len(data)
                 sub = data[:2000]
@@ -242,17 +254,33 @@ def decode_rows(seconds: float) -> list[dict]:
                 t_ct += time.perf_counter() - t0
                 n_ct += len(sub)
             blf = write_can_log(frames, tmp / f"{style}.blf")
-            t_read = _best(lambda blf=blf, dbc=dbc, cmap=cmap: read_can_log(
-                blf, dbc, cmap, vehicle=vehicle, raster=0.01), repeat=2)
+            t_read = _best(
+                lambda blf=blf, dbc=dbc, cmap=cmap: read_can_log(
+                    blf, dbc, cmap, vehicle=vehicle, raster=0.01
+                ),
+                repeat=2,
+            )
             vec = n_dec / t_vec
             ct = n_ct / t_ct
-            rows.append({"name": f"decode {layout} ({style}) vectorised", "value": vec,
-                         "unit": "frames/s", "ratio_to": "cantools frame by frame",
-                         "ratio": vec / ct})
-            rows.append({"name": f"decode {layout} ({style}) cantools", "value": ct,
-                         "unit": "frames/s"})
-            rows.append({"name": f"read blf {layout} ({style}) end to end",
-                         "value": len(frames) / t_read, "unit": "frames/s"})
+            rows.append(
+                {
+                    "name": f"decode {layout} ({style}) vectorised",
+                    "value": vec,
+                    "unit": "frames/s",
+                    "ratio_to": "cantools frame by frame",
+                    "ratio": vec / ct,
+                }
+            )
+            rows.append(
+                {"name": f"decode {layout} ({style}) cantools", "value": ct, "unit": "frames/s"}
+            )
+            rows.append(
+                {
+                    "name": f"read blf {layout} ({style}) end to end",
+                    "value": len(frames) / t_read,
+                    "unit": "frames/s",
+                }
+            )
     return rows
 
 

@@ -160,13 +160,25 @@ def test_combined_entries_with_sentinels_and_quality():
 
 
 def test_sae_axes_flip_lateral_yaw_and_steer_only():
-    ch = {c: {"source": c, "unit": u} for c, u in [("ax", "g"), ("ay", "g"),
-                                                    ("yaw_rate", "deg/s"), ("delta_fl", "deg"),
-                                                    ("omega_fl", "rpm")]}
+    ch = {
+        c: {"source": c, "unit": u}
+        for c, u in [
+            ("ax", "g"),
+            ("ay", "g"),
+            ("yaw_rate", "deg/s"),
+            ("delta_fl", "deg"),
+            ("omega_fl", "rpm"),
+        ]
+    }
     sae = parse_channel_map({"map": {"axes": "SAE J670"}, "channels": ch}, require_sensors=False)
     iso = parse_channel_map({"channels": ch}, require_sensors=False)
-    for col, flips in [("ax", False), ("ay", True), ("yaw_rate", True), ("delta_fl", True),
-                       ("omega_fl", False)]:
+    for col, flips in [
+        ("ax", False),
+        ("ay", True),
+        ("yaw_rate", True),
+        ("delta_fl", True),
+        ("omega_fl", False),
+    ]:
         a, b = sae.to_si(col, [1.0])[0], iso.to_si(col, [1.0])[0]
         assert a == pytest.approx(-b if flips else b), col
     entry = dict(ch, ay={"source": "ay", "unit": "g", "axes": "ISO 8855"})
@@ -212,3 +224,62 @@ def test_shared_signal_on_the_frame_by_frame_path(tmp_path, synth_df):
     np.testing.assert_allclose(df["delta_fl"], mean, atol=math.radians(0.5e-6) / 15 + 1e-15)
     np.testing.assert_array_equal(df["delta_fl"], df["delta_fr"])
     assert meta["can"]["messages"]["Steer"]["frames"] == len(synth_df)
+
+
+def _frames_of(reader_frames):
+    return [
+        (
+            m.timestamp,
+            m.arbitration_id,
+            m.is_extended_id,
+            m.is_remote_frame,
+            m.channel,
+            bytes(m.data),
+        )
+        for m in reader_frames
+    ]
+
+
+def test_blf_arrays_equal_python_can(tmp_path, data_dir):
+    import can
+
+    from tireforce.io.blf import read_blf_arrays
+
+    extra = [
+        can.Message(
+            timestamp=1765000001.0,
+            arbitration_id=0x18DAF110,
+            is_extended_id=True,
+            is_fd=True,
+            data=bytes(range(64)),
+            channel=1,
+        ),
+        can.Message(
+            timestamp=1765000001.5, arbitration_id=0x123, is_remote_frame=True, dlc=4, channel=0
+        ),
+        can.Message(timestamp=1765000002.0, arbitration_id=0x7FF, data=b"\x01\x02\x03", channel=0),
+    ]
+    mixed = write_can_log_list(tmp_path / "mixed.blf", extra)
+    for path in (data_dir / "drive.blf", data_dir / "faults.blf", mixed):
+        ref = _frames_of(can.LogReader(str(path)))
+        fa = read_blf_arrays(path)
+        got = [
+            (
+                fa.t[i],
+                int(fa.arbitration_id[i]),
+                bool(fa.extended[i]),
+                bool(fa.remote[i]),
+                int(fa.channel[i]),
+                bytes(fa.data[i, : fa.length[i]]),
+            )
+            for i in range(fa.t.size)
+        ]
+        assert got == ref, path.name
+    errors = [can.Message(timestamp=1765000003.0, is_error_frame=True, arbitration_id=0, dlc=0)]
+    assert read_blf_arrays(write_can_log_list(tmp_path / "err.blf", errors)) is None
+
+
+def write_can_log_list(path, frames):
+    from tireforce.io.can import write_can_log
+
+    return write_can_log(frames, path)

@@ -47,6 +47,7 @@ def _opendbc_file(name: str):
 def _map_style(style: str) -> str:
     return PRODUCTION.get(style, style)
 
+
 #: Injected faults: style -> (signal, value [DBC unit], t_from, t_to [s]) and the column
 #: they must turn into NaN.
 FAULTS = {
@@ -221,16 +222,22 @@ def test_every_column_within_quantisation_and_one_cycle(style_logs, style, run_d
         np.testing.assert_array_equal(np.isnan(got), nan, err_msg=f"{style} {col}")
         period = meta["channels"][col]["period_s"]
         lag = max(int(round(period / 0.01)) - 1, 0)  # held for up to one cycle
-        full = run_df[col].to_numpy() if not spec.shared else 0.5 * (
-            run_df["delta_fl"] + run_df["delta_fr"]
-        ).to_numpy()
+        full = (
+            run_df[col].to_numpy()
+            if not spec.shared
+            else 0.5 * (run_df["delta_fl"] + run_df["delta_fr"]).to_numpy()
+        )
         k = np.searchsorted(np.round(run_df["t"].to_numpy(), 6), np.round(df["t"].to_numpy(), 6))
         hold = np.zeros(len(df))
         for j in range(1, lag + 1):
             hold = np.maximum(hold, np.abs(full[k] - full[np.maximum(k - j, 0)]))
         bound = _quantum(cmap, sources, col, vehicle.wheel_radius) * 1.001 + 1e-12 + hold
         err = np.abs(got - truth)
-        assert np.all(err[~nan] <= bound[~nan]), (style, col, float(np.max(err[~nan] - bound[~nan])))
+        assert np.all(err[~nan] <= bound[~nan]), (
+            style,
+            col,
+            float(np.max(err[~nan] - bound[~nan])),
+        )
     if style == "fd_mux":
         st = meta["channels"]["yaw_rate"]
         assert st["invalid_samples"] == 0  # frames of mux 0 are not yaw-rate samples
@@ -315,8 +322,14 @@ def test_opendbc_production_files_load_and_decode():
     from pathlib import Path
 
     folder = Path(opendbc.__file__).parent / "dbc"
-    names = ["toyota_2017_ref_pt", "vw_pq", "vw_mqb", "hyundai_kia_generic", "ford_fusion_2018_pt",
-             "acura_ilx_2016_nidec"]
+    names = [
+        "toyota_2017_ref_pt",
+        "vw_pq",
+        "vw_mqb",
+        "hyundai_kia_generic",
+        "ford_fusion_2018_pt",
+        "acura_ilx_2016_nidec",
+    ]
     rng = np.random.default_rng(0)
     for name in names:
         p = folder / f"{name}.dbc"

@@ -186,5 +186,12 @@ def pack_fields(
     return out
 
 
-__all__ = ["decode_fields", "field_plan", "fits_words", "pack_fields", "physical", "presence",
-           "raw_values"]
+__all__ = [
+    "decode_fields",
+    "field_plan",
+    "fits_words",
+    "pack_fields",
+    "physical",
+    "presence",
+    "raw_values",
+]

@@ -22,8 +22,8 @@ Writing
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from importlib import resources
 from pathlib import Path
@@ -34,9 +34,10 @@ import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
+from tireforce.io.blf import read_blf_arrays
 from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
-from tireforce.io.dbc import DbcError, DbcWarning, check_signals, dbc_warnings, load_dbc_file
+from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_file
 from tireforce.io.raster import Series, assemble, find_gaps, hold, median_period
 
 #: Suffixes of CAN logs (``.mf4``: MDF4 bus logging, needs asammdf too).
@@ -290,11 +291,16 @@ def decode_frames(
             here = s.name in raw
             r = raw.get(s.name, 0)
             cols[s.name][0].append(r)
-            cols[s.name][1].append(float(r) * float(s.scale) + float(s.offset) if here else math.nan)
+            cols[s.name][1].append(
+                float(r) * float(s.scale) + float(s.offset) if here else math.nan
+            )
             cols[s.name][2].append(here)
     return {
-        k: (np.asarray(r, dtype=object if any(abs(x) >= 2**63 for x in r) else np.int64),
-            np.asarray(v, dtype=float), np.asarray(h, dtype=bool))
+        k: (
+            np.asarray(r, dtype=object if any(abs(x) >= 2**63 for x in r) else np.int64),
+            np.asarray(v, dtype=float),
+            np.asarray(h, dtype=bool),
+        )
         for k, (r, v, h) in cols.items()
     }
 
@@ -504,6 +510,94 @@ def _open_log(path: Path):
         raise CanLogError(f"{path}: not a readable CAN log ({exc})") from None
 
 
+def _sort_frames(path: Path, sorter: FrameSorter, bus_channel, progress):
+    """Read a log through python-can: first time stamp, message name -> (absolute times,
+    payloads) of the mapped frames, and the number of mapped frames."""
+    stamps: dict[str, list[float]] = {m.name: [] for m in sorter.mapped.values()}
+    payloads: dict[str, list[bytes]] = {m.name: [] for m in sorter.mapped.values()}
+    t_first = None
+    size = path.stat().st_size
+    reader = _open_log(path)
+    # per mapped id: the stamp and payload lists, so that a well-formed mapped frame costs
+    # one dict lookup (python-can's parsing is the bound: ~1.5e5 frames/s for BLF)
+    fast = {
+        key: (m, m.length, stamps[m.name].append, payloads[m.name].append)
+        for key, m in sorter.mapped.items()
+    }
+    n_fast = 0
+    try:
+        for msg in reader:
+            if bus_channel is not None and msg.channel is not None and msg.channel != bus_channel:
+                continue
+            if t_first is None:
+                t_first = float(msg.timestamp)
+            hit = fast.get((msg.arbitration_id, msg.is_extended_id))
+            data = msg.data
+            if (
+                hit is not None
+                and len(data) >= hit[1]
+                and not msg.is_error_frame
+                and not msg.is_remote_frame
+            ):
+                n_fast += 1
+                hit[2](msg.timestamp)
+                hit[3](bytes(data) if len(data) == hit[1] else bytes(data[: hit[1]]))
+            else:
+                sorter.classify(msg)
+            if progress is not None and (n_fast + sorter.frames) % 50_000 == 0:
+                progress(n_fast + sorter.frames, max(n_fast + sorter.frames, size // 30))
+    except CanLogError:
+        raise
+    except Exception as exc:
+        raise CanLogError(f"{path}: failed after {sorter.frames} frames ({exc})") from None
+    finally:
+        stop = getattr(reader, "stop", None)
+        if stop is not None:
+            stop()
+    by_name = {}
+    for m in sorter.mapped.values():
+        data = (
+            np.frombuffer(b"".join(payloads[m.name]), dtype=np.uint8).reshape(-1, m.length)
+            if payloads[m.name]
+            else np.zeros((0, m.length), dtype=np.uint8)
+        )
+        by_name[m.name] = (np.asarray(stamps[m.name], dtype=float), data)
+    return t_first, by_name, n_fast
+
+
+def _sort_arrays(sorter: FrameSorter, fa, bus_channel):
+    """:func:`_sort_frames` on the frame arrays of :func:`tireforce.io.blf.read_blf_arrays`,
+    with the same counters as :meth:`FrameSorter.classify`."""
+    keep = np.ones(fa.t.size, dtype=bool)
+    if bus_channel is not None:
+        keep = fa.channel == int(bus_channel)
+    t, ids, ext = fa.t[keep], fa.arbitration_id[keep], fa.extended[keep]
+    remote, length, data = fa.remote[keep], fa.length[keep], fa.data[keep]
+    sorter.frames += int(t.size)
+    sorter.remote_frames += int(remote.sum())
+    key = ids * 2 + ext
+    taken = remote.copy()
+    by_name = {}
+    for (fid, is_ext), m in sorter.mapped.items():
+        sel = (key == fid * 2 + int(is_ext)) & ~remote
+        short = sel & (length < m.length)
+        if short.any():
+            sorter.decode_errors[m.name] = sorter.decode_errors.get(m.name, 0) + int(short.sum())
+        ok = sel & ~short
+        by_name[m.name] = (t[ok], np.ascontiguousarray(data[ok, : m.length]))
+        taken |= sel
+    rest, counts = np.unique(key[~taken], return_counts=True)
+    for k, c in zip(rest.tolist(), counts.tolist(), strict=True):
+        fid, is_ext = k // 2, bool(k % 2)
+        known = sorter.known.get((fid, is_ext))
+        if known is not None:
+            sorter.unused[known.name] = sorter.unused.get(known.name, 0) + c
+        else:
+            name = f"0x{fid:X}" + ("x" if is_ext else "")
+            sorter.unknown[name] = sorter.unknown.get(name, 0) + c
+    return (float(t[0]) if t.size else None), by_name
+
+
 def read_can_log(
     path: str | Path,
     dbc,
@@ -559,59 +653,20 @@ def read_can_log(
     wheel_radius = getattr(vehicle, "wheel_radius", None)
     cmap.check_wheel_radius(wheel_radius)
     sorter = FrameSorter(db, sources)
-    stamps: dict[str, list[float]] = {m.name: [] for m in sorter.mapped.values()}
-    payloads: dict[str, list[bytes]] = {m.name: [] for m in sorter.mapped.values()}
-    t_first = None
-    size = path.stat().st_size
-    reader = _open_log(path)
-    # per mapped id: the stamp and payload lists, so that a well-formed mapped frame costs
-    # one dict lookup (python-can's parsing is the bound: ~1.5e5 frames/s for BLF)
-    fast = {
-        key: (m, m.length, stamps[m.name].append, payloads[m.name].append)
-        for key, m in sorter.mapped.items()
-    }
-    n_fast = 0
-    try:
-        for msg in reader:
-            if bus_channel is not None and msg.channel is not None and msg.channel != bus_channel:
-                continue
-            if t_first is None:
-                t_first = float(msg.timestamp)
-            hit = fast.get((msg.arbitration_id, msg.is_extended_id))
-            data = msg.data
-            if (
-                hit is not None
-                and len(data) >= hit[1]
-                and not msg.is_error_frame
-                and not msg.is_remote_frame
-            ):
-                n_fast += 1
-                hit[2](msg.timestamp)
-                hit[3](bytes(data) if len(data) == hit[1] else bytes(data[: hit[1]]))
-            else:
-                sorter.classify(msg)
-            if progress is not None and (n_fast + sorter.frames) % 50_000 == 0:
-                progress(n_fast + sorter.frames, max(n_fast + sorter.frames, size // 30))
-    except CanLogError:
-        raise
-    except Exception as exc:
-        raise CanLogError(f"{path}: failed after {sorter.frames} frames ({exc})") from None
-    finally:
-        stop = getattr(reader, "stop", None)
-        if stop is not None:
-            stop()
+    arrays = read_blf_arrays(path) if path.suffix.lower() == ".blf" else None
+    if arrays is not None:
+        t_first, by_name = _sort_arrays(sorter, arrays, bus_channel)
+        n_fast = 0
+    else:
+        t_first, by_name, n_fast = _sort_frames(path, sorter, bus_channel, progress)
     sorter.frames += n_fast
     if t_first is None:
         raise CanLogError(f"{path}: the log holds no frame")
     decoded: dict[str, SignalStream] = {}
     per_message: dict[str, dict[str, Any]] = {}
     for m in sorter.mapped.values():
-        t = np.asarray(stamps[m.name], dtype=float) - t_first
-        data = (
-            np.frombuffer(b"".join(payloads[m.name]), dtype=np.uint8).reshape(-1, m.length)
-            if payloads[m.name]
-            else np.zeros((0, m.length), dtype=np.uint8)
-        )
+        t_abs, data = by_name[m.name]
+        t = t_abs - t_first
         period = message_period(m, t)
         per_message[m.name] = {
             "frame_id": f"0x{m.frame_id:X}",
@@ -620,7 +675,10 @@ def read_can_log(
             "gaps": find_gaps(t, period),
         }
         if t.size == 0:
-            fields = {s.name: (np.empty(0), np.empty(0), np.empty(0, bool)) for s in sorter.signals_of[m.name]}
+            fields = {
+                s.name: (np.empty(0), np.empty(0), np.empty(0, bool))
+                for s in sorter.signals_of[m.name]
+            }
         else:
             fields = decode_frames(m, data, sorter.signals_of[m.name])
         for name, (raw, phys, here) in fields.items():
@@ -648,7 +706,11 @@ def read_can_log(
         "channel_map": cmap.path,
         "original_names": {c: stats[c]["source"] for c in stats},
         "units": {c: cmap[c].unit for c in cmap.columns},
-        "can": {**sorter.counts(), "messages": per_message},
+        "can": {
+            **sorter.counts(),
+            "reader": "numpy (tireforce.io.blf)" if arrays is not None else "python-can",
+            "messages": per_message,
+        },
         "dbc_warnings": dbc_warnings(db),
         "channels": stats,
     }
@@ -845,9 +907,7 @@ def _mux_rows(message, phys: Mapping[str, np.ndarray], rows: np.ndarray) -> dict
     if not muxed:
         return present
     mux_names = {s.multiplexer_signal for s in muxed}
-    if len(mux_names) > 1 or any(
-        message.get_signal_by_name(x).multiplexer_ids for x in mux_names
-    ):
+    if len(mux_names) > 1 or any(message.get_signal_by_name(x).multiplexer_ids for x in mux_names):
         raise CanLogError(f"message {message.name}: nested multiplexing is not encoded")
     mux = message.get_signal_by_name(mux_names.pop())
     values = sorted({s.multiplexer_ids[0] for s in muxed if s.name in phys}) or [
@@ -917,9 +977,7 @@ def _pack(message, raw: Mapping[str, np.ndarray], present=None) -> np.ndarray:
     for i in range(n):
         sel = {k: v[i] for k, v in raw.items() if present is None or present[k][i]}
         sel = {k: (float(v) if isinstance(v, float) else int(v)) for k, v in sel.items()}
-        rows.append(
-            np.frombuffer(message.encode(sel, scaling=False, strict=False), dtype=np.uint8)
-        )
+        rows.append(np.frombuffer(message.encode(sel, scaling=False, strict=False), dtype=np.uint8))
     return np.stack(rows) if rows else np.zeros((0, message.length), dtype=np.uint8)
 
 

@@ -144,9 +144,7 @@ def axes_name(value: str, where: str) -> str:
     key = str(value).replace(" ", "").replace("-", "").lower()
     name = _AXES_ALIASES.get(key)
     if name is None:
-        raise ChannelMapError(
-            f"{where}: axes must be one of {', '.join(AXES)}, got {value!r}"
-        )
+        raise ChannelMapError(f"{where}: axes must be one of {', '.join(AXES)}, got {value!r}")
     return name
 
 
@@ -489,8 +487,10 @@ def _numbers(where: str, key: str, value: Any, integer: bool = False) -> tuple:
     vals = value if isinstance(value, list) else [value]
     out = []
     for v in vals:
-        if isinstance(v, bool) or not isinstance(v, int | float) or (
-            integer and not isinstance(v, int)
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or (integer and not isinstance(v, int))
         ):
             kind = "integers" if integer else "numbers"
             raise ChannelMapError(f"{where}: {key} must be a list of {kind}, got {value!r}")
@@ -509,7 +509,7 @@ def _inputs(where: str, raw: Mapping[str, Any]) -> tuple[dict[str, str], Express
         table = raw.get("inputs")
         if not isinstance(table, Mapping) or not table:
             raise ChannelMapError(
-                f"{where}: expression needs inputs = {{ name = \"Message.Signal\", ... }}"
+                f'{where}: expression needs inputs = {{ name = "Message.Signal", ... }}'
             )
         inputs = {str(k): _source_name(where, f"inputs.{k}", v) for k, v in table.items()}
         text = raw["expression"]
@@ -521,7 +521,9 @@ def _inputs(where: str, raw: Mapping[str, Any]) -> tuple[dict[str, str], Express
             raise ChannelMapError(f"{where}: {exc}") from None
         unused = sorted(set(inputs) - set(expr.used))
         if unused:
-            raise ChannelMapError(f"{where}: input(s) {', '.join(unused)} not used by the expression")
+            raise ChannelMapError(
+                f"{where}: input(s) {', '.join(unused)} not used by the expression"
+            )
         return inputs, expr
     if "inputs" in raw:
         raise ChannelMapError(f"{where}: inputs are for expression entries")
@@ -561,7 +563,7 @@ def _quality(where: str, value: Any) -> tuple:
     for q in rules:
         if not isinstance(q, Mapping) or "source" not in q:
             raise ChannelMapError(
-                f"{where}: quality must be {{ source = \"Message.Signal\", valid = [...] }} "
+                f'{where}: quality must be {{ source = "Message.Signal", valid = [...] }} '
                 "(or invalid = [...]), or a list of such tables"
             )
         extra = sorted(set(q) - {"source", "valid", "invalid"})
@@ -575,9 +577,7 @@ def _quality(where: str, value: Any) -> tuple:
     return tuple(out)
 
 
-def _parse_entry(
-    where: str, column: str, raw: Any, map_axes: str | None = None
-) -> ChannelSpec:
+def _parse_entry(where: str, column: str, raw: Any, map_axes: str | None = None) -> ChannelSpec:
     if isinstance(raw, str):
         raise ChannelMapError(
             f"{where}: column {column!r} needs a table with source and unit, e.g. "
@@ -656,7 +656,11 @@ def _parse_entry(
 
 
 def _form(raw: Mapping[str, Any]) -> str:
-    for key, form in (("sign_source", "sign"), ("fine_source", "fine"), ("expression", "expression")):
+    for key, form in (
+        ("sign_source", "sign"),
+        ("fine_source", "fine"),
+        ("expression", "expression"),
+    ):
         if key in raw:
             return form
     return "plain"

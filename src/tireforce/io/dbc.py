@@ -106,8 +106,9 @@ def _fix_lines(lines: list[str], notes: list[str]) -> list[str]:
             line = line.rstrip() + ";"
         m = _DIGIT_NAME.match(line)
         if m:
-            notes.append(f"line {n}: name {m.group(2)!r} starts with a digit; read as "
-                         f"'_{m.group(2)}'")
+            notes.append(
+                f"line {n}: name {m.group(2)!r} starts with a digit; read as '_{m.group(2)}'"
+            )
             line = line[: m.start(2)] + "_" + line[m.start(2) :]
         out.append(line)
     return out

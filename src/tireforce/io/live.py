@@ -44,7 +44,6 @@ from tireforce.io.can import (
     _require_can,
     encode_estimate,
     load_dbc,
-    message_period,
     resolve_map,
     signal_period,
     source_key,
@@ -289,8 +288,12 @@ class LiveNode:
                 _, raws[src], phys[src] = self.latest_src[key]
             else:
                 raws[src], phys[src] = -1, math.nan
-        return float(spec.combine({k: np.array([v]) for k, v in phys.items()},
-                                  {k: np.array([v]) for k, v in raws.items()})[0])
+        return float(
+            spec.combine(
+                {k: np.array([v]) for k, v in phys.items()},
+                {k: np.array([v]) for k, v in raws.items()},
+            )[0]
+        )
 
     def _close_until(self, ts: float) -> int:
         """Close every raster point ``t_k`` with ``t_k + tol < ts``."""

@@ -19,6 +19,7 @@ Writing (:func:`write_mdf`)
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +28,6 @@ import pandas as pd
 
 from tireforce.contract import unit_of
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
-from dataclasses import replace
-
 from tireforce.io.can import SignalStream, column_series
 from tireforce.io.channels import REQUIRED_COLUMNS, ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.raster import STALE_PERIODS, Series, assemble, median_period

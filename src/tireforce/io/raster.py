@@ -231,9 +231,7 @@ def assemble(
     for col, s in series.items():
         t = np.asarray(s.t, dtype=float)
         x = np.asarray(s.values, dtype=float)
-        flagged = (
-            np.zeros(t.size, dtype=bool) if s.flagged is None else np.asarray(s.flagged, bool)
-        )
+        flagged = np.zeros(t.size, dtype=bool) if s.flagged is None else np.asarray(s.flagged, bool)
         if t.size and np.any(np.diff(t) < 0):
             order = np.argsort(t, kind="stable")
             t, x, flagged = t[order], x[order], flagged[order]
