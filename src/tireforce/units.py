@@ -161,7 +161,6 @@ DBC_SPELLINGS: dict[str, str] = {
     "Unit_Gravity": "g",
     "Unit_ForceOfGravi": "g",
     "Unit_PerCentOfForceOfGravi": "%g",
-    "m/sec^2": "m/s^2",
     "m/sec2": "m/s^2",
     # torque, force
     "Unit_NewtoMeter": "N m",

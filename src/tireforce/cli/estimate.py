@@ -30,7 +30,9 @@ def register(app: typer.Typer) -> None:
         dbc: Annotated[Path | None, typer.Option("--dbc", help="DBC file for CAN logs.")] = None,
         raster: Annotated[
             float | None,
-            typer.Option("--raster", help="Sample step in s for logs (default: wheel-speed cycle)."),
+            typer.Option(
+                "--raster", help="Sample step in s for logs (default: wheel-speed cycle)."
+            ),
         ] = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite the output file.")] = False,
     ) -> None:

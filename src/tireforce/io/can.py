@@ -34,8 +34,8 @@ import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
-from tireforce.io.blf import read_blf_arrays
 from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
+from tireforce.io.blf import read_blf_arrays
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_file
 from tireforce.io.raster import Series, assemble, find_gaps, hold, median_period
