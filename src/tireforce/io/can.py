@@ -4,12 +4,18 @@ Needs the ``[can]`` extra (python-can and cantools); imported lazily, so tirefor
 without it until a CAN file is read.
 
 Reading (:func:`read_can_log`)
-    Every frame of the log is sorted by its id: frames of DBC messages that carry mapped
-    signals are decoded, frames of other DBC messages are counted as ``unused``, frames
+    The DBC is loaded leniently and the mapped signals are checked strictly
+    (:mod:`tireforce.io.dbc`, :func:`resolve_map`). BLF files are read into numpy frame
+    arrays (:mod:`tireforce.io.blf`), other logs through python-can. Every frame is sorted
+    by its id: frames of DBC messages that carry mapped signals are decoded, vectorised
+    over all frames of a message (:mod:`tireforce.io.bitfields`: any byte order,
+    multiplexed, CAN FD), each signal once; frames of other DBC messages are counted as
+    ``unused``, frames
     whose id is not in the DBC are counted per id as ``unknown``, error and remote frames
     are counted, and frames shorter than their DBC length (truncated) are counted as
-    decode errors and skipped, never guessed. The decoded signals are converted through
-    the channel map to SI and assembled on a common raster with the newest value of each
+    decode errors and skipped, never guessed. The decoded signals are combined and
+    converted through the channel map to SI (:func:`column_series`: sign bits, fine
+    parts, expressions, sentinels and quality signals) and assembled on a common raster with the newest value of each
     signal and its age (:mod:`tireforce.io.raster`, causal hold by default). Time ``t`` is
     seconds since the first frame of the log; the absolute start is in the metadata.
 Writing
