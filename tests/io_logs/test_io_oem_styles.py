@@ -389,3 +389,41 @@ def test_live_node_assembles_the_same_samples_as_the_log_reader(
     cols = [c for c in ESTIMATOR_INPUTS if c in df.columns]
     np.testing.assert_allclose(live["t"], df["t"], atol=1e-9)
     np.testing.assert_allclose(live[cols].to_numpy(), df[cols].to_numpy(), rtol=0, atol=1e-12)
+
+
+def test_a_stale_secondary_input_invalidates_the_column(style_logs, tmp_path, vehicle, vchannel):
+    """The calibration signal of the fd_mux steering angle (another message, 100 ms) stops
+    at t = 2 s: the angle is NaN once it is older than 3 of its periods, offline and live."""
+    import can
+
+    from tireforce.io.live import LiveNode
+
+    log, dbc = style_logs["fd_mux"]
+    frames = list(can.LogReader(str(log)))
+    t0 = frames[0].timestamp
+    cal = 417726464
+    kept = [m for m in frames if not (m.arbitration_id == cal and m.timestamp - t0 > 2.0 + 1e-6)]
+    cut = write_can_log(kept, tmp_path / "cut.blf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DbcWarning)
+        df, meta = load_input(cut, dbc=dbc, channels=doc_map("fd_mux"), vehicle=vehicle)
+        with can.Bus(interface="virtual", channel=vchannel) as bus:
+            from _io_synth import PhysicsStepper
+
+            samples = []
+
+            class Rec(PhysicsStepper):
+                def step(self, sample):
+                    samples.append(dict(sample))
+                    return super().step(sample)
+
+            node = LiveNode(Rec(), bus, dbc, doc_map("fd_mux"), vehicle=vehicle)
+            for msg in can.LogReader(str(cut)):
+                node.feed(msg)
+            node.flush()
+    t = df["t"].to_numpy()
+    nan = df["delta_fl"].isna().to_numpy()
+    np.testing.assert_array_equal(nan, t > 2.0 + 0.3 + 1e-6)
+    assert meta["channels"]["delta_fl"]["flagged_samples"] > 0
+    live = pd.DataFrame(samples)
+    np.testing.assert_array_equal(live["delta_fl"].isna().to_numpy(), nan)

@@ -44,7 +44,14 @@ from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
 from tireforce.io.blf import read_blf_arrays
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_file
-from tireforce.io.raster import Series, assemble, find_gaps, hold, median_period
+from tireforce.io.raster import (
+    STALE_PERIODS,
+    Series,
+    assemble,
+    find_gaps,
+    hold,
+    median_period,
+)
 
 #: Suffixes of CAN logs (``.mf4``: MDF4 bus logging, needs asammdf too).
 CAN_SUFFIXES = (".blf", ".asc", ".mf4")
@@ -439,13 +446,16 @@ def message_period(message, times: np.ndarray | None = None) -> float:
 @dataclass(frozen=True, slots=True)
 class SignalStream:
     """The decoded frames of one DBC signal: times [s], raw integers, physical values
-    [DBC unit] and the signal's own period [s] (a multiplexed signal: its own spacing)."""
+    [DBC unit], the signal's own period [s] (a multiplexed signal: its own spacing) and
+    the age [s] beyond which its held value no longer counts when it is a secondary input
+    of another column (:data:`tireforce.io.raster.STALE_PERIODS` nominal periods)."""
 
     t: np.ndarray
     raw: np.ndarray
     phys: np.ndarray
     period: float
     name: str = ""
+    hold_limit: float = math.inf
 
 
 def column_series(
@@ -472,8 +482,8 @@ def column_series(
             if st is main or (st.t.shape == t.shape and np.array_equal(st.t, t)):
                 values[src], raws[src] = st.phys, st.raw
             else:
-                held, _ = hold(st.t, st.phys, t)
-                values[src] = held
+                held, age = hold(st.t, st.phys, t)
+                values[src] = np.where(age > st.hold_limit, np.nan, held)  # stale: unknown
                 idx = np.searchsorted(st.t, t, side="right") - 1
                 raws[src] = np.where(idx >= 0, st.raw[np.maximum(idx, 0)] if st.raw.size else 0, -1)
         if spec.combined:
@@ -691,7 +701,9 @@ def read_can_log(
             sig = m.get_signal_by_name(name)
             own = median_period(t[here]) if sig.multiplexer_ids else period
             key = f"{m.name}.{name}"
-            decoded[key] = SignalStream(t[here], raw[here], phys[here], own, key)
+            nominal = signal_period(m, sig)
+            limit = STALE_PERIODS * nominal if math.isfinite(nominal) else math.inf
+            decoded[key] = SignalStream(t[here], raw[here], phys[here], own, key, limit)
     streams = {src: decoded[source_key(sources, src)] for src in sources}
     series = column_series(cmap, streams, wheel_radius)
     raster = _choose_raster(raster, cmap, series)

@@ -168,6 +168,12 @@ class LiveNode:
             col: [source_key(self.sources, src) for src in spec.sources]
             for col, spec in ((c, self.cmap[c]) for c in self.signals)
         }
+        self._hold_limits = {}
+        for m, sig in self.sources.values():
+            p = signal_period(m, sig)
+            self._hold_limits[f"{m.name}.{sig.name}"] = (
+                STALE_PERIODS * p if math.isfinite(p) else math.inf
+            )
         self._by_main: dict[str, list[str]] = {}
         for col, keys in self._keys.items():
             self._by_main.setdefault(keys[0], []).append(col)
@@ -263,7 +269,7 @@ class LiveNode:
             if not math.isfinite(main):
                 continue
             if spec.combined:
-                x = self._combine(spec, col, values)
+                x = self._combine(spec, col, values, ts)
             else:
                 x = main
             v = spec.to_si_scalar(x, self._radius)
@@ -277,7 +283,7 @@ class LiveNode:
             self.k = 0
         return closed
 
-    def _combine(self, spec, col: str, values) -> float:
+    def _combine(self, spec, col: str, values, ts_now: float) -> float:
         """The combined source value of ``col`` from this frame's signals, the others held
         (NaN when one was never received), as the offline reader does."""
         phys, raws = {}, {}
@@ -285,7 +291,9 @@ class LiveNode:
             if key in values:
                 raws[src], phys[src] = values[key]
             elif key in self.latest_src:
-                _, raws[src], phys[src] = self.latest_src[key]
+                ts_held, raws[src], phys[src] = self.latest_src[key]
+                if ts_now - ts_held > self._hold_limits[key]:  # stale: unknown
+                    phys[src] = math.nan
             else:
                 raws[src], phys[src] = -1, math.nan
         return float(

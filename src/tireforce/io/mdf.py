@@ -198,7 +198,10 @@ def read_mdf(
                     )
                 t = np.asarray(sig.timestamps, dtype=float)
                 x = samples.astype(float)
-                streams[src] = SignalStream(t, x, x, median_period(t), f"{src} [group {g}]")
+                period = median_period(t)
+                streams[src] = SignalStream(
+                    t, x, x, period, f"{src} [group {g}]", STALE_PERIODS * period
+                )
                 if src == spec.source:
                     file_units[col] = str(sig.unit or "")
             try:
