@@ -173,3 +173,57 @@ def test_write_estimates_with_units_comments_and_road_type(tmp_path):
     with pytest.raises(OutputExistsError):
         write_mdf(est, p)
     assert write_mdf(est, p, force=True) == p
+
+
+def test_combined_entries_units_from_the_file_and_quality(tmp_path, run_df):
+    """An MF4 with a sign-magnitude yaw rate, a quality channel, units read from the file
+    ("Deg", "Unit_KiloMeterPerHour") and a unit the table does not know."""
+    t = run_df["t"].to_numpy()
+    yaw_deg = np.degrees(run_df["yaw_rate"].to_numpy())
+    bad = (t >= 1.0) & (t < 1.2)
+    r = 0.353
+    sig = [
+        Signal(run_df["ax"].to_numpy(), t, name="AX", unit="m/s²"),
+        Signal(run_df["ay"].to_numpy(), t, name="AY", unit="m/s²"),
+        Signal(np.abs(yaw_deg), t, name="YawMag", unit="deg/sec"),
+        Signal((yaw_deg < 0).astype(np.uint8), t, name="YawSign", unit=""),
+        Signal(np.where(bad, 0, 3).astype(np.uint8), t, name="YawQf", unit=""),
+        Signal(np.degrees(run_df["delta_fl"].to_numpy()), t, name="DFL", unit="Deg"),
+        Signal(np.degrees(run_df["delta_fr"].to_numpy()), t, name="DFR", unit="km/h or deg"),
+    ] + [
+        Signal(
+            run_df[f"omega_{w}"].to_numpy() * r * 3.6, t, name=f"V{w}", unit="Unit_KiloMeterPerHour"
+        )
+        for w in ("fl", "fr", "rl", "rr")
+    ]
+    mdf = MDF(version="4.10")
+    mdf.append(sig, comment="all")
+    p = tmp_path / "c.mf4"
+    mdf.save(str(p))
+    mdf.close()
+    ch = {
+        "ax": {"source": "AX"},
+        "ay": {"source": "AY"},
+        "yaw_rate": {
+            "source": "YawMag",
+            "sign_source": "YawSign",
+            "quality": {"source": "YawQf", "valid": [3]},
+        },
+        "delta_fl": {"source": "DFL"},
+        "delta_fr": {"source": "DFR", "unit": "deg"},  # the file's unit is not in the table
+        **{f"omega_{w}": {"source": f"V{w}", "wheel_radius": r} for w in ("fl", "fr", "rl", "rr")},
+    }
+    df, meta = load_input(p, channels={"channels": ch}, check_units=False)
+    ok = ~bad
+    np.testing.assert_allclose(df["yaw_rate"][ok], run_df["yaw_rate"][ok], rtol=1e-12, atol=1e-15)
+    assert (
+        df["yaw_rate"][bad].isna().all() and meta["channels"]["yaw_rate"]["flagged_samples"] == 20
+    )
+    np.testing.assert_allclose(df["omega_rr"], run_df["omega_rr"], rtol=1e-12)
+    np.testing.assert_allclose(df["delta_fr"], run_df["delta_fr"], rtol=1e-12, atol=1e-15)
+    assert (
+        meta["units"]["delta_fl"] == "Deg" and meta["units"]["omega_fl"] == "Unit_KiloMeterPerHour"
+    )
+    del ch["delta_fr"]["unit"]
+    with pytest.raises(MdfError, match="'km/h or deg', a unit tireforce.units does not know"):
+        load_input(p, channels={"channels": ch})

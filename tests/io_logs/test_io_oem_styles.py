@@ -427,3 +427,28 @@ def test_a_stale_secondary_input_invalidates_the_column(style_logs, tmp_path, ve
     assert meta["channels"]["delta_fl"]["flagged_samples"] > 0
     live = pd.DataFrame(samples)
     np.testing.assert_array_equal(live["delta_fl"].isna().to_numpy(), nan)
+
+
+def test_convert_cli_reports_dbc_notes_and_invalid_samples(style_logs, tmp_path):
+    import re
+
+    from typer.testing import CliRunner
+
+    from _oem_styles import DOCS
+    from tireforce.cli import app
+
+    log, dbc = style_logs["vw"]
+    toml = tmp_path / "vw.toml"
+    text = re.search(r"<!-- style: vw -->\s*```toml\n(.*?)```", DOCS.read_text(), re.S)[1]
+    toml.write_text(text.replace("[map]\n", "[map]\nwheel_radius = 0.353\n"))
+    out = tmp_path / "vw.parquet"
+    args = ["convert", "--input", str(log), "--dbc", str(dbc), "--channels", str(toml)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DbcWarning)
+        res = CliRunner().invoke(app, [*args, "--raster", "0.01", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "DBC loaded non-strict (1 note(s)" in res.output
+    assert "Timeout_Bremsenbotschaft and Indiziertes_Istmoment overlap" in res.output
+    assert "yaw_rate: 5 sample(s) invalid (sentinel or quality signal), NaN" in res.output
+    back = pd.read_parquet(out)
+    assert np.median(np.diff(back["t"])) == pytest.approx(0.01)
