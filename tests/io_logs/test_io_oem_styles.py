@@ -308,9 +308,11 @@ def test_estimate_cli_takes_raster(style_logs, tmp_path, vehicle, estimator):
     toml.write_text(re.search(r"<!-- style: vw -->\s*```toml\n(.*?)```", DOCS.read_text(), re.S)[1])
     out = tmp_path / "e.parquet"
     args = ["estimate", "--model", str(model), "--input", str(log), "--dbc", str(dbc)]
-    res = CliRunner().invoke(
-        app, [*args, "--channels", str(toml), "--raster", "0.02", "--out", str(out)]
-    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DbcWarning)
+        res = CliRunner().invoke(
+            app, [*args, "--channels", str(toml), "--raster", "0.02", "--out", str(out)]
+        )
     assert res.exit_code == 0, res.output
     e = pd.read_parquet(out)
     assert np.median(np.diff(e["t"])) == pytest.approx(0.02)
@@ -432,9 +434,9 @@ def test_a_stale_secondary_input_invalidates_the_column(style_logs, tmp_path, ve
 def test_convert_cli_reports_dbc_notes_and_invalid_samples(style_logs, tmp_path):
     import re
 
+    from _oem_styles import DOCS
     from typer.testing import CliRunner
 
-    from _oem_styles import DOCS
     from tireforce.cli import app
 
     log, dbc = style_logs["vw"]
