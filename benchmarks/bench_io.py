@@ -211,7 +211,7 @@ def decode_rows(seconds: float) -> list[dict]:
 
         mqb = Path(opendbc.__file__).parent / "dbc" / "vw_mqb.dbc"
         if mqb.is_file():
-            cases.append(("production vw_mqb (opendbc)", "opendbc"))
+            cases.append(("production", "opendbc vw_mqb"))
     except ImportError:
         mqb = None
     with (
@@ -223,7 +223,7 @@ def decode_rows(seconds: float) -> list[dict]:
         for layout, style in cases:
             if style == "paper-car":
                 dbc, cmap, extra = "paper-car", "paper-car", {}
-            elif style == "opendbc":
+            elif style == "opendbc vw_mqb":
                 _, cmap, extra = _style_inputs("vw", df)
                 dbc = mqb
             else:
@@ -253,7 +253,7 @@ def decode_rows(seconds: float) -> list[dict]:
                     m.decode(bytes(row), decode_choices=False)
                 t_ct += time.perf_counter() - t0
                 n_ct += len(sub)
-            blf = write_can_log(frames, tmp / f"{style}.blf")
+            blf = write_can_log(frames, tmp / f"{style.replace(' ', '_')}.blf")
             t_read = _best(
                 lambda blf=blf, dbc=dbc, cmap=cmap: read_can_log(
                     blf, dbc, cmap, vehicle=vehicle, raster=0.01

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from datetime import UTC, datetime
 from importlib import resources
 from pathlib import Path
@@ -47,9 +47,10 @@ from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_fil
 from tireforce.io.raster import (
     STALE_PERIODS,
     Series,
+    SignalStream,
     assemble,
+    column_series,
     find_gaps,
-    hold,
     median_period,
 )
 
@@ -441,64 +442,6 @@ def message_period(message, times: np.ndarray | None = None) -> float:
     if times is not None:
         return median_period(times)
     return float("nan")
-
-
-@dataclass(frozen=True, slots=True)
-class SignalStream:
-    """The decoded frames of one DBC signal: times [s], raw integers, physical values
-    [DBC unit], the signal's own period [s] (a multiplexed signal: its own spacing) and
-    the age [s] beyond which its held value no longer counts when it is a secondary input
-    of another column (:data:`tireforce.io.raster.STALE_PERIODS` nominal periods)."""
-
-    t: np.ndarray
-    raw: np.ndarray
-    phys: np.ndarray
-    period: float
-    name: str = ""
-    hold_limit: float = math.inf
-
-
-def column_series(
-    cmap: ChannelMap,
-    streams: Mapping[str, SignalStream],
-    wheel_radius: float | None = None,
-    raw_values: bool = True,
-) -> dict[str, Series]:
-    """Each mapped column as a :class:`Series` in SI, from its decoded signals.
-
-    The column's samples are the frames of its main source. Other inputs and quality
-    signals of the same message are read from the same frames; those of other messages
-    are held causally onto them (their newest value at or before each frame). Samples
-    that a sentinel or a quality signal invalidates stay as NaN samples (flagged), so
-    the output is NaN there rather than an older value.
-    """
-    out: dict[str, Series] = {}
-    for spec in cmap:
-        main = streams[spec.source]
-        t = main.t
-        values, raws = {}, {}
-        for src in spec.sources:
-            st = streams[src]
-            if st is main or (st.t.shape == t.shape and np.array_equal(st.t, t)):
-                values[src], raws[src] = st.phys, st.raw
-            else:
-                held, age = hold(st.t, st.phys, t)
-                values[src] = np.where(age > st.hold_limit, np.nan, held)  # stale: unknown
-                idx = np.searchsorted(st.t, t, side="right") - 1
-                raws[src] = np.where(idx >= 0, st.raw[np.maximum(idx, 0)] if st.raw.size else 0, -1)
-        if spec.combined:
-            x = spec.combine(values, raws if raw_values else None)
-        else:
-            x = np.asarray(main.phys, dtype=float)
-        flagged = ~np.isfinite(x) & np.isfinite(np.asarray(main.phys, dtype=float))
-        out[spec.column] = Series(
-            t,
-            spec.to_si(x, cmap._fallback_radius(wheel_radius)),
-            main.period,
-            main.name,
-            flagged=flagged,
-        )
-    return out
 
 
 def signal_period(message, signal) -> float:

@@ -28,9 +28,15 @@ import pandas as pd
 
 from tireforce.contract import unit_of
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
-from tireforce.io.can import SignalStream, column_series
 from tireforce.io.channels import REQUIRED_COLUMNS, ChannelMap, ChannelMapError, as_channel_map
-from tireforce.io.raster import STALE_PERIODS, Series, assemble, median_period
+from tireforce.io.raster import (
+    STALE_PERIODS,
+    Series,
+    SignalStream,
+    assemble,
+    column_series,
+    median_period,
+)
 
 MDF_SUFFIXES = (".mf4", ".mdf")
 

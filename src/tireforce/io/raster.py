@@ -17,19 +17,28 @@ age exceeds the channel's stale limit ``max_age`` becomes NaN (the contract's Na
 the estimator bridges and flags it) and is counted; a raster point before the first
 sample of a channel is NaN with age NaN.
 
-The raster starts at the first time at which every required channel has a sample (rows
-before are dropped and counted) and ends at the last sample of any mapped channel.
+The raster starts at the first time at which every required channel has a valid sample
+(rows before are dropped and counted) and ends at the last sample of any mapped channel.
+
+Before that, :func:`column_series` makes each contract column's own series from the
+decoded signals of its channel-map entry (sign bits, fine parts, expressions, sentinels
+and quality signals; secondary inputs held onto the main source's samples).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from tireforce.errors import DataContractError
+
+if TYPE_CHECKING:
+    from tireforce.io.channels import ChannelMap
 
 #: Fraction of the raster by which a sample may follow a raster point and still count.
 HOLD_TOLERANCE = 0.01
@@ -287,12 +296,72 @@ def assemble(
     return df, stats
 
 
+@dataclass(frozen=True, slots=True)
+class SignalStream:
+    """The decoded frames of one DBC signal: times [s], raw integers, physical values
+    [DBC unit], the signal's own period [s] (a multiplexed signal: its own spacing) and
+    the age [s] beyond which its held value no longer counts when it is a secondary input
+    of another column (:data:`STALE_PERIODS` nominal periods)."""
+
+    t: np.ndarray
+    raw: np.ndarray
+    phys: np.ndarray
+    period: float
+    name: str = ""
+    hold_limit: float = math.inf
+
+
+def column_series(
+    cmap: ChannelMap,
+    streams: Mapping[str, SignalStream],
+    wheel_radius: float | None = None,
+    raw_values: bool = True,
+) -> dict[str, Series]:
+    """Each mapped column as a :class:`Series` in SI, from its decoded signals.
+
+    The column's samples are the frames of its main source. Other inputs and quality
+    signals of the same message are read from the same frames; those of other messages
+    are held causally onto them (their newest value at or before each frame). Samples
+    that a sentinel or a quality signal invalidates stay as NaN samples (flagged), so
+    the output is NaN there rather than an older value.
+    """
+    out: dict[str, Series] = {}
+    for spec in cmap:
+        main = streams[spec.source]
+        t = main.t
+        values, raws = {}, {}
+        for src in spec.sources:
+            st = streams[src]
+            if st is main or (st.t.shape == t.shape and np.array_equal(st.t, t)):
+                values[src], raws[src] = st.phys, st.raw
+            else:
+                held, age = hold(st.t, st.phys, t)
+                values[src] = np.where(age > st.hold_limit, np.nan, held)  # stale: unknown
+                idx = np.searchsorted(st.t, t, side="right") - 1
+                raws[src] = np.where(idx >= 0, st.raw[np.maximum(idx, 0)] if st.raw.size else 0, -1)
+        if spec.combined:
+            x = spec.combine(values, raws if raw_values else None)
+        else:
+            x = np.asarray(main.phys, dtype=float)
+        flagged = ~np.isfinite(x) & np.isfinite(np.asarray(main.phys, dtype=float))
+        out[spec.column] = Series(
+            t,
+            spec.to_si(x, cmap._fallback_radius(wheel_radius)),
+            main.period,
+            main.name,
+            flagged=flagged,
+        )
+    return out
+
+
 __all__ = [
     "GAP_PERIODS",
     "HOLD_TOLERANCE",
     "STALE_PERIODS",
     "Series",
+    "SignalStream",
     "assemble",
+    "column_series",
     "find_gaps",
     "hold",
     "interpolate",
