@@ -3,6 +3,7 @@ Parquet (or CSV) file."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -73,22 +74,25 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Convert an MDF4 or CAN log (with DBC and channel map) into a contract Parquet file."""
         from tireforce.io import convert_log
+        from tireforce.io.dbc import DbcWarning
         from tireforce.params import load_vehicle
 
         veh = load_vehicle(vehicle) if vehicle is not None else None
         bar = Progress("reading", unit="it")
         try:
-            written, meta = convert_log(
-                input,
-                out,
-                force=force,
-                channels=channels,
-                dbc=list(dbc) if dbc else None,
-                raster=raster,
-                resample=resample,
-                vehicle=veh,
-                progress=bar,
-            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DbcWarning)  # the summary lists the notes
+                written, meta = convert_log(
+                    input,
+                    out,
+                    force=force,
+                    channels=channels,
+                    dbc=list(dbc) if dbc else None,
+                    raster=raster,
+                    resample=resample,
+                    vehicle=veh,
+                    progress=bar,
+                )
         finally:
             bar.close()
         n = meta.get("rows")
