@@ -9,7 +9,8 @@ Spellings are matched exactly after removing spaces, then case-insensitively for
 of more than one letter (``"Deg"``, ``"KPH"``, ``"NM"``; never ``"G"`` or ``"M"``). The
 table holds the spellings real DBC and MDF files use (:data:`DBC_SPELLINGS`: ``degrees``,
 ``°``, ``Unit_KiloMeterPerHour``, ``Unit_DegreOfArc``, ``m/s²``, ``U/min`` ...). A spelling
-that could mean two units (``"km/h or MPH"``, ``"grad"``) is deliberately absent: such a
+that could mean two units (``"km/h or MPH"``, ``"grad"``, ``"Grad/sec"``: degree in
+German, gon elsewhere) is deliberately absent: such a
 unit must be stated in the channel map. All conversions are linear through zero (no
 offsets: no temperatures are needed).
 
@@ -122,6 +123,7 @@ DBC_SPELLINGS: dict[str, str] = {
     "deg.": "deg",
     "Unit_DegreOfArc": "deg",
     "Unit_DegreeOfArc": "deg",
+    "°Grad": "deg",
     "radian": "rad",
     "radians": "rad",
     # angular velocity
@@ -132,6 +134,7 @@ DBC_SPELLINGS: dict[str, str] = {
     "Unit_DegreOfArcPerSecon": "deg/s",
     "Unit_DegreOfArcPerSecond": "deg/s",
     "Unit_DegreeOfArcPerSecond": "deg/s",
+    "°Grad/s": "deg/s",
     "rad/sec": "rad/s",
     "Unit_RadianPerSecond": "rad/s",
     "U/min": "rpm",
