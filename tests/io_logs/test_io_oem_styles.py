@@ -29,7 +29,11 @@ T_ORIGIN = 1765000000.0
 
 #: Production DBCs from the opendbc wheel (MIT), used when it is installed: name -> the
 #: style whose documented map fits its messages unchanged.
-PRODUCTION = {"opendbc:vw_mqb": "vw", "opendbc:vw_pq": "vw_pq"}
+PRODUCTION = {
+    "opendbc:vw_mqb": "vw",
+    "opendbc:vw_pq": "vw_pq",
+    "opendbc:hyundai_kia_generic": "hyundai_kia",
+}
 ALL = STYLES + tuple(PRODUCTION)
 
 
