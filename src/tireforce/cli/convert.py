@@ -3,6 +3,7 @@ Parquet (or CSV) file."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -28,6 +29,17 @@ def _summary(meta: dict) -> list[str]:
     for col, st in meta.get("channels", {}).items():
         if st.get("stale_rows"):
             lines.append(f"  {col}: {st['stale_rows']} stale row(s) set to NaN")
+        if st.get("flagged_samples"):
+            lines.append(
+                f"  {col}: {st['flagged_samples']} sample(s) invalid (sentinel or quality "
+                "signal), NaN"
+            )
+    notes = meta.get("dbc_warnings") or []
+    if notes:
+        lines.append(f"DBC loaded non-strict ({len(notes)} note(s); unused messages only):")
+        lines.extend(f"  {n}" for n in notes[:5])
+        if len(notes) > 5:
+            lines.append(f"  ... and {len(notes) - 5} more")
     return lines
 
 
@@ -62,22 +74,25 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Convert an MDF4 or CAN log (with DBC and channel map) into a contract Parquet file."""
         from tireforce.io import convert_log
+        from tireforce.io.dbc import DbcWarning
         from tireforce.params import load_vehicle
 
         veh = load_vehicle(vehicle) if vehicle is not None else None
         bar = Progress("reading", unit="it")
         try:
-            written, meta = convert_log(
-                input,
-                out,
-                force=force,
-                channels=channels,
-                dbc=list(dbc) if dbc else None,
-                raster=raster,
-                resample=resample,
-                vehicle=veh,
-                progress=bar,
-            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DbcWarning)  # the summary lists the notes
+                written, meta = convert_log(
+                    input,
+                    out,
+                    force=force,
+                    channels=channels,
+                    dbc=list(dbc) if dbc else None,
+                    raster=raster,
+                    resample=resample,
+                    vehicle=veh,
+                    progress=bar,
+                )
         finally:
             bar.close()
         n = meta.get("rows")
