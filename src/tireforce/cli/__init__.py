@@ -22,7 +22,7 @@ import typer  # noqa: E402
 
 from tireforce import __version__  # noqa: E402
 
-COMMANDS = ("simulate", "train", "estimate", "evaluate", "demo", "convert", "live")
+COMMANDS = ("simulate", "train", "estimate", "evaluate", "demo", "convert", "live", "batch")
 
 app = typer.Typer(
     name="tireforce",
