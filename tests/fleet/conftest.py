@@ -116,17 +116,9 @@ def reference(fleet_model, fleet_logs, tmp_path_factory) -> dict:
 @pytest.fixture(scope="session")
 def cluster():
     """A LocalCluster of two single-threaded worker processes (its scheduler address)."""
-    import logging
+    from tireforce.fleet.cluster import local_cluster
 
-    from distributed import LocalCluster
-
-    with LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    ) as c:
+    with local_cluster(2) as c:
         yield c
 
 

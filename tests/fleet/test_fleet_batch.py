@@ -8,6 +8,7 @@ the faults injected into the logs, and summary numbers recomputed here by hand.
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -162,8 +163,6 @@ def test_rerun_skips_done_retries_failed_and_follows_changed_logs(
     assert status["error"] == f"{log_path(logs_copy, UNITS)}: " + reference[UNITS].split(": ", 1)[1]
     # another model in the same folder needs --force
     other = tmp_path / "model2"
-    import shutil
-
     shutil.copytree(fleet_model, other)
     manifest = json.loads((other / "manifest.json").read_text())
     manifest["metadata"]["note"] = "a different model"
@@ -269,3 +268,29 @@ def test_single_machine_commands_do_not_import_dask():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_default_local_cluster_of_two_workers(fleet_model, fleet_logs, reference, tmp_path):
+    out = tmp_path / "results"
+    args = ["batch", "--model", str(fleet_model), "--inputs", str(fleet_logs / "[ab]_*.mf4")]
+    args += ["--channels", str(CHANNELS), "--out", str(out), "--workers", "2"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "local cluster of 2 workers" in res.output
+    for log_id in ("a_sine.mf4", "b_serpentine.mf4"):
+        part = pd.read_parquet(partition_dir(out, log_id) / PARTITION_FILE)
+        assert_same_estimates(part, reference[log_id])
+
+
+def test_usage_errors_are_one_line_and_write_nothing(fleet_model, fleet_logs, tmp_path):
+    out = tmp_path / "results"
+    res = batch(fleet_model, fleet_logs, out, "--dry-run")
+    assert res.exit_code == 0 and "7 logs: 7 run, 0 rerun, 0 retry, 0 skip" in res.output
+    assert "day2__d_sweep.mf4" in res.output
+    res = batch(fleet_model, fleet_logs, out, "--workers", "2", "--scheduler", "tcp://x:1")
+    assert res.exit_code == 2 and "not both" in res.output
+    res = batch(fleet_model, tmp_path / "nowhere", out)
+    assert res.exit_code == 2 and "no log file matches" in res.output
+    res = batch(tmp_path / "no-model", fleet_logs, out)
+    assert res.exit_code == 2 and "not a tireforce model" in res.output
+    assert not out.exists()

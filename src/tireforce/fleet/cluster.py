@@ -115,9 +115,10 @@ def estimate_task(
     dict
         ``status`` ``"done"`` with the summary numbers of
         :func:`~tireforce.fleet.summary.summarize_estimates`, or ``"failed"`` with
-        ``error``, plus the identity of the log, the worker and ``elapsed_s`` [s].
+        ``error``, plus the identity of the log, the worker, ``elapsed_s`` (wall) and
+        ``cpu_s`` (CPU of the worker process) [s].
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     worker = get_worker()
     plugin = worker.plugins.get(plugin_name(model_hash))
     if plugin is None or plugin.estimator is None:
@@ -138,6 +139,7 @@ def estimate_task(
             "status": "failed",
             "error": one_line(exc),
             "elapsed_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0,
         }
     write_partition(
         results,
@@ -151,7 +153,38 @@ def estimate_task(
         },
     )
     rec.update(summarize_estimates(df, est.road_names))
-    return {**rec, "status": "done", "error": None, "elapsed_s": time.perf_counter() - t0}
+    return {
+        **rec,
+        "status": "done",
+        "error": None,
+        "elapsed_s": time.perf_counter() - t0,
+        "cpu_s": time.process_time() - c0,
+    }
+
+
+def local_cluster(workers: int | None = None):
+    """A :class:`~distributed.LocalCluster` of single-threaded worker processes.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: one per core).
+
+    Notes
+    -----
+    No dashboard; the scheduler's small HTTP server takes a free port, so several
+    clusters on one machine do not compete for 8787.
+    """
+    if LocalCluster is None:
+        raise ClusterError("tireforce batch needs dask: pip install 'tireforce[fleet]'")
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
+        silence_logs=logging.ERROR,
+    )
 
 
 def _connect(workers: int | None, scheduler: str | None):
@@ -161,13 +194,7 @@ def _connect(workers: int | None, scheduler: str | None):
     try:
         if scheduler:
             return Client(scheduler, timeout="20s"), None
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+        cluster = local_cluster(workers)
         return Client(cluster), cluster
     except (OSError, TimeoutError) as exc:
         where = scheduler or "a local cluster"

@@ -48,6 +48,7 @@ BASE_COLUMNS: tuple[str, ...] = (
     *(f"flag_{name}_rows" for name in FLAG_BITS),
     "input_fault_rows",
     "elapsed_s",
+    "cpu_s",
 )
 
 
