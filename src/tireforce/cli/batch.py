@@ -53,9 +53,9 @@ def register(app: typer.Typer) -> None:
         """Estimate every log matching --inputs, one Dask task per log, into a results folder.
 
         Each log is estimated alone from its first sample, exactly as `tireforce estimate`
-        would. Writes a hive-partitioned Parquet dataset (estimates/log_id=<id>/), a fleet
-        summary (summary.parquet) and a page (report/index.html). A rerun skips the logs
-        already done with the same content and model and retries the failed ones.
+        would. Writes estimates/log_id=ID/ (hive-partitioned Parquet), summary.parquet
+        and report/index.html. A rerun skips the logs done with the same content and model
+        and retries the failed ones. Exit status 1 when some log failed.
         """
         from tireforce.errors import DataContractError
         from tireforce.fleet.batch import plan_batch, run_batch
