@@ -18,8 +18,10 @@
    measurement.
 
 The goals of the fleet issue are a speed-up >= 1.8 from 1 to 2 workers on 2 cores and an
-overhead <= 0.2 s per log. On a shared machine the speed-up depends on the other load;
-``os.getloadavg()`` is reported beside it.
+overhead <= 0.2 s per log. On a shared machine the measured speed-up depends on the other
+load (``os.getloadavg()`` is reported beside it); a CPU-based estimate for two free cores is
+given too: the two workers then share the cores only with the driver and its scheduler, whose
+CPU time per log is measured.
 """
 
 from __future__ import annotations
@@ -91,9 +93,11 @@ def _timed_batch(model: Path, root: Path, addr: str, out: Path) -> dict:
 
     def on_plan(_bp):
         marks["plan"] = time.perf_counter()
+        marks["cpu0"] = time.process_time()
 
     def on_result(rec):
         marks["last"] = time.perf_counter()
+        marks["cpu1"] = time.process_time()
         recs.append(rec)
 
     t1 = time.perf_counter()
@@ -115,6 +119,7 @@ def _timed_batch(model: Path, root: Path, addr: str, out: Path) -> dict:
         "logs": len(summary),
         "task_wall": sum(r["elapsed_s"] for r in recs),
         "task_cpu": sum(r["cpu_s"] for r in recs),
+        "driver_cpu": marks["cpu1"] - marks["cpu0"],
     }
 
 
@@ -206,6 +211,24 @@ def run() -> list[dict]:
             "value": res[1]["task_cpu"] / n_logs,
             "unit": "s",
             "in_process_wall_per_log_s": t_seq / n_logs,
+        }
+    )
+    rows.append(
+        {
+            "name": "driver + scheduler CPU per log (2 workers)",
+            "value": res[2]["driver_cpu"] / n_logs,
+            "unit": "s",
+        }
+    )
+    # on two free cores the workers would share them with the driver and scheduler only
+    cpu_task = res[1]["task_cpu"] / n_logs
+    bound = 2.0 / (1.0 + res[2]["driver_cpu"] / n_logs / cpu_task)
+    rows.append(
+        {
+            "name": "speed-up 1 -> 2 on two free cores (CPU-based estimate)",
+            "value": min(2.0, bound),
+            "unit": "x",
+            "how": "2 / (1 + driver CPU / task CPU per log)",
         }
     )
     rows.append({"name": "local cluster start (2 workers)", "value": start, "unit": "s"})
