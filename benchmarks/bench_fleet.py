@@ -14,8 +14,9 @@
    partition and status writes) and the fixed costs (cluster start, summary + page);
 5. projects, on paper, the throughput of 100 workers from those figures (see
    ``docs/fleet.md``): 100 workers on cores of their own, each log costing its measured
-   task CPU time plus the measured gap between tasks. It is a projection, not a
-   measurement.
+   task CPU time plus the measured gap between tasks, capped by the one driver, whose
+   measured CPU time per log (client and scheduler) bounds the logs per second. It is a
+   projection, not a measurement.
 
 The goals of the fleet issue are a speed-up >= 1.8 from 1 to 2 workers on 2 cores and an
 overhead <= 0.2 s per log. On a shared machine the measured speed-up depends on the other
@@ -242,14 +243,20 @@ def run() -> list[dict]:
     fleet_samples = FLEET_HOURS * 3600.0 * RATE_HZ
     # a worker on a core of its own: a log costs its task CPU plus the gap between tasks
     per_log = (res[1]["task_cpu"] + max(0.0, res[1]["phase"] - res[1]["task_wall"])) / n_logs
-    rate_worker = n_rows / n_logs / per_log
-    rate_100 = WORKERS_PROJECTED * rate_worker
+    samples_per_log = n_rows / n_logs
+    rate_workers = WORKERS_PROJECTED * samples_per_log / per_log
+    # the one driver (client + scheduler) handles every log: its CPU per log caps the rate
+    rate_driver = samples_per_log / (res[2]["driver_cpu"] / n_logs)
+    rate_100 = min(rate_workers, rate_driver)
     rows.append(
         {
             "name": "PROJECTION 100 workers: samples/s",
             "value": rate_100,
             "unit": "samples/s",
-            "how": f"100 x {rate_worker:.4g} (samples per log / (task CPU + gap))",
+            "how": (
+                f"min(100 workers x {samples_per_log / per_log:.4g}, driver cap "
+                f"{rate_driver:.4g}) for {samples_per_log:.0f}-sample logs"
+            ),
         }
     )
     rows.append(
@@ -258,6 +265,15 @@ def run() -> list[dict]:
             "value": fleet_samples / rate_100 / 60.0,
             "unit": "min",
             "goal": "< 10",
+        }
+    )
+    # log length from which the driver is no longer the cap
+    rows.append(
+        {
+            "name": "PROJECTION: driver not the cap for logs longer than",
+            "value": WORKERS_PROJECTED * res[2]["driver_cpu"] / res[1]["task_cpu"] * DURATION_S,
+            "unit": "s",
+            "how": "100 x driver CPU / task CPU per log x log length",
         }
     )
     return rows
