@@ -6,12 +6,27 @@ along the way, hub motors and brakes, a path-following driver and a sensor/CAN m
 never imported by the estimation stages, and it does not use the estimator's own equations
 (Dugoff tires, Eq. 16 load transfer), so data made with it is no inverse crime.
 
+Foreign plants (:mod:`tireforce.simulator.plants`): named families of vehicles, tires (Magic
+Formula sets of several sizes and a brush model), sensor grades and IMU mountings, drawn around
+a data sheet, split by run and seed into train / validation / test.
+
 Public API: :func:`simulate`, :class:`SimResult`, :func:`generate_mix`,
-:func:`list_scenarios`, :func:`describe_scenario`, :class:`Scenario`.
+:func:`list_scenarios`, :func:`describe_scenario`, :class:`Scenario`, :func:`plant_mix`,
+:func:`draw_plant`, :data:`FAMILIES`, :data:`CROSS_PLANT`.
 """
 
 from tireforce.simulator._cache import invalidate_stale_cache
 from tireforce.simulator.courses import ROAD_TYPES, ScenarioError
+from tireforce.simulator.mounting import Mounting
+from tireforce.simulator.plants import (
+    CROSS_PLANT,
+    FAMILIES,
+    Plant,
+    PlantFamily,
+    PlantRun,
+    draw_plant,
+    plant_mix,
+)
 from tireforce.simulator.run import SimResult, SimulationError, generate_mix, simulate
 from tireforce.simulator.scenarios import (
     Scenario,
@@ -28,7 +43,15 @@ from tireforce.simulator.tire import TireParams, load_tire, tune_to_vehicle
 invalidate_stale_cache()
 
 __all__ = [
+    "CROSS_PLANT",
+    "FAMILIES",
     "ROAD_TYPES",
+    "Mounting",
+    "Plant",
+    "PlantFamily",
+    "PlantRun",
+    "draw_plant",
+    "plant_mix",
     "SENSOR_PRESETS",
     "Scenario",
     "ScenarioError",

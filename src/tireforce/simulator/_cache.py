@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-KERNEL_SOURCES = ("tire.py", "vehicle.py", "driver.py", "integrator.py")
+KERNEL_SOURCES = ("brush.py", "tire.py", "vehicle.py", "driver.py", "integrator.py")
 
 
 def invalidate_stale_cache() -> None:

@@ -13,6 +13,14 @@
   braking first by the motors (regeneration) and the remainder by the friction brakes, 65 %
   front; a slip controller (ABS/TCS) scales each wheel's torque down when its slip ratio
   exceeds 0.08 in the direction of the torque.
+* Stability control (ESC-like, van Zanten 2000, "Bosch ESP systems: 5 years of experience",
+  SAE 2000-01-1633): the yaw-rate reference of the linear single track at the rack angle,
+  ``r_ref = u delta / (l + K_us u^2)``, bounded by what dry asphalt can give, ``0.85 g / u``,
+  and by what the road gives now, ``(|a_y| + 1 m/s^2) / u`` (the controller does not know
+  mu either); when the yaw rate exceeds the reference by more
+  than a dead band (oversteer) the outer front wheel is braked, when it falls short
+  (understeer) the inner rear wheel, with a torque proportional to the excess. The slip
+  controller then limits that brake torque like any other.
 """
 
 from __future__ import annotations
@@ -24,9 +32,11 @@ from numba import njit
 
 from tireforce.params.vehicle import VehicleParams
 from tireforce.simulator.vehicle import (
+    AY_LAG,
     C_DELTA,
     C_TB,
     C_TM,
+    DELTA,
     KAPPA,
     OMEGA,
     P_CDA,
@@ -57,8 +67,11 @@ from tireforce.simulator.vehicle import (
     D_SLIP_BAND,
     D_STEER_MAX,
     D_KYAW,
-) = range(14)
-N_DRIVER = 14
+    D_ESC_GAIN,
+    D_ESC_DEADBAND,
+    D_ESC_MAX,
+) = range(17)
+N_DRIVER = 17
 
 PREVIEW_TIME = 0.45
 """Preview time of the path-following driver [s]."""
@@ -66,9 +79,21 @@ MIN_LOOKAHEAD = 4.0
 """Shortest look-ahead distance [m]."""
 YAW_GAIN = 0.15
 """Counter-steer gain on the yaw-rate error [rad per rad/s] (the driver catching a slide)."""
+ESC_GAIN = 4000.0
+"""Stability-control brake torque per yaw-rate excess [N m per rad/s]."""
+ESC_DEADBAND = 0.05
+"""Stability-control dead band on the yaw-rate error [rad/s] (plus 15 % of the reference)."""
+ESC_MAX = 1500.0
+"""Largest stability-control brake torque on one wheel [N m]."""
+DRY_MU = 0.85
+"""Friction the stability control bounds its yaw-rate reference with [-] (dry asphalt)."""
+ESC_AY_MARGIN = 1.0
+"""The yaw-rate reference is also bounded by (|a_y| + this) / u [m/s^2]: what the road gives."""
 
 
-def pack_driver(vehicle: VehicleParams, *, preview_time: float = PREVIEW_TIME) -> np.ndarray:
+def pack_driver(
+    vehicle: VehicleParams, *, preview_time: float = PREVIEW_TIME, esc: bool = True
+) -> np.ndarray:
     """Driver and powertrain parameters for the compiled controller.
 
     Parameters
@@ -78,6 +103,8 @@ def pack_driver(vehicle: VehicleParams, *, preview_time: float = PREVIEW_TIME) -
         and steer [rad] limits.
     preview_time : float
         Preview time [s].
+    esc : bool
+        Stability control on (its gain is zero when off).
 
     Returns
     -------
@@ -101,6 +128,9 @@ def pack_driver(vehicle: VehicleParams, *, preview_time: float = PREVIEW_TIME) -
     d[D_SLIP_BAND] = 0.06
     d[D_STEER_MAX] = vehicle.steer_angle_max
     d[D_KYAW] = YAW_GAIN
+    d[D_ESC_GAIN] = ESC_GAIN if esc else 0.0
+    d[D_ESC_DEADBAND] = ESC_DEADBAND
+    d[D_ESC_MAX] = ESC_MAX
     return d
 
 
@@ -177,6 +207,7 @@ def powertrain(x, v_ref, a_ref, integ, dt, p, drv, ctrl):
             for i in range(4):
                 share = drv[D_BRAKE_FRONT] if i < 2 else 1.0 - drv[D_BRAKE_FRONT]
                 ctrl[C_TB + i] = min(-remainder * 0.5 * share, drv[D_BMAX])
+    stability_control(x, p, drv, ctrl)
     # slip control (ABS / TCS): scale down a wheel whose slip grows with its torque
     for i in range(4):
         kap = x[KAPPA + i]
@@ -190,6 +221,33 @@ def powertrain(x, v_ref, a_ref, integ, dt, p, drv, ctrl):
                     ctrl[C_TM + i] *= f
                 ctrl[C_TB + i] *= f
     return integ
+
+
+@njit(cache=True, error_model="numpy")
+def stability_control(x, p, drv, ctrl):
+    """ESC-like yaw control (see the module docstring): adds brake torque to one wheel."""
+    u = x[U]
+    if drv[D_ESC_GAIN] <= 0.0 or u < 5.0:
+        return
+    r_ref = u * x[DELTA] / (drv[D_L_EFF] + drv[D_KUS] * u * u)
+    r_lim = min(DRY_MU * p[P_G], abs(x[AY_LAG]) + ESC_AY_MARGIN) / u
+    if r_ref > r_lim:
+        r_ref = r_lim
+    elif r_ref < -r_lim:
+        r_ref = -r_lim
+    r = x[R]
+    band = drv[D_ESC_DEADBAND] + 0.15 * abs(r_ref)
+    left = r_ref >= 0.0 if abs(r_ref) > 1e-3 else r >= 0.0
+    excess = abs(r) - abs(r_ref)
+    if excess > band and r * r_ref >= 0.0:  # oversteer: brake the outer front wheel
+        wheel = 1 if left else 0
+        torque = drv[D_ESC_GAIN] * (excess - band)
+    elif -excess > band:  # understeer: brake the inner rear wheel
+        wheel = 2 if left else 3
+        torque = 0.5 * drv[D_ESC_GAIN] * (-excess - band)
+    else:
+        return
+    ctrl[C_TB + wheel] += min(torque, drv[D_ESC_MAX])
 
 
 @njit(cache=True, error_model="numpy")
@@ -207,4 +265,11 @@ def steer_command(x, k, mode, steer_table, path_x, path_y, path_s, idx, drv):
     return delta, idx
 
 
-__all__ = ["C_DELTA", "pack_driver", "powertrain", "pure_pursuit", "steer_command"]
+__all__ = [
+    "C_DELTA",
+    "pack_driver",
+    "powertrain",
+    "pure_pursuit",
+    "stability_control",
+    "steer_command",
+]

@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -39,9 +39,13 @@ from tireforce.simulator.courses import (
 )
 from tireforce.simulator.driver import pack_driver
 from tireforce.simulator.integrator import LOG_AUX, LOG_CTRL, LOG_DX, integrate
+from tireforce.simulator.mounting import Mounting, mount_imu
 from tireforce.simulator.scenarios import MIX_KINDS, Scenario, draw_mix, get_scenario, mix_spec
 from tireforce.simulator.sensors import measure, sensor_spec
 from tireforce.simulator.tire import TireParams, load_tire, tune_to_vehicle
+
+if TYPE_CHECKING:
+    from tireforce.simulator.plants import Plant
 
 Progress = Callable[[int, int], None] | None
 
@@ -99,8 +103,14 @@ def _resolve(scenario: str | Scenario) -> Scenario:
     return get_scenario(scenario)
 
 
-def _truth_signals(log: np.ndarray, veh: VehicleParams) -> dict[str, np.ndarray]:
-    """Sensor truth on the integrator grid: accelerometer specific force, body yaw rate."""
+def _truth_signals(
+    log: np.ndarray, veh: VehicleParams, mounting: Mounting | None = None
+) -> dict[str, np.ndarray]:
+    """Sensor truth on the integrator grid: accelerometer specific force, body yaw rate.
+
+    With a :class:`Mounting` the IMU channels are those of a sensor off the CG and slightly
+    misaligned (:func:`tireforce.simulator.mounting.mount_imu`).
+    """
     st = log[:, : vm.N_STATE]
     aux = log[:, LOG_AUX : LOG_AUX + vm.N_AUX]
     ctrl = log[:, LOG_CTRL : LOG_CTRL + vm.N_CTRL]
@@ -121,6 +131,16 @@ def _truth_signals(log: np.ndarray, veh: VehicleParams) -> dict[str, np.ndarray]
     for i, w in enumerate(WHEELS):
         sig[f"omega_{w}"] = st[:, vm.OMEGA + i]
         sig[f"torque_{w}"] = ctrl[:, vm.C_TM + i]
+    if mounting is not None and not mounting.is_ideal:
+        dx = log[:, LOG_DX : LOG_DX + vm.N_STATE]
+        az = (
+            np.cos(phi) * np.sin(theta) * ax - np.sin(phi) * ay + np.cos(phi) * np.cos(theta) * fz_h
+        )
+        force = np.column_stack([sig["ax"], sig["ay"], az])
+        rates = np.column_stack([st[:, vm.PHI_D], st[:, vm.THETA_D], sig["yaw_rate"]])
+        rate_dots = np.column_stack([dx[:, vm.PHI_D], dx[:, vm.THETA_D], dx[:, vm.R]])
+        f_s, w_s = mount_imu(force, rates, rate_dots, mounting)
+        sig["ax"], sig["ay"], sig["yaw_rate"] = f_s[:, 0], f_s[:, 1], w_s[:, 2]
     return sig
 
 
@@ -133,6 +153,7 @@ def simulate(
     progress: Progress = None,
     keep_trace: bool = False,
     tire: TireParams | None = None,
+    plant: Plant | None = None,
 ) -> SimResult:
     """Simulate a scenario and return the contract dataset.
 
@@ -153,14 +174,24 @@ def simulate(
     tire : TireParams, optional
         Tire coefficients; the shipped 235/55R20 set by default. Either way the cornering
         and slip stiffness are tuned to the vehicle (:func:`tune_to_vehicle`).
+    plant : Plant, optional
+        A drawn plant (:func:`tireforce.simulator.plants.draw_plant`): its true vehicle, its
+        tire (used as drawn, already tuned), its sensor grade (replacing the scenario's) and
+        IMU mounting. Excludes ``vehicle`` and ``tire``.
 
     Returns
     -------
     SimResult
     """
     sc = _resolve(scenario)
-    veh = vehicle if vehicle is not None else load_vehicle()
-    tp = tune_to_vehicle(tire if tire is not None else load_tire(), veh)
+    mounting = None
+    if plant is not None:
+        if vehicle is not None or tire is not None:
+            raise TireforceError("give either a plant or a vehicle/tire, not both")
+        veh, tp, mounting = plant.vehicle, plant.tire, plant.mounting
+    else:
+        veh = vehicle if vehicle is not None else load_vehicle()
+        tp = tune_to_vehicle(tire if tire is not None else load_tire(), veh)
     dur = float(duration if duration is not None else sc.duration)
     if not dur > 0:
         raise TireforceError("duration must be positive")
@@ -185,7 +216,7 @@ def simulate(
     v_ref, a_ref = speed_profile(u0, sc.speed, t_fine)
     road = build_road(sc.road)
     p = vm.pack_params(veh, tp)
-    drv = pack_driver(veh)
+    drv = pack_driver(veh, esc=sc.esc)
     x0 = vm.initial_state(veh, u0)
     log = integrate(
         x0, p, tp.to_array(), road.starts, road.mu_left, road.mu_right, dt, n_steps, mode,
@@ -196,10 +227,10 @@ def simulate(
     if not np.all(np.isfinite(log)):
         bad = int(np.argmax(~np.all(np.isfinite(log), axis=1)))
         raise SimulationError(f"scenario {sc.name!r}: integration diverged at t = {bad * dt:.3f} s")
-    spec = sensor_spec(sc.sensors, **sc.sensor_overrides)
+    spec = sensor_spec(plant.sensors if plant is not None else sc.sensors, **sc.sensor_overrides)
     rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(sc.name.encode())]))
     t_out = np.arange(n_out) / sc.output_rate
-    sig = _truth_signals(log, veh)
+    sig = _truth_signals(log, veh, mounting)
     meas = measure(t_fine, sig, t_out, spec, rng)
     k = np.arange(n_out) * ratio
     st = log[k, : vm.N_STATE]
@@ -257,6 +288,8 @@ def simulate(
         "output_rate": sc.output_rate,
         "lanes": [lane.__dict__ for lane in lanes],
     }
+    if plant is not None:
+        meta["plant"] = plant.to_dict()
     meta = json.loads(json.dumps(meta))
     trace = None
     if keep_trace:

@@ -25,6 +25,12 @@ from tireforce.simulator.courses import ROAD_TYPES, ScenarioError
 
 MIX_KINDS = ("train-mix", "test-mix")
 
+#: Seed-stream codes of the evaluation splits: runs of different splits never share a draw.
+SPLITS = {"train": 1, "validation": 2, "test": 3}
+
+#: Friction the mu-blind driver plans with (dry asphalt) [-]: it does not know the road.
+DRIVER_MU = 0.85
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -54,6 +60,8 @@ class Scenario:
         Output (CAN) rate [Hz].
     step : float
         Integrator step [s].
+    esc : bool
+        The car's stability control (:func:`tireforce.simulator.driver.stability_control`).
     """
 
     name: str
@@ -67,6 +75,7 @@ class Scenario:
     sensor_overrides: dict = field(default_factory=dict)
     output_rate: float = 100.0
     step: float = 0.001
+    esc: bool = False
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):
@@ -114,6 +123,8 @@ def describe_scenario(name: str) -> str:
     cat = _catalogue()
     if name in cat["mix"]:
         m = cat["mix"][name]
+        if "utilisation" not in m:
+            m = {**m, "utilisation": [m["gentle"][0], m["limit"][1]]}
         return (
             f"{name}: {m['description']}. Manoeuvres {', '.join(m['manoeuvres'])}; roads "
             f"{', '.join(m['roads'])}; {m['speed_kmh'][0]:g}-{m['speed_kmh'][1]:g} km/h; "
@@ -164,15 +175,21 @@ def _steer_for_ay(ay: float, speed: float, vehicle: VehicleParams) -> float:
     return ay * (l + k_us * speed**2) / speed**2
 
 
-def draw_mix(kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams) -> Scenario:
+def draw_mix(
+    kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams, split: str | None = None
+) -> Scenario:
     """Draw run ``index`` of a mix as a :class:`Scenario`.
 
     The draw uses ``numpy.random.SeedSequence([stream, seed, index])``; ``stream`` differs
     between train-mix and test-mix, and so does the manoeuvre rotation, so the two mixes never
     share a run. Road types and manoeuvres cycle with the index (all road types appear in any
     four consecutive runs); speeds, amplitudes, durations, friction changes and split-mu are
-    random. Amplitudes aim at a drawn fraction (``utilisation``) of the grip of the most
-    slippery surface of the run.
+    random. With ``excitation = "mu-scaled"`` (the legacy train/test mixes) amplitudes aim at a
+    drawn fraction (``utilisation``) of the grip of the most slippery surface of the run, so
+    |a|/g betrays mu. With ``excitation = "mu-blind"`` the driver does not know mu: every
+    demand is sized for dry asphalt (:data:`DRIVER_MU`), gentle (``gentle`` utilisation range)
+    or at the limit (``limit``, with probability ``p_limit``), the same distribution on every
+    road, so on ice a limit run slides and the car's ABS/TC/ESC catches it (``esc = true``).
 
     Parameters
     ----------
@@ -183,9 +200,18 @@ def draw_mix(kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams) ->
         User seed.
     vehicle : VehicleParams
         Sizes steer amplitudes and radii for a target lateral acceleration.
+    split : {"train", "validation", "test"}, optional
+        Evaluation split: mixed into the seed stream (:data:`SPLITS`), so the splits of one
+        mix never share a run.
     """
     spec = mix_spec(kind)
-    rng = np.random.default_rng(np.random.SeedSequence([int(spec["stream"]), seed, index]))
+    entropy = [int(spec["stream"]), seed, index]
+    if split is not None:
+        if split not in SPLITS:
+            raise ScenarioError(f"unknown split {split!r} (use one of {', '.join(SPLITS)})")
+        entropy = [int(spec["stream"]), SPLITS[split], seed, index]
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    blind = spec.get("excitation", "mu-scaled") == "mu-blind"
     mans = spec["manoeuvres"]
     roads = spec["roads"]
     road = roads[index % len(roads)]
@@ -200,7 +226,7 @@ def draw_mix(kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams) ->
     if rng.random() < spec["p_mu_change"]:
         change_to = str(rng.choice([r for r in roads if r != road]))
     used = [road] + [sg.get("right", road) for sg in segments] + ([change_to] if change_to else [])
-    mu = min(ROAD_TYPES[r] for r in used)
+    mu = DRIVER_MU if blind else min(ROAD_TYPES[r] for r in used)
     v_lo, v_hi = spec["speed_kmh"]
     if man in ("dlc",):
         v_hi = min(v_hi, 45.0 + 45.0 * mu / 0.85)
@@ -208,7 +234,11 @@ def draw_mix(kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams) ->
         v_hi = min(v_hi, 100.0)
     speed_kmh = float(rng.uniform(v_lo, v_hi))
     u = speed_kmh / 3.6
-    util = float(rng.uniform(*spec["utilisation"]))
+    if blind:
+        level = "limit" if rng.random() < spec["p_limit"] else "gentle"
+        util = float(rng.uniform(*spec[level]))
+    else:
+        util = float(rng.uniform(*spec["utilisation"]))
     ay = util * mu * GRAVITY
     sign = float(rng.choice([-1.0, 1.0]))
     steering: dict[str, Any]
@@ -315,4 +345,5 @@ def draw_mix(kind: str, index: int, *, seed: int = 0, vehicle: VehicleParams) ->
         speed=speed,
         road=segments,
         sensors=spec.get("sensors", "default"),
+        esc=bool(spec.get("esc", False)),
     )

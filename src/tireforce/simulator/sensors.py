@@ -164,6 +164,29 @@ PRESETS: dict[str, SensorSpec] = {
         drop_rate=0.005,
         drop_mode="nan",
     ),
+    # a production ESC sensor cluster on the chassis CAN: MEMS accelerometers and gyro with
+    # uncalibrated offsets (Bosch SMI-class: accel offset ~0.1 m/s^2, gyro ~0.3 deg/s), wheel
+    # speeds in 0.03 km/h steps (about 0.024 rad/s at a 0.35 m radius), the steering-angle
+    # sensor's 0.1 deg at the steering wheel (ratio 16), hub torque in 1 N m steps
+    "automotive": SensorSpec(
+        accel_noise=0.08,
+        accel_bias=0.10,
+        accel_drift=0.003,
+        gyro_noise=0.003,
+        gyro_bias=np.deg2rad(0.3),
+        gyro_drift=np.deg2rad(20.0 / 3600.0),
+        wheel_noise=0.05,
+        wheel_lsb=0.0236,
+        steer_noise=5e-4,
+        steer_lsb=np.deg2rad(0.1) / 16.0,
+        speed_noise=0.1,
+        torque_noise=5.0,
+        torque_lsb=1.0,
+        delay={"imu": 0.0, "wheels": 0.01, "steer": 0.01, "ins": 0.05, "motor": 0.01},
+        jitter=0.001,
+        drop_rate=0.002,
+        drop_mode="hold",
+    ),
 }
 
 

@@ -32,6 +32,7 @@ from numba import njit
 
 from tireforce.errors import TireforceError
 from tireforce.params.vehicle import GRAVITY, VehicleParams
+from tireforce.simulator.brush import brush_forces
 
 #: Order of the coefficients in the array the compiled kernel reads.
 TIRE_KEYS = (
@@ -56,7 +57,13 @@ TIRE_KEYS = (
     "r_by1",
     "r_by2",
     "r_cy1",
+    "model",
+    "mu_slide_ratio",
+    "slide_slip",
 )
+
+#: Structural tire models the compiled kernel dispatches on (the ``model`` key).
+TIRE_MODELS = {"mf52": 0, "brush": 1}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -71,6 +78,14 @@ class TireParams:
         MF coefficients [-] named as in Pacejka (2012); see the module docstring.
     sigma_kappa, sigma_alpha : float
         Longitudinal and lateral relaxation lengths [m].
+    model : {"mf52", "brush"}
+        Structural model: the Magic Formula of this module, or the brush (Fiala-type) model
+        of :mod:`tireforce.simulator.brush`, which reads the same stiffness (``p_kx1``,
+        ``p_kx3``, ``p_ky1``, ``p_ky2``) and peak-friction (``p_dx1``, ``p_dx2``) keys.
+    mu_slide_ratio : float
+        Brush model: sliding over static friction [-] (1: no fall-off after the peak).
+    slide_slip : float
+        Brush model: theoretical-slip scale of that fall-off [-].
     lambda_ky_front, lambda_ky_rear : float
         Cornering-stiffness scaling per axle [-]; 1 unless the vehicle's front/rear
         stiffness ratio cannot be met by the load dependence alone.
@@ -102,10 +117,26 @@ class TireParams:
     sigma_alpha: float
     lambda_ky_front: float = 1.0
     lambda_ky_rear: float = 1.0
+    model: str = "mf52"
+    mu_slide_ratio: float = 1.0
+    slide_slip: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.model not in TIRE_MODELS:
+            raise TireforceError(
+                f"tire {self.name!r}: model must be one of {sorted(TIRE_MODELS)}, got {self.model!r}"
+            )
+        if not (0.0 < self.mu_slide_ratio <= 1.0 and self.slide_slip > 0.0):
+            raise TireforceError(
+                f"tire {self.name!r}: need 0 < mu_slide_ratio <= 1 and slide_slip > 0"
+            )
 
     def to_array(self) -> np.ndarray:
         """Coefficients in :data:`TIRE_KEYS` order, for the compiled kernel."""
-        return np.array([getattr(self, k) for k in TIRE_KEYS], dtype=np.float64)
+        vals = [
+            float(TIRE_MODELS[self.model]) if k == "model" else getattr(self, k) for k in TIRE_KEYS
+        ]
+        return np.array(vals, dtype=np.float64)
 
     def to_dict(self) -> dict:
         """All fields as a plain dict (for the JSON sidecar)."""
@@ -243,8 +274,19 @@ def mf_forces(kappa, alpha, fz, mu, tp, lam_ky):
     return gxa * fx0, gyk * fy0
 
 
+@njit(cache=True, error_model="numpy")
+def tire_forces(kappa, alpha, fz, mu, tp, lam_ky):
+    """Forces of one tire by its structural model (``tp[21]``: 0 Magic Formula, 1 brush).
+
+    Same arguments and returns as :func:`mf_forces`.
+    """
+    if tp[21] > 0.5:
+        return brush_forces(kappa, alpha, fz, mu, tp, lam_ky)
+    return mf_forces(kappa, alpha, fz, mu, tp, lam_ky)
+
+
 def magic_formula(kappa, alpha, fz, mu, tire: TireParams, *, axle: str = "front"):
-    """Vectorised Magic Formula forces (for tests and plots).
+    """Vectorised tire forces of the tire's structural model (for tests and plots).
 
     Parameters
     ----------
@@ -277,7 +319,7 @@ def magic_formula(kappa, alpha, fz, mu, tire: TireParams, *, axle: str = "front"
     fx = np.empty(k.shape)
     fy = np.empty(k.shape)
     for i in np.ndindex(k.shape):
-        fx[i], fy[i] = mf_forces(float(k[i]), float(a[i]), float(z[i]), float(m[i]), tp, lam)
+        fx[i], fy[i] = tire_forces(float(k[i]), float(a[i]), float(z[i]), float(m[i]), tp, lam)
     return fx, fy
 
 

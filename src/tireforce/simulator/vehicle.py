@@ -52,7 +52,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.params.vehicle import GRAVITY, VehicleParams
-from tireforce.simulator.tire import TireParams, mf_forces
+from tireforce.simulator.tire import TireParams, tire_forces
 
 # --- state indices ---------------------------------------------------------------------
 X, Y, PSI, U, V, R, PHI, PHI_D, THETA, THETA_D, Z, Z_D = range(12)
@@ -310,7 +310,7 @@ def derivatives(x, ctrl, p, tp, road_s, road_mu_l, road_mu_r, dx, aux, work):
         kap = x[KAPPA + i]
         ta = x[TAN_ALPHA + i]
         lam = p[P_LKYF] if i < 2 else p[P_LKYR]
-        fx, fy = mf_forces(kap, math.atan(ta), fzi, mu_i, tp, lam)
+        fx, fy = tire_forces(kap, math.atan(ta), fzi, mu_i, tp, lam)
         fxb = fx * c - fy * s
         fyb = fx * s + fy * c
         sum_fx += fxb
