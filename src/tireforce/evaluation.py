@@ -239,6 +239,7 @@ def _score(truth: pd.DataFrame, est: pd.DataFrame, road_types) -> tuple[dict, di
         s["mu_mae"] = metrics.mu_mae(truth, est)
         if "road_type" in est.columns:
             s["road_type_accuracy"] = metrics.road_type_accuracy(truth, est, road_types)
+        s["friction"] = metrics.friction_scores(truth, est, road_types)
     if all(c in truth.columns for c in FORCE_COLUMNS["fz"]):
         s["ltr"] = metrics.ltr_error(truth, est)
     return tables, s
@@ -413,6 +414,7 @@ BASELINE_LABELS: dict[str, str] = {
     "kmeans-rbf": "the paper's K-means-RBF: same features, modules and splits (Tables 8-10)",
     "physobs": "stand-in for [25]: load transfer + wheel-torque KF + planar axle forces",
     "dugoff": "stand-in for [25]: Dugoff tire model on estimated slips, nominal mu 0.85",
+    "dugoff-mu": "stand-in for [25]: Dugoff tire model on estimated slips and tireforce's mu",
     "pure-physics": "pure physics: Eq. 16 load transfer + planar equations, split by load",
 }
 
@@ -458,6 +460,7 @@ def build_baselines(
     train_datasets: Sequence[pd.DataFrame] | None = None,
     kmeans_params: Mapping[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    estimator=None,
 ) -> dict[str, Any]:
     """Build (and, for K-means-RBF, train) the named baselines.
 
@@ -477,6 +480,8 @@ def build_baselines(
         K-means-RBF parameters (default :data:`KMEANS_RBF_PARAMS`).
     progress : callable, optional
         Passed to the K-means-RBF ``fit``.
+    estimator : OnlineEstimator, optional
+        The model under test: the friction source of ``dugoff-mu`` (required when named).
 
     Returns
     -------
@@ -491,6 +496,12 @@ def build_baselines(
             from tireforce.baselines.floor import PhysicsFloor
 
             out[name] = PhysicsFloor(vehicle)
+        elif name == "dugoff-mu":
+            from tireforce.baselines.dugoff_mu import DugoffOnEstimatedMu
+
+            if estimator is None:
+                raise ValueError("the dugoff-mu baseline needs the estimator's mu (estimator=)")
+            out[name] = DugoffOnEstimatedMu(estimator, vehicle, conditioning=conditioning)
         elif name in PHYSICS_BASELINES:
             out[name] = PHYSICS_BASELINES[name](vehicle, conditioning=conditioning)
         elif name == "kmeans-rbf":

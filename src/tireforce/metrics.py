@@ -241,6 +241,59 @@ def road_type_accuracy(
     return float(np.mean(true_type == est_type))
 
 
+def friction_scores(
+    truth_df: pd.DataFrame,
+    est_df: pd.DataFrame,
+    road_types: Sequence[tuple[str, float]] = DEFAULT_ROAD_TYPES,
+) -> dict[str, float | None]:
+    """mu and road-type scores overall and over the samples the estimate flags observable.
+
+    Parameters
+    ----------
+    truth_df : DataFrame
+        Truth with ``mu`` [-]; rows with NaN mu are skipped.
+    est_df : DataFrame
+        Estimate with ``mu`` [-], ``road_type`` and ``mu_observable`` (bool; a missing column
+        counts as never observable).
+    road_types : sequence of (str, float)
+        Road types the estimator knows.
+
+    Returns
+    -------
+    dict
+        ``mu_mae``, ``mu_mae_observable`` [-] (None without observable samples),
+        ``observable_share`` [-] (share of scored samples flagged observable),
+        ``road_type_accuracy`` and ``road_type_accuracy_observable`` [-].
+    """
+    _check_aligned(truth_df, est_df)
+    mu = truth_df["mu"].to_numpy(dtype=float)
+    keep = np.isfinite(mu)
+    if not keep.any():
+        raise ValueError("no finite truth mu to score against")
+    est_mu = est_df["mu"].to_numpy(dtype=float)
+    if "mu_observable" in est_df.columns:
+        obs = est_df["mu_observable"].to_numpy(dtype=bool) & keep
+    else:
+        obs = np.zeros(len(mu), dtype=bool)
+    right = np.zeros(len(mu), dtype=bool)
+    if "road_type" in est_df.columns:
+        right[keep] = (
+            snap_road_type(mu[keep], road_types) == est_df["road_type"].astype(str).to_numpy()[keep]
+        )
+    err = np.abs(mu - est_mu)
+    if not np.all(np.isfinite(err[keep])):
+        raise ValueError("non-finite mu estimate where the truth is defined")
+    return {
+        "mu_mae": float(err[keep].mean()),
+        "mu_mae_observable": float(err[obs].mean()) if obs.any() else None,
+        "observable_share": float(obs.sum() / keep.sum()),
+        "road_type_accuracy": float(right[keep].mean()) if "road_type" in est_df else None,
+        "road_type_accuracy_observable": (
+            float(right[obs].mean()) if obs.any() and "road_type" in est_df else None
+        ),
+    }
+
+
 def mu_jump_response(
     t,
     mu_true,
@@ -520,6 +573,7 @@ __all__ = [
     "ltr_error",
     "mae",
     "mu_jump_response",
+    "friction_scores",
     "mu_mae",
     "nrms",
     "paper_column",

@@ -32,7 +32,14 @@ def test_expand_data_paths(tmp_path):
 
 
 def test_parse_baselines():
-    assert parse_baselines("all") == ["floor", "kmeans-rbf", "physobs", "dugoff", "pure-physics"]
+    assert parse_baselines("all") == [
+        "floor",
+        "kmeans-rbf",
+        "physobs",
+        "dugoff",
+        "dugoff-mu",
+        "pure-physics",
+    ]
     assert parse_baselines("none") == []
     assert parse_baselines(["dugoff,physobs", "dugoff"]) == ["dugoff", "physobs"]
     with pytest.raises(ValueError, match="unknown baseline"):

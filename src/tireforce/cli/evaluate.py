@@ -109,6 +109,7 @@ def register(app: typer.Typer) -> None:
                 config=config,
                 train_datasets=train,
                 progress=bar if train else None,
+                estimator=est,
             )
         finally:
             bar.close()

@@ -143,7 +143,7 @@ def run_reproduction(
     seeds: Sequence[int] = (0,),
     train_runs: int = 16,
     test_runs: int = 4,
-    baselines: Sequence[str] = ("kmeans-rbf", "physobs", "dugoff", "pure-physics"),
+    baselines: Sequence[str] = ("floor", "kmeans-rbf", "physobs", "dugoff-mu", "pure-physics"),
     ablations: Sequence[str] = (),
     ablation_seeds: Sequence[int] | None = None,
     config_changes: dict[str, Any] | None = None,
@@ -226,7 +226,7 @@ def run_reproduction(
     base_cfg = EstimatorConfig()
     if config_changes:
         base_cfg = dataclasses.replace(base_cfg, **config_changes)
-    physics_names = [b for b in baselines if b != "kmeans-rbf"]
+    physics_names = [b for b in baselines if b not in ("kmeans-rbf", "dugoff-mu")]
     physics = build_baselines(physics_names, config=base_cfg) if physics_names else {}
     labels = dict(BASELINE_LABELS)
     labels["tireforce"] = "LM-MMSOFNN as built here (default configuration)"
@@ -244,6 +244,8 @@ def run_reproduction(
         if i == 0:
             history = dict(getattr(model, "training_history_", {}) or {})
         estimators: dict[str, Any] = {"tireforce": model}
+        if "dugoff-mu" in baselines:  # Dugoff on this model's mu: depends on the seed
+            estimators.update(build_baselines(["dugoff-mu"], config=cfg, estimator=model))
         if "kmeans-rbf" in baselines:
             note(f"seed {seed}: training K-means-RBF (same features and modules)")
             t0 = time.perf_counter()
