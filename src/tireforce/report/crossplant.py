@@ -1,0 +1,335 @@
+"""The cross-plant evaluation behind every published number (``make reproduce``).
+
+Protocol (issue 11):
+
+1. **Split.** Training and validation runs come from the plant family :data:`TRAIN_FAMILY`,
+   test runs from families outside it (:data:`TEST_FAMILIES`: other tires, a brush tire model,
+   other loading, production sensors, an IMU off the CG), all from the mu-blind scenario mix
+   and split by run and seed (:func:`tireforce.simulator.plants.plant_mix`).
+2. **Decide on validation.** Each design choice of :data:`DECISIONS` is re-decided one at a
+   time against the default configuration, on seed 0's validation runs only, by its criterion.
+3. **Score test once.** With the chosen configuration every seed trains a model on its
+   training runs and scores validation and test runs once; the physics floor and the Dugoff
+   baseline on the estimated mu run beside it.
+
+Everything goes to ``results/cross-plant.json`` (git hash, configuration, seeds, runs, the
+decisions with their validation scores, the tables); :mod:`tireforce.report.results_tables`
+renders the tables of README.md and docs/evaluation.md from it.
+
+Run: ``python -m tireforce.report.crossplant [--out results/cross-plant.json] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tireforce import metrics
+from tireforce.evaluation import _json_safe
+
+TRAIN_FAMILY = "sedan-mf"
+TEST_FAMILIES = ("sedan-foreign-mf", "sedan-brush")
+SEEDS = (0, 1, 2)
+RUNS = {"train": 12, "validation": 6, "test": 6}
+QUICK_RUNS = {"train": 4, "validation": 2, "test": 2}
+METHODS = ("tireforce", "floor", "dugoff-mu")
+CHANNELS = tuple(metrics.paper_column(d, w) for d in metrics.DIRECTIONS for w in metrics.WHEELS)
+
+#: The design choices re-decided on validation: config changes per candidate, the criterion
+#: (a key of :func:`summarise`'s scalars or ``nrms:<direction>``) and whether lower is better.
+DECISIONS: dict[str, dict[str, Any]] = {
+    "road_decision": {
+        "what": "what the road classifier decides on (planar-equation check or the mu estimate)",
+        "candidates": {
+            "physics": {"road_decision": "physics"},
+            "mu": {"road_decision": "mu"},
+        },
+        "criterion": "road_type_accuracy",
+        "lower_is_better": False,
+    },
+    "mu_bound_margin": {
+        "what": "margin of the friction-circle bound mu >= |a|/g - margin (gate and saturation)",
+        "candidates": {
+            "0.0": {"friction": {"bound_margin": 0.0}, "saturation": {"bound_margin": 0.0}},
+            "0.05": {"friction": {"bound_margin": 0.05}, "saturation": {"bound_margin": 0.05}},
+            "0.1": {"friction": {"bound_margin": 0.1}, "saturation": {"bound_margin": 0.1}},
+        },
+        "criterion": "mu_mae",
+        "lower_is_better": True,
+    },
+    "fz_prior": {
+        "what": "physics prior of the Fz modules (residual over Eq. 16) or none",
+        "candidates": {"physics": {"force_prior": "physics"}, "none": {"force_prior": "none"}},
+        "criterion": "nrms:fz",
+        "lower_is_better": True,
+    },
+}
+
+
+# -- one job: simulate, train, score (runs in a worker process) ---------------------------------
+def _config(changes: dict[str, Any], seed: int):
+    from tireforce.pipeline import EstimatorConfig
+
+    default = EstimatorConfig(seed=seed)
+    base = dataclasses.replace(default, force_prior=default.force_prior_kind).to_dict()
+    for key, value in changes.items():
+        if isinstance(value, dict):
+            base[key] = {**base[key], **value}
+        else:
+            base[key] = value
+    return EstimatorConfig.from_dict(base)
+
+
+def _datasets(family: str, split: str, runs: int, seed: int) -> list[tuple[str, Any]]:
+    from tireforce.simulator.plants import plant_mix
+
+    return [(r.name, r.simulate().data) for r in plant_mix(family, split, runs, seed=seed)]
+
+
+def _run_record(res, method: str, name: str) -> dict[str, Any]:
+    tabs = res.tables[method][name]
+    s = res.scalars[method][name]
+    rec: dict[str, Any] = {
+        "run": name,
+        "nrms": {c: float(tabs[d].loc["NRMS (%)", c]) for d in tabs for c in tabs[d].columns},
+        "rmse": {c: float(tabs[d].loc["RMSE (N)", c]) for d in tabs for c in tabs[d].columns},
+        "ltr_mae": (s.get("ltr") or {}).get("mae"),
+        "friction": s.get("friction"),
+    }
+    jump = s.get("mu_jump") or {}
+    if jump.get("has_jump"):
+        rec["mu_step"] = {
+            "detection_s": jump.get("detection_time"),
+            "settling_s": jump.get("settling_time"),
+        }
+    return rec
+
+
+def job(seed: int, changes: dict[str, Any], splits: tuple[str, ...], runs: dict[str, int]):
+    """Simulate seed ``seed``'s runs, train with ``changes``, score the named splits.
+
+    Returns
+    -------
+    dict
+        ``{"fit_s", "records": {split: {method: [per-run record]}}, "pooled": {split: {method:
+        {channel: NRMS}}}}``; splits are ``"validation"`` and ``"test:<family>"``.
+    """
+    from tireforce.evaluation import build_baselines, evaluate
+    from tireforce.params import load_vehicle
+    from tireforce.pipeline import OnlineEstimator
+
+    veh = load_vehicle()
+    cfg = _config(changes, seed)
+    train = [df for _, df in _datasets(TRAIN_FAMILY, "train", runs["train"], seed)]
+    t0 = time.perf_counter()
+    model = OnlineEstimator(veh, cfg).fit(train)
+    fit_s = time.perf_counter() - t0
+    estimators = {"tireforce": model}
+    estimators.update(
+        build_baselines(["floor", "dugoff-mu"], vehicle=veh, config=cfg, estimator=model)
+    )
+    out: dict[str, Any] = {"fit_s": fit_s, "records": {}, "pooled": {}}
+    for split in splits:
+        if split == "validation":
+            data = _datasets(TRAIN_FAMILY, "validation", runs["validation"], seed)
+        else:
+            data = _datasets(split.split(":", 1)[1], "test", runs["test"], seed)
+        res = evaluate(estimators, data)
+        out["records"][split] = {m: [_run_record(res, m, n) for n, _ in data] for m in estimators}
+        out["pooled"][split] = {
+            m: {
+                c: float(res.tables[m]["pooled"][d].loc["NRMS (%)", c])
+                for d in metrics.DIRECTIONS
+                for c in res.tables[m]["pooled"][d].columns
+            }
+            for m in estimators
+        }
+    return out
+
+
+# -- aggregation -------------------------------------------------------------------------------
+def _mean_sd(values) -> dict[str, float | int | None]:
+    v = np.array([x for x in values if x is not None], dtype=float)
+    if v.size == 0:
+        return {"mean": None, "sd": None, "n": 0}
+    return {
+        "mean": float(v.mean()),
+        "sd": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+        "n": int(v.size),
+    }
+
+
+def summarise(records: list[dict[str, Any]], pooled: list[dict[str, float]]) -> dict[str, Any]:
+    """Per-run NRMS mean +- sd per channel, pooled NRMS (mean over seeds), RMSE, mu scores."""
+    fr = [r["friction"] or {} for r in records]
+    steps = [r["mu_step"] for r in records if r.get("mu_step")]
+    nrms = {c: _mean_sd(r["nrms"][c] for r in records) for c in CHANNELS}
+    return {
+        "runs": len(records),
+        "nrms": nrms,
+        "pooled_nrms": {c: float(np.mean([p[c] for p in pooled])) for c in CHANNELS},
+        "rmse": {c: _mean_sd(r["rmse"][c] for r in records) for c in CHANNELS},
+        "mean_nrms": float(np.mean([nrms[c]["mean"] for c in CHANNELS])),
+        "scalars": {
+            "mu_mae": _mean_sd(f.get("mu_mae") for f in fr),
+            "mu_mae_observable": _mean_sd(f.get("mu_mae_observable") for f in fr),
+            "observable_share": _mean_sd(f.get("observable_share") for f in fr),
+            "road_type_accuracy": _mean_sd(f.get("road_type_accuracy") for f in fr),
+            "road_type_accuracy_observable": _mean_sd(
+                f.get("road_type_accuracy_observable") for f in fr
+            ),
+            "ltr_mae": _mean_sd(r.get("ltr_mae") for r in records),
+            "mu_step_runs": len(steps),
+            "mu_step_detection_s": _mean_sd(s["detection_s"] for s in steps),
+            "mu_step_settling_s": _mean_sd(s["settling_s"] for s in steps),
+        },
+    }
+
+
+def criterion_value(summary: dict[str, Any], criterion: str) -> float:
+    """The decision criterion of a method's validation summary."""
+    if criterion.startswith("nrms:"):
+        d = criterion.split(":", 1)[1]
+        return float(np.mean([summary["nrms"][c]["mean"] for c in CHANNELS if c[:2].lower() == d]))
+    value = summary["scalars"][criterion]["mean"]
+    return float("nan") if value is None else float(value)
+
+
+def beats_floor(tables: dict[str, Any]) -> dict[str, dict[str, bool]]:
+    """Per method and channel: does its mean per-run NRMS lie below the floor's?"""
+    floor = tables["floor"]["nrms"]
+    return {
+        m: {c: bool(t["nrms"][c]["mean"] < floor[c]["mean"]) for c in CHANNELS}
+        for m, t in tables.items()
+        if m != "floor"
+    }
+
+
+def _git() -> dict[str, Any]:
+    def run(*args):
+        try:
+            return subprocess.run(
+                ["git", *args], capture_output=True, text=True, check=True, timeout=10
+            ).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return None
+
+    return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "src"))}
+
+
+def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any]:
+    """Run the whole protocol; return the results document."""
+    from tireforce.simulator.plants import FAMILIES
+
+    t_start = time.perf_counter()
+    runs = QUICK_RUNS if quick else RUNS
+    seeds = SEEDS[:1] if quick else SEEDS
+    ctx = get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+        # 1. decisions on seed 0's validation runs, one choice at a time against the default
+        log("deciding on validation runs (seed 0)")
+        base_f = ex.submit(job, seeds[0], {}, ("validation",), runs)
+        variants = {}
+        for name, spec in DECISIONS.items():
+            for cand, changes in spec["candidates"].items():
+                if _config(changes, seeds[0]) == _config({}, seeds[0]):
+                    continue  # the default itself: the base job scores it
+                variants[(name, cand)] = ex.submit(job, seeds[0], changes, ("validation",), runs)
+        base = base_f.result()
+        decisions: dict[str, Any] = {}
+        chosen: dict[str, Any] = {}
+        for name, spec in DECISIONS.items():
+            scores = {}
+            for cand in spec["candidates"]:
+                out = variants[(name, cand)].result() if (name, cand) in variants else base
+                summ = summarise(
+                    out["records"]["validation"]["tireforce"],
+                    [out["pooled"]["validation"]["tireforce"]],
+                )
+                scores[cand] = criterion_value(summ, spec["criterion"])
+            sign = 1.0 if spec["lower_is_better"] else -1.0
+            best = min(scores, key=lambda k: sign * (scores[k] if np.isfinite(scores[k]) else 1e9))
+            default = next(
+                c for c, ch in spec["candidates"].items() if _config(ch, 0) == _config({}, 0)
+            )
+            decisions[name] = {
+                "what": spec["what"],
+                "criterion": spec["criterion"],
+                "lower_is_better": spec["lower_is_better"],
+                "validation_scores": scores,
+                "default": default,
+                "chosen": best,
+            }
+            for key, value in spec["candidates"][best].items():
+                if isinstance(value, dict):
+                    chosen[key] = {**chosen.get(key, {}), **value}
+                else:
+                    chosen[key] = value
+            log(f"  {name}: {scores} -> {best} (default {default})")
+        # 2. every seed with the chosen configuration: validation and test scored once
+        splits = ("validation", *(f"test:{f}" for f in TEST_FAMILIES))
+        log(f"training and scoring seeds {list(seeds)} with {chosen}")
+        outs = [ex.submit(job, s, chosen, splits, runs) for s in seeds]
+        outs = [f.result() for f in outs]
+    tables: dict[str, Any] = {}
+    for split in splits:
+        tables[split] = {
+            m: summarise(
+                [r for o in outs for r in o["records"][split][m]],
+                [o["pooled"][split][m] for o in outs],
+            )
+            for m in METHODS
+        }
+        tables[split]["beats_floor"] = beats_floor({m: tables[split][m] for m in METHODS})
+    return {
+        "schema": 1,
+        "what": "cross-plant evaluation (issue 11): train and validate on one plant family, "
+        "test on families outside it; per-run NRMS headline, physics floor beside",
+        "git": _git(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+        "quick": quick,
+        "seeds": list(seeds),
+        "runs_per_seed": runs,
+        "train_family": FAMILIES[TRAIN_FAMILY].to_dict(),
+        "test_families": {f: FAMILIES[f].to_dict() for f in TEST_FAMILIES},
+        "scenario_mix": "mu-blind",
+        "methods": list(METHODS),
+        "decisions": decisions,
+        "config": _config(chosen, 0).to_dict() | {"seed": "per seed"},
+        "config_changes": chosen,
+        "fit_seconds": [o["fit_s"] for o in outs],
+        "wall_seconds": time.perf_counter() - t_start,
+        "tables": tables,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry: write the results file."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results/cross-plant.json")
+    ap.add_argument("--quick", action="store_true", help="one seed, few runs (a smoke test)")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    doc = reproduce(quick=args.quick, workers=args.workers)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    print(f"wrote {out} in {doc['wall_seconds']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
