@@ -8,7 +8,7 @@ export MKL_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint format bench coverage clean
+.PHONY: demo test lint format bench coverage clean reproduce docs-tables
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (Python >= 3.11) on PATH"; exit 1; }
@@ -33,6 +33,15 @@ lint: $(STAMP)
 format: $(STAMP)
 	$(VENV)/bin/ruff format src tests benchmarks
 	$(VENV)/bin/ruff check --fix src tests benchmarks
+
+# the cross-plant evaluation behind every published number: results/*.json, then the tables
+# of README.md and docs/ regenerated from it (about 5 min on a 2-core machine)
+reproduce: $(STAMP)
+	$(PY) -m tireforce.report.crossplant --out results/cross-plant.json
+	$(PY) -m tireforce.report.results_tables
+
+docs-tables: $(STAMP)
+	$(PY) -m tireforce.report.results_tables
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run

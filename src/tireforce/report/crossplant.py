@@ -45,6 +45,10 @@ SEEDS = (0, 1, 2)
 RUNS = {"train": 12, "validation": 6, "test": 6}
 QUICK_RUNS = {"train": 4, "validation": 2, "test": 2}
 METHODS = ("tireforce", "floor", "dugoff-mu")
+#: A run enters a channel's per-run NRMS only when its peak |truth| reaches this [N] (about 6 %
+#: of the static wheel load): a gentle run's Fx may peak at 10 N, and its NRMS is then noise over
+#: noise. RMSE [N] and the pooled NRMS keep every run.
+NRMS_MIN_PEAK = 200.0
 CHANNELS = tuple(metrics.paper_column(d, w) for d in metrics.DIRECTIONS for w in metrics.WHEELS)
 
 #: The design choices re-decided on validation: config changes per candidate, the criterion
@@ -98,12 +102,24 @@ def _datasets(family: str, split: str, runs: int, seed: int) -> list[tuple[str, 
     return [(r.name, r.simulate().data) for r in plant_mix(family, split, runs, seed=seed)]
 
 
+def _per_run_nrms(nrms: float, rmse: float) -> float | None:
+    """The run's NRMS, or None when the run's peak |truth| = 100 RMSE / NRMS is below
+    :data:`NRMS_MIN_PEAK` (the channel was not excited: its NRMS would divide by noise)."""
+    if not np.isfinite(nrms) or nrms <= 0:
+        return None
+    return float(nrms) if 100.0 * rmse / nrms >= NRMS_MIN_PEAK else None
+
+
 def _run_record(res, method: str, name: str) -> dict[str, Any]:
     tabs = res.tables[method][name]
     s = res.scalars[method][name]
     rec: dict[str, Any] = {
         "run": name,
-        "nrms": {c: float(tabs[d].loc["NRMS (%)", c]) for d in tabs for c in tabs[d].columns},
+        "nrms": {
+            c: _per_run_nrms(tabs[d].loc["NRMS (%)", c], tabs[d].loc["RMSE (N)", c])
+            for d in tabs
+            for c in tabs[d].columns
+        },
         "rmse": {c: float(tabs[d].loc["RMSE (N)", c]) for d in tabs for c in tabs[d].columns},
         "ltr_mae": (s.get("ltr") or {}).get("mae"),
         "friction": s.get("friction"),

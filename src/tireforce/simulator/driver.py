@@ -19,7 +19,9 @@
   and by what the road gives now, ``(|a_y| + 1 m/s^2) / u`` (the controller does not know
   mu either); when the yaw rate exceeds the reference by more
   than a dead band (oversteer) the outer front wheel is braked, when it falls short
-  (understeer) the inner rear wheel, with a torque proportional to the excess. The slip
+  (understeer) the inner rear wheel, with a torque proportional to the excess; beyond a body
+  sideslip of 0.06 rad (the car sliding sideways) the front wheel outside the yaw is braked in
+  proportion to the excess sideslip. The slip
   controller then limits that brake torque like any other.
 """
 
@@ -47,6 +49,7 @@ from tireforce.simulator.vehicle import (
     PSI,
     R,
     U,
+    V,
     X,
     Y,
 )
@@ -87,6 +90,10 @@ ESC_MAX = 1500.0
 """Largest stability-control brake torque on one wheel [N m]."""
 DRY_MU = 0.85
 """Friction the stability control bounds its yaw-rate reference with [-] (dry asphalt)."""
+ESC_BETA_LIMIT = 0.06
+"""Body sideslip beyond which the stability control brakes against the yaw [rad]."""
+ESC_BETA_GAIN = 20000.0
+"""Stability-control brake torque per sideslip beyond the limit [N m per rad]."""
 ESC_AY_MARGIN = 1.0
 """The yaw-rate reference is also bounded by (|a_y| + this) / u [m/s^2]: what the road gives."""
 
@@ -236,6 +243,11 @@ def stability_control(x, p, drv, ctrl):
     elif r_ref < -r_lim:
         r_ref = -r_lim
     r = x[R]
+    beta = math.atan2(x[V], u)
+    if abs(beta) > ESC_BETA_LIMIT:  # sliding sideways: brake the front wheel outside the yaw
+        wheel = 1 if r >= 0.0 else 0
+        ctrl[C_TB + wheel] += min(ESC_BETA_GAIN * (abs(beta) - ESC_BETA_LIMIT), drv[D_ESC_MAX])
+        return
     band = drv[D_ESC_DEADBAND] + 0.15 * abs(r_ref)
     left = r_ref >= 0.0 if abs(r_ref) > 1e-3 else r >= 0.0
     excess = abs(r) - abs(r_ref)

@@ -1,0 +1,201 @@
+"""Tables of README.md and docs/ generated from the results files, never typed by hand.
+
+A generated block in a Markdown file is delimited by::
+
+    <!-- results: cross-plant.json nrms:validation -->
+    ...generated table...
+    <!-- /results -->
+
+where ``cross-plant.json`` names a file in ``results/`` and ``nrms:validation`` a view of it
+(:data:`VIEWS`). ``python -m tireforce.report.results_tables`` rewrites every block of
+README.md and docs/*.md from the results files; ``--check`` only reports the blocks that
+differ (the test suite runs the check, so a number that differs from its results file fails).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[3]
+RESULTS = ROOT / "results"
+DOCUMENTS = ("README.md", "docs/evaluation.md")
+BLOCK = re.compile(r"<!-- results: (\S+) (\S+) -->\n(.*?)<!-- /results -->", re.DOTALL)
+WHEELS = ("fl", "fr", "rl", "rr")
+DIRS = (("fx", "Fx"), ("fy", "Fy"), ("fz", "Fz"))
+METHOD_NAMES = {
+    "tireforce": "tireforce",
+    "floor": "physics floor",
+    "dugoff-mu": "Dugoff on tireforce's μ",
+}
+
+
+def _f(v, digits: int = 2) -> str:
+    return "n/a" if v is None else f"{v:.{digits}f}"
+
+
+def _ms(cell: dict[str, Any], digits: int = 2) -> str:
+    if cell.get("mean") is None:
+        return "n/a"
+    return f"{cell['mean']:.{digits}f} ± {cell['sd']:.{digits}f}"
+
+
+def _split_label(split: str) -> str:
+    return "validation" if split == "validation" else split.split(":", 1)[1] + " (test)"
+
+
+def view_nrms(doc: dict[str, Any], split: str) -> str:
+    """Per-run NRMS [%], mean ± sd over runs and seeds; ✓/✗: below/above the floor's mean."""
+    tab = doc["tables"][split]
+    beats = tab["beats_floor"]
+    lines = [
+        f"Per-run NRMS (%) on {_split_label(split)}: mean ± sd over {tab['floor']['runs']} runs "
+        f"({len(doc['seeds'])} seeds); ✓ = mean below the physics floor's, ✗ = not.",
+        "",
+        "| method | force | fl | fr | rl | rr |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in doc["methods"]:
+        for _d, label in DIRS:
+            cells = []
+            for w in WHEELS:
+                c = f"{label}{w}"
+                mark = "" if m == "floor" else (" ✓" if beats[m][c] else " ✗")
+                cells.append(_ms(tab[m]["nrms"][c]) + mark)
+            lines.append(f"| {METHOD_NAMES.get(m, m)} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def view_pooled(doc: dict[str, Any], split: str) -> str:
+    """Pooled NRMS [%] (mean over seeds) and per-run RMSE [N] (mean over runs)."""
+    tab = doc["tables"][split]
+    lines = [
+        f"Pooled NRMS (%) and RMSE (N, mean over runs) on {_split_label(split)}.",
+        "",
+        "| method | force | pooled NRMS fl / fr / rl / rr | RMSE (N) fl / fr / rl / rr |",
+        "|---|---|---|---|",
+    ]
+    for m in doc["methods"]:
+        for _d, label in DIRS:
+            pooled = " / ".join(_f(tab[m]["pooled_nrms"][f"{label}{w}"]) for w in WHEELS)
+            rmse = " / ".join(_f(tab[m]["rmse"][f"{label}{w}"]["mean"], 0) for w in WHEELS)
+            lines.append(f"| {METHOD_NAMES.get(m, m)} | {label} | {pooled} | {rmse} |")
+    return "\n".join(lines) + "\n"
+
+
+def view_scalars(doc: dict[str, Any], split: str) -> str:
+    """mu, road type, LTR and the mu step, mean ± sd over runs."""
+    tab = doc["tables"][split]
+    lines = [
+        f"Friction, road type and load transfer on {_split_label(split)} (mean ± sd over runs).",
+        "",
+        "| method | mean NRMS (%) | μ MAE | μ MAE observable | observable share | road type "
+        "right | right when observable | abs LTR MAE | μ steps: runs, detection (s), "
+        "settling (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in doc["methods"]:
+        s = tab[m]["scalars"]
+        step = (
+            f"{s['mu_step_runs']}, {_ms(s['mu_step_detection_s'])}, {_ms(s['mu_step_settling_s'])}"
+        )
+        lines.append(
+            f"| {METHOD_NAMES.get(m, m)} | {tab[m]['mean_nrms']:.2f} | {_ms(s['mu_mae'], 3)} | "
+            f"{_ms(s['mu_mae_observable'], 3)} | {_ms(s['observable_share'])} | "
+            f"{_ms(s['road_type_accuracy'])} | {_ms(s['road_type_accuracy_observable'])} | "
+            f"{_ms(s['ltr_mae'], 4)} | {step} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def view_decisions(doc: dict[str, Any], _arg: str = "") -> str:
+    """The design choices decided on validation, with their scores."""
+    lines = [
+        "| choice | what | criterion (validation, seed 0) | scores | default | chosen |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, d in doc["decisions"].items():
+        direction = "lower is better" if d["lower_is_better"] else "higher is better"
+        scores = ", ".join(f"{k}: {_f(v, 4)}" for k, v in d["validation_scores"].items())
+        lines.append(
+            f"| `{name}` | {d['what']} | {d['criterion']} ({direction}) | {scores} | "
+            f"{d['default']} | **{d['chosen']}** |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def view_meta(doc: dict[str, Any], _arg: str = "") -> str:
+    """Provenance of the results file."""
+    git = doc.get("git") or {}
+    runs = doc["runs_per_seed"]
+    return (
+        f"Results file: commit `{(git.get('commit') or 'unknown')[:10]}`"
+        f"{' (uncommitted changes in src/)' if git.get('dirty') else ''}, created "
+        f"{doc['created_utc']}, seeds {doc['seeds']}, per seed {runs['train']} training, "
+        f"{runs['validation']} validation and {runs['test']} test runs per test family, "
+        f"{doc['wall_seconds']:.0f} s wall on a {doc['machine']['cpus']}-CPU machine.\n"
+    )
+
+
+VIEWS: dict[str, Callable[[dict[str, Any], str], str]] = {
+    "nrms": view_nrms,
+    "pooled": view_pooled,
+    "scalars": view_scalars,
+    "decisions": view_decisions,
+    "meta": view_meta,
+}
+
+
+def render(results_file: str, view: str, results_dir: Path = RESULTS) -> str:
+    """The text of one block."""
+    doc = json.loads((results_dir / results_file).read_text())
+    name, _, arg = view.partition(":")
+    if name not in VIEWS:
+        raise KeyError(f"unknown results view {view!r} (known: {', '.join(VIEWS)})")
+    return VIEWS[name](doc, arg)
+
+
+def rewrite(text: str, results_dir: Path = RESULTS) -> str:
+    """``text`` with every generated block rendered anew."""
+
+    def sub(m: re.Match) -> str:
+        body = render(m.group(1), m.group(2), results_dir)
+        return f"<!-- results: {m.group(1)} {m.group(2)} -->\n{body}<!-- /results -->"
+
+    return BLOCK.sub(sub, text)
+
+
+def stale_blocks(path: Path, results_dir: Path = RESULTS) -> list[str]:
+    """The blocks of ``path`` whose text differs from their results file."""
+    text = path.read_text()
+    out = []
+    for m in BLOCK.finditer(text):
+        if render(m.group(1), m.group(2), results_dir) != m.group(3):
+            out.append(f"{path.name}: {m.group(1)} {m.group(2)}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Rewrite (or ``--check``) the generated blocks of the documents."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true")
+    args = ap.parse_args(argv)
+    bad = []
+    for rel in DOCUMENTS:
+        path = ROOT / rel
+        if args.check:
+            bad += stale_blocks(path)
+        else:
+            path.write_text(rewrite(path.read_text()))
+    for b in bad:
+        print(f"stale: {b}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
