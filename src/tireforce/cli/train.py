@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from tireforce.cli._common import Progress, guarded
+from tireforce.errors import TireforceError
 
 
 def _expand(paths: list[str]) -> list[Path]:
@@ -25,6 +26,67 @@ def _expand(paths: list[str]) -> list[Path]:
     return out
 
 
+def simulate_training_mix(vehicle, *, family: str = "randomised", runs: int = 16, seed: int = 0):
+    """A domain-randomised training mix around a data sheet, and what it was made of.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        The user's car (the centre of the vehicle spread).
+    family : str
+        Plant family (:data:`tireforce.simulator.plants.FAMILIES`) giving the vehicle, tire,
+        sensor-grade and IMU-mounting spread.
+    runs : int
+        Simulated runs (mu-blind scenarios on every road type).
+    seed : int
+        Seed of every draw.
+
+    Returns
+    -------
+    datasets : list of DataFrame
+    origin : dict
+        JSON-safe record for the model metadata: family and spread, seed, scenarios and plants.
+    """
+    from tireforce import __version__
+    from tireforce.simulator.plants import get_family, plant_mix
+
+    if runs < 1:
+        raise TireforceError("--runs must be at least 1")
+    mix = plant_mix(family, "train", runs, seed=seed, vehicle_file=vehicle)
+    bar = Progress("simulating", unit="run")
+    datasets = []
+    try:
+        for i, r in enumerate(mix):
+            datasets.append(r.simulate().data)
+            bar(i + 1, runs)
+    finally:
+        bar.close()
+    origin = {
+        "generator": "tireforce.simulator",
+        "tireforce_version": __version__,
+        "vehicle_file": vehicle.to_dict(),
+        "family": get_family(family).to_dict(),
+        "split": "train",
+        "seed": int(seed),
+        "scenario_mix": "mu-blind",
+        "runs": [
+            {
+                "name": r.name,
+                "seed": r.seed,
+                "description": r.scenario.description,
+                "duration_s": r.scenario.duration,
+                "tire": r.plant.tire.name,
+                "sensor_grade": r.plant.sensor_grade,
+                "mass": r.plant.vehicle.mass,
+                "cg_height": r.plant.vehicle.cg_height,
+                "wheel_radius": r.plant.vehicle.wheel_radius,
+            }
+            for r in mix
+        ],
+    }
+    return datasets, origin
+
+
 def register(app: typer.Typer) -> None:
     """Add the `train` command to the app."""
 
@@ -34,15 +96,30 @@ def register(app: typer.Typer) -> None:
     @guarded
     def train(
         ctx: typer.Context,
+        out: Annotated[Path, typer.Option("--out", help="Model directory to write.")],
         data: Annotated[
-            list[str],
+            list[str] | None,
             typer.Option(
                 "--data",
                 help="Training datasets (Parquet/CSV with truth) or folders of them; "
                 "`--data F1 F2 ...` or repeated --data.",
             ),
-        ],
-        out: Annotated[Path, typer.Option("--out", help="Model directory to write.")],
+        ] = None,
+        from_vehicle: Annotated[
+            str | None,
+            typer.Option(
+                "--from-vehicle",
+                help="Vehicle TOML: train on a simulated, domain-randomised mix around this car "
+                "(no recorded data needed).",
+            ),
+        ] = None,
+        runs: Annotated[
+            int, typer.Option("--runs", help="--from-vehicle: number of simulated runs.")
+        ] = 16,
+        family: Annotated[
+            str,
+            typer.Option("--family", help="--from-vehicle: plant family of the randomisation."),
+        ] = "randomised",
         vehicle: Annotated[
             str | None, typer.Option("--vehicle", help="Vehicle TOML (stored with the model).")
         ] = None,
@@ -79,9 +156,12 @@ def register(app: typer.Typer) -> None:
         """Train the LM-MMSOFNN modules on contract datasets and write a model directory.
 
         Road types and their sub-modules come from the `mu` column of the training data,
-        snapped to the configured road types.
+        snapped to the configured road types. With --from-vehicle car.toml no data is needed:
+        tireforce simulates a domain-randomised mix around that car (vehicle, tire, sensor and
+        IMU-mounting spread of --family, mu-blind manoeuvres on every road, seeded by --seed)
+        and stores what it trained on in the model's metadata (`trained_on`).
         """
-        from tireforce.errors import OutputExistsError, TireforceError
+        from tireforce.errors import OutputExistsError
         from tireforce.io.tabular import read_dataset
         from tireforce.params import load_vehicle
         from tireforce.pipeline import EstimatorConfig, OnlineEstimator
@@ -89,9 +169,19 @@ def register(app: typer.Typer) -> None:
         extra = [a for a in ctx.args if not a.startswith("-")]
         if len(extra) != len(ctx.args):
             raise TireforceError(f"unknown option(s): {[a for a in ctx.args if a.startswith('-')]}")
-        files = _expand(list(data) + extra)
-        if not files:
-            raise TireforceError("no training data given (--data F1 F2 ...)")
+        if from_vehicle is not None:
+            if data or extra:
+                raise TireforceError("give either --data or --from-vehicle, not both")
+            if vehicle is not None and Path(vehicle).resolve() != Path(from_vehicle).resolve():
+                raise TireforceError("--vehicle and --from-vehicle name different files")
+            vehicle = from_vehicle
+            files = []
+        else:
+            files = _expand(list(data or []) + extra)
+            if not files:
+                raise TireforceError(
+                    "no training data given (--data F1 F2 ... or --from-vehicle car.toml)"
+                )
         if out.exists() and not force:
             raise OutputExistsError(f"{out} exists; use --force to replace it")
         veh = load_vehicle(vehicle)
@@ -112,17 +202,28 @@ def register(app: typer.Typer) -> None:
             )
         except ValueError as exc:
             raise TireforceError(str(exc)) from None
-        datasets = []
-        for f in files:
-            df, _meta = read_dataset(f, require_truth=True, vehicle=veh)
-            datasets.append(df)
-        n = sum(len(d) for d in datasets)
-        typer.echo(f"training on {len(files)} file(s), {n} samples", err=True)
+        origin = None
+        if from_vehicle is not None:
+            datasets, origin = simulate_training_mix(veh, family=family, runs=runs, seed=seed)
+            n = sum(len(d) for d in datasets)
+            typer.echo(
+                f"training on {runs} simulated runs around {veh.name!r} ({family}), {n} samples",
+                err=True,
+            )
+        else:
+            datasets = []
+            for f in files:
+                df, _meta = read_dataset(f, require_truth=True, vehicle=veh)
+                datasets.append(df)
+            n = sum(len(d) for d in datasets)
+            typer.echo(f"training on {len(files)} file(s), {n} samples", err=True)
         bar = Progress("training modules", unit="module")
         try:
             est = OnlineEstimator(veh, config).fit(datasets, progress=bar)
         finally:
             bar.close()
+        if origin is not None:
+            est.metadata_["trained_on"] = origin
         est.save(out, force=force)
         rules = {k: m.n_rules for k, m in est.modules_.items()}
         typer.echo(f"wrote {out} ({len(rules)} modules; rules: {rules})")
