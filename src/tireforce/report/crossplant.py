@@ -11,6 +11,9 @@ Protocol (issue 11):
 3. **Score test once.** With the chosen configuration every seed trains a model on its
    training runs and scores validation and test runs once; the physics floor and the Dugoff
    baseline on the estimated mu run beside it.
+4. **A plant that is not ours.** The CommonRoad multi-body model (:mod:`tireforce.simulator.
+   foreign`) is scored with models trained from its data sheet alone (``randomised`` family
+   centred on it), per seed.
 
 Everything goes to ``results/cross-plant.json`` (git hash, configuration, seeds, runs, the
 decisions with their validation scores, the tables); :mod:`tireforce.report.results_tables`
@@ -45,6 +48,7 @@ SEEDS = (0, 1, 2)
 RUNS = {"train": 12, "validation": 6, "test": 6}
 QUICK_RUNS = {"train": 4, "validation": 2, "test": 2}
 METHODS = ("tireforce", "floor", "dugoff-mu")
+FOREIGN_SPLIT = "test:commonroad-mb"
 #: A run enters a channel's per-run NRMS only when its peak |truth| reaches this [N] (about 6 %
 #: of the static wheel load): a gentle run's Fx may peak at 10 N, and its NRMS is then noise over
 #: noise. RMSE [N] and the pooled NRMS keep every run.
@@ -175,6 +179,46 @@ def job(seed: int, changes: dict[str, Any], splits: tuple[str, ...], runs: dict[
     return out
 
 
+def foreign_job(seeds, changes: dict[str, Any], runs: dict[str, int]):
+    """The foreign test plant (CommonRoad multi-body model, a BMW 320i) from its data sheet alone.
+
+    Per seed: a model trained on the ``randomised`` family centred on the foreign car's data
+    sheet (the ``train --from-vehicle`` workflow of issue 12), scored on the foreign runs with
+    that seed's sensor noise. Nothing of the foreign plant is used for training or tuning.
+    """
+    from tireforce.cli.train import simulate_training_mix
+    from tireforce.evaluation import build_baselines, evaluate
+    from tireforce.pipeline import OnlineEstimator
+    from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
+
+    veh = vehicle_file()
+    out: dict[str, Any] = {"fit_s": [], "records": [], "pooled": []}
+    for seed in seeds:
+        cfg = _config(changes, seed)
+        train, _origin = simulate_training_mix(veh, runs=runs["train"], seed=seed)
+        t0 = time.perf_counter()
+        model = OnlineEstimator(veh, cfg).fit(train)
+        out["fit_s"].append(time.perf_counter() - t0)
+        estimators = {"tireforce": model}
+        estimators.update(
+            build_baselines(["floor", "dugoff-mu"], vehicle=veh, config=cfg, estimator=model)
+        )
+        data = [(f"{r.name}-s{seed}", simulate_foreign(r, seed=seed)) for r in FOREIGN_RUNS]
+        res = evaluate(estimators, data)
+        out["records"].append({m: [_run_record(res, m, n) for n, _ in data] for m in estimators})
+        out["pooled"].append(
+            {
+                m: {
+                    c: float(res.tables[m]["pooled"][d].loc["NRMS (%)", c])
+                    for d in metrics.DIRECTIONS
+                    for c in res.tables[m]["pooled"][d].columns
+                }
+                for m in estimators
+            }
+        )
+    return out
+
+
 # -- aggregation -------------------------------------------------------------------------------
 def _mean_sd(values) -> dict[str, float | int | None]:
     v = np.array([x for x in values if x is not None], dtype=float)
@@ -297,8 +341,10 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
         # 2. every seed with the chosen configuration: validation and test scored once
         splits = ("validation", *(f"test:{f}" for f in TEST_FAMILIES))
         log(f"training and scoring seeds {list(seeds)} with {chosen}")
+        foreign_f = ex.submit(foreign_job, seeds, chosen, runs)
         outs = [ex.submit(job, s, chosen, splits, runs) for s in seeds]
         outs = [f.result() for f in outs]
+        foreign = foreign_f.result()
     tables: dict[str, Any] = {}
     for split in splits:
         tables[split] = {
@@ -309,6 +355,15 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
             for m in METHODS
         }
         tables[split]["beats_floor"] = beats_floor({m: tables[split][m] for m in METHODS})
+    tables[FOREIGN_SPLIT] = {
+        m: summarise(
+            [r for rec in foreign["records"] for r in rec[m]], [p[m] for p in foreign["pooled"]]
+        )
+        for m in METHODS
+    }
+    tables[FOREIGN_SPLIT]["beats_floor"] = beats_floor(
+        {m: tables[FOREIGN_SPLIT][m] for m in METHODS}
+    )
     return {
         "schema": 1,
         "what": "cross-plant evaluation (issue 11): train and validate on one plant family, "
@@ -326,10 +381,28 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
         "decisions": decisions,
         "config": _config(chosen, 0).to_dict() | {"seed": "per seed"},
         "config_changes": chosen,
-        "fit_seconds": [o["fit_s"] for o in outs],
+        "fit_seconds": [o["fit_s"] for o in outs] + list(foreign["fit_s"]),
+        "foreign_plant": {
+            "package": "commonroad-vehicle-models 3.0.2 (BSD-3), vehicle_dynamics_mb, vehicle 2",
+            "vehicle_file": _foreign_vehicle(),
+            "runs": [r.name for r in _foreign_runs()],
+            "trained_on": "randomised family centred on that vehicle file (train --from-vehicle)",
+        },
         "wall_seconds": time.perf_counter() - t_start,
         "tables": tables,
     }
+
+
+def _foreign_vehicle() -> dict[str, Any]:
+    from tireforce.simulator.foreign import vehicle_file
+
+    return vehicle_file().to_dict()
+
+
+def _foreign_runs():
+    from tireforce.simulator.foreign import FOREIGN_RUNS
+
+    return FOREIGN_RUNS
 
 
 def main(argv: list[str] | None = None) -> int:
