@@ -419,8 +419,8 @@ BASELINE_LABELS: dict[str, str] = {
 }
 
 #: K-means-RBF size by validation among {10, 20, 40} (design note §10.1): trained on 9 runs of a
-#: 12-run train-mix and scored on the other 3 (never on test runs), mean NRMS 10.2 / 11.2 / 9.8 %
-#: for 10 / 20 / 40 centres, so 40 (four times the estimator's 10 rules, the strongest baseline).
+#: 12-run train-mix and scored on the other 3 (never on test runs): 40 centres (four times the
+#: estimator's 10 rules, the strongest baseline).
 KMEANS_RBF_PARAMS: dict[str, Any] = {"n_centers": 40, "p_neighbors": 2, "ridge": 1e-6}
 
 

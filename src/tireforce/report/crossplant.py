@@ -45,7 +45,7 @@ from tireforce.evaluation import _json_safe
 TRAIN_FAMILY = "sedan-mf"
 TEST_FAMILIES = ("sedan-foreign-mf", "sedan-brush")
 SEEDS = (0, 1, 2)
-RUNS = {"train": 12, "validation": 6, "test": 6}
+RUNS = {"train": 8, "validation": 4, "test": 4}
 QUICK_RUNS = {"train": 4, "validation": 2, "test": 2}
 METHODS = ("tireforce", "floor", "dugoff-mu")
 FOREIGN_SPLIT = "test:commonroad-mb"

@@ -1,0 +1,68 @@
+"""Regression guard for transfer: train on one plant family, test on another (issue 11).
+
+Four short `sedan-mf` training runs, three `sedan-foreign-mf` test runs (other tires, loading,
+production sensors, IMU off the CG). tireforce must stay below the physics floor's mean per-run
+NRMS in every channel where it was below it when this test was written (:data:`BEATS_FLOOR`,
+measured on the code of that commit, see docs/evaluation.md); a change that breaks transfer
+fails here. When tireforce starts to beat the floor in more channels, add them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tireforce.evaluation import build_baselines, evaluate
+from tireforce.params import load_vehicle
+from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+from tireforce.report.crossplant import _per_run_nrms
+from tireforce.simulator import simulate
+from tireforce.simulator.plants import plant_mix
+
+#: Channels where tireforce beat the floor on this case when the test was written (mean per-run
+#: NRMS, tireforce / floor: Fzfl 8.3 / 9.7 %; every other channel lost, e.g. Fxrl 31.8 / 9.8 %).
+BEATS_FLOOR = ("Fzfl",)
+SEED = 11
+
+
+def _runs(family, split, n):
+    out = []
+    for r in plant_mix(family, split, n, seed=SEED):
+        sc = dataclasses.replace(r.scenario, duration=min(r.scenario.duration, 12.0))
+        out.append((r.name, simulate(sc, plant=r.plant, seed=r.seed).data))
+    return out
+
+
+@pytest.fixture(scope="module")
+def scores():
+    veh = load_vehicle()
+    train = [df for _, df in _runs("sedan-mf", "train", 4)]
+    test = _runs("sedan-foreign-mf", "test", 3)
+    model = OnlineEstimator(veh, EstimatorConfig(seed=0)).fit(train)
+    res = evaluate({"tireforce": model, **build_baselines(["floor"], vehicle=veh)}, test)
+    out = {}
+    for m in res.methods:
+        per_channel: dict[str, list[float]] = {}
+        for name, _ in test:
+            for _d, tab in res.tables[m][name].items():
+                for c in tab.columns:
+                    v = _per_run_nrms(tab.loc["NRMS (%)", c], tab.loc["RMSE (N)", c])
+                    if v is not None:
+                        per_channel.setdefault(c, []).append(v)
+        out[m] = {c: float(np.mean(v)) for c, v in per_channel.items()}
+    return out
+
+
+def test_floor_scores_are_sane(scores):
+    assert set(scores["floor"]) >= {"Fyfl", "Fzfl", "Fzrr"}
+    assert all(np.isfinite(v) and v > 0 for v in scores["floor"].values())
+
+
+@pytest.mark.parametrize("channel", BEATS_FLOOR)
+def test_tireforce_still_beats_the_floor_across_plants(scores, channel):
+    assert scores["tireforce"][channel] < scores["floor"][channel], (
+        f"{channel}: tireforce {scores['tireforce'][channel]:.2f} % vs floor "
+        f"{scores['floor'][channel]:.2f} % (per-run NRMS)"
+    )
