@@ -7,9 +7,9 @@ import json
 from typer.testing import CliRunner
 
 from tireforce.cli import app
-from tireforce.cli.train import simulate_training_mix
 from tireforce.params import load_vehicle
 from tireforce.pipeline import OnlineEstimator
+from tireforce.simulator.plants import randomised_training_mix
 
 
 def test_train_from_vehicle_records_what_it_trained_on(tmp_path):
@@ -28,7 +28,7 @@ def test_train_from_vehicle_records_what_it_trained_on(tmp_path):
     assert all(1650.0 <= r["mass"] <= 1650.0 * 1.2 for r in meta["runs"])
     assert OnlineEstimator.load(model).vehicle.mass == 1650.0
     # the same seed draws the same runs
-    _, origin = simulate_training_mix(load_vehicle(car), runs=2, seed=5)
+    _, origin = randomised_training_mix(load_vehicle(car), runs=2, seed=5)
     assert origin["runs"] == meta["runs"]
 
 

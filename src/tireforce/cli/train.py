@@ -9,7 +9,6 @@ from typing import Annotated
 import typer
 
 from tireforce.cli._common import Progress, guarded
-from tireforce.errors import TireforceError
 
 
 def _expand(paths: list[str]) -> list[Path]:
@@ -27,64 +26,14 @@ def _expand(paths: list[str]) -> list[Path]:
 
 
 def simulate_training_mix(vehicle, *, family: str = "randomised", runs: int = 16, seed: int = 0):
-    """A domain-randomised training mix around a data sheet, and what it was made of.
+    """:func:`tireforce.simulator.plants.randomised_training_mix` with a progress bar."""
+    from tireforce.simulator.plants import randomised_training_mix
 
-    Parameters
-    ----------
-    vehicle : VehicleParams
-        The user's car (the centre of the vehicle spread).
-    family : str
-        Plant family (:data:`tireforce.simulator.plants.FAMILIES`) giving the vehicle, tire,
-        sensor-grade and IMU-mounting spread.
-    runs : int
-        Simulated runs (mu-blind scenarios on every road type).
-    seed : int
-        Seed of every draw.
-
-    Returns
-    -------
-    datasets : list of DataFrame
-    origin : dict
-        JSON-safe record for the model metadata: family and spread, seed, scenarios and plants.
-    """
-    from tireforce import __version__
-    from tireforce.simulator.plants import get_family, plant_mix
-
-    if runs < 1:
-        raise TireforceError("--runs must be at least 1")
-    mix = plant_mix(family, "train", runs, seed=seed, vehicle_file=vehicle)
     bar = Progress("simulating", unit="run")
-    datasets = []
     try:
-        for i, r in enumerate(mix):
-            datasets.append(r.simulate().data)
-            bar(i + 1, runs)
+        return randomised_training_mix(vehicle, family=family, runs=runs, seed=seed, progress=bar)
     finally:
         bar.close()
-    origin = {
-        "generator": "tireforce.simulator",
-        "tireforce_version": __version__,
-        "vehicle_file": vehicle.to_dict(),
-        "family": get_family(family).to_dict(),
-        "split": "train",
-        "seed": int(seed),
-        "scenario_mix": "mu-blind",
-        "runs": [
-            {
-                "name": r.name,
-                "seed": r.seed,
-                "description": r.scenario.description,
-                "duration_s": r.scenario.duration,
-                "tire": r.plant.tire.name,
-                "sensor_grade": r.plant.sensor_grade,
-                "mass": r.plant.vehicle.mass,
-                "cg_height": r.plant.vehicle.cg_height,
-                "wheel_radius": r.plant.vehicle.wheel_radius,
-            }
-            for r in mix
-        ],
-    }
-    return datasets, origin
 
 
 def register(app: typer.Typer) -> None:
@@ -161,7 +110,7 @@ def register(app: typer.Typer) -> None:
         IMU-mounting spread of --family, mu-blind manoeuvres on every road, seeded by --seed)
         and stores what it trained on in the model's metadata (`trained_on`).
         """
-        from tireforce.errors import OutputExistsError
+        from tireforce.errors import OutputExistsError, TireforceError
         from tireforce.io.tabular import read_dataset
         from tireforce.params import load_vehicle
         from tireforce.pipeline import EstimatorConfig, OnlineEstimator

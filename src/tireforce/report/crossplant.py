@@ -186,16 +186,16 @@ def foreign_job(seeds, changes: dict[str, Any], runs: dict[str, int]):
     sheet (the ``train --from-vehicle`` workflow of issue 12), scored on the foreign runs with
     that seed's sensor noise. Nothing of the foreign plant is used for training or tuning.
     """
-    from tireforce.cli.train import simulate_training_mix
     from tireforce.evaluation import build_baselines, evaluate
     from tireforce.pipeline import OnlineEstimator
     from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
+    from tireforce.simulator.plants import randomised_training_mix
 
     veh = vehicle_file()
     out: dict[str, Any] = {"fit_s": [], "records": [], "pooled": []}
     for seed in seeds:
         cfg = _config(changes, seed)
-        train, _origin = simulate_training_mix(veh, runs=runs["train"], seed=seed)
+        train, _origin = randomised_training_mix(veh, runs=runs["train"], seed=seed)
         t0 = time.perf_counter()
         model = OnlineEstimator(veh, cfg).fit(train)
         out["fit_s"].append(time.perf_counter() - t0)

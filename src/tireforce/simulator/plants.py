@@ -400,7 +400,72 @@ def plant_mix(
     return out
 
 
+def randomised_training_mix(
+    vehicle: VehicleParams,
+    *,
+    family: str = "randomised",
+    runs: int = 16,
+    seed: int = 0,
+    progress=None,
+):
+    """A domain-randomised training mix around a data sheet, and what it was made of.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        The user's car (the centre of the vehicle spread).
+    family : str
+        Plant family (:data:`tireforce.simulator.plants.FAMILIES`) giving the vehicle, tire,
+        sensor-grade and IMU-mounting spread.
+    runs : int
+        Simulated runs (mu-blind scenarios on every road type).
+    seed : int
+        Seed of every draw.
+    progress : callable, optional
+        ``progress(done, total)`` after each run.
+
+    Returns
+    -------
+    datasets : list of DataFrame
+    origin : dict
+        JSON-safe record for the model metadata: family and spread, seed, scenarios and plants.
+    """
+    from tireforce import __version__
+
+    mix = plant_mix(family, "train", runs, seed=seed, vehicle_file=vehicle)
+    datasets = []
+    for i, r in enumerate(mix):
+        datasets.append(r.simulate().data)
+        if progress is not None:
+            progress(i + 1, runs)
+    origin = {
+        "generator": "tireforce.simulator",
+        "tireforce_version": __version__,
+        "vehicle_file": vehicle.to_dict(),
+        "family": get_family(family).to_dict(),
+        "split": "train",
+        "seed": int(seed),
+        "scenario_mix": "mu-blind",
+        "runs": [
+            {
+                "name": r.name,
+                "seed": r.seed,
+                "description": r.scenario.description,
+                "duration_s": r.scenario.duration,
+                "tire": r.plant.tire.name,
+                "sensor_grade": r.plant.sensor_grade,
+                "mass": r.plant.vehicle.mass,
+                "cg_height": r.plant.vehicle.cg_height,
+                "wheel_radius": r.plant.vehicle.wheel_radius,
+            }
+            for r in mix
+        ],
+    }
+    return datasets, origin
+
+
 __all__ = [
+    "randomised_training_mix",
     "CROSS_PLANT",
     "FAMILIES",
     "NARROW_SPREAD",
