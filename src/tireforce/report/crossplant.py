@@ -294,6 +294,7 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
     from tireforce.simulator.plants import FAMILIES
 
     t_start = time.perf_counter()
+    git = _git()  # the code state the run starts from
     runs = QUICK_RUNS if quick else RUNS
     seeds = SEEDS[:1] if quick else SEEDS
     ctx = get_context("spawn")
@@ -368,7 +369,7 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
         "schema": 1,
         "what": "cross-plant evaluation (issue 11): train and validate on one plant family, "
         "test on families outside it; per-run NRMS headline, physics floor beside",
-        "git": _git(),
+        "git": git,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
         "quick": quick,
