@@ -18,7 +18,7 @@ def test_document_tables_match_the_results_file(rel):
 
 def test_a_changed_number_is_caught(tmp_path):
     text = (ROOT / "README.md").read_text()
-    m = BLOCK.search(text)
+    m = next(b for b in BLOCK.finditer(text) if re.search(r"\d\.\d\d", b.group(3)))
     body = m.group(3)
     digit = re.search(r"\d\.\d\d", body)
     changed = (
