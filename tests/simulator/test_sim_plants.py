@@ -122,3 +122,22 @@ def test_esc_catches_a_limit_step_on_ice():
     u = on["true_u"].to_numpy()
     bound = (np.abs(on["true_ay"]) + 1.0) / u
     assert np.all(np.abs(on["true_yaw_rate"]) <= 1.1 * bound + 0.05)
+
+
+def test_cli_writes_a_plant_family_split(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from tireforce.cli import app
+
+    out = tmp_path / "brush"
+    args = ["simulate", "--family", "sedan-brush", "--split", "validation", "--runs", "1"]
+    res = CliRunner().invoke(app, [*args, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    (f,) = sorted(out.glob("*.parquet"))
+    meta = json.loads(f.with_name(f.name + ".json").read_text())
+    assert meta["plant"]["family"] == "sedan-brush" and meta["mix"]["split"] == "validation"
+    assert meta["plant"]["tire"]["model"] == "brush"
+    again = CliRunner().invoke(app, [*args, "--out", str(out)])
+    assert again.exit_code != 0 and "exists" in again.output

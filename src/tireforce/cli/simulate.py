@@ -33,9 +33,24 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--vehicle", help="Vehicle TOML file (Table 4 default).")
         ] = None,
         workers: Annotated[int, typer.Option("--workers", help="Processes for mixes.")] = 2,
+        family: Annotated[
+            str | None,
+            typer.Option(
+                "--family",
+                help="Plant family (foreign vehicles, tires, sensors, IMU mounting): writes "
+                "--runs mu-blind runs of --split into the --out folder.",
+            ),
+        ] = None,
+        split: Annotated[
+            str, typer.Option("--split", help="With --family: train, validation or test.")
+        ] = "test",
         force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,
     ) -> None:
-        """Simulate a scenario with the open vehicle simulator and write a contract dataset."""
+        """Simulate a scenario with the open vehicle simulator and write a contract dataset.
+
+        With --family, simulate runs of a plant family instead (tireforce.simulator.plants:
+        sedan-mf, sedan-foreign-mf, sedan-brush, randomised), centred on --vehicle if given.
+        """
         from tireforce import simulator as sim
         from tireforce.params import load_vehicle
 
@@ -43,9 +58,24 @@ def register(app: typer.Typer) -> None:
             for name in sim.list_scenarios():
                 typer.echo(sim.describe_scenario(name))
             return
+        veh = load_vehicle(vehicle) if vehicle is not None else None
+        if family is not None:
+            if scenario is not None or out is None:
+                raise typer.BadParameter("--family needs --out and no --scenario")
+            from tireforce.simulator.plants import write_plant_mix
+
+            bar = Progress(f"simulate {family} {split}", unit="run")
+            try:
+                paths = write_plant_mix(
+                    family, split, runs, out, seed=seed, vehicle_file=veh, force=force,
+                    progress=bar,
+                )  # fmt: skip
+            finally:
+                bar.close()
+            typer.echo(f"wrote {len(paths)} runs to {out}")
+            return
         if scenario is None or out is None:
             raise typer.BadParameter("--scenario and --out are required (or use --list)")
-        veh = load_vehicle(vehicle) if vehicle is not None else None
         bar = Progress(f"simulate {scenario}", unit="run" if scenario.endswith("-mix") else "step")
         try:
             if scenario in ("train-mix", "test-mix"):

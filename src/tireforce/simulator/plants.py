@@ -464,8 +464,46 @@ def randomised_training_mix(
     return datasets, origin
 
 
+def write_plant_mix(
+    family: str,
+    split: str,
+    runs: int,
+    out_dir,
+    *,
+    seed: int = 0,
+    vehicle_file: VehicleParams | None = None,
+    force: bool = False,
+    progress=None,
+) -> list:
+    """Simulate :func:`plant_mix` runs and write ``<name>.parquet`` (+ ``.json`` sidecar) each.
+
+    Returns
+    -------
+    list of Path
+        The datasets written, in run order.
+    """
+    from pathlib import Path
+
+    from tireforce.errors import OutputExistsError
+
+    mix = plant_mix(family, split, runs, seed=seed, vehicle_file=vehicle_file)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{r.name}.parquet" for r in mix]
+    if not force:
+        existing = [p for p in paths if p.exists()]
+        if existing:
+            raise OutputExistsError(f"{existing[0]} exists; use --force (force=True) to overwrite")
+    for i, (r, path) in enumerate(zip(mix, paths, strict=True)):
+        r.simulate().write(path, force=force)
+        if progress is not None:
+            progress(i + 1, runs)
+    return paths
+
+
 __all__ = [
     "randomised_training_mix",
+    "write_plant_mix",
     "CROSS_PLANT",
     "FAMILIES",
     "NARROW_SPREAD",
