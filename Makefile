@@ -35,7 +35,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix src tests benchmarks
 
 # the cross-plant evaluation behind every published number: results/*.json, then the tables
-# of README.md and docs/ regenerated from it (about 5 min on a 2-core machine)
+# of README.md and docs/ regenerated from it (the wall time it took is in the results file)
 reproduce: $(STAMP)
 	$(PY) -m tireforce.report.crossplant --out results/cross-plant.json
 	$(PY) -m tireforce.report.results_tables
