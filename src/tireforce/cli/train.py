@@ -25,6 +25,17 @@ def _expand(paths: list[str]) -> list[Path]:
     return out
 
 
+def simulate_training_mix(vehicle, *, family: str = "randomised", runs: int = 16, seed: int = 0):
+    """:func:`tireforce.simulator.plants.randomised_training_mix` with a progress bar."""
+    from tireforce.simulator.plants import randomised_training_mix
+
+    bar = Progress("simulating", unit="run")
+    try:
+        return randomised_training_mix(vehicle, family=family, runs=runs, seed=seed, progress=bar)
+    finally:
+        bar.close()
+
+
 def register(app: typer.Typer) -> None:
     """Add the `train` command to the app."""
 
@@ -34,15 +45,30 @@ def register(app: typer.Typer) -> None:
     @guarded
     def train(
         ctx: typer.Context,
+        out: Annotated[Path, typer.Option("--out", help="Model directory to write.")],
         data: Annotated[
-            list[str],
+            list[str] | None,
             typer.Option(
                 "--data",
                 help="Training datasets (Parquet/CSV with truth) or folders of them; "
                 "`--data F1 F2 ...` or repeated --data.",
             ),
-        ],
-        out: Annotated[Path, typer.Option("--out", help="Model directory to write.")],
+        ] = None,
+        from_vehicle: Annotated[
+            str | None,
+            typer.Option(
+                "--from-vehicle",
+                help="Vehicle TOML: train on a simulated, domain-randomised mix around this car "
+                "(no recorded data needed).",
+            ),
+        ] = None,
+        runs: Annotated[
+            int, typer.Option("--runs", help="--from-vehicle: number of simulated runs.")
+        ] = 16,
+        family: Annotated[
+            str,
+            typer.Option("--family", help="--from-vehicle: plant family of the randomisation."),
+        ] = "randomised",
         vehicle: Annotated[
             str | None, typer.Option("--vehicle", help="Vehicle TOML (stored with the model).")
         ] = None,
@@ -79,7 +105,10 @@ def register(app: typer.Typer) -> None:
         """Train the LM-MMSOFNN modules on contract datasets and write a model directory.
 
         Road types and their sub-modules come from the `mu` column of the training data,
-        snapped to the configured road types.
+        snapped to the configured road types. With --from-vehicle car.toml no data is needed:
+        tireforce simulates a domain-randomised mix around that car (vehicle, tire, sensor and
+        IMU-mounting spread of --family, mu-blind manoeuvres on every road, seeded by --seed)
+        and stores what it trained on in the model's metadata (`trained_on`).
         """
         from tireforce.errors import OutputExistsError, TireforceError
         from tireforce.io.tabular import read_dataset
@@ -89,9 +118,19 @@ def register(app: typer.Typer) -> None:
         extra = [a for a in ctx.args if not a.startswith("-")]
         if len(extra) != len(ctx.args):
             raise TireforceError(f"unknown option(s): {[a for a in ctx.args if a.startswith('-')]}")
-        files = _expand(list(data) + extra)
-        if not files:
-            raise TireforceError("no training data given (--data F1 F2 ...)")
+        if from_vehicle is not None:
+            if data or extra:
+                raise TireforceError("give either --data or --from-vehicle, not both")
+            if vehicle is not None and Path(vehicle).resolve() != Path(from_vehicle).resolve():
+                raise TireforceError("--vehicle and --from-vehicle name different files")
+            vehicle = from_vehicle
+            files = []
+        else:
+            files = _expand(list(data or []) + extra)
+            if not files:
+                raise TireforceError(
+                    "no training data given (--data F1 F2 ... or --from-vehicle car.toml)"
+                )
         if out.exists() and not force:
             raise OutputExistsError(f"{out} exists; use --force to replace it")
         veh = load_vehicle(vehicle)
@@ -112,17 +151,28 @@ def register(app: typer.Typer) -> None:
             )
         except ValueError as exc:
             raise TireforceError(str(exc)) from None
-        datasets = []
-        for f in files:
-            df, _meta = read_dataset(f, require_truth=True, vehicle=veh)
-            datasets.append(df)
-        n = sum(len(d) for d in datasets)
-        typer.echo(f"training on {len(files)} file(s), {n} samples", err=True)
+        origin = None
+        if from_vehicle is not None:
+            datasets, origin = simulate_training_mix(veh, family=family, runs=runs, seed=seed)
+            n = sum(len(d) for d in datasets)
+            typer.echo(
+                f"training on {runs} simulated runs around {veh.name!r} ({family}), {n} samples",
+                err=True,
+            )
+        else:
+            datasets = []
+            for f in files:
+                df, _meta = read_dataset(f, require_truth=True, vehicle=veh)
+                datasets.append(df)
+            n = sum(len(d) for d in datasets)
+            typer.echo(f"training on {len(files)} file(s), {n} samples", err=True)
         bar = Progress("training modules", unit="module")
         try:
             est = OnlineEstimator(veh, config).fit(datasets, progress=bar)
         finally:
             bar.close()
+        if origin is not None:
+            est.metadata_["trained_on"] = origin
         est.save(out, force=force)
         rules = {k: m.n_rules for k, m in est.modules_.items()}
         typer.echo(f"wrote {out} ({len(rules)} modules; rules: {rules})")
