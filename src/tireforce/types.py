@@ -23,6 +23,16 @@ FLAG_BITS: dict[str, int] = {
     "rollover_risk": 1 << 5,  # |LTR| > 0.8
     "low_speed": 1 << 6,  # below the speed where slips are meaningful
     "warming_up": 1 << 7,  # filters not yet converged (first samples)
+    # input guard detectors (tireforce.sensors.detectors); each exclusion also raises
+    # implausible_input, so `valid` is false on those rows
+    "wheel_speed_fault": 1 << 8,  # a wheel speed disagrees (dropout, jump) and is excluded
+    "spike": 1 << 9,  # a sample rejected by innovation gating
+    "bias_step": 1 << 10,  # a_x / a_y offset step (CUSUM on the innovation): excluded
+    "time_gap": 1 << 11,  # gap, jump, duplicate or backward time stamp
+    "reinitialise": 1 << 12,  # downstream filters restart from this sample (after a gap)
+    "unit_change": 1 << 13,  # a channel's scale changed mid-stream (g, degrees): excluded
+    "standstill": 1 << 14,  # the car is at rest: static loads, no slip forces
+    "reversing": 1 << 15,  # the car moves backwards (not estimated: invalid)
 }
 
 

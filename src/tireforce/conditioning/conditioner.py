@@ -53,6 +53,7 @@ from tireforce.conditioning.moving_average import (
 )
 from tireforce.contract import WHEELS
 from tireforce.params import load_vehicle
+from tireforce.sensors.detectors import N_DETECTOR, detector_array, detector_kernel
 from tireforce.sensors.guard import (
     CHANNELS,
     DELTA_FL,
@@ -96,6 +97,7 @@ MODES = {"paper": PAPER_WINDOW, "default": DEFAULT_WINDOW}
 
 _MISSING = FLAG_BITS["missing_input"]
 _WARMING = FLAG_BITS["warming_up"]
+_REINIT = FLAG_BITS["reinitialise"]
 _MAX_DT = 0.1  # a longer gap is integrated as 0.1 s (the filter re-converges)
 
 
@@ -116,7 +118,9 @@ F_WORK2 = F_WORK + N_STATES  # work (49)
 F_STEER = F_WORK2 + N_STATES * N_STATES  # steer per wheel (4)
 F_SLIP = F_STEER + 4  # work: apparent wheel slips (4)
 F_ROW = F_SLIP + 4  # work: the MA input row (2)
-N_FLOAT = F_ROW + 2
+F_DET = F_ROW + 2  # fault detectors: parameters + state (tireforce.sensors.detectors)
+F_DWORK = F_DET + N_DETECTOR  # work of the detectors (8)
+N_FLOAT = F_DWORK + 8
 # bool state: present (C), ok (C), check_stale (C)
 B_PRESENT, B_OK, B_STALE = 0, N_CHANNELS, 2 * N_CHANNELS
 N_BOOL = 3 * N_CHANNELS
@@ -154,6 +158,9 @@ def conditioner_kernel(z, t, fs, bs, ma_buf, out):
         fs[F_RUN : F_RUN + N_CHANNELS],
         ok,
     )
+    flags |= detector_kernel(z, t, ok, present, fs[F_DET:F_DWORK], fs[F_DWORK : F_DWORK + 8])
+    if flags & _REINIT:
+        st[4] = 0.0  # a time gap: the EKF starts again from this sample
     if not math.isfinite(t):
         t = st[0] + prm[P_DT]
         flags |= _MISSING
@@ -284,6 +291,7 @@ class Conditioner:
         fs[F_GEO : F_GEO + 11] = self.geo
         fs[F_ST + 5] = self.warmup_n
         fs[F_ST + 6] = self.guard_settings.stale_time
+        fs[F_DET:F_DWORK] = detector_array(self.vehicle)
         self._fs = fs
         bs = np.zeros(N_BOOL, dtype=np.bool_)
         bs[B_STALE : B_STALE + N_CHANNELS] = self.check_stale

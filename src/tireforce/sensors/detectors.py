@@ -1,0 +1,856 @@
+"""Causal fault detectors of the input guard: one numba kernel per sample.
+
+The plausibility guard (:mod:`tireforce.sensors.guard`) checks each channel alone. The
+detectors here compare channels with their own recent past and with each other, per
+sample and causally, and exclude what they find (``ok[i] = False``: the conditioning
+stage then treats the channel as missing and bridges it). Every exclusion also raises
+``implausible_input`` so that ``valid`` is false on those rows.
+
+Detectors (all windows and time constants in seconds; flag bits of
+:data:`tireforce.types.FLAG_BITS`):
+
+``time_gap`` + ``reinitialise``
+    The nominal sample time is estimated causally (an EMA of the accepted intervals);
+    an interval longer than ``gap_cycles`` nominal cycles, or one that is not
+    positive (duplicate / backward stamp), flags the row. ``reinitialise`` tells the
+    downstream stages to start their filters again from this sample; the rows of the
+    next ``gap_settle`` seconds keep ``time_gap``.
+``spike``
+    Innovation gating: an alpha-beta (level + trend) predictor per channel (a_x, a_y,
+    yaw rate, wheel speeds); a sample whose innovation exceeds ``gate`` times the
+    running innovation std is rejected. A rejection that lasts longer than
+    ``spike_max`` is taken as a genuine step and the predictor re-locks.
+``stale_input`` (stuck channel)
+    The probability p that a sample repeats the previous value exactly is learnt from
+    the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
+    signal, ~0 for a noisy float). A run of k repeats is stuck when p^k < ``stuck_pfa``
+    (capped at ``stuck_max`` seconds). Exact zeros of wheel speeds are not stuck
+    (standstill).
+``wheel_speed_fault``
+    Each wheel speed (corrected to the CG by the yaw rate, track/2 r) is compared with
+    the GPS speed ``u`` when present, else with the median of the four. A wheel outside
+    the band is a locked or spinning wheel only when the dynamics allow it: a lock
+    needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
+    spin needs no braking, and neither can be reached faster than the wheel's
+    physical spin-acceleration bound ((brake torque + tire torque) / wheel inertia).
+    Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
+    excluded until it agrees again for ``wheel_hold`` seconds.
+``bias_step``
+    Two-sided CUSUM (Page 1954) on the innovation of a_x against the derivative of the
+    wheel speed and of a_y against u r (both through the same first-order low-pass),
+    relative to a slowly learnt baseline (``tau_baseline``); clipped to ``cusum_clip``
+    so that wheel-slip transients do not accumulate. The channel is excluded until its
+    residual mean returns to the baseline.
+``unit_change``
+    Running RMS ratios (EMA, ``tau_scale``) with an excitation gate: u r over a_y
+    (~1 in m/s^2, 9.81 in g) and the steady-state yaw rate of the steer angle
+    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`) over the gyro yaw
+    rate (~1 in rad, 57 in degrees). RMS ratios, not slopes: they do not care about the
+    phase lag of v_dot in a lane change or the counter-steer of a split-mu stop.
+``standstill``
+    Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
+    and |yaw rate| small: not a fault; the estimator should report the static loads.
+``reversing``
+    GPS ``u`` below ``-reverse_speed``, or the mean wheel speed below it (signed wheel
+    sensors). Raises ``implausible_input``: the trained modules have not seen reverse.
+
+The packed array ``ds`` holds the parameters (offsets ``P_*``) followed by the state
+(offsets ``S_*``); :func:`detector_kernel` reads and updates it in place, so the
+per-sample path and the batch path (:func:`detector_run_kernel`) run the same
+arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numba import njit
+
+from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
+from tireforce.sensors.guard import (
+    AX,
+    AY,
+    DELTA_FL,
+    DELTA_FR,
+    N_CHANNELS,
+    OMEGA,
+    TORQUE,
+    U_GPS,
+    YAW_RATE,
+)
+from tireforce.types import FLAG_BITS
+
+_IMPLAUSIBLE = FLAG_BITS["implausible_input"]
+_MISSING = FLAG_BITS["missing_input"]
+_STALE = FLAG_BITS["stale_input"]
+_WHEEL = FLAG_BITS["wheel_speed_fault"]
+_SPIKE = FLAG_BITS["spike"]
+_BIAS = FLAG_BITS["bias_step"]
+_GAP = FLAG_BITS["time_gap"]
+_REINIT = FLAG_BITS["reinitialise"]
+_UNIT = FLAG_BITS["unit_change"]
+_STAND = FLAG_BITS["standstill"]
+_REVERSE = FLAG_BITS["reversing"]
+
+#: Channels gated for spikes and checked for stuck runs (CHANNELS indices).
+GATED = (AX, AY, YAW_RATE, OMEGA, OMEGA + 1, OMEGA + 2, OMEGA + 3)
+C = N_CHANNELS
+
+# ----------------------------------------------------------------- parameter layout
+(
+    P_DT0,
+    P_GAP_CYCLES,
+    P_TAU_DT,
+    P_GAP_SETTLE,
+    P_TAU_LEVEL,
+    P_TAU_SIGMA,
+    P_GATE,
+    P_SPIKE_MAX,
+    P_STUCK_PFA,
+    P_STUCK_MAX,
+    P_STUCK_MIN,
+    P_TAU_REPEAT,
+    P_RADIUS,
+    P_TRACK_F,
+    P_TRACK_R,
+    P_WHEEL_REL,
+    P_WHEEL_ABS,
+    P_SPIN_ACC,
+    P_BRAKE_AX,
+    P_WHEEL_HOLD,
+    P_TAU_RES,
+    P_CUSUM_K,
+    P_CUSUM_H,
+    P_CUSUM_CLIP,
+    P_TAU_BASE,
+    P_BASE_MIN,
+    P_TAU_SCALE,
+    P_AY_EXC,
+    P_YAW_EXC,
+    P_AY_BAD,
+    P_AY_OK,
+    P_WHEELBASE,
+    P_KUS,
+    P_STAND_V,
+    P_STAND_AX,
+    P_REVERSE_V,
+    P_BIAS_SPEED,
+    P_BIAS_AMAX,
+    P_STEER_BAD,
+    P_STEER_OK,
+    P_SPREAD,
+    P_BIAS_AYMAX,
+    P_WARMUP,
+) = range(43)
+P_FLOOR = 43  # innovation-std floor per channel (C)
+P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
+N_PARAMS = P_GATED + C
+
+# ----------------------------------------------------------------- state layout
+S0 = N_PARAMS
+S_LEVEL = S0  # predictor level (C)
+S_TREND = S_LEVEL + C  # predictor trend [unit/s] (C)
+S_VAR = S_TREND + C  # innovation variance (C)
+S_REJECT = S_VAR + C  # time the current rejection began, NaN if none (C)
+S_LAST = S_REJECT + C  # last raw value (C)
+S_REPEATS = S_LAST + C  # repeats of the last value (C)
+S_PREP = S_REPEATS + C  # probability of an exact repeat (C)
+S_WFAULT = S_PREP + C  # wheel excluded (4)
+S_WAGREE = S_WFAULT + 4  # time the wheel started agreeing again, NaN if not (4)
+S_WJUMP = S_WAGREE + 4  # wheel reached its deviation faster than physics allows (4)
+S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
+(
+    S_TPREV,
+    S_DTNOM,
+    S_N,
+    S_GAP_T,
+    S_AXLP,
+    S_VLP,
+    S_VLP_PREV,
+    S_AXR,
+    S_AYR,
+    S_URLP,
+    S_BASE_X,
+    S_BASE_Y,
+    S_NBASE,
+    S_CPX,
+    S_CNX,
+    S_CPY,
+    S_CNY,
+    S_ALARM_X,
+    S_ALARM_Y,
+    S_MEAN_X,
+    S_MEAN_Y,
+    S_SYY_AY,
+    S_SXX_AY,
+    S_SYY_ST,
+    S_SXX_ST,
+    S_UNIT_AY,
+    S_UNIT_ST,
+    S_YAWLP,
+    S_DLP,
+    S_SPREAD,
+) = range(S_WPREV + 4, S_WPREV + 4 + 30)
+N_DETECTOR = S_SPREAD + 1
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DetectorSettings:
+    """Thresholds and time constants of the fault detectors (see the module docstring).
+
+    Attributes
+    ----------
+    dt_nominal : float
+        Sample time assumed before the first interval is seen [s].
+    gap_cycles : float
+        An interval longer than this many nominal cycles is a gap [-].
+    tau_dt : float
+        Time constant of the nominal-sample-time EMA [s].
+    gap_settle : float
+        Rows after a gap that keep the ``time_gap`` flag [s].
+    tau_level : float
+        Time constant of the spike predictor's gains [s].
+    tau_sigma : float
+        Time constant of the innovation-variance EMA [s].
+    gate : float
+        Spike gate in innovation standard deviations [-].
+    spike_max : float
+        Longest run of rejections before the predictor re-locks (a real step) [s].
+    warmup : float
+        The innovation variance is learnt this long before the gate closes [s].
+    stuck_pfa : float
+        False-alarm probability of a run of exact repeats [-].
+    stuck_max : float
+        A run of exact repeats this long is stuck whatever the noise model says [s].
+    stuck_min : float
+        Fewest repeats ever called stuck [-].
+    tau_repeat : float
+        Time constant of the repeat-probability EMA [s].
+    wheel_rel, wheel_abs : float
+        Band of agreement of a wheel speed with the reference: max(rel |v|, abs)
+        [-, m/s].
+    brake_ax : float
+        Filtered a_x below which the car brakes (a lock is plausible) [m/s^2].
+    wheel_hold : float
+        An excluded wheel must agree this long before it is used again [s].
+    tau_residual : float
+        Low-pass time constant of the bias residuals [s].
+    cusum_drift, cusum_threshold, cusum_clip : float
+        CUSUM drift k [m/s^2], threshold h [m/s^2 s] and innovation clip [m/s^2].
+    tau_baseline : float
+        Time constant of the residual baseline [s].
+    baseline_min : float
+        Eligible time before the CUSUM arms [s].
+    bias_speed : float
+        Below this reference speed the bias residuals are not used [m/s].
+    bias_accel_max : float
+        Above this filtered |a_x| (hard braking, launch) the residuals are not used
+        [m/s^2].
+    tau_scale : float
+        Time constant of the running mean squares of the unit checks [s].
+    ay_excitation : float
+        |u r| above which a_y is compared [m/s^2].
+    yaw_excitation : float
+        |steady-state yaw rate| above which the steer angle is compared [rad/s].
+    ay_ratio_bad, ay_ratio_ok : float
+        RMS ratio of u r over a_y above which a_y is excluded (g reads 1/9.81) and
+        below which it is used again [-].
+    steer_ratio_bad, steer_ratio_ok : float
+        The same for the steady-state yaw rate of the steer angle over the gyro yaw
+        rate (degrees read 57.3 times too much; limit understeer on ice reaches ~5) [-].
+    wheel_spread : float
+        Spread of the four CG-corrected wheel speeds, as a share of the speed, above
+        which the bias residuals are not used (slip transients) [-].
+    bias_ay_max : float
+        Above this filtered |a_y| the a_x residual is not used [m/s^2].
+    standstill_speed : float
+        Wheel speeds (and |u|) below this are at rest [m/s].
+    standstill_accel : float
+        |a_x| below this at rest [m/s^2].
+    reverse_speed : float
+        u (or the mean wheel speed) below minus this is reversing [m/s].
+    """
+
+    dt_nominal: float = 0.01
+    gap_cycles: float = 4.0
+    tau_dt: float = 1.0
+    gap_settle: float = 0.1
+    tau_level: float = 0.02
+    tau_sigma: float = 2.0
+    gate: float = 6.0
+    spike_max: float = 0.05
+    warmup: float = 1.0
+    stuck_pfa: float = 1e-4
+    stuck_max: float = 0.2
+    stuck_min: float = 3.0
+    tau_repeat: float = 10.0
+    wheel_rel: float = 0.2
+    wheel_abs: float = 1.5
+    brake_ax: float = -2.0
+    wheel_hold: float = 0.1
+    tau_residual: float = 0.1
+    cusum_drift: float = 0.15
+    cusum_threshold: float = 0.25
+    cusum_clip: float = 1.0
+    tau_baseline: float = 30.0
+    baseline_min: float = 1.0
+    bias_speed: float = 3.0
+    bias_accel_max: float = 2.0
+    tau_scale: float = 0.3
+    ay_excitation: float = 1.5
+    yaw_excitation: float = 0.03
+    ay_ratio_bad: float = 4.5
+    ay_ratio_ok: float = 2.0
+    steer_ratio_bad: float = 20.0
+    steer_ratio_ok: float = 8.0
+    wheel_spread: float = 0.03
+    bias_ay_max: float = 4.0
+    standstill_speed: float = 0.1
+    standstill_accel: float = 1.0
+    reverse_speed: float = 0.3
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-safe dict of the settings."""
+        return asdict(self)
+
+
+#: Innovation-std floors (sensor noise far below these is not resolved) per channel.
+_FLOORS = {AX: 0.02, AY: 0.02, YAW_RATE: 0.002}
+_WHEEL_FLOOR = 0.05
+
+
+def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndarray:
+    """The packed parameter + initial state array of :func:`detector_kernel`.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Wheel radius, tracks, wheelbase, understeer gradient and the spin-acceleration
+        bound of a wheel.
+    settings : DetectorSettings, optional
+
+    Returns
+    -------
+    ndarray, shape (N_DETECTOR,)
+    """
+    s = settings or DetectorSettings()
+    ds = np.zeros(N_DETECTOR)
+    ds[P_DT0] = s.dt_nominal
+    ds[P_GAP_CYCLES] = s.gap_cycles
+    ds[P_TAU_DT] = s.tau_dt
+    ds[P_GAP_SETTLE] = s.gap_settle
+    ds[P_TAU_LEVEL] = s.tau_level
+    ds[P_TAU_SIGMA] = s.tau_sigma
+    ds[P_GATE] = s.gate
+    ds[P_SPIKE_MAX] = s.spike_max
+    ds[P_STUCK_PFA] = s.stuck_pfa
+    ds[P_STUCK_MAX] = s.stuck_max
+    ds[P_STUCK_MIN] = s.stuck_min
+    ds[P_TAU_REPEAT] = s.tau_repeat
+    ds[P_RADIUS] = vehicle.wheel_radius
+    ds[P_TRACK_F] = vehicle.track_front
+    ds[P_TRACK_R] = vehicle.track_rear
+    ds[P_WHEEL_REL] = s.wheel_rel
+    ds[P_WHEEL_ABS] = s.wheel_abs
+    # fastest physical spin acceleration of a wheel: brake (or motor) torque plus the
+    # largest tire torque (mu 1.5 on a static axle load) over the spin inertia [rad/s^2]
+    tire_torque = 1.5 * vehicle.weight / 2.0 * vehicle.wheel_radius
+    torque = max(vehicle.brake_torque_max, vehicle.motor_torque_max) + tire_torque
+    ds[P_SPIN_ACC] = torque / vehicle.wheel_inertia
+    ds[P_BRAKE_AX] = s.brake_ax
+    ds[P_WHEEL_HOLD] = s.wheel_hold
+    ds[P_TAU_RES] = s.tau_residual
+    ds[P_CUSUM_K] = s.cusum_drift
+    ds[P_CUSUM_H] = s.cusum_threshold
+    ds[P_CUSUM_CLIP] = s.cusum_clip
+    ds[P_TAU_BASE] = s.tau_baseline
+    ds[P_BASE_MIN] = s.baseline_min
+    ds[P_TAU_SCALE] = s.tau_scale
+    ds[P_AY_EXC] = s.ay_excitation
+    ds[P_YAW_EXC] = s.yaw_excitation
+    ds[P_AY_BAD] = s.ay_ratio_bad
+    ds[P_AY_OK] = s.ay_ratio_ok
+    ds[P_STEER_BAD] = s.steer_ratio_bad
+    ds[P_STEER_OK] = s.steer_ratio_ok
+    ds[P_SPREAD] = s.wheel_spread
+    ds[P_BIAS_AYMAX] = s.bias_ay_max
+    ds[P_WARMUP] = s.warmup
+    ds[P_WHEELBASE] = vehicle.wheelbase
+    ds[P_KUS] = understeer_gradient(vehicle)
+    ds[P_STAND_V] = s.standstill_speed
+    ds[P_STAND_AX] = s.standstill_accel
+    ds[P_REVERSE_V] = s.reverse_speed
+    ds[P_BIAS_SPEED] = s.bias_speed
+    ds[P_BIAS_AMAX] = s.bias_accel_max
+    for i in GATED:
+        ds[P_GATED + i] = 1.0
+        ds[P_FLOOR + i] = _FLOORS.get(i, _WHEEL_FLOOR)
+    reset_state(ds)
+    return ds
+
+
+@njit(cache=True)
+def reset_state(ds):
+    """Forget the stream: the state part of ``ds`` back to its initial values."""
+    for j in range(S0, ds.shape[0]):
+        ds[j] = 0.0
+    for i in range(C):
+        ds[S_REJECT + i] = math.nan
+        ds[S_LAST + i] = math.nan
+        ds[S_PREP + i] = 0.2  # prior: a repeat is not rare until the channel shows it is
+    for k in range(4):
+        ds[S_WAGREE + k] = math.nan
+        ds[S_WPREV + k] = math.nan
+    ds[S_TPREV] = math.nan
+    ds[S_DTNOM] = ds[P_DT0]
+    ds[S_GAP_T] = -math.inf
+
+
+@njit(cache=True)
+def _gain(dt, tau):
+    """EMA gain 1 - exp(-dt / tau) of a time constant in seconds."""
+    return 1.0 - math.exp(-dt / tau)
+
+
+@njit(cache=True)
+def _sample_time(t, ds):
+    """Update the nominal sample time; return (dt, flags) of this row."""
+    flags = 0
+    dt_nom = ds[S_DTNOM]
+    t_prev = ds[S_TPREV]
+    dt = dt_nom
+    if math.isfinite(t) and math.isfinite(t_prev):
+        d = t - t_prev
+        if not d > 0.0:
+            flags |= _GAP  # duplicate or backward stamp
+        elif d > ds[P_GAP_CYCLES] * dt_nom:
+            flags |= _GAP | _REINIT
+        else:
+            dt = d
+            if ds[S_N] < 2.0:
+                ds[S_DTNOM] = d
+            else:
+                ds[S_DTNOM] = dt_nom + _gain(d, ds[P_TAU_DT]) * (d - dt_nom)
+    if math.isfinite(t) and (not math.isfinite(t_prev) or t > t_prev):
+        ds[S_TPREV] = t
+    return dt, flags
+
+
+@njit(cache=True)
+def _gate_channel(i, v, usable, t, dt, ds):
+    """Stuck check and innovation gate of channel i; return its flag bits."""
+    flags = 0
+    if not usable:
+        # predict only; after a long outage the predictor re-locks on the next sample
+        ds[S_LEVEL + i] += ds[S_TREND + i] * dt
+        if not math.isfinite(ds[S_REJECT + i]):
+            ds[S_REJECT + i] = t
+        return -1
+    # ---- stuck: a run of exact repeats the channel's own repeat rate makes implausible
+    prev = ds[S_LAST + i]
+    same = v == prev
+    p = ds[S_PREP + i]
+    if same:
+        ds[S_REPEATS + i] += 1.0
+    else:
+        ds[S_REPEATS + i] = 0.0
+    k = ds[S_REPEATS + i]
+    p_eff = min(max(p, 1e-6), 0.999)
+    n_needed = max(ds[P_STUCK_MIN], math.log(ds[P_STUCK_PFA]) / math.log(p_eff))
+    is_wheel_zero = i >= OMEGA and i < OMEGA + 4 and v == 0.0
+    stuck = (k >= n_needed or k * ds[S_DTNOM] >= ds[P_STUCK_MAX]) and not is_wheel_zero
+    if not stuck:
+        ds[S_PREP + i] = p + _gain(dt, ds[P_TAU_REPEAT]) * ((1.0 if same else 0.0) - p)
+    ds[S_LAST + i] = v
+    if stuck:
+        ds[S_LEVEL + i] = v
+        ds[S_TREND + i] = 0.0
+        return _STALE
+    # ---- innovation gate against the alpha-beta prediction
+    if ds[S_N] < 1.0:
+        ds[S_LEVEL + i] = v
+        ds[S_TREND + i] = 0.0
+        return 0
+    pred = ds[S_LEVEL + i] + ds[S_TREND + i] * dt
+    e = v - pred
+    sigma = max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
+    bound = ds[P_GATE] * sigma
+    rejecting = math.isfinite(ds[S_REJECT + i])
+    warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
+    if abs(e) > bound and warm:
+        if not rejecting:
+            ds[S_REJECT + i] = t
+            ds[S_LEVEL + i] = pred
+            return _SPIKE
+        # consecutive rejections that move together (same side of the prediction, closer
+        # to each other than to it) are a step or a ramp, not a spike
+        step = (v - pred) * (prev - pred) > 0.0 and abs(v - prev) < abs(e)
+        if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
+            ds[S_LEVEL + i] = pred
+            return _SPIKE
+        # a step, not a spike: re-lock
+        ds[S_LEVEL + i] = v
+        ds[S_TREND + i] = 0.0
+        ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (bound * bound - ds[S_VAR + i])
+        ds[S_REJECT + i] = math.nan
+        return flags
+    if rejecting and t - ds[S_REJECT + i] >= ds[P_SPIKE_MAX]:
+        # back after an outage: re-lock
+        ds[S_LEVEL + i] = v
+        ds[S_TREND + i] = 0.0
+        ds[S_REJECT + i] = math.nan
+        return flags
+    ds[S_REJECT + i] = math.nan
+    a = _gain(dt, ds[P_TAU_LEVEL])
+    b = a * a / (2.0 - a)  # alpha-beta filter, critically damped pair
+    ds[S_LEVEL + i] = pred + a * e
+    ds[S_TREND + i] += b * e / dt
+    ee = min(e * e, bound * bound) if warm else e * e
+    ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (ee - ds[S_VAR + i])
+    return flags
+
+
+@njit(cache=True)
+def _median4(x, m):
+    """Median of the first m values of x (m in 1..4), x is sorted in place."""
+    for a in range(1, m):
+        key = x[a]
+        b = a - 1
+        while b >= 0 and x[b] > key:
+            x[b + 1] = x[b]
+            b -= 1
+        x[b + 1] = key
+    if m % 2 == 1:
+        return x[m // 2]
+    return 0.5 * (x[m // 2 - 1] + x[m // 2])
+
+
+@njit(cache=True)
+def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
+    """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok)."""
+    flags = 0
+    radius = ds[P_RADIUS]
+    r = z[YAW_RATE] if ok[YAW_RATE] else 0.0
+    m = 0
+    vcg = work[0:4]
+    for k in range(4):
+        side = 1.0 if k % 2 == 0 else -1.0  # left wheels +1 (they run slower in a left turn)
+        track = ds[P_TRACK_F] if k < 2 else ds[P_TRACK_R]
+        vcg[k] = z[OMEGA + k] * radius + side * 0.5 * track * r
+        if ok[OMEGA + k]:
+            work[4 + m] = vcg[k]
+            m += 1
+    v_ref = math.nan
+    if present[U_GPS] and ok[U_GPS]:
+        v_ref = z[U_GPS]
+    elif m >= 3:
+        v_ref = _median4(work[4:8], m)
+    for k in range(4):
+        w = z[OMEGA + k]
+        if not ok[OMEGA + k]:
+            continue
+        prev = ds[S_WPREV + k]
+        if math.isfinite(prev) and abs(w - prev) > ds[P_SPIN_ACC] * dt:
+            ds[S_WJUMP + k] = 1.0
+        ds[S_WPREV + k] = w
+        if not math.isfinite(v_ref):
+            continue
+        dev = vcg[k] - v_ref
+        band = max(ds[P_WHEEL_REL] * abs(v_ref), ds[P_WHEEL_ABS])
+        if abs(dev) > band:
+            ds[S_WAGREE + k] = math.nan
+            braking = ax_lp < ds[P_BRAKE_AX]
+            if present[TORQUE + k] and ok[TORQUE + k] and z[TORQUE + k] < -50.0:
+                braking = True
+            if dev < 0.0:
+                plausible = braking and ds[S_WJUMP + k] == 0.0
+            else:
+                plausible = (not braking) and ds[S_WJUMP + k] == 0.0
+            if not plausible:
+                ds[S_WFAULT + k] = 1.0
+        else:
+            ds[S_WJUMP + k] = 0.0
+            if ds[S_WFAULT + k] > 0.0:
+                if not math.isfinite(ds[S_WAGREE + k]):
+                    ds[S_WAGREE + k] = t
+                if t - ds[S_WAGREE + k] >= ds[P_WHEEL_HOLD]:
+                    ds[S_WFAULT + k] = 0.0
+                    ds[S_WAGREE + k] = math.nan
+        if ds[S_WFAULT + k] > 0.0:
+            ok[OMEGA + k] = False
+            flags |= _WHEEL | _IMPLAUSIBLE
+    n_ok = 0
+    for k in range(4):
+        if ok[OMEGA + k]:
+            n_ok += 1
+    return flags, v_ref, n_ok
+
+
+@njit(cache=True)
+def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds):
+    """Two-sided CUSUM of one residual against its baseline; returns True in alarm."""
+    k = ds[P_CUSUM_K]
+    h = ds[P_CUSUM_H]
+    if ds[alarm_idx] > 0.0:
+        if eligible:
+            ds[mean_idx] += _gain(dt, 10.0 * ds[P_TAU_RES]) * (res - ds[mean_idx])
+            if abs(ds[mean_idx] - ds[base_idx]) < k:
+                ds[alarm_idx] = 0.0
+                ds[cp_idx] = 0.0
+                ds[cn_idx] = 0.0
+        return ds[alarm_idx] > 0.0
+    if not eligible:
+        return False
+    if ds[S_NBASE] < ds[P_BASE_MIN]:
+        ds[base_idx] += _gain(dt, ds[S_NBASE] + dt) * (res - ds[base_idx])
+        return False
+    clip = ds[P_CUSUM_CLIP]
+    e = min(max(res - ds[base_idx], -clip), clip)
+    ds[cp_idx] = max(0.0, ds[cp_idx] + (e - k) * dt)
+    ds[cn_idx] = max(0.0, ds[cn_idx] + (-e - k) * dt)
+    if ds[cp_idx] > h or ds[cn_idx] > h:
+        ds[alarm_idx] = 1.0
+        ds[mean_idx] = res
+        return True
+    if ds[cp_idx] < 0.5 * h and ds[cn_idx] < 0.5 * h:
+        ds[base_idx] += _gain(dt, ds[P_TAU_BASE]) * (res - ds[base_idx])
+    return False
+
+
+@njit(cache=True)
+def _scale_check(x, y, exc, floor, bad, good, sxx_idx, syy_idx, unit_idx, dt, ds):
+    """Running RMS ratio |x| / |y| of two channels that measure the same motion.
+
+    ``x`` is the kinematic prediction, ``y`` the sensor; their mean squares are EMAs over
+    the samples where |x| exceeds ``exc``. A ratio above ``bad`` (the sensor reads a
+    fraction of what it should: g instead of m/s^2, the kinematic side in degrees) marks
+    a unit change until the ratio falls below ``good``. Returns True while marked.
+    """
+    if abs(x) > exc:
+        a = _gain(dt, ds[P_TAU_SCALE])
+        ds[sxx_idx] += a * (x * x - ds[sxx_idx])
+        ds[syy_idx] += a * (y * y - ds[syy_idx])
+    if ds[sxx_idx] > 0.25 * exc * exc:
+        ratio = math.sqrt(ds[sxx_idx]) / (math.sqrt(ds[syy_idx]) + floor)
+        if ratio > bad:
+            ds[unit_idx] = 1.0
+        elif ratio < good:
+            ds[unit_idx] = 0.0
+    return ds[unit_idx] > 0.0
+
+
+@njit(cache=True)
+def detector_kernel(z, t, ok, present, ds, work):
+    """Run every detector on one sample; clear ``ok`` of what they exclude.
+
+    Parameters
+    ----------
+    z : ndarray, shape (C,)
+        Channel values in ``tireforce.sensors.CHANNELS`` order [SI].
+    t : float
+        Time stamp [s] (NaN if missing).
+    ok : ndarray of bool, shape (C,)
+        Usable channels after the plausibility guard; updated in place.
+    present : ndarray of bool, shape (C,)
+        Channels the stream carries.
+    ds : ndarray, shape (N_DETECTOR,)
+        Parameters and state (:func:`detector_array`); the state is updated in place.
+    work : ndarray, shape (8,)
+        Scratch space.
+
+    Returns
+    -------
+    int
+        Flag bits of :data:`tireforce.types.FLAG_BITS`.
+    """
+    dt, flags = _sample_time(t, ds)
+    if flags & _REINIT:
+        dt_keep = ds[S_DTNOM]
+        t_keep = ds[S_TPREV]
+        reset_state(ds)
+        ds[S_DTNOM] = dt_keep
+        ds[S_TPREV] = t_keep
+        ds[S_GAP_T] = t
+    if math.isfinite(t) and t - ds[S_GAP_T] < ds[P_GAP_SETTLE]:
+        flags |= _GAP
+    if flags & _GAP:
+        flags |= _MISSING
+    tt = t if math.isfinite(t) else ds[S_TPREV]
+    # ---- spikes and stuck channels
+    for i in range(C):
+        if ds[P_GATED + i] == 0.0 or not present[i]:
+            continue
+        f = _gate_channel(i, z[i], ok[i], tt, dt, ds)
+        if f > 0:
+            ok[i] = False
+            flags |= f | _IMPLAUSIBLE
+    # ---- filtered a_x (for the brake evidence of the wheel check)
+    if ok[AX]:
+        if ds[S_N] < 1.0:
+            ds[S_AXLP] = z[AX]
+        else:
+            ds[S_AXLP] += _gain(dt, ds[P_TAU_RES]) * (z[AX] - ds[S_AXLP])
+    wf, v_ref, n_ok = _wheels(z, ok, present, tt, dt, ds[S_AXLP], ds, work)
+    flags |= wf
+    # ---- standstill and reversing
+    at_rest = n_ok >= 2 and abs(ds[S_AXLP]) < ds[P_STAND_AX]
+    mean_w = 0.0
+    for k in range(4):
+        if ok[OMEGA + k]:
+            mean_w += z[OMEGA + k] * ds[P_RADIUS] / max(n_ok, 1)
+            if abs(z[OMEGA + k]) * ds[P_RADIUS] >= ds[P_STAND_V]:
+                at_rest = False
+    if present[U_GPS] and ok[U_GPS] and abs(z[U_GPS]) >= ds[P_STAND_V]:
+        at_rest = False
+    if at_rest:
+        flags |= _STAND
+    reversing = False
+    if present[U_GPS] and ok[U_GPS]:
+        reversing = z[U_GPS] < -ds[P_REVERSE_V]
+    elif n_ok >= 2:
+        reversing = mean_w < -ds[P_REVERSE_V]
+    if reversing:
+        flags |= _REVERSE | _IMPLAUSIBLE
+    # ---- bias steps: a_x against dv/dt, a_y against u r (same low-pass on both sides)
+    if math.isfinite(v_ref):
+        g = _gain(dt, ds[P_TAU_RES])
+        first = ds[S_N] < 1.0 or ds[S_VLP] == 0.0
+        ds[S_VLP_PREV] = v_ref if first else ds[S_VLP]
+        ds[S_VLP] = v_ref if first else ds[S_VLP] + g * (v_ref - ds[S_VLP])
+        dv = (ds[S_VLP] - ds[S_VLP_PREV]) / dt
+        ur = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
+        lo, hi = math.inf, -math.inf
+        for k in range(4):
+            if ok[OMEGA + k]:
+                lo = min(lo, work[k])
+                hi = max(hi, work[k])
+        ds[S_SPREAD] += g * (hi - lo - ds[S_SPREAD]) if n_ok >= 3 else 0.0
+        eligible = (
+            not first
+            and v_ref > ds[P_BIAS_SPEED]
+            and n_ok >= 3
+            and ds[S_SPREAD] < ds[P_SPREAD] * v_ref
+            and abs(ds[S_AXLP]) < ds[P_BIAS_AMAX]
+            and abs(ds[S_AYR]) < ds[P_BIAS_AYMAX]
+            and not (wf & _WHEEL)
+            and not reversing
+        )
+        if ok[AX]:
+            ds[S_AXR] = z[AX] if first else ds[S_AXR] + g * (z[AX] - ds[S_AXR])
+        if math.isfinite(ur) and ok[AY]:
+            ds[S_AYR] += g * (z[AY] - ds[S_AYR])
+            ds[S_URLP] += g * (ur - ds[S_URLP])
+        if eligible:
+            ds[S_NBASE] += dt
+        if eligible and ok[AX] and _cusum(
+            ds[S_AXR] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds
+        ):
+            ok[AX] = False
+            flags |= _BIAS | _IMPLAUSIBLE
+        elif ds[S_ALARM_X] > 0.0:
+            ok[AX] = False
+            flags |= _BIAS | _IMPLAUSIBLE
+        # a_y - u r = v_dot, zero only in straight running: compare a_y there alone
+        straight = abs(ds[S_URLP]) < 0.5 and abs(ds[S_AYR]) < 1.0
+        ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY]
+        if ay_eligible and _cusum(
+            ds[S_AYR] - ds[S_URLP], S_BASE_Y, S_CPY, S_CNY, S_ALARM_Y, S_MEAN_Y, True, dt, ds
+        ):
+            ok[AY] = False
+            flags |= _BIAS | _IMPLAUSIBLE
+        elif ds[S_ALARM_Y] > 0.0:
+            ok[AY] = False
+            flags |= _BIAS | _IMPLAUSIBLE
+        # ---- unit changes: a_y on u r, yaw rate on the steady-state yaw rate of delta
+        if math.isfinite(ur) and ok[AY] and not first:
+            if _scale_check(
+                ds[S_URLP],
+                ds[S_AYR],
+                ds[P_AY_EXC],
+                0.05,
+                ds[P_AY_BAD],
+                ds[P_AY_OK],
+                S_SXX_AY,
+                S_SYY_AY,
+                S_UNIT_AY,
+                dt,
+                ds,
+            ):
+                ok[AY] = False
+                flags |= _UNIT | _IMPLAUSIBLE
+        if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
+            delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
+            ds[S_DLP] += g * (delta - ds[S_DLP])
+            ds[S_YAWLP] += g * (z[YAW_RATE] - ds[S_YAWLP])
+            r_kin = steady_state_yaw_rate(v_ref, ds[S_DLP], ds[P_WHEELBASE], ds[P_KUS])
+            if _scale_check(
+                r_kin,
+                ds[S_YAWLP],
+                ds[P_YAW_EXC],
+                0.005,
+                ds[P_STEER_BAD],
+                ds[P_STEER_OK],
+                S_SXX_ST,
+                S_SYY_ST,
+                S_UNIT_ST,
+                dt,
+                ds,
+            ):
+                ok[DELTA_FL] = False
+                ok[DELTA_FR] = False
+                flags |= _UNIT | _IMPLAUSIBLE
+        elif ds[S_UNIT_ST] > 0.0:
+            ok[DELTA_FL] = False
+            ok[DELTA_FR] = False
+            flags |= _UNIT | _IMPLAUSIBLE
+    ds[S_N] += 1.0
+    return flags
+
+
+@njit(cache=True)
+def detector_run_kernel(Z, T, OK, present, ds, FLAGS):
+    """:func:`detector_kernel` over every row of ``Z`` (n, C); ``OK`` updated in place."""
+    work = np.zeros(8)
+    for i in range(Z.shape[0]):
+        FLAGS[i] = detector_kernel(Z[i], T[i], OK[i], present, ds, work)
+
+
+class FaultDetector:
+    """The detectors on their own (without the EKF), per sample or over arrays.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Table 4 by default.
+    settings : DetectorSettings, optional
+    """
+
+    def __init__(self, vehicle=None, settings: DetectorSettings | None = None) -> None:
+        self.vehicle = vehicle
+        self.settings = settings
+
+    def reset(self) -> None:
+        """Start a new stream."""
+        from tireforce.params import load_vehicle
+
+        vehicle = self.vehicle if self.vehicle is not None else load_vehicle()
+        self.ds_ = detector_array(vehicle, self.settings)
+        self._work = np.zeros(8)
+
+    def step(self, z: np.ndarray, t: float, ok: np.ndarray, present: np.ndarray) -> int:
+        """One sample (``ok`` updated in place); returns the flag bits."""
+        if not hasattr(self, "ds_"):
+            self.reset()
+        return int(detector_kernel(z, float(t), ok, present, self.ds_, self._work))
+
+    def run(self, Z: np.ndarray, T: np.ndarray, OK: np.ndarray, present: np.ndarray):
+        """Continue the stream over arrays; returns the flag bits per row (``OK`` in place)."""
+        if not hasattr(self, "ds_"):
+            self.reset()
+        flags = np.zeros(Z.shape[0], dtype=np.int64)
+        detector_run_kernel(
+            np.ascontiguousarray(Z, dtype=float), np.asarray(T, float), OK, present, self.ds_, flags
+        )
+        return flags
