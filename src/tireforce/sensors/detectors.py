@@ -46,7 +46,9 @@ Detectors (all windows and time constants in seconds; flag bits of
     (~1 in m/s^2, 9.81 in g) and the steady-state yaw rate of the steer angle
     (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`) over the gyro yaw
     rate (~1 in rad, 57 in degrees). RMS ratios, not slopes: they do not care about the
-    phase lag of v_dot in a lane change or the counter-steer of a split-mu stop.
+    phase lag of v_dot in a lane change or the counter-steer of a split-mu stop. When the
+    ratio names the unit (9.81 within a factor 1.5: g; 57.3: degrees) the sample is
+    converted and flagged; otherwise the channel is excluded.
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
@@ -68,6 +70,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
+from tireforce.params.vehicle import GRAVITY
 from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
 from tireforce.sensors.guard import (
     AX,
@@ -93,6 +96,8 @@ _REINIT = FLAG_BITS["reinitialise"]
 _UNIT = FLAG_BITS["unit_change"]
 _STAND = FLAG_BITS["standstill"]
 _REVERSE = FLAG_BITS["reversing"]
+
+_RAD = math.pi / 180.0
 
 #: Channels gated for spikes and checked for stuck runs (CHANNELS indices).
 GATED = (AX, AY, YAW_RATE, OMEGA, OMEGA + 1, OMEGA + 2, OMEGA + 3)
@@ -279,7 +284,7 @@ class DetectorSettings:
     gap_settle: float = 0.1
     tau_level: float = 0.02
     tau_sigma: float = 2.0
-    gate: float = 6.0
+    gate: float = 5.0
     spike_max: float = 0.05
     warmup: float = 1.0
     stuck_pfa: float = 1e-4
@@ -486,7 +491,12 @@ def _gate_channel(i, v, usable, t, dt, ds):
             return _SPIKE
         # consecutive rejections that move together (same side of the prediction, closer
         # to each other than to it) are a step or a ramp, not a spike
-        step = (v - pred) * (prev - pred) > 0.0 and abs(v - prev) < abs(e)
+        # (three in a row: two adjacent spikes of one sign are still spikes)
+        step = (
+            (v - pred) * (prev - pred) > 0.0
+            and abs(v - prev) < abs(e)
+            and t - ds[S_REJECT + i] > 1.5 * ds[S_DTNOM]
+        )
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
@@ -642,6 +652,25 @@ def _scale_check(x, y, exc, floor, bad, good, sxx_idx, syy_idx, unit_idx, dt, ds
 
 
 @njit(cache=True)
+def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, ds):
+    """Convert channels i0..i1 by ``factor`` when the RMS ratio matches that unit.
+
+    A ratio within a factor 1.5 of ``factor`` (9.81 for g, 1/57.3 inverted for degrees)
+    names the unit: the sample is converted (a flagged, degraded estimate) instead of
+    dropped. Returns whether it was converted.
+    """
+    if ds[syy_idx] <= 0.0:
+        return False
+    ratio = math.sqrt(ds[sxx_idx] / ds[syy_idx])
+    expected = factor if factor > 1.0 else 1.0 / factor
+    if not (expected / 1.5 < ratio < expected * 1.5):
+        return False
+    for i in range(i0, i1 + 1):
+        z[i] = z[i] * factor
+    return True
+
+
+@njit(cache=True)
 def detector_kernel(z, t, ok, present, ds, work):
     """Run every detector on one sample; clear ``ok`` of what they exclude.
 
@@ -754,13 +783,14 @@ def detector_kernel(z, t, ok, present, ds, work):
             flags |= _BIAS | _IMPLAUSIBLE
         # a_y - u r = v_dot, zero only in straight running: compare a_y there alone
         straight = abs(ds[S_URLP]) < 0.5 and abs(ds[S_AYR]) < 1.0
-        ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY]
+        unit_ay = ds[S_UNIT_AY] > 0.0  # a unit change is the unit check's to handle
+        ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY] and not unit_ay
         if ay_eligible and _cusum(
             ds[S_AYR] - ds[S_URLP], S_BASE_Y, S_CPY, S_CNY, S_ALARM_Y, S_MEAN_Y, True, dt, ds
         ):
             ok[AY] = False
             flags |= _BIAS | _IMPLAUSIBLE
-        elif ds[S_ALARM_Y] > 0.0:
+        elif ds[S_ALARM_Y] > 0.0 and not unit_ay:
             ok[AY] = False
             flags |= _BIAS | _IMPLAUSIBLE
         # ---- unit changes: a_y on u r, yaw rate on the steady-state yaw rate of delta
@@ -778,8 +808,9 @@ def detector_kernel(z, t, ok, present, ds, work):
                 dt,
                 ds,
             ):
-                ok[AY] = False
                 flags |= _UNIT | _IMPLAUSIBLE
+                if not _rescale(z, AY, AY, GRAVITY, S_SXX_AY, S_SYY_AY, ds):
+                    ok[AY] = False
         if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
             ds[S_DLP] += g * (delta - ds[S_DLP])
@@ -798,9 +829,10 @@ def detector_kernel(z, t, ok, present, ds, work):
                 dt,
                 ds,
             ):
-                ok[DELTA_FL] = False
-                ok[DELTA_FR] = False
                 flags |= _UNIT | _IMPLAUSIBLE
+                if not _rescale(z, DELTA_FL, DELTA_FR, _RAD, S_SXX_ST, S_SYY_ST, ds):
+                    ok[DELTA_FL] = False
+                    ok[DELTA_FR] = False
         elif ds[S_UNIT_ST] > 0.0:
             ok[DELTA_FL] = False
             ok[DELTA_FR] = False

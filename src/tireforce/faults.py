@@ -1,0 +1,455 @@
+"""Fault injection and scoring: the fault matrix of issue 15.
+
+Each fault of :data:`FAULTS` takes a clean contract DataFrame (with truth) and returns an
+:class:`Injected`: the faulted frame, the time span in which an input is corrupt, and the
+flag latency it is allowed. :func:`score_fault` runs an estimator on the clean and the
+faulted frame and measures what a user would see:
+
+* ``outcome``: ``ok``, ``refused: <message>`` (a clear one-line error) or
+  ``traceback: <exception>``;
+* ``nan_out``: non-finite numbers in the estimate;
+* ``latency``: seconds from the fault's onset to the first row that is flagged (``valid``
+  false or a flag bit the clean run lacks in that row);
+* ``valid_while_corrupt``: rows with ``valid`` true while an input is corrupt;
+* ``recovery``: worst-wheel NRMS of Fx, Fy, Fz (RMSE over max |truth| of the run) over the
+  ``recovery_window`` seconds after the fault ends, faulted over clean; for a fault that
+  lasts to the end of the file, the window after the allowed latency (a *degraded*
+  ratio).
+
+This module is for tests and reports only: the estimator never imports it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from tireforce.contract import FORCE_COLUMNS, WHEELS
+from tireforce.errors import TireforceError
+from tireforce.params.vehicle import GRAVITY
+
+#: Flag bits that say "an input was bad" (``valid`` false); kept in step with
+#: :attr:`tireforce.types.Estimate.valid`.
+RECOVERY_WINDOW = 5.0
+NRMS_FLOOR = 0.01  # clean NRMS below 1 % is scored as 1 %
+
+
+@dataclass
+class Injected:
+    """A faulted recording.
+
+    Attributes
+    ----------
+    data : DataFrame
+        The faulted contract frame (truth columns kept where they still hold).
+    onset, end : float
+        Time span in which an input is corrupt [s] (``end`` = inf: to the end of the file).
+    latency : float
+        Flag latency allowed [s].
+    score_truth : bool
+        Whether the truth columns still describe the faulted frame (recovery is scored).
+    """
+
+    data: pd.DataFrame
+    onset: float
+    end: float
+    latency: float = 0.1
+    score_truth: bool = True
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One row of the fault matrix: a name, what it does and its injector."""
+
+    name: str
+    description: str
+    inject: Callable[[pd.DataFrame, np.random.Generator], Injected]
+    detected_by: str = "guard"  # "guard" (flags), "file" (a refusal when read), "estimator"
+
+
+def _onset(df: pd.DataFrame, share: float = 0.4) -> float:
+    t = df["t"].to_numpy()
+    return float(t[0] + share * (t[-1] - t[0]))
+
+
+def _span(df, t0, duration):
+    t = df["t"].to_numpy()
+    return (t >= t0) & (t < t0 + duration)
+
+
+def _noise_std(x: np.ndarray) -> float:
+    """Sensor noise from the first differences (white noise: std(diff) = sqrt(2) sigma)."""
+    d = np.diff(x[np.isfinite(x)])
+    return float(np.median(np.abs(d - np.median(d))) * 1.4826 / math.sqrt(2.0))
+
+
+def nan_burst(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    out.loc[_span(df, t0, 0.5), ["omega_fl", "omega_fr", "omega_rl", "omega_rr"]] = np.nan
+    out.loc[_span(df, t0, 2.0), "ay"] = np.nan
+    return Injected(out, t0, t0 + 2.0)
+
+
+def stuck_yaw_rate(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    m = _span(df, t0, 3.0)
+    out.loc[m, "yaw_rate"] = float(df.loc[m, "yaw_rate"].iloc[0])
+    return Injected(out, t0, t0 + 3.0, latency=0.2)
+
+
+def spikes(df, rng):
+    """20 samples of 10 sigma spikes in a_x and the yaw rate, spread over 2 s."""
+    out = df.copy()
+    t0 = _onset(df)
+    idx = np.flatnonzero(_span(df, t0, 2.0))
+    pick = np.sort(rng.choice(idx, size=min(20, idx.size), replace=False))
+    for c in ("ax", "yaw_rate"):
+        sigma = max(_noise_std(df[c].to_numpy()), 0.05 if c == "ax" else 0.005)
+        sign = rng.choice([-1.0, 1.0], size=pick.size)
+        out.loc[pick, c] = df.loc[pick, c].to_numpy() + 10.0 * sigma * sign
+    t = df["t"].to_numpy()
+    return Injected(out, float(t[pick[0]]), float(t[pick[-1]]) + 1e-9)
+
+
+def wheel_zero(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    out.loc[_span(df, t0, 1.0), "omega_fl"] = 0.0
+    return Injected(out, t0, t0 + 1.0)
+
+
+def time_jump(df, rng):
+    """The clock jumps 5 s forward (the data itself is continuous)."""
+    out = df.copy()
+    t0 = _onset(df)
+    after = df["t"] >= t0
+    out.loc[after, "t"] = df.loc[after, "t"] + 5.0
+    return Injected(out, t0 + 5.0, t0 + 5.0 + 1e-9, score_truth=False)
+
+
+def time_gap(df, rng):
+    """5 s of data are missing."""
+    t0 = _onset(df)
+    out = df[~_span(df, t0, 5.0)].reset_index(drop=True)
+    return Injected(out, t0 + 5.0, t0 + 5.0 + 1e-9)
+
+
+def ay_in_g(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    after = df["t"] >= t0
+    out.loc[after, "ay"] = df.loc[after, "ay"] / GRAVITY
+    return Injected(out, t0, math.inf, latency=1.0)
+
+
+def ax_bias(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    after = df["t"] >= t0
+    out.loc[after, "ax"] = df.loc[after, "ax"] + 0.5
+    return Injected(out, t0, math.inf, latency=1.0)
+
+
+def steer_degrees_mid(df, rng):
+    out = df.copy()
+    t0 = _onset(df)
+    after = df["t"] >= t0
+    for c in ("delta_fl", "delta_fr"):
+        out.loc[after, c] = np.degrees(df.loc[after, c])
+    return Injected(out, t0, math.inf)
+
+
+def _static_rows(df, duration, rng):
+    """``duration`` seconds at rest before the drive, with the sensors' noise."""
+    from tireforce.params import load_vehicle
+
+    veh = load_vehicle()
+    t = df["t"].to_numpy()
+    dt = float(np.median(np.diff(t)))
+    n = int(round(duration / dt))
+    rest = pd.DataFrame({c: np.zeros(n) for c in df.columns})
+    rest["t"] = t[0] + dt * np.arange(n)
+    for c in ("ax", "ay", "yaw_rate"):
+        rest[c] = rng.normal(0.0, _noise_std(df[c].to_numpy()), n)
+    for c in ("delta_fl", "delta_fr"):
+        rest[c] = float(df[c].iloc[0])
+    # static loads by hand: m g b / (2 l) on each front tire, m g a / (2 l) on each rear
+    l = veh.a + veh.b
+    for k, w in enumerate(WHEELS):
+        rest[f"fz_{w}"] = veh.mass * GRAVITY * (veh.b if k < 2 else veh.a) / (2 * l)
+    if "mu" in df.columns:
+        rest["mu"] = float(df["mu"].iloc[0])
+    for c in df.columns:
+        if not pd.api.types.is_numeric_dtype(df[c]):
+            rest[c] = df[c].iloc[0]
+    drive = df.copy()
+    drive["t"] = df["t"] + n * dt
+    return pd.concat([rest, drive], ignore_index=True), float(t[0] + n * dt)
+
+
+def standstill(df, rng):
+    out, t_drive = _static_rows(df, 5.0, rng)
+    # not a fault: the rows at rest must carry the standstill flag
+    return Injected(out, float(out["t"].iloc[0]), float(out["t"].iloc[0]) + 1e-9)
+
+
+def reversing(df, rng):
+    """3 s in which the car's motion is mirrored (u, wheel speeds, yaw rate, a_x negated)."""
+    out = df.copy()
+    t0 = _onset(df)
+    m = _span(df, t0, 3.0)
+    cols = ["ax", "yaw_rate", *(f"omega_{w}" for w in WHEELS)]
+    if "u" in out.columns:
+        cols.append("u")
+    out.loc[m, cols] = -df.loc[m, cols].to_numpy()
+    return Injected(out, t0, t0 + 3.0, score_truth=False)
+
+
+def no_u(df, rng):
+    return Injected(df.drop(columns=["u"], errors="ignore"), 0.0, 0.0, latency=math.inf)
+
+
+def no_torque(df, rng):
+    cols = [f"torque_{w}" for w in WHEELS]
+    return Injected(df.drop(columns=cols, errors="ignore"), 0.0, 0.0, latency=math.inf)
+
+
+def rate_50hz(df, rng):
+    return Injected(df.iloc[::2].reset_index(drop=True), 0.0, 0.0, latency=math.inf)
+
+
+def rate_200hz(df, rng):
+    """Linear interpolation to 200 Hz (the sensors' noise is interpolated too)."""
+    t = df["t"].to_numpy()
+    tt = np.arange(t[0], t[-1], float(np.median(np.diff(t))) / 2)
+    cols = {c: np.interp(tt, t, df[c].to_numpy(float)) for c in df.columns if c != "t"
+            and pd.api.types.is_numeric_dtype(df[c])}
+    out = pd.DataFrame({"t": tt, **cols})
+    return Injected(out, 0.0, 0.0, latency=math.inf)
+
+
+# --- file-level faults: a clear refusal when the file is read -------------------------
+def duplicate_stamp(df, rng):
+    out = df.copy()
+    k = int(np.searchsorted(df["t"].to_numpy(), _onset(df)))
+    out.loc[k, "t"] = out.loc[k - 1, "t"]
+    return Injected(out, 0.0, 0.0)
+
+
+def steer_degrees(df, rng):
+    out = df.copy()
+    for c in ("delta_fl", "delta_fr"):
+        out[c] = np.degrees(df[c])
+    return Injected(out, 0.0, 0.0)
+
+
+def wheel_rpm(df, rng):
+    out = df.copy()
+    for w in WHEELS:
+        out[f"omega_{w}"] = df[f"omega_{w}"] * 60.0 / (2 * np.pi)
+    return Injected(out, 0.0, 0.0)
+
+
+FAULTS: dict[str, Fault] = {
+    f.name: f
+    for f in (
+        Fault("nan_burst", "wheel speeds NaN 0.5 s, a_y NaN 2 s", nan_burst),
+        Fault("stuck", "yaw rate stuck for 3 s", stuck_yaw_rate),
+        Fault("spikes", "20 samples of 10 sigma spikes in a_x and yaw rate", spikes),
+        Fault("wheel_zero", "one wheel speed reads 0 for 1 s", wheel_zero),
+        Fault("time_jump", "t jumps 5 s forward", time_jump),
+        Fault("time_gap", "5 s of samples missing", time_gap),
+        Fault("duplicate_stamp", "a duplicated time stamp", duplicate_stamp, "file"),
+        Fault("steer_degrees", "steer angles in degrees (whole file)", steer_degrees, "file"),
+        Fault("steer_degrees_mid", "steer angles in degrees from 40 % on", steer_degrees_mid),
+        Fault("ay_in_g", "a_y in g from 40 % on", ay_in_g),
+        Fault("ax_bias", "a_x bias +0.5 m/s^2 from 40 % on", ax_bias),
+        Fault("standstill", "5 s at rest before the drive", standstill),
+        Fault("reversing", "3 s reversing (motion mirrored)", reversing),
+        Fault("no_u", "no GPS speed u", no_u, "estimator"),
+        Fault("no_torque", "no hub torques", no_torque, "estimator"),
+        Fault("rate_50hz", "50 Hz input", rate_50hz, "estimator"),
+        Fault("rate_200hz", "200 Hz input", rate_200hz, "estimator"),
+        Fault("wheel_rpm", "wheel speeds in rpm", wheel_rpm, "file"),
+    )
+}
+
+
+# ------------------------------------------------------------------------- scoring
+def _nrms(est: pd.DataFrame, truth: pd.DataFrame, rows: np.ndarray, scale: dict) -> dict:
+    out = {}
+    for d in ("fx", "fy", "fz"):
+        for c in FORCE_COLUMNS[d]:
+            e = est[c].to_numpy()[rows] - truth[c].to_numpy()[rows]
+            e = e[np.isfinite(e)]
+            out[c] = float(np.sqrt(np.mean(e * e)) / scale[c]) if e.size else math.nan
+    return out
+
+
+@dataclass
+class FaultScore:
+    """What one fault did to the estimate (see the module docstring)."""
+
+    fault: str
+    outcome: str
+    nan_out: int = 0
+    latency: float = math.nan
+    latency_allowed: float = math.nan
+    valid_while_corrupt: int = 0
+    corrupt_rows: int = 0
+    recovery: float = math.nan
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        """The goals of issue 15 for this fault."""
+        if self.outcome.startswith("traceback") or self.nan_out:
+            return False
+        if self.outcome.startswith("refused"):
+            return self.extra.get("refusal_expected", False)
+        if self.corrupt_rows and not self.latency <= self.latency_allowed + 1e-9:
+            return False
+        if self.valid_while_corrupt:
+            return False
+        return not (self.recovery > 1.5)
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["passed"] = self.passed
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in d.items()}
+
+
+def _is_refusal(exc: Exception) -> bool:
+    return isinstance(exc, TireforceError)
+
+
+def score_fault(predict, clean: pd.DataFrame, fault: Fault, *, seed: int = 0,
+                clean_estimate: pd.DataFrame | None = None) -> FaultScore:
+    """Inject ``fault`` into ``clean`` and score ``predict`` (a DataFrame -> estimate frame).
+
+    File-level faults (``fault.detected_by == "file"``) go through
+    :func:`tireforce.io.tabular.validate_dataset` and :func:`check_plausibility` first,
+    as ``tireforce estimate`` does; a clear refusal is their pass.
+    """
+    from tireforce.io.tabular import check_plausibility, validate_dataset
+
+    rng = np.random.default_rng(seed)
+    inj = fault.inject(clean, rng)
+    df = inj.data
+    expected_refusal = fault.detected_by == "file"
+    try:
+        validate_dataset(df, source="faulted")
+        check_plausibility(df, source="faulted")
+        est = predict(df)
+    except Exception as exc:  # scored, not raised: a traceback is a failed fault
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if _is_refusal(exc):
+            return FaultScore(fault.name, f"refused: {msg}",
+                              extra={"refusal_expected": expected_refusal})
+        return FaultScore(fault.name, f"traceback: {type(exc).__name__}: {msg}")
+    if expected_refusal:
+        score = FaultScore(fault.name, "accepted (a refusal was expected)")
+    else:
+        score = FaultScore(fault.name, "ok")
+    numeric = est.select_dtypes(include=[np.number, bool]).to_numpy(float)
+    score.nan_out = int(np.count_nonzero(~np.isfinite(numeric)))
+    if clean_estimate is None:
+        clean_estimate = predict(clean)
+    t = est["t"].to_numpy()
+    # the clean run's flags at the same truth row (match on the row's position in the drive)
+    ref = clean_estimate.set_index(clean["t"].to_numpy())
+    base_t = df["t"].to_numpy()
+    if fault.name == "time_jump":
+        base_t = np.where(base_t >= inj.onset, base_t - 5.0, base_t)
+    if fault.name == "standstill":
+        base_t = base_t - (base_t[0] - clean["t"].iloc[0]) - 5.0
+    clean_flags = ref["flags"].reindex(base_t, method="nearest", tolerance=1e-6)
+    clean_flags = clean_flags.fillna(0).to_numpy(np.int64)
+    flags = est["flags"].to_numpy(np.int64)
+    valid = est["valid"].to_numpy(bool)
+    new = (flags & ~clean_flags) != 0
+    flagged = new | ~valid
+    score.latency_allowed = inj.latency
+    if fault.name == "standstill":
+        from tireforce.types import FLAG_BITS
+
+        rest = t < inj.onset + 5.0 - 1e-9
+        score.corrupt_rows = int(rest.sum())
+        at_rest = (flags & FLAG_BITS["standstill"]) != 0
+        first = np.flatnonzero(at_rest & rest)
+        score.latency = float(t[first[0]] - t[0]) if first.size else math.inf
+        score.extra["rest_rows_flagged"] = float(at_rest[rest].mean())
+        score.extra["fz_rest_error_N"] = float(np.max(np.abs(
+            est.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy()
+            - df.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy())))
+        score.extra["fy_rest_max_N"] = float(np.max(np.abs(
+            est.loc[rest, list(FORCE_COLUMNS["fy"])].to_numpy())))
+        corrupt = np.zeros(len(t), bool)
+        end = inj.onset + 5.0
+    else:
+        corrupt = (t >= inj.onset) & (t < inj.end)
+        if fault.name == "spikes":
+            corrupt = (df["ax"].to_numpy() != clean.set_index("t").reindex(df["t"])["ax"]
+                       .to_numpy())
+        score.corrupt_rows = int(corrupt.sum())
+        if score.corrupt_rows:
+            if fault.name == "spikes":
+                score.latency = 0.0 if flagged[corrupt].all() else math.inf
+            else:
+                first = np.flatnonzero(flagged & (t >= inj.onset))
+                score.latency = float(t[first[0]] - inj.onset) if first.size else math.inf
+        # "known corrupt": the rows after the allowed latency
+        known = corrupt & (t >= inj.onset + inj.latency)
+        if fault.name == "spikes":
+            known = corrupt
+        score.valid_while_corrupt = int(np.count_nonzero(valid & known))
+        end = inj.end if math.isfinite(inj.end) else inj.onset + inj.latency
+    if inj.score_truth and all(c in df.columns for c in FORCE_COLUMNS["fx"]):
+        scale = {c: float(np.max(np.abs(clean[c].to_numpy()))) for d in ("fx", "fy", "fz")
+                 for c in FORCE_COLUMNS[d]}
+        win_f = (t >= end) & (t < end + RECOVERY_WINDOW)
+        tc = clean_estimate["t"].to_numpy()
+        t_clean_end = end
+        if fault.name == "standstill":
+            t_clean_end = float(clean["t"].iloc[0])
+        if fault.name == "time_gap":
+            t_clean_end = end
+        win_c = (tc >= t_clean_end) & (tc < t_clean_end + RECOVERY_WINDOW)
+        if fault.name in ("rate_50hz", "rate_200hz", "no_u", "no_torque"):
+            win_f = np.ones(len(t), bool)
+            win_c = np.ones(len(tc), bool)
+        if win_f.sum() > 10 and win_c.sum() > 10:
+            nf = _nrms(est, df, win_f, scale)
+            nc = _nrms(clean_estimate, clean, win_c, scale)
+            ratios = {c: nf[c] / max(nc[c], NRMS_FLOOR) for c in nf}
+            worst = max(ratios, key=lambda c: ratios[c])
+            score.recovery = float(ratios[worst])
+            score.extra["recovery_worst"] = worst
+    return score
+
+
+def fault_table(scores) -> str:
+    """The fault matrix as a Markdown table."""
+
+    def f(x, fmt):
+        return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else fmt % x
+
+    lines = [
+        "| fault | outcome | NaN out | latency s (allowed) | valid while corrupt | recovery | pass |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in scores:
+        lat = "never" if s.latency == math.inf else f(s.latency, "%.2f")
+        lines.append(
+            f"| {s.fault} | {s.outcome[:90]} | {s.nan_out} | {lat} ({f(s.latency_allowed, '%.1f')})"
+            f" | {s.valid_while_corrupt}/{s.corrupt_rows} | {f(s.recovery, '%.2f')}x"
+            f" | {'yes' if s.passed else 'no'} |"
+        )
+    return "\n".join(lines)
