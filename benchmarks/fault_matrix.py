@@ -13,8 +13,13 @@ import json
 import time
 from pathlib import Path
 
-TRAIN = [("paper-sim", 0, 12.0), ("iso7401-sine", 1, 10.0), ("iso4138-circle", 2, 14.0),
-         ("brake-in-turn", 3, 10.0), ("paper-mu-jump", 4, 12.0)]
+TRAIN = [
+    ("paper-sim", 0, 12.0),
+    ("iso7401-sine", 1, 10.0),
+    ("iso4138-circle", 2, 14.0),
+    ("brake-in-turn", 3, 10.0),
+    ("paper-mu-jump", 4, 12.0),
+]
 TEST = [("iso3888-2", 11, 16.0), ("paper-mu-jump", 12, 20.0)]
 FAST = {"n_rules_init": 3, "max_rules": 4, "batch_epochs": 2}
 

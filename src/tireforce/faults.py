@@ -130,14 +130,14 @@ def time_jump(df, rng):
     t0 = _onset(df)
     after = df["t"] >= t0
     out.loc[after, "t"] = df.loc[after, "t"] + 5.0
-    return Injected(out, t0 + 5.0, t0 + 5.0 + 1e-9, score_truth=False)
+    return Injected(out, t0 + 5.0, t0 + 5.0)
 
 
 def time_gap(df, rng):
     """5 s of data are missing."""
     t0 = _onset(df)
     out = df[~_span(df, t0, 5.0)].reset_index(drop=True)
-    return Injected(out, t0 + 5.0, t0 + 5.0 + 1e-9)
+    return Injected(out, t0 + 5.0, t0 + 5.0)
 
 
 def ay_in_g(df, rng):
@@ -200,14 +200,24 @@ def standstill(df, rng):
 
 
 def reversing(df, rng):
-    """3 s in which the car's motion is mirrored (u, wheel speeds, yaw rate, a_x negated)."""
+    """3 s of reversing at 2.5 m/s: the drive's motion mirrored and slowed.
+
+    u, the wheel speeds and the yaw rate are negated and scaled to a mean of -2.5 m/s
+    (a_x with them); steer and a_y (= u r, both negated) keep their sign. Signed wheel
+    speed sensors, as the contract's ``omega`` (rad/s, ISO 8855) are.
+    """
     out = df.copy()
     t0 = _onset(df)
     m = _span(df, t0, 3.0)
+    from tireforce.params import load_vehicle
+
+    u = df.loc[m, ["omega_rl", "omega_rr"]].to_numpy().mean() * load_vehicle().wheel_radius
+    scale = 2.5 / max(abs(u), 2.5)
     cols = ["ax", "yaw_rate", *(f"omega_{w}" for w in WHEELS)]
     if "u" in out.columns:
         cols.append("u")
-    out.loc[m, cols] = -df.loc[m, cols].to_numpy()
+    out.loc[m, cols] = -scale * df.loc[m, cols].to_numpy()
+    out.loc[m, "ay"] = scale * scale * df.loc[m, "ay"].to_numpy()
     return Injected(out, t0, t0 + 3.0, score_truth=False)
 
 
@@ -228,8 +238,11 @@ def rate_200hz(df, rng):
     """Linear interpolation to 200 Hz (the sensors' noise is interpolated too)."""
     t = df["t"].to_numpy()
     tt = np.arange(t[0], t[-1], float(np.median(np.diff(t))) / 2)
-    cols = {c: np.interp(tt, t, df[c].to_numpy(float)) for c in df.columns if c != "t"
-            and pd.api.types.is_numeric_dtype(df[c])}
+    cols = {
+        c: np.interp(tt, t, df[c].to_numpy(float))
+        for c in df.columns
+        if c != "t" and pd.api.types.is_numeric_dtype(df[c])
+    }
     out = pd.DataFrame({"t": tt, **cols})
     return Injected(out, 0.0, 0.0, latency=math.inf)
 
@@ -322,16 +335,23 @@ class FaultScore:
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d["passed"] = self.passed
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in d.items()}
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
 
 
 def _is_refusal(exc: Exception) -> bool:
     return isinstance(exc, TireforceError)
 
 
-def score_fault(predict, clean: pd.DataFrame, fault: Fault, *, seed: int = 0,
-                clean_estimate: pd.DataFrame | None = None) -> FaultScore:
+def score_fault(
+    predict,
+    clean: pd.DataFrame,
+    fault: Fault,
+    *,
+    seed: int = 0,
+    clean_estimate: pd.DataFrame | None = None,
+) -> FaultScore:
     """Inject ``fault`` into ``clean`` and score ``predict`` (a DataFrame -> estimate frame).
 
     File-level faults (``fault.detected_by == "file"``) go through
@@ -351,8 +371,9 @@ def score_fault(predict, clean: pd.DataFrame, fault: Fault, *, seed: int = 0,
     except Exception as exc:  # scored, not raised: a traceback is a failed fault
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if _is_refusal(exc):
-            return FaultScore(fault.name, f"refused: {msg}",
-                              extra={"refusal_expected": expected_refusal})
+            return FaultScore(
+                fault.name, f"refused: {msg}", extra={"refusal_expected": expected_refusal}
+            )
         return FaultScore(fault.name, f"traceback: {type(exc).__name__}: {msg}")
     if expected_refusal:
         score = FaultScore(fault.name, "accepted (a refusal was expected)")
@@ -386,18 +407,26 @@ def score_fault(predict, clean: pd.DataFrame, fault: Fault, *, seed: int = 0,
         first = np.flatnonzero(at_rest & rest)
         score.latency = float(t[first[0]] - t[0]) if first.size else math.inf
         score.extra["rest_rows_flagged"] = float(at_rest[rest].mean())
-        score.extra["fz_rest_error_N"] = float(np.max(np.abs(
-            est.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy()
-            - df.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy())))
-        score.extra["fy_rest_max_N"] = float(np.max(np.abs(
-            est.loc[rest, list(FORCE_COLUMNS["fy"])].to_numpy())))
+        score.extra["fz_rest_error_N"] = float(
+            np.max(
+                np.abs(
+                    est.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy()
+                    - df.loc[rest, list(FORCE_COLUMNS["fz"])].to_numpy()
+                )
+            )
+        )
+        score.extra["fy_rest_max_N"] = float(
+            np.max(np.abs(est.loc[rest, list(FORCE_COLUMNS["fy"])].to_numpy()))
+        )
         corrupt = np.zeros(len(t), bool)
         end = inj.onset + 5.0
     else:
         corrupt = (t >= inj.onset) & (t < inj.end)
+        if inj.end == inj.onset and inj.onset > t[0]:  # an instant fault: the row after it
+            corrupt = np.zeros(len(t), bool)
+            corrupt[np.searchsorted(t, inj.onset - 1e-9)] = True
         if fault.name == "spikes":
-            corrupt = (df["ax"].to_numpy() != clean.set_index("t").reindex(df["t"])["ax"]
-                       .to_numpy())
+            corrupt = df["ax"].to_numpy() != clean.set_index("t").reindex(df["t"])["ax"].to_numpy()
         score.corrupt_rows = int(corrupt.sum())
         if score.corrupt_rows:
             if fault.name == "spikes":
@@ -412,15 +441,18 @@ def score_fault(predict, clean: pd.DataFrame, fault: Fault, *, seed: int = 0,
         score.valid_while_corrupt = int(np.count_nonzero(valid & known))
         end = inj.end if math.isfinite(inj.end) else inj.onset + inj.latency
     if inj.score_truth and all(c in df.columns for c in FORCE_COLUMNS["fx"]):
-        scale = {c: float(np.max(np.abs(clean[c].to_numpy()))) for d in ("fx", "fy", "fz")
-                 for c in FORCE_COLUMNS[d]}
+        scale = {
+            c: float(np.max(np.abs(clean[c].to_numpy())))
+            for d in ("fx", "fy", "fz")
+            for c in FORCE_COLUMNS[d]
+        }
         win_f = (t >= end) & (t < end + RECOVERY_WINDOW)
         tc = clean_estimate["t"].to_numpy()
         t_clean_end = end
         if fault.name == "standstill":
             t_clean_end = float(clean["t"].iloc[0])
-        if fault.name == "time_gap":
-            t_clean_end = end
+        if fault.name == "time_jump":
+            t_clean_end = end - 5.0
         win_c = (tc >= t_clean_end) & (tc < t_clean_end + RECOVERY_WINDOW)
         if fault.name in ("rate_50hz", "rate_200hz", "no_u", "no_torque"):
             win_f = np.ones(len(t), bool)

@@ -175,8 +175,8 @@ def validate_dataset(
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0)) + 1
         raise DataContractError(
-            f"{source}: time stamps must strictly increase; row {k} has t={t[k]!r} after "
-            f"t={t[k - 1]!r}"
+            f"{source}: time stamps must strictly increase; row {k} has t={float(t[k])!r} after "
+            f"t={float(t[k - 1])!r}"
         )
     return nan_counts
 
@@ -219,6 +219,7 @@ def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset
     """
     from tireforce.params import load_vehicle
     from tireforce.physics.kinematics import yaw_rate_from_wheels
+    from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
     col = {c: df[c].to_numpy(dtype=float) for c in ESTIMATOR_INPUTS if c in df.columns}
@@ -245,6 +246,27 @@ def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset
                 c,
                 f"reaches {_robust_max(col[c]):.1f}: road-wheel angles above 1.2 rad are not "
                 "plausible; looks like degrees (or a steering-wheel angle), the contract needs "
+                "road-wheel rad",
+            )
+    # kinematic degree check, robust to gentle steering: the gyro yaw rate against the
+    # steady-state yaw rate of the steer angle, r = u delta / (l + K_us u^2): slope ~1 in
+    # rad, ~1/57 in degrees (only where the two are correlated: not in a split-mu stop)
+    u_ws = vehicle.wheel_radius * (col["omega_rl"] + col["omega_rr"]) / 2
+    r_kin = steady_state_yaw_rate(
+        u_ws,
+        (col["delta_fl"] + col["delta_fr"]) / 2,
+        vehicle.wheelbase,
+        understeer_gradient(vehicle),
+    )
+    moving = np.isfinite(r_kin) & np.isfinite(col["yaw_rate"]) & (u_ws > 3.0)
+    k, sx = _slope(r_kin[moving], col["yaw_rate"][moving])
+    if sx > 0.01 and np.isfinite(k) and 0.005 < k < 0.05:
+        rho = np.corrcoef(r_kin[moving], col["yaw_rate"][moving])[0, 1]
+        if rho > 0.5:
+            fail(
+                "delta_fl",
+                f"turns the car {1 / k:.0f} times less than the steer angle says (yaw rate "
+                "against u delta / (l + K u^2)): looks like degrees, the contract needs "
                 "road-wheel rad",
             )
     if _robust_max(col["yaw_rate"]) > 3.0:

@@ -288,7 +288,7 @@ class DetectorSettings:
     spike_max: float = 0.05
     warmup: float = 1.0
     stuck_pfa: float = 1e-4
-    stuck_max: float = 0.2
+    stuck_max: float = 0.5
     stuck_min: float = 3.0
     tau_repeat: float = 10.0
     wheel_rel: float = 0.2
@@ -297,7 +297,7 @@ class DetectorSettings:
     wheel_hold: float = 0.1
     tau_residual: float = 0.1
     cusum_drift: float = 0.15
-    cusum_threshold: float = 0.25
+    cusum_threshold: float = 0.2
     cusum_clip: float = 1.0
     tau_baseline: float = 30.0
     baseline_min: float = 1.0
@@ -467,7 +467,9 @@ def _gate_channel(i, v, usable, t, dt, ds):
     is_wheel_zero = i >= OMEGA and i < OMEGA + 4 and v == 0.0
     stuck = (k >= n_needed or k * ds[S_DTNOM] >= ds[P_STUCK_MAX]) and not is_wheel_zero
     if not stuck:
-        ds[S_PREP + i] = p + _gain(dt, ds[P_TAU_REPEAT]) * ((1.0 if same else 0.0) - p)
+        # a running mean at first, an EMA of tau_repeat once that much has been seen
+        tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
+        ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
     ds[S_LAST + i] = v
     if stuck:
         ds[S_LEVEL + i] = v
@@ -773,8 +775,10 @@ def detector_kernel(z, t, ok, present, ds, work):
             ds[S_URLP] += g * (ur - ds[S_URLP])
         if eligible:
             ds[S_NBASE] += dt
-        if eligible and ok[AX] and _cusum(
-            ds[S_AXR] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds
+        if (
+            eligible
+            and ok[AX]
+            and _cusum(ds[S_AXR] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds)
         ):
             ok[AX] = False
             flags |= _BIAS | _IMPLAUSIBLE

@@ -1,0 +1,140 @@
+"""The fault matrix of issue 15 as tests: each fault injected into a held-out simulator run.
+
+For every fault the input guard handles: no traceback, no NaN out, the affected rows
+flagged within the allowed latency (0.1 s; 0.2 s stuck; 1 s bias), no row ``valid``
+while the input is known corrupt, and recovery within 1.5x of the clean run's NRMS
+(against the simulator's truth) over the 5 s after the fault. Faults the estimator does
+not meet yet are ``xfail(strict=True)`` with the measured reason, so a fix shows up.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tireforce.faults import FAULTS, score_fault
+from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+from tireforce.simulator import simulate
+from tireforce.types import FLAG_BITS
+
+TRAIN = [
+    ("paper-sim", 0, 12.0),
+    ("iso7401-sine", 1, 10.0),
+    ("iso4138-circle", 2, 14.0),
+    ("brake-in-turn", 3, 10.0),
+    ("paper-mu-jump", 4, 12.0),
+]
+FAST = {"n_rules_init": 3, "max_rules": 4, "batch_epochs": 2}
+
+
+@pytest.fixture(scope="module")
+def model():
+    data = [simulate(n, seed=s, duration=d).data for n, s, d in TRAIN]
+    return OnlineEstimator(config=EstimatorConfig(learner_params=FAST)).fit(data)
+
+
+@pytest.fixture(scope="module")
+def test_run(model):
+    """A held-out run (other seed, longer) and its clean estimate."""
+    clean = simulate("paper-mu-jump", seed=12, duration=20.0).data
+    return clean, model.predict(clean)
+
+
+def _score(model, test_run, name):
+    clean, clean_est = test_run
+    return score_fault(model.predict, clean, FAULTS[name], seed=12, clean_estimate=clean_est)
+
+
+GUARD_FAULTS = [
+    "nan_burst",
+    "stuck",
+    "spikes",
+    "wheel_zero",
+    "time_jump",
+    "ax_bias",
+    "reversing",
+    "no_u",
+    "rate_50hz",
+    "rate_200hz",
+    pytest.param(
+        "time_gap",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="flagged at once and the EKF restarts, but the friction/road stages do "
+            "not yet read `reinitialise`: recovery 1.8x on the mu-jump run",
+        ),
+    ),
+    pytest.param(
+        "ay_in_g",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="flagged and converted once the u r ratio names g; the first second "
+            "after the change (a_y excluded) costs 3.5x Fy over the next 5 s",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("name", GUARD_FAULTS)
+def test_fault_is_flagged_and_recovered(model, test_run, name):
+    s = _score(model, test_run, name)
+    assert s.outcome == "ok", s.outcome
+    assert s.nan_out == 0
+    if s.corrupt_rows:
+        assert s.latency <= s.latency_allowed + 1e-9, s.latency
+    assert s.valid_while_corrupt == 0
+    if math.isfinite(s.recovery):
+        assert s.recovery <= 1.5, (s.recovery, s.extra)
+
+
+@pytest.mark.parametrize("name", ["duplicate_stamp", "steer_degrees", "wheel_rpm"])
+def test_file_level_faults_are_clear_refusals(model, test_run, name):
+    s = _score(model, test_run, name)
+    assert s.outcome.startswith("refused:"), s.outcome
+    assert "\n" not in s.outcome
+
+
+def test_duplicate_stamp_message_reads_plain_numbers(model, test_run):
+    s = _score(model, test_run, "duplicate_stamp")
+    assert "np.float64" not in s.outcome
+    assert "has t=7.99 after t=7.99" in s.outcome  # row 800 of a 100 Hz run copied from 799
+
+
+def test_standstill_is_flagged(model, test_run):
+    s = _score(model, test_run, "standstill")
+    assert s.outcome == "ok" and s.nan_out == 0
+    assert s.latency <= 0.1
+    assert s.extra["rest_rows_flagged"] > 0.95
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="estimator side (lead's merge): at rest Fz is not the static load and Fy is "
+    "not ~0; the standstill flag is there to wire it",
+)
+def test_standstill_forces_are_static(model, test_run):
+    s = _score(model, test_run, "standstill")
+    # static loads m g b / (2 l), m g a / (2 l): the injector writes them as truth
+    assert s.extra["fz_rest_error_N"] < 300.0
+    assert s.extra["fy_rest_max_N"] < 100.0
+    assert s.recovery <= 1.5
+
+
+@pytest.mark.xfail(
+    strict=True, reason="estimator side: a model trained with hub torques refuses input without"
+)
+def test_model_with_torques_runs_without_them(model, test_run):
+    s = _score(model, test_run, "no_torque")
+    assert s.outcome == "ok", s.outcome
+
+
+def test_reversing_rows_are_flagged_invalid(model, test_run):
+    clean, _ = test_run
+    inj = FAULTS["reversing"].inject(clean, np.random.default_rng(0))
+    est = model.predict(inj.data)
+    t = est["t"].to_numpy()
+    rows = (t >= inj.onset) & (t < inj.end)
+    assert np.all(est["flags"].to_numpy()[rows] & FLAG_BITS["reversing"])
+    assert not est["valid"].to_numpy()[rows].any()
