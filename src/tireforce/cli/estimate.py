@@ -33,24 +33,18 @@ def register(app: typer.Typer) -> None:
         """Run the online estimator sample by sample over a log and write the estimate file.
 
         Only the contract's sensor columns are read (truth and `true_*` columns make no
-        difference). Warns when the inputs leave the ranges seen in training.
+        difference). Warns when the inputs leave the ranges seen in training. The log is
+        read and written in chunks: memory does not grow with its length.
         """
-        import pandas as pd
-
-        from tireforce.contract import ESTIMATOR_INPUTS
         from tireforce.errors import OutputExistsError
-        from tireforce.io.tabular import write_dataset
+        from tireforce.io.stream import estimate_file
         from tireforce.pipeline import OnlineEstimator
 
         if out.exists() and not force:
             raise OutputExistsError(f"{out} exists; use --force to overwrite it")
         est = OnlineEstimator.load(model)
-        from tireforce.io import load_input
 
-        df, _meta = load_input(input, channels=channels, dbc=dbc, vehicle=est.vehicle)
-        sensors = df[[c for c in ESTIMATOR_INPUTS if c in df.columns]]
-        report = est.range_report(sensors)
-        if report:
+        def warn(report: dict[str, float]) -> None:
             worst = ", ".join(
                 f"{k} {100 * v:.1f} %" for k, v in sorted(report.items(), key=lambda kv: -kv[1])[:6]
             )
@@ -59,24 +53,20 @@ def register(app: typer.Typer) -> None:
                 "those rows carry the out_of_training_range flag",
                 err=True,
             )
-        est.reset()
-        records = sensors.to_dict("records")
-        n = len(records)
+
         bar = Progress("estimating", unit="sample")
-        rows = []
         try:
-            for k, sample in enumerate(records):
-                rows.append(est.step(sample).to_row())
-                if k % 1000 == 0 or k == n - 1:
-                    bar(k + 1, n)
+            summary = estimate_file(
+                est,
+                input,
+                out,
+                channels=channels,
+                dbc=dbc,
+                force=force,
+                metadata={"model": str(model), "input": str(input), "estimator": repr(est)},
+                progress=bar,
+                warn=warn,
+            )
         finally:
             bar.close()
-        result = pd.DataFrame(rows)
-        write_dataset(
-            result,
-            out,
-            force=force,
-            metadata={"model": str(model), "input": str(input), "estimator": repr(est)},
-        )
-        invalid = int((~result["valid"]).sum())
-        typer.echo(f"wrote {out} ({n} samples; {invalid} with bridged inputs)")
+        typer.echo(f"wrote {out} ({summary.rows} samples; {summary.invalid} with bridged inputs)")

@@ -18,6 +18,7 @@ Parquet file whose field unit differs from the contract's SI unit is rejected.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -89,14 +90,7 @@ def read_dataset(
             table = pq.read_table(path)
         except Exception as exc:  # pyarrow raises several types for corrupt files
             raise DataContractError(f"{path}: not a readable Parquet file ({exc})") from None
-        for f in table.schema:
-            if f.metadata and b"unit" in f.metadata:
-                meta["units"][f.name] = f.metadata[b"unit"].decode()
-        if table.schema.metadata and SCHEMA_KEY in table.schema.metadata:
-            try:
-                meta.update(json.loads(table.schema.metadata[SCHEMA_KEY]))
-            except json.JSONDecodeError:
-                pass
+        meta.update(schema_metadata(table.schema))
         df = table.to_pandas()
     else:
         try:
@@ -104,17 +98,36 @@ def read_dataset(
         except Exception as exc:
             raise DataContractError(f"{path}: not a readable CSV file ({exc})") from None
     if check_units:
-        for col, unit in meta["units"].items():
-            expected = unit_of(col)
-            if expected is not None and unit != expected:
-                raise DataContractError(
-                    f"{path}: column {col!r} is stored in {unit!r}, the contract needs "
-                    f"{expected!r}; convert it on input"
-                )
+        check_stored_units(meta["units"], source=str(path))
     meta["nan_counts"] = validate_dataset(df, require_truth=require_truth, source=str(path))
     if check_units:
         check_plausibility(df, vehicle=vehicle, source=str(path))
     return df, meta
+
+
+def schema_metadata(schema) -> dict[str, Any]:
+    """Per-field units (``units``) and the JSON ``tireforce`` entry of a Parquet schema."""
+    meta: dict[str, Any] = {"units": {}}
+    for f in schema:
+        if f.metadata and b"unit" in f.metadata:
+            meta["units"][f.name] = f.metadata[b"unit"].decode()
+    if schema.metadata and SCHEMA_KEY in schema.metadata:
+        try:
+            meta.update(json.loads(schema.metadata[SCHEMA_KEY]))
+        except json.JSONDecodeError:
+            pass
+    return meta
+
+
+def check_stored_units(units: Mapping[str, str], *, source: str = "dataset") -> None:
+    """A Parquet field stored in another unit than the contract's is an error."""
+    for col, unit in units.items():
+        expected = unit_of(col)
+        if expected is not None and unit != expected:
+            raise DataContractError(
+                f"{source}: column {col!r} is stored in {unit!r}, the contract needs "
+                f"{expected!r}; convert it on input"
+            )
 
 
 def validate_dataset(
@@ -168,17 +181,42 @@ def validate_dataset(
             nan_counts[col] = n_nan
         if col in SENSOR_COLUMNS and n_nan == len(values):
             raise DataContractError(f"{source}: sensor column {col!r} has no finite value")
-    t = df["t"].to_numpy(dtype=float)
+    check_time_stamps(df["t"].to_numpy(dtype=float), source=source)
+    return nan_counts
+
+
+def check_time_stamps(
+    t: np.ndarray, *, source: str = "dataset", row_offset: int = 0, t_before: float = math.nan
+) -> None:
+    """Time stamps must be finite and strictly increasing.
+
+    Parameters
+    ----------
+    t : ndarray
+        Time stamps [s] (a whole file, or one chunk of it).
+    source : str, optional
+        Name used in error messages.
+    row_offset : int, optional
+        Row number of ``t[0]`` in the file (for chunks).
+    t_before : float, optional
+        The last time stamp of the previous chunk [s].
+
+    Raises
+    ------
+    DataContractError
+        Naming the row and both time stamps.
+    """
     if not np.all(np.isfinite(t)):
         raise DataContractError(f"{source}: column 't' has NaN or infinite time stamps")
-    dt = np.diff(t)
+    tt = np.concatenate([[t_before], t]) if math.isfinite(t_before) else t
+    shift = row_offset - (1 if math.isfinite(t_before) else 0)
+    dt = np.diff(tt)
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0)) + 1
         raise DataContractError(
-            f"{source}: time stamps must strictly increase; row {k} has t={float(t[k])!r} after "
-            f"t={float(t[k - 1])!r}"
+            f"{source}: time stamps must strictly increase; row {k + shift} has "
+            f"t={float(tt[k])!r} after t={float(tt[k - 1])!r}"
         )
-    return nan_counts
 
 
 def _robust_max(x: np.ndarray) -> float:
