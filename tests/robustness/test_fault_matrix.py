@@ -66,14 +66,7 @@ GUARD_FAULTS = [
             "not yet read `reinitialise`: recovery 1.8x on the mu-jump run",
         ),
     ),
-    pytest.param(
-        "ay_in_g",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged and converted once the u r ratio names g; the first second "
-            "after the change (a_y excluded) costs 3.5x Fy over the next 5 s",
-        ),
-    ),
+    "ay_in_g",
 ]
 
 

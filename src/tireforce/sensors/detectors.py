@@ -287,7 +287,7 @@ class DetectorSettings:
     gate: float = 5.0
     spike_max: float = 0.05
     warmup: float = 1.0
-    stuck_pfa: float = 1e-4
+    stuck_pfa: float = 1e-7
     stuck_max: float = 0.5
     stuck_min: float = 3.0
     tau_repeat: float = 10.0
@@ -296,20 +296,20 @@ class DetectorSettings:
     brake_ax: float = -2.0
     wheel_hold: float = 0.1
     tau_residual: float = 0.1
-    cusum_drift: float = 0.15
-    cusum_threshold: float = 0.2
+    cusum_drift: float = 0.22
+    cusum_threshold: float = 0.18
     cusum_clip: float = 1.0
     tau_baseline: float = 30.0
-    baseline_min: float = 1.0
+    baseline_min: float = 2.0
     bias_speed: float = 3.0
     bias_accel_max: float = 2.0
-    tau_scale: float = 0.3
+    tau_scale: float = 0.15
     ay_excitation: float = 1.5
     yaw_excitation: float = 0.03
     ay_ratio_bad: float = 4.5
     ay_ratio_ok: float = 2.0
-    steer_ratio_bad: float = 20.0
-    steer_ratio_ok: float = 8.0
+    steer_ratio_bad: float = 10.0
+    steer_ratio_ok: float = 5.0
     wheel_spread: float = 0.03
     bias_ay_max: float = 4.0
     standstill_speed: float = 0.1
@@ -647,26 +647,29 @@ def _scale_check(x, y, exc, floor, bad, good, sxx_idx, syy_idx, unit_idx, dt, ds
     if ds[sxx_idx] > 0.25 * exc * exc:
         ratio = math.sqrt(ds[sxx_idx]) / (math.sqrt(ds[syy_idx]) + floor)
         if ratio > bad:
-            ds[unit_idx] = 1.0
+            ds[unit_idx] = max(ds[unit_idx], 1.0)  # 2: the unit is already named
         elif ratio < good:
             ds[unit_idx] = 0.0
     return ds[unit_idx] > 0.0
 
 
 @njit(cache=True)
-def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, ds):
-    """Convert channels i0..i1 by ``factor`` when the RMS ratio matches that unit.
+def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, unit_idx, ds):
+    """Convert channels i0..i1 by ``factor`` when the RMS ratio names that unit.
 
     A ratio within a factor 1.5 of ``factor`` (9.81 for g, 1/57.3 inverted for degrees)
-    names the unit: the sample is converted (a flagged, degraded estimate) instead of
-    dropped. Returns whether it was converted.
+    names the unit (``ds[unit_idx] = 2``) for as long as the unit change stays latched:
+    the samples are converted (a flagged, degraded estimate) instead of dropped, also
+    where straight running leaves the ratio to the noise. Returns whether converted.
     """
-    if ds[syy_idx] <= 0.0:
-        return False
-    ratio = math.sqrt(ds[sxx_idx] / ds[syy_idx])
-    expected = factor if factor > 1.0 else 1.0 / factor
-    if not (expected / 1.5 < ratio < expected * 1.5):
-        return False
+    if ds[unit_idx] < 2.0:
+        if ds[syy_idx] <= 0.0:
+            return False
+        ratio = math.sqrt(ds[sxx_idx] / ds[syy_idx])
+        expected = factor if factor > 1.0 else 1.0 / factor
+        if not (expected / 1.5 < ratio < expected * 1.5):
+            return False
+        ds[unit_idx] = 2.0
     for i in range(i0, i1 + 1):
         z[i] = z[i] * factor
     return True
@@ -813,7 +816,7 @@ def detector_kernel(z, t, ok, present, ds, work):
                 ds,
             ):
                 flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, AY, AY, GRAVITY, S_SXX_AY, S_SYY_AY, ds):
+                if not _rescale(z, AY, AY, GRAVITY, S_SXX_AY, S_SYY_AY, S_UNIT_AY, ds):
                     ok[AY] = False
         if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
@@ -834,13 +837,18 @@ def detector_kernel(z, t, ok, present, ds, work):
                 ds,
             ):
                 flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, DELTA_FL, DELTA_FR, _RAD, S_SXX_ST, S_SYY_ST, ds):
+                if not _rescale(z, DELTA_FL, DELTA_FR, _RAD, S_SXX_ST, S_SYY_ST, S_UNIT_ST, ds):
                     ok[DELTA_FL] = False
                     ok[DELTA_FR] = False
         elif ds[S_UNIT_ST] > 0.0:
-            ok[DELTA_FL] = False
-            ok[DELTA_FR] = False
             flags |= _UNIT | _IMPLAUSIBLE
+            named = ds[S_UNIT_ST] >= 2.0
+            for i in (DELTA_FL, DELTA_FR):
+                if named and math.isfinite(z[i]):
+                    z[i] = z[i] * _RAD  # degrees: usable again once converted
+                    ok[i] = present[i]
+                else:
+                    ok[i] = False
     ds[S_N] += 1.0
     return flags
 
