@@ -226,3 +226,23 @@ def test_file_level_degree_check_catches_gentle_steering(runs):
     with pytest.raises(DataContractError, match="looks like degrees"):
         check_plausibility(df)
     check_plausibility(runs["sine-sweep"])  # in rad it is fine
+
+
+def test_reversing_with_unsigned_wheel_sensors_from_the_yaw_sign():
+    """Unsigned wheel speeds read |v|: backwards the rear-wheel yaw rate opposes the gyro's."""
+    rng = np.random.default_rng(2)
+    n = 800
+    t = np.arange(n) * 0.01
+    back = t >= 4.0
+    u = np.where(back, -3.0, 3.0)
+    r = np.where(back, -0.3, 0.3)  # same steer, the other way: the yaw turns over
+    track, radius = 1.6, 0.353
+    df = pd.DataFrame({"t": t, "ax": rng.normal(0, 0.05, n), "ay": u * r + rng.normal(0, 0.05, n)})
+    df["yaw_rate"] = r + rng.normal(0, 0.002, n)
+    df["delta_fl"] = df["delta_fr"] = 0.1
+    for w, side in (("fl", 1), ("fr", -1), ("rl", 1), ("rr", -1)):
+        df[f"omega_{w}"] = np.abs(u - side * track / 2 * r) / radius + rng.normal(0, 0.05, n)
+    T, flags, _ = _detect(df)
+    rev = (flags & FLAG_BITS["reversing"]) != 0
+    assert not rev[t < 4.0].any()
+    assert rev[t >= 4.3].all()

@@ -54,7 +54,9 @@ Detectors (all windows and time constants in seconds; flag bits of
     and |yaw rate| small: not a fault; the estimator should report the static loads.
 ``reversing``
     GPS ``u`` below ``-reverse_speed``, or the mean wheel speed below it (signed wheel
-    sensors). Raises ``implausible_input``: the trained modules have not seen reverse.
+    sensors), or, for unsigned wheel sensors, the yaw rate of the rear wheel-speed
+    difference (Eq. 10) turning against the gyro's for ``tau_scale`` seconds while
+    turning and not braking. Raises ``implausible_input``: the trained modules have not seen reverse.
 
 The packed array ``ds`` holds the parameters (offsets ``P_*``) followed by the state
 (offsets ``S_*``); :func:`detector_kernel` reads and updates it in place, so the
@@ -148,8 +150,9 @@ C = N_CHANNELS
     P_SPREAD,
     P_BIAS_AYMAX,
     P_WARMUP,
-) = range(43)
-P_FLOOR = 43  # innovation-std floor per channel (C)
+    P_REVERSE_MAX,
+) = range(44)
+P_FLOOR = 44  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -197,8 +200,9 @@ S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
     S_YAWLP,
     S_DLP,
     S_SPREAD,
-) = range(S_WPREV + 4, S_WPREV + 4 + 30)
-N_DETECTOR = S_SPREAD + 1
+    S_REV_EV,
+) = range(S_WPREV + 4, S_WPREV + 4 + 31)
+N_DETECTOR = S_REV_EV + 1
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -276,6 +280,8 @@ class DetectorSettings:
         |a_x| below this at rest [m/s^2].
     reverse_speed : float
         u (or the mean wheel speed) below minus this is reversing [m/s].
+    reverse_max_speed : float
+        Above this wheel speed the yaw-sign evidence of reversing is not used [m/s].
     """
 
     dt_nominal: float = 0.01
@@ -315,6 +321,7 @@ class DetectorSettings:
     standstill_speed: float = 0.1
     standstill_accel: float = 1.0
     reverse_speed: float = 0.3
+    reverse_max_speed: float = 8.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -382,6 +389,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_SPREAD] = s.wheel_spread
     ds[P_BIAS_AYMAX] = s.bias_ay_max
     ds[P_WARMUP] = s.warmup
+    ds[P_REVERSE_MAX] = s.reverse_max_speed
     ds[P_WHEELBASE] = vehicle.wheelbase
     ds[P_KUS] = understeer_gradient(vehicle)
     ds[P_STAND_V] = s.standstill_speed
@@ -745,6 +753,24 @@ def detector_kernel(z, t, ok, present, ds, work):
         reversing = z[U_GPS] < -ds[P_REVERSE_V]
     elif n_ok >= 2:
         reversing = mean_w < -ds[P_REVERSE_V]
+    # unsigned wheel-speed sensors: backwards, the rear wheel-speed difference
+    # R (omega_rr - omega_rl) / T_r (Eq. 10) turns against the gyro's yaw rate
+    slow = abs(mean_w) < ds[P_REVERSE_MAX]  # nobody reverses at speed: limit handling does
+    if (
+        slow
+        and ok[OMEGA + 2]
+        and ok[OMEGA + 3]
+        and ok[YAW_RATE]
+        and ds[S_AXLP] > 0.5 * ds[P_BRAKE_AX]
+    ):
+        r_ws = ds[P_RADIUS] * (z[OMEGA + 3] - z[OMEGA + 2]) / ds[P_TRACK_R]
+        if abs(r_ws) > ds[P_YAW_EXC] and abs(z[YAW_RATE]) > ds[P_YAW_EXC]:
+            agree = 1.0 if r_ws * z[YAW_RATE] > 0.0 else -1.0
+            ds[S_REV_EV] += _gain(dt, ds[P_TAU_SCALE]) * (agree - ds[S_REV_EV])
+    if mean_w <= 0.0 or at_rest or not slow:
+        ds[S_REV_EV] = max(ds[S_REV_EV], 0.0)
+    if ds[S_REV_EV] < -0.5:
+        reversing = True
     if reversing:
         flags |= _REVERSE | _IMPLAUSIBLE
     # ---- bias steps: a_x against dv/dt, a_y against u r (same low-pass on both sides)
