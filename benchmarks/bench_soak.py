@@ -8,7 +8,8 @@
 * trains a small model on other runs (other seeds);
 * runs :func:`tireforce.io.stream.estimate_file` in a fresh subprocess on the first 10
   minutes and on the whole log and reports each one's peak resident memory
-  (``resource.getrusage`` max RSS) and real-time factor: flat memory means the two peaks
+  (``VmHWM`` of ``/proc/self/status``; ``resource.getrusage`` max RSS elsewhere) and
+  real-time factor: flat memory means the two peaks
   match (goal <= 300 MB for a 10-hour log);
 * reads the estimate back and reports the per-10-minute NRMS of Fx, Fy, Fz (mean of the
   four wheels, RMSE over max |truth| of the whole log) and the mu MAE: no drift means
@@ -41,7 +42,14 @@ est = OnlineEstimator.load(sys.argv[1])
 t0 = time.perf_counter()
 s = estimate_file(est, sys.argv[2], sys.argv[3], force=True)
 wall = time.perf_counter() - t0
+# VmHWM: the peak of this process's own memory map (ru_maxrss would also count the parent's
+# resident set, which Linux carries across the fork + exec that started this process)
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+try:
+    with open("/proc/self/status") as f:
+        rss = next(int(l.split()[1]) for l in f if l.startswith("VmHWM:")) / 1024.0
+except (OSError, StopIteration):
+    pass
 print(json.dumps({"rows": s.rows, "wall_s": wall, "peak_rss_mb": rss}))
 """
 

@@ -38,6 +38,8 @@ from tireforce.errors import DataContractError, OutputExistsError
 
 SCHEMA_KEY = b"tireforce"
 SUFFIXES = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
+#: Rows per Parquet row group written (streaming readers hold one row group at a time).
+ROW_GROUP_ROWS = 1 << 16
 
 
 def _format_of(path: Path) -> str:
@@ -375,6 +377,7 @@ def write_dataset(
     info = {"tireforce_version": __version__, **dict(metadata or {})}
     schema = pa.schema(fields, metadata={SCHEMA_KEY: json.dumps(info, default=str).encode()})
     tmp = path.with_name(path.name + ".partial")
-    pq.write_table(table.cast(schema), tmp, compression="zstd")
+    # row groups of ROW_GROUP_ROWS: a reader can stream the file (tireforce.io.stream)
+    pq.write_table(table.cast(schema), tmp, compression="zstd", row_group_size=ROW_GROUP_ROWS)
     tmp.replace(path)
     return path
