@@ -8,7 +8,7 @@ export MKL_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint format bench coverage clean reproduce docs-tables
+.PHONY: demo test lint format bench faults coverage clean reproduce docs-tables
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (Python >= 3.11) on PATH"; exit 1; }
@@ -45,6 +45,9 @@ docs-tables: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+
+faults: $(STAMP)
+	$(PY) -m benchmarks.fault_matrix --out results/faults.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build src/*.egg-info

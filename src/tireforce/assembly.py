@@ -72,7 +72,7 @@ class Layout:
 def front_stages(vehicle, config) -> list:
     """Input guard, conditioning and kinematics (no trained model needed)."""
     return [
-        InputGuardStage(dt=NOMINAL_DT),
+        InputGuardStage(dt=NOMINAL_DT, vehicle=vehicle),
         ConditioningStage(vehicle, MODES[config.conditioning], NOMINAL_DT),
         KinematicsStage(vehicle),
     ]

@@ -96,6 +96,7 @@ OUTPUT_COLUMNS: tuple[str, ...] = (
 MODES = {"paper": PAPER_WINDOW, "default": DEFAULT_WINDOW}
 
 _WARMING = FLAG_BITS["warming_up"]
+_REINIT = FLAG_BITS["reinitialise"]
 _MAX_DT = 0.1  # a longer gap is integrated as 0.1 s (the filter re-converges)
 
 
@@ -144,6 +145,8 @@ def filter_kernel(z, ok, t, dt, flags, has_u, fs, ma_buf, out):
     steer[1] = hold[1]
     steer[2] = 0.0
     steer[3] = 0.0
+    if flags & _REINIT:
+        st[4] = 0.0  # a time gap (input guard): the EKF starts again from this sample
     if st[4] == 0.0:
         initialise(x, P, z, ok, has_u, geo)
         st[4] = 1.0
@@ -310,7 +313,7 @@ class Conditioner:
         if self.window < 1:
             raise ValueError(f"ma_window must be >= 1, got {self.window}")
         self.dt = float(dt) if dt is not None else 0.01
-        self.guard = InputGuardStage(guard, self.dt)
+        self.guard = InputGuardStage(guard, self.dt, self.vehicle)
         self.filter = ConditioningStage(self.vehicle, self.window, self.dt, ekf)
         self._fixed_present = None if present is None else tuple(present)
         self.stages = (self.guard, self.filter)

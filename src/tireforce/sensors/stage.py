@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.sensors.detectors import N_DETECTOR_WORK, detector_array, detector_kernel
 from tireforce.sensors.guard import CHANNELS, N_CHANNELS, U_GPS, GuardSettings, guard_kernel
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
@@ -34,10 +35,11 @@ N_GUARD_BOOL = 2 * C
 
 
 @njit(cache=True)
-def input_guard_kernel(z, t, gf, gb, ok, t_out, dt_out, flags):
+def input_guard_kernel(z, t, gf, gb, gd, gw, ok, t_out, dt_out, flags):
     """One sample: validate ``z`` (fills ``ok``), repair ``t``, write the fault bits.
 
-    ``gf``/``gb`` are the packed float/bool state (offsets ``G_*``).
+    ``gf``/``gb`` are the packed float/bool state (offsets ``G_*``), ``gd``/``gw`` the
+    fault detectors' packed parameters + state and work (:mod:`tireforce.sensors.detectors`).
     """
     f = guard_kernel(
         z,
@@ -51,7 +53,9 @@ def input_guard_kernel(z, t, gf, gb, ok, t_out, dt_out, flags):
         gf[G_RUN : G_RUN + C],
         ok,
     )
-    # further detector kernels of the input guard go here (f |= ..., ok[k] = False)
+    # the fault detectors: time gaps, spikes, stuck channels, dead wheel-speed sensors,
+    # bias steps, unit changes, standstill, reversing (may rescale z, clears ok[k])
+    f |= detector_kernel(z, t, ok, gb[0:C], gd, gw)
     if not math.isfinite(t):
         t = gf[G_TPREV] + gf[G_DT]
         f |= _MISSING
@@ -62,10 +66,10 @@ def input_guard_kernel(z, t, gf, gb, ok, t_out, dt_out, flags):
 
 
 @njit(cache=True)
-def input_guard_run_kernel(Z, T, gf, gb, OK, T_OUT, DT_OUT, FLAGS):
+def input_guard_run_kernel(Z, T, gf, gb, gd, gw, OK, T_OUT, DT_OUT, FLAGS):
     """:func:`input_guard_kernel` over every row."""
     for i in range(Z.shape[0]):
-        input_guard_kernel(Z[i], T[i, 0], gf, gb, OK[i], T_OUT[i], DT_OUT[i], FLAGS[i])
+        input_guard_kernel(Z[i], T[i, 0], gf, gb, gd, gw, OK[i], T_OUT[i], DT_OUT[i], FLAGS[i])
 
 
 class InputGuardStage(Stage):
@@ -77,15 +81,20 @@ class InputGuardStage(Stage):
         Plausibility limits and stale timeout.
     dt : float
         Nominal sample time [s], used for a missing time stamp.
+    vehicle : VehicleParams, optional
+        Geometry for the fault detectors' kinematic checks (Table 4 by default).
     """
 
     name = "guard"
     reads = ("z", "t_in")
     writes = {"ok": (C, np.bool_), "t": (1, float), "dt": (1, float), "flags": (1, np.int64)}
 
-    def __init__(self, settings: GuardSettings | None = None, dt: float = 0.01) -> None:
+    def __init__(
+        self, settings: GuardSettings | None = None, dt: float = 0.01, vehicle=None
+    ) -> None:
         self.settings = settings or GuardSettings()
         self.dt = float(dt)
+        self.vehicle = vehicle
         self.present = np.zeros(C, dtype=np.bool_)
         self.present[:U_GPS] = True
         self.reset()
@@ -103,6 +112,12 @@ class InputGuardStage(Stage):
         self.gb = np.zeros(N_GUARD_BOOL, dtype=np.bool_)
         self.gb[C:] = stale
         self.gb[:C] = self.present
+        if self.vehicle is None:
+            from tireforce.params import load_vehicle
+
+            self.vehicle = load_vehicle()
+        self.gd = detector_array(self.vehicle)
+        self.gw = np.zeros(N_DETECTOR_WORK)
 
     def set_present(self, names) -> None:
         """Mark the optional channels (``u``, ``torque_*``) the stream carries."""
@@ -114,13 +129,31 @@ class InputGuardStage(Stage):
     def step(self, s) -> None:
         """One sample."""
         input_guard_kernel(
-            s["z"], s["t_in"][0], self.gf, self.gb, s["ok"], s["t"], s["dt"], s["flags"]
+            s["z"],
+            s["t_in"][0],
+            self.gf,
+            self.gb,
+            self.gd,
+            self.gw,
+            s["ok"],
+            s["t"],
+            s["dt"],
+            s["flags"],
         )
 
     def run(self, S) -> None:
         """A recording."""
         input_guard_run_kernel(
-            S["z"], S["t_in"], self.gf, self.gb, S["ok"], S["t"], S["dt"], S["flags"]
+            S["z"],
+            S["t_in"],
+            self.gf,
+            self.gb,
+            self.gd,
+            self.gw,
+            S["ok"],
+            S["t"],
+            S["dt"],
+            S["flags"],
         )
 
 
