@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import struct
 import zlib
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from tireforce.io.frames import FrameArrays
 
 _FILE_HEADER = struct.Struct("<4sLBBBBBBBBQQLL8H8H")
 _OBJ_BASE = struct.Struct("<4sHHLL")
@@ -31,33 +32,6 @@ _CAN_TYPES = (1, 86)
 _FD = 100
 _FD64 = 101
 _FALLBACK_TYPES = (73,)
-
-
-@dataclass(frozen=True, slots=True)
-class FrameArrays:
-    """All CAN frames of a log.
-
-    Attributes
-    ----------
-    t : ndarray of float
-        Absolute time stamps [s] (POSIX).
-    arbitration_id : ndarray of int64
-    extended, remote : ndarray of bool
-    channel : ndarray of int64
-        Bus channel as python-can numbers it (0-based).
-    length : ndarray of int64
-        Payload bytes.
-    data : ndarray of uint8, shape (n, longest payload)
-        Payloads, zero-padded.
-    """
-
-    t: np.ndarray
-    arbitration_id: np.ndarray
-    extended: np.ndarray
-    remote: np.ndarray
-    channel: np.ndarray
-    length: np.ndarray
-    data: np.ndarray
 
 
 def _stream(path: Path) -> tuple[bytes, float] | None:

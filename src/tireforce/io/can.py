@@ -40,10 +40,12 @@ import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
+from tireforce.io.asc import read_asc_arrays
 from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
 from tireforce.io.blf import read_blf_arrays
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_file
+from tireforce.io.mf4bus import read_mf4_bus_arrays
 from tireforce.io.raster import (
     STALE_PERIODS,
     Series,
@@ -524,6 +526,22 @@ def _sort_frames(path: Path, sorter: FrameSorter, bus_channel, progress):
     return t_first, by_name, n_fast
 
 
+#: the numpy frame readers by suffix (python-can reads what they return None for)
+FRAME_READERS: dict[str, tuple[Callable[[Path], Any], str]] = {
+    ".blf": (read_blf_arrays, "numpy (tireforce.io.blf)"),
+    ".asc": (read_asc_arrays, "numpy (tireforce.io.asc)"),
+    ".mf4": (read_mf4_bus_arrays, "numpy (tireforce.io.mf4bus)"),
+}
+
+
+def read_frame_arrays(path: Path):
+    """The frames of a log as :class:`~tireforce.io.frames.FrameArrays` and the reader's
+    name, or ``(None, "python-can")`` when only python-can reads the file."""
+    fn, name = FRAME_READERS.get(path.suffix.lower(), (None, "python-can"))
+    arrays = fn(path) if fn is not None else None
+    return arrays, (name if arrays is not None else "python-can")
+
+
 def _sort_arrays(sorter: FrameSorter, fa, bus_channel):
     """:func:`_sort_frames` on the frame arrays of :func:`tireforce.io.blf.read_blf_arrays`,
     with the same counters as :meth:`FrameSorter.classify`."""
@@ -532,13 +550,16 @@ def _sort_arrays(sorter: FrameSorter, fa, bus_channel):
         keep = fa.channel == int(bus_channel)
     t, ids, ext = fa.t[keep], fa.arbitration_id[keep], fa.extended[keep]
     remote, length, data = fa.remote[keep], fa.length[keep], fa.data[keep]
+    error = fa.error_mask()[keep]
     sorter.frames += int(t.size)
+    sorter.error_frames += int(error.sum())
+    remote = remote & ~error  # as FrameSorter.classify: an error frame is counted as such
     sorter.remote_frames += int(remote.sum())
     key = ids * 2 + ext
-    taken = remote.copy()
+    taken = remote | error
     by_name = {}
     for (fid, is_ext), m in sorter.mapped.items():
-        sel = (key == fid * 2 + int(is_ext)) & ~remote
+        sel = (key == fid * 2 + int(is_ext)) & ~taken
         short = sel & (length < m.length)
         if short.any():
             sorter.decode_errors[m.name] = sorter.decode_errors.get(m.name, 0) + int(short.sum())
@@ -612,7 +633,7 @@ def read_can_log(
     wheel_radius = getattr(vehicle, "wheel_radius", None)
     cmap.check_wheel_radius(wheel_radius)
     sorter = FrameSorter(db, sources)
-    arrays = read_blf_arrays(path) if path.suffix.lower() == ".blf" else None
+    arrays, reader = read_frame_arrays(path)
     if arrays is not None:
         t_first, by_name = _sort_arrays(sorter, arrays, bus_channel)
         n_fast = 0
@@ -669,7 +690,7 @@ def read_can_log(
         "units": {c: cmap[c].unit for c in cmap.columns},
         "can": {
             **sorter.counts(),
-            "reader": "numpy (tireforce.io.blf)" if arrays is not None else "python-can",
+            "reader": reader,
             "messages": per_message,
         },
         "dbc_warnings": dbc_warnings(db),
