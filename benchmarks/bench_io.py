@@ -13,8 +13,10 @@
   (``paper-car``), big-endian (the Toyota- and Ford-style test DBCs), multiplexed CAN FD
   (the fd_mux style), and the production ``vw_mqb.dbc`` of the ``opendbc`` package when it
   is installed: the vectorised decoder alone (``decode_frames`` over all frames of a
-  message) against cantools frame by frame, and ``read_can_log`` end to end on a BLF
-  (python-can's log parsing included).
+  message) against cantools frame by frame, and ``read_can_log`` end to end on the same
+  frames written as BLF, ASC and MF4 bus logging (the numpy frame readers of
+  ``tireforce.io.blf``, ``.asc`` and ``.mf4bus``), against the same read with python-can
+  parsing the ASC lines.
 
 Sizes: ``TIREFORCE_BENCH_IO_SECONDS`` (default 120 s of log at 100 Hz) and
 ``TIREFORCE_BENCH_LIVE_SECONDS`` (default 5 s of paced replay).
@@ -181,6 +183,19 @@ def _style_inputs(style: str, df: pd.DataFrame):
     return write_dbc, doc_map(style), extra
 
 
+def _python_can_read(log, dbc, cmap, vehicle, read_can_log) -> float:
+    """Seconds of ``read_can_log`` with the numpy frame reader of the suffix switched off."""
+    from tireforce.io.can import FRAME_READERS
+
+    suffix = Path(log).suffix
+    saved = FRAME_READERS[suffix]
+    FRAME_READERS[suffix] = (lambda p: None, "off")
+    try:
+        return _best(lambda: read_can_log(log, dbc, cmap, vehicle=vehicle, raster=0.01), repeat=1)
+    finally:
+        FRAME_READERS[suffix] = saved
+
+
 def decode_rows(seconds: float) -> list[dict]:
     """Frames per second of the vectorised decoder, cantools and the whole BLF read, per
     DBC layout."""
@@ -253,13 +268,20 @@ def decode_rows(seconds: float) -> list[dict]:
                     m.decode(bytes(row), decode_choices=False)
                 t_ct += time.perf_counter() - t0
                 n_ct += len(sub)
-            blf = write_can_log(frames, tmp / f"{style.replace(' ', '_')}.blf")
-            t_read = _best(
-                lambda blf=blf, dbc=dbc, cmap=cmap: read_can_log(
-                    blf, dbc, cmap, vehicle=vehicle, raster=0.01
-                ),
-                repeat=2,
-            )
+            stem = style.replace(" ", "_")
+            t_read = {}
+            for suffix in (".blf", ".asc", ".mf4"):
+                log = write_can_log(frames, tmp / f"{stem}{suffix}")
+                t_read[suffix] = _best(
+                    lambda log=log, dbc=dbc, cmap=cmap: read_can_log(
+                        log, dbc, cmap, vehicle=vehicle, raster=0.01
+                    ),
+                    repeat=2,
+                )
+                if suffix == ".asc":  # python-can's line parser, for the ratio
+                    t_read["python-can asc"] = _python_can_read(
+                        log, dbc, cmap, vehicle, read_can_log
+                    )
             vec = n_dec / t_vec
             ct = n_ct / t_ct
             rows.append(
@@ -274,10 +296,22 @@ def decode_rows(seconds: float) -> list[dict]:
             rows.append(
                 {"name": f"decode {layout} ({style}) cantools", "value": ct, "unit": "frames/s"}
             )
+            pc = len(frames) / t_read["python-can asc"]
+            for suffix in (".blf", ".asc", ".mf4"):
+                fps = len(frames) / t_read[suffix]
+                rows.append(
+                    {
+                        "name": f"read {suffix[1:]} {layout} ({style}) end to end",
+                        "value": fps,
+                        "unit": "frames/s",
+                        "ratio_to": "read asc through python-can",
+                        "ratio": fps / pc,
+                    }
+                )
             rows.append(
                 {
-                    "name": f"read blf {layout} ({style}) end to end",
-                    "value": len(frames) / t_read,
+                    "name": f"read asc {layout} ({style}) through python-can",
+                    "value": pc,
                     "unit": "frames/s",
                 }
             )

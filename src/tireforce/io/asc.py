@@ -58,6 +58,7 @@ _WORD = np.zeros(256, dtype=bool)
 _WORD[list(b"0123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ_")] = True
 _LOWER = np.arange(256, dtype=np.uint8)
 _LOWER[65:91] += 32
+_SAME = np.arange(256, dtype=np.uint8)
 # CAN FD length of a DLC code (python-can's dlc2len)
 _DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], dtype=np.int64)
 
@@ -91,132 +92,164 @@ def _header(lines: list[bytes]) -> tuple[int, str, float | None]:
     return used, base, start
 
 
+_PAD = 96  # whitespace after the block: a token's bytes can be read without bounds checks
+
+
 class _Tokens:
     """Tokens of a block of lines: per line the first token and the token count, per
-    token its start and length; :meth:`at` gives token ``k`` of chosen lines."""
+    token its start and length; :meth:`at` gives token ``k`` of chosen lines. Every
+    per-token operation reads byte ``j`` of the tokens as one 1-D gather."""
 
     def __init__(self, buf: np.ndarray) -> None:
-        self.buf = buf
         n = buf.size
+        self.buf = np.concatenate([buf, np.full(_PAD, 32, dtype=np.uint8)])
         ws = _WS[buf]
         word = ~ws
-        start = np.flatnonzero(word & np.r_[True, ws[:-1]])
-        end = np.flatnonzero(word & np.r_[ws[1:], True]) + 1
+        edge = np.empty(n, dtype=bool)
+        edge[:1] = True
+        edge[1:] = ws[:-1]
+        first_byte = word & edge  # the first byte of every token
+        start = np.flatnonzero(first_byte)
+        edge[-1:] = True
+        edge[:-1] = ws[1:]
+        end = np.flatnonzero(word & edge) + 1
         newline = np.flatnonzero(buf == 10)
-        line_start = np.r_[0, newline + 1]
+        line_start = np.concatenate([[0], newline + 1])
         line_start = line_start[line_start < n] if n else line_start[:0]
         self.n_lines = line_start.size
-        tok_line = np.searchsorted(line_start, start, side="right") - 1
-        self.count = np.bincount(tok_line, minlength=self.n_lines)
+        self.count = (
+            np.add.reduceat(first_byte.astype(np.int64), line_start)
+            if n
+            else np.zeros(0, dtype=np.int64)
+        )
         self.first = np.cumsum(self.count) - self.count
-        self.start = np.r_[start, n]  # a sentinel token of length 0 at the end
-        self.length = np.r_[end - start, 0]
+        self.start = np.concatenate([start, [n]])  # a sentinel token of length 0 at the end
+        self.length = np.concatenate([end - start, [0]])
         self.line_start = line_start
-        nonascii = np.flatnonzero(buf >= 0x80)
         self.nonascii = np.zeros(self.n_lines, dtype=bool)
-        self.nonascii[np.searchsorted(line_start, nonascii, side="right") - 1] = True
+        nonascii = np.flatnonzero(buf >= 0x80)
+        if nonascii.size:
+            self.nonascii[np.searchsorted(line_start, nonascii, side="right") - 1] = True
 
     def at(self, lines: np.ndarray, k) -> np.ndarray:
         """Index of token ``k`` (scalar or per line) of ``lines``; the empty sentinel token
         where the line has fewer tokens."""
-        k = np.broadcast_to(np.asarray(k, dtype=np.int64), lines.shape)
         return np.where(k < self.count[lines], self.first[lines] + k, self.start.size - 1)
 
-    def chars(self, tok: np.ndarray, width: int) -> np.ndarray:
-        """The first ``width`` bytes of each token, zero-padded, shape (len(tok), width)."""
-        cols = np.arange(width)
-        idx = np.minimum(self.start[tok][:, None] + cols, self.buf.size - 1)
-        got = self.buf[idx] if self.buf.size else np.zeros((tok.size, width), np.uint8)
-        return np.where(cols < self.length[tok][:, None], got, 0).astype(np.uint8)
+    def byte(self, tok: np.ndarray, j: int) -> np.ndarray:
+        """Byte ``j`` of each token (whitespace or a later token's byte past its end)."""
+        return self.buf[self.start[tok] + j]  # j < _PAD: inside the padded buffer
+
+    def _matches(self, tok: np.ndarray, word: bytes, table: np.ndarray) -> np.ndarray:
+        ok = self.length[tok] >= len(word)
+        cand = np.flatnonzero(ok)
+        pos = self.start[tok[cand]]
+        for j, c in enumerate(word):  # narrow the candidates byte by byte
+            keep = table[self.buf[pos + j]] == c
+            cand, pos = cand[keep], pos[keep]
+        out = np.zeros(tok.size, dtype=bool)
+        out[cand] = True
+        return out
 
     def startswith(self, tok: np.ndarray, word: bytes) -> np.ndarray:
         """Tokens that begin with ``word`` (ASCII case-insensitive)."""
-        c = _LOWER[self.chars(tok, len(word))]
-        return (c == np.frombuffer(word.lower(), dtype=np.uint8)).all(axis=1)
+        return self._matches(tok, word.lower(), _LOWER)
 
     def equals(self, tok: np.ndarray, word: bytes) -> np.ndarray:
         """Tokens equal to ``word`` (case-sensitive)."""
-        c = self.chars(tok, len(word))
-        return (self.length[tok] == len(word)) & (c == np.frombuffer(word, dtype=np.uint8)).all(
-            axis=1
-        )
+        return self._matches(tok, word, _SAME) & (self.length[tok] == len(word))
 
     def all_of(self, tok: np.ndarray, table: np.ndarray, width: int) -> np.ndarray:
         """Non-empty tokens of at most ``width`` bytes whose bytes are all in ``table``."""
-        c = self.chars(tok, width)
-        inside = np.arange(width) < self.length[tok][:, None]
-        return (self.length[tok] > 0) & (self.length[tok] <= width) & (table[c] | ~inside).all(1)
-
-    def integers(self, tok: np.ndarray, digits: np.ndarray, width: int) -> np.ndarray:
-        """Tokens of at most ``width`` digits of the table ``digits`` (``_HEX``/``_DEC``)
-        as integers; :class:`_Unreadable` for anything else."""
-        if tok.size == 0:
-            return np.zeros(0, dtype=np.int64)
         length = self.length[tok]
-        c = digits[self.chars(tok, width)]
-        inside = np.arange(width) < length[:, None]
-        if (length == 0).any() or (length > width).any() or ((c < 0) & inside).any():
+        ok = (length > 0) & (length <= width)
+        for j in range(int(length[ok].max(initial=0))):
+            ok &= table[self.byte(tok, j)] | (j >= length)
+        return ok
+
+    def integers(self, tok: np.ndarray, digits: np.ndarray, width: int, skip_last=None):
+        """Tokens of at most ``width`` digits of the table ``digits`` (``_HEX``/``_DEC``)
+        as integers (``skip_last``: without their last byte); :class:`_Unreadable` for
+        anything else."""
+        length = self.length[tok] - (0 if skip_last is None else skip_last)
+        if (length <= 0).any() or (length > width).any():
             raise _Unreadable
         radix = 16 if digits is _HEX else 10
         out = np.zeros(tok.size, dtype=np.int64)
-        for j in range(width):
-            live = inside[:, j]
-            out = np.where(live, out * radix + c[:, j], out)
+        for j in range(int(length.max(initial=0))):
+            live = j < length
+            c = digits[self.byte(tok, j)]
+            if (live & (c < 0)).any():
+                raise _Unreadable
+            out = np.where(live, out * radix + c, out)
         return out
 
     def floats(self, tok: np.ndarray) -> np.ndarray:
-        width = int(self.length[tok].max()) if tok.size else 1
-        return self.chars(tok, max(width, 1)).view(f"S{max(width, 1)}").ravel().astype(float)
-
-    def lowered(self, tok: np.ndarray, width: int) -> np.ndarray:
-        return _LOWER[self.chars(tok, width)]
+        r"""``float()`` of ``\d+\.\d+`` tokens: the integer of all digits divided by
+        10**(digits after the point), both exact doubles, so the quotient is the correctly
+        rounded value ``float()`` gives (numpy's string conversion where more than 15
+        digits make the integer inexact)."""
+        length = self.length[tok]
+        if tok.size == 0:
+            return np.zeros(0)
+        if int(length.max()) > 16:
+            width = int(length.max())
+            cols = self.buf[self.start[tok][:, None] + np.arange(width)]
+            cols = np.where(np.arange(width) < length[:, None], cols, 0).astype(np.uint8)
+            return cols.view(f"S{width}").ravel().astype(float)
+        num = np.zeros(tok.size, dtype=np.int64)
+        frac = np.zeros(tok.size, dtype=np.int64)
+        seen = np.zeros(tok.size, dtype=bool)
+        for j in range(int(length.max())):
+            live = j < length
+            b = self.byte(tok, j)
+            dot = live & (b == 46)
+            digit = live & ~dot
+            num = np.where(digit, num * 10 + (b.astype(np.int64) - 48), num)
+            frac += digit & seen
+            seen |= dot
+        return num.astype(np.float64) / 10.0**frac
 
 
 def _is_time(tk: _Tokens, tok: np.ndarray) -> np.ndarray:
     r"""Tokens of the form ``\d+\.\d+``."""
-    c = tk.chars(tok, 24)
     n = tk.length[tok]
-    inside = np.arange(24) < n[:, None]
-    dot = (c == 46) & inside
-    digit = (_DEC[c] >= 0) & inside
-    one_dot = dot.sum(axis=1) == 1
-    first_ok = digit[:, 0]
-    last_ok = digit[np.arange(tok.size), np.maximum(n - 1, 0)]
-    return (n >= 3) & (n <= 24) & one_dot & first_ok & last_ok & (digit | dot | ~inside).all(1)
+    ok = (n >= 3) & (n <= 32) & (_IS_DEC[tk.byte(tok, 0)])
+    dots = np.zeros(tok.size, dtype=np.int64)
+    last = np.zeros(tok.size, dtype=bool)
+    for j in range(int(n[ok].max(initial=0))):
+        live = j < n
+        b = tk.byte(tok, j)
+        dot = b == 46
+        ok &= ~live | dot | _IS_DEC[b]
+        dots += live & dot
+        last = np.where(j == n - 1, _IS_DEC[b], last)
+    return ok & (dots == 1) & last
 
 
 def _payload(tk: _Tokens, lines, first_k, count, digits, width) -> np.ndarray:
-    """Data bytes: ``count`` tokens from token ``first_k`` of each line, shape (n, width)."""
+    """Data bytes: ``count`` tokens from token ``first_k`` of each line, shape (n, width),
+    parsed all at once."""
     out = np.zeros((lines.size, width), dtype=np.uint8)
-    for j in range(width):
-        rows = np.flatnonzero(count > j)
-        if rows.size == 0:
-            break
-        tok = tk.at(lines[rows], first_k[rows] + j)
-        val = tk.integers(tok, digits, 3 if digits is _DEC else 2)
-        if (val > 255).any():
-            raise _Unreadable
-        out[rows, j] = val
+    total = int(count.sum())
+    if total == 0:
+        return out
+    row = np.repeat(np.arange(lines.size), count)
+    j = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    tok = tk.first[lines[row]] + first_k[row] + j
+    val = tk.integers(tok, digits, 3 if digits is _DEC else 2)
+    if (val > 255).any():
+        raise _Unreadable
+    out[row, j] = val
     return out
 
 
 def _ids(tk: _Tokens, tok: np.ndarray, digits) -> tuple[np.ndarray, np.ndarray]:
     """Arbitration ids (``x`` suffix: extended)."""
     n = tk.length[tok]
-    last = tk.buf[np.maximum(tk.start[tok] + n - 1, 0)] if tok.size else np.zeros(0, np.uint8)
+    last = tk.buf[np.maximum(tk.start[tok] + n - 1, 0)]
     ext = (n > 0) & (_LOWER[last] == ord("x"))
-    if tok.size == 0:
-        return np.zeros(0, np.int64), ext
-    c = digits[tk.chars(tok, 11)]
-    body = np.where(ext, n - 1, n)
-    inside = np.arange(11) < body[:, None]
-    if (body <= 0).any() or (body > 10).any() or ((c < 0) & inside).any():
-        raise _Unreadable
-    radix = 16 if digits is _HEX else 10
-    val = np.zeros(tok.size, dtype=np.int64)
-    for j in range(11):
-        val = np.where(inside[:, j], val * radix + c[:, j], val)
-    return val, ext
+    return tk.integers(tok, digits, 10, skip_last=ext.astype(np.int64)), ext
 
 
 def _block(buf: np.ndarray, digits, start_time: float, relative: bool):
@@ -238,7 +271,9 @@ def _block(buf: np.ndarray, digits, start_time: float, relative: bool):
     timed = _is_time(tk, t0)
     ch_digits = tk.all_of(t1, _IS_DEC, 20)
     rx_tx = tk.startswith(t3, b"tx") | tk.startswith(t3, b"rx")
-    classic_re = ch_digits & ((tk.all_of(t2, _WORD, 64) & rx_tx) | tk.startswith(t2, b"errorframe"))
+    if (rx_tx & timed & ch_digits & (tk.length[t2] > 24)).any():
+        raise _Unreadable  # a name longer than any id: python-can's parser decides
+    classic_re = ch_digits & ((tk.all_of(t2, _WORD, 24) & rx_tx) | tk.startswith(t2, b"errorframe"))
     fd_line = timed & tk.equals(t1, b"CANFD")
     classic = timed & classic_re & ~fd_line
     keep = classic | fd_line
