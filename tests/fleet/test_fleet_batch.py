@@ -47,7 +47,9 @@ def assert_same_estimates(got: pd.DataFrame, ref: pd.DataFrame) -> None:
 @pytest.fixture(scope="module")
 def first_run(fleet_model, fleet_logs, reference, cluster, tmp_path_factory):
     out = tmp_path_factory.mktemp("fleet") / "results"
-    res = batch(fleet_model, fleet_logs, out, "--scheduler", cluster.scheduler_address)
+    # three tasks of two or three logs: the two bad logs share tasks with good ones
+    sched = ("--scheduler", cluster.scheduler_address, "--logs-per-task", "3")
+    res = batch(fleet_model, fleet_logs, out, *sched)
     return out, res
 
 
@@ -208,7 +210,13 @@ def test_resume_after_an_interrupted_run(fleet_model, fleet_logs, reference, clu
     (out / "status" / ".tmp-b_serpentine.mf4.json.z9").write_text('{"status": "do')
     res = batch(fleet_model, fleet_logs, out, "--scheduler", cluster.scheduler_address)
     assert res.exit_code == 1, res.output
-    assert "1 already done" in res.output or "2 already done" in res.output
+    # the logs whose records were written before the interruption (the worker writes each
+    # as its log finishes; the tasks in flight may finish too) are skipped
+    import re
+
+    done = int(re.search(r"(\d+) already done", res.output).group(1))
+    assert 1 <= done <= len(GOOD)
+    assert json.loads((out / "status" / f"{seen[0]}.json").read_text())["status"] == "done"
     assert not [p for p in out.rglob(".*")]
     for log_id in GOOD:
         part = pd.read_parquet(partition_dir(out, log_id) / PARTITION_FILE)
@@ -252,6 +260,7 @@ def test_a_killed_worker_task_reruns_elsewhere(
         )
     assert marker.exists(), "the worker was not killed"
     assert res.exit_code == 1, res.output
+    assert "7 logs, 2 failed" in res.output
     status = json.loads((out / "status" / f"{target}.json").read_text())
     assert status["status"] == "done"
     for log_id in GOOD:
@@ -294,3 +303,79 @@ def test_usage_errors_are_one_line_and_write_nothing(fleet_model, fleet_logs, tm
     res = batch(tmp_path / "no-model", fleet_logs, out)
     assert res.exit_code == 2 and "not a tireforce model" in res.output
     assert not out.exists()
+
+
+def test_a_task_rerun_after_a_lost_worker_skips_the_logs_it_finished(
+    fleet_model, fleet_logs, reference, cluster, tmp_path
+):
+    """The worker running the task of a_sine + b_serpentine dies right after a_sine's status
+    record is written; the rerun of the task elsewhere keeps that record and estimates only
+    b_serpentine."""
+    import cloudpickle
+    from distributed import Client, WorkerPlugin
+
+    out = tmp_path / "results"
+    marker = tmp_path / "killed-once"
+    first = out / "status" / "a_sine.mf4.json"
+
+    class KillAfterFirstLog(WorkerPlugin):
+        name = "test-kill-after-first"
+
+        def transition(self, key, start, finish, **kwargs):
+            import os
+            import threading
+            import time
+
+            if finish != "executing" or "a_sine.mf4+b_serpentine.mf4" not in str(key):
+                return
+            if marker.exists():
+                return
+
+            def watch():
+                while not first.exists():
+                    time.sleep(0.002)
+                marker.write_text(first.read_text())
+                os._exit(1)
+
+            threading.Thread(target=watch, daemon=True).start()
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    with Client(cluster.scheduler_address) as client:
+        client.register_plugin(KillAfterFirstLog())
+        try:
+            args = ["batch", "--model", str(fleet_model)]
+            args += ["--inputs", str(fleet_logs / "[ab]_*.mf4"), "--channels", str(CHANNELS)]
+            args += ["--out", str(out), "--scheduler", cluster.scheduler_address]
+            res = CliRunner().invoke(app, [*args, "--logs-per-task", "2"])
+        finally:
+            client.unregister_worker_plugin("test-kill-after-first")
+            cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+        client.wait_for_workers(2, timeout=60)
+    assert marker.exists(), "the worker was not killed"
+    assert res.exit_code == 0, res.output
+    # a_sine's record is the one the killed worker wrote, not a second estimate
+    assert json.loads(first.read_text()) == json.loads(marker.read_text())
+    second = json.loads((out / "status" / "b_serpentine.mf4.json").read_text())
+    assert second["worker"] != json.loads(marker.read_text())["worker"]
+    for log_id in ("a_sine.mf4", "b_serpentine.mf4"):
+        part = pd.read_parquet(partition_dir(out, log_id) / PARTITION_FILE)
+        assert_same_estimates(part, reference[log_id])
+
+
+def test_grouping_balances_bytes_and_keeps_every_log_once():
+    from tireforce.fleet.grouping import group_logs, groups_of, task_count
+
+    sizes = [50, 10, 10, 10, 10, 10, 40, 30, 20, 20]  # 210 bytes
+    groups = group_logs(sizes, 3)
+    assert sorted(i for g in groups for i in g) == list(range(10))
+    assert all(g == sorted(g) for g in groups)  # log-id order inside a task
+    loads = [sum(sizes[i] for i in g) for g in groups]
+    # LPT by hand: 50 | 40 | 30, then 20 -> 30's, 20 -> 40's, 10s -> the lightest each time
+    assert loads == [70, 70, 70]
+    assert loads == sorted(loads, reverse=True)
+    assert [len(g) for g in groups_of([1] * 10, 2, logs_per_task=1)] == [1] * 10
+    assert sorted(len(g) for g in groups_of([1] * 10, 2, logs_per_task=4)) == [3, 3, 4]
+    # by bytes: 1000 logs of 1 MiB on 4 workers -> 1000 MiB / 64 MiB = 16 tasks
+    assert task_count([2**20] * 1000, 4) == 16
+    assert task_count([2**20] * 5, 4) == 5  # never more tasks than logs
+    assert task_count([100] * 100, 10) == 30  # small logs: 3 tasks per worker

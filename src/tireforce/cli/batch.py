@@ -49,11 +49,19 @@ def register(app: typer.Typer) -> None:
         force: Annotated[
             bool, typer.Option("--force", help="Reuse a results folder of another model.")
         ] = False,
+        logs_per_task: Annotated[
+            int | None,
+            typer.Option(
+                "--logs-per-task",
+                min=1,
+                help="About this many logs per Dask task (default: grouped by file size).",
+            ),
+        ] = None,
     ) -> None:
-        """Estimate every log matching --inputs, one Dask task per log, into a results folder.
+        """Estimate every log matching --inputs on a Dask cluster into a results folder.
 
-        Each log is estimated alone from its first sample, exactly as `tireforce estimate`
-        would. Writes estimates/log_id=ID/ (hive-partitioned Parquet), summary.parquet
+        Short logs are packed several to a task (size-balanced); each log is estimated
+        alone from its first sample, exactly as `tireforce estimate` would. Writes estimates/log_id=ID/ (hive-partitioned Parquet), summary.parquet
         and report/index.html. A rerun skips the logs done with the same content and model
         and retries the failed ones. Exit status 1 when some log failed.
         """
@@ -87,10 +95,22 @@ def register(app: typer.Typer) -> None:
             bars["logs"] = tqdm(total=todo, desc="logs", unit="log", position=0, **kw)
             bars["samples"] = tqdm(desc="samples", unit="sample", unit_scale=True, position=1, **kw)
 
+        import threading
+
+        counted: set[str] = set()
+        lock = threading.Lock()
+
+        def advance(log_id: str, rows: int) -> None:
+            with lock:  # a log counts once, from its worker's event or its task's record
+                if log_id in counted:
+                    return
+                counted.add(log_id)
+                bars["logs"].update(1)
+                if rows:
+                    bars["samples"].update(rows)
+
         def on_result(rec) -> None:
-            bars["logs"].update(1)
-            if rec.get("rows"):
-                bars["samples"].update(int(rec["rows"]))
+            advance(rec["log_id"], int(rec.get("rows") or 0))
             if rec["status"] != "done":
                 bars["logs"].write(f"failed: {rec['log_id']}: {rec['error']}", file=sys.stderr)
 
@@ -104,8 +124,10 @@ def register(app: typer.Typer) -> None:
                 workers=workers,
                 scheduler=scheduler,
                 force=force,
+                logs_per_task=logs_per_task,
                 on_plan=on_plan,
                 on_result=on_result,
+                on_progress=advance,
             )
         finally:
             for bar in bars.values():

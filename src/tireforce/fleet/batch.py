@@ -83,8 +83,10 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     force: bool = False,
+    logs_per_task: int | None = None,
     on_plan: Callable[[BatchPlan], None] | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    on_progress: Callable[[str, int], None] | None = None,
 ) -> pd.DataFrame:
     """Estimate every log not yet done, then write the fleet summary and page.
 
@@ -106,8 +108,14 @@ def run_batch(
         Address of an existing Dask scheduler instead of a local cluster.
     force : bool
         Allow a results folder of another model (every log is estimated again).
+    logs_per_task : int, optional
+        About this many logs per Dask task (default: grouped by bytes, see
+        :mod:`tireforce.fleet.grouping`).
     on_plan, on_result : callable, optional
-        Called with the plan before any work, and with each log's record as it arrives.
+        Called with the plan before any work, and with each log's record as its task
+        returns.
+    on_progress : callable, optional
+        ``on_progress(log_id, rows)`` as each log finishes on its worker.
 
     Returns
     -------
@@ -137,7 +145,9 @@ def run_batch(
             dbc=dbc,
             workers=workers,
             scheduler=scheduler,
+            logs_per_task=logs_per_task,
             on_result=on_result,
+            on_progress=on_progress,
         )
     records = []
     for p in bp.logs:

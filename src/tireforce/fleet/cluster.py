@@ -1,4 +1,4 @@
-"""Running a batch on Dask: one task per log, the model loaded once per worker.
+"""Running a batch on Dask: several logs per task, the model loaded once per worker.
 
 The scheduler is a :class:`dask.distributed.LocalCluster` of single-threaded worker
 processes by default, or an existing cluster by its address (its workers need tireforce
@@ -6,12 +6,18 @@ and must see the logs and the results folder under the same paths). The model's 
 travel to every worker, new and restarted ones included, in a worker plugin that loads
 the estimator once when the worker starts.
 
-Failure handling: a log that fails with a :class:`~tireforce.errors.TireforceError` (or
-cannot be opened) comes back as a ``failed`` record with its one-line reason; an
-unexpected exception is retried (``retries``) and then recorded the same way; a task whose
-worker died is rerun on another worker by the scheduler (up to
-``distributed.scheduler.allowed-failures`` times). Each record is written to the results
-folder as soon as it arrives, so an interrupted run loses at most the logs in flight.
+Tasks: the logs are packed into tasks of about equal bytes
+(:mod:`tireforce.fleet.grouping`), so the driver's cost per task is shared by several
+short logs; inside a task the logs run one after another, each a fresh stream.
+
+Failure handling, per log: a log that fails with a :class:`~tireforce.errors.TireforceError`
+(or cannot be opened) gets a ``failed`` record with its one-line reason and the next log
+of the task goes on; an unexpected exception is retried (``retries``) and then recorded
+the same way. The worker writes each log's partition and then its status record as the
+log finishes, so an interrupted run loses at most the logs in flight, and a task whose
+worker died, rerun on another worker by the scheduler (up to
+``distributed.scheduler.allowed-failures`` times), skips the logs its first attempt
+finished.
 
 Only this module imports dask, and only ``tireforce batch`` imports this module.
 """
@@ -28,11 +34,14 @@ from pathlib import Path
 from typing import Any
 
 from tireforce.errors import TireforceError
+from tireforce.fleet.grouping import groups_of
 from tireforce.fleet.logs import estimate_log
 from tireforce.fleet.store import (
+    PARTITION_FILE,
     PlannedLog,
     atomic_write_json,
     partition_dir,
+    read_status,
     status_path,
     write_partition,
 )
@@ -99,7 +108,33 @@ def one_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def estimate_task(
+def _failed(rec: dict[str, Any], error: str, t0: float, c0: float) -> dict[str, Any]:
+    return {
+        **rec,
+        "status": "failed",
+        "error": error,
+        "elapsed_s": time.perf_counter() - t0,
+        "cpu_s": time.process_time() - c0,
+    }
+
+
+def _done_before(results: str, rec: dict[str, Any]) -> dict[str, Any] | None:
+    """The status record of this log when an earlier attempt of this task (a lost worker)
+    already estimated it with this content and model."""
+    old = read_status(results, rec["log_id"])
+    if (
+        old is not None
+        and old.get("status") == "done"
+        and old.get("content_hash") == rec["content_hash"]
+        and old.get("model_hash") == rec["model_hash"]
+        and (partition_dir(results, rec["log_id"]) / PARTITION_FILE).is_file()
+    ):
+        return old
+    return None
+
+
+def estimate_one(
+    est,
     log_id: str,
     path: str,
     content_hash: str,
@@ -107,59 +142,115 @@ def estimate_task(
     model_hash: str,
     channels=None,
     dbc=None,
+    retries: int = DEFAULT_RETRIES,
+    worker: str = "",
 ) -> dict[str, Any]:
-    """Estimate one log on a worker, write its partition and return its status record.
+    """Estimate one log as a fresh stream, write its partition and then its status record.
+
+    A :class:`~tireforce.errors.TireforceError` or ``OSError`` is the log's one-line
+    failure; another exception is retried ``retries`` times, then recorded as a failure
+    (``Type: message``). A failed log's partition of an earlier run is removed.
 
     Returns
     -------
     dict
-        ``status`` ``"done"`` with the summary numbers of
-        :func:`~tireforce.fleet.summary.summarize_estimates`, or ``"failed"`` with
-        ``error``, plus the identity of the log, the worker, ``elapsed_s`` (wall) and
-        ``cpu_s`` (CPU of the worker process) [s].
+        The status record (as written to ``status/<log_id>.json``).
     """
     t0, c0 = time.perf_counter(), time.process_time()
-    worker = get_worker()
-    plugin = worker.plugins.get(plugin_name(model_hash))
-    if plugin is None or plugin.estimator is None:
-        raise ClusterError(f"worker {worker.address} has no model {model_hash[:12]} loaded")
-    est = plugin.estimator
     rec: dict[str, Any] = {
         "log_id": log_id,
         "path": path,
         "content_hash": content_hash,
         "model_hash": model_hash,
-        "worker": worker.address,
+        "worker": worker,
     }
-    try:
-        df, _meta = estimate_log(est, path, channels=channels, dbc=dbc)
-    except (TireforceError, OSError) as exc:
-        return {
+    out = _done_before(results, rec)
+    if out is not None:
+        return out
+    for attempt in range(retries + 1):
+        try:
+            df, _meta = estimate_log(est, path, channels=channels, dbc=dbc)
+        except (TireforceError, OSError) as exc:
+            out = _failed(rec, one_line(exc), t0, c0)
+            break
+        except Exception as exc:  # unexpected: retried, then recorded
+            if attempt < retries:
+                continue
+            out = _failed(rec, f"{type(exc).__name__}: {one_line(exc)}", t0, c0)
+            break
+        write_partition(
+            results,
+            log_id,
+            df,
+            {
+                "input": path,
+                "content_hash": content_hash,
+                "model_hash": model_hash,
+                "estimator": repr(est),
+            },
+        )
+        rec.update(summarize_estimates(df, est.road_names))
+        out = {
             **rec,
-            "status": "failed",
-            "error": one_line(exc),
+            "status": "done",
+            "error": None,
             "elapsed_s": time.perf_counter() - t0,
             "cpu_s": time.process_time() - c0,
         }
-    write_partition(
-        results,
-        log_id,
-        df,
-        {
-            "input": path,
-            "content_hash": content_hash,
-            "model_hash": model_hash,
-            "estimator": repr(est),
-        },
-    )
-    rec.update(summarize_estimates(df, est.road_names))
-    return {
-        **rec,
-        "status": "done",
-        "error": None,
-        "elapsed_s": time.perf_counter() - t0,
-        "cpu_s": time.process_time() - c0,
-    }
+        break
+    if out["status"] != "done":  # no estimates of an older run beside a failure
+        shutil.rmtree(partition_dir(results, log_id), ignore_errors=True)
+    atomic_write_json(status_path(results, log_id), out)
+    return out
+
+
+def estimate_task(
+    items: Sequence[tuple[str, str, str]],
+    results: str,
+    model_hash: str,
+    channels=None,
+    dbc=None,
+    retries: int = DEFAULT_RETRIES,
+    topic: str | None = None,
+) -> list[dict[str, Any]]:
+    """Estimate the logs of one task on a worker, one after another (:func:`estimate_one`).
+
+    Parameters
+    ----------
+    items : sequence of (log_id, path, content_hash)
+    results, model_hash, channels, dbc, retries
+        As for :func:`estimate_one`.
+    topic : str, optional
+        Dask event topic on which ``(log_id, rows)`` is sent as each log finishes (the
+        progress bars of the driver).
+
+    Returns
+    -------
+    list of dict
+        The status records, in the order of ``items``; each is already written.
+    """
+    worker = get_worker()
+    plugin = worker.plugins.get(plugin_name(model_hash))
+    if plugin is None or plugin.estimator is None:
+        raise ClusterError(f"worker {worker.address} has no model {model_hash[:12]} loaded")
+    out = []
+    for log_id, path, content_hash in items:
+        rec = estimate_one(
+            plugin.estimator,
+            log_id,
+            path,
+            content_hash,
+            results,
+            model_hash,
+            channels,
+            dbc,
+            retries,
+            worker.address,
+        )
+        out.append(rec)
+        if topic is not None:
+            worker.log_event(topic, (log_id, int(rec.get("rows") or 0)))
+    return out
 
 
 def local_cluster(workers: int | None = None):
@@ -201,6 +292,39 @@ def _connect(workers: int | None, scheduler: str | None):
         raise ClusterError(f"cannot start or reach {where}: {one_line(exc)}") from None
 
 
+def _task_key(log_ids: Sequence[str], token: str) -> str:
+    """Dask key of a task: its log ids (first and last beyond a few), the run's token."""
+    ids = "+".join(log_ids)
+    if len(ids) > 200:
+        ids = f"{log_ids[0]}+...+{log_ids[-1]}({len(log_ids)})"
+    return f"tireforce-estimate-{ids}-{token}"
+
+
+def _lost_task(p: PlannedLog, results: str, model_hash: str, exc: BaseException) -> dict:
+    """Record of a log whose task failed as a whole (after retries, lost workers): the
+    record its worker wrote when the log itself was done, else a failure."""
+    rec = {
+        "log_id": p.log.log_id,
+        "path": p.log.path,
+        "content_hash": p.content_hash,
+        "model_hash": model_hash,
+    }
+    old = _done_before(results, rec)
+    if old is not None:
+        return old
+    out = {**rec, "status": "failed", "error": f"{type(exc).__name__}: {one_line(exc)}"}
+    shutil.rmtree(partition_dir(results, p.log.log_id), ignore_errors=True)
+    atomic_write_json(status_path(results, p.log.log_id), out)
+    return out
+
+
+def _n_workers(client, fallback: int | None) -> int:
+    try:
+        return max(len(client.scheduler_info().get("workers", {})), 1)
+    except Exception:  # noqa: BLE001 - an estimate only: fall back to the requested count
+        return max(fallback or 1, 1)
+
+
 def run_logs(
     planned: Sequence[PlannedLog],
     *,
@@ -212,9 +336,15 @@ def run_logs(
     workers: int | None = None,
     scheduler: str | None = None,
     retries: int = DEFAULT_RETRIES,
+    logs_per_task: int | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    on_progress: Callable[[str, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Estimate the planned logs (all but the skipped ones) on a Dask cluster.
+
+    The logs are packed into tasks of about equal bytes
+    (:func:`~tireforce.fleet.grouping.groups_of`); inside a task they run one after
+    another, each a fresh stream with its own partition, status record and failure.
 
     Parameters
     ----------
@@ -231,9 +361,15 @@ def run_logs(
     scheduler : str, optional
         Address of an existing scheduler (``tcp://host:8786``) instead.
     retries : int
-        Retries of a task after an unexpected exception.
+        Retries of a log (and of a task) after an unexpected exception.
+    logs_per_task : int, optional
+        About this many logs per task (default: by bytes, see
+        :mod:`tireforce.fleet.grouping`); 1 gives one task per log.
     on_result : callable, optional
-        Called with each record as it arrives (after it is written).
+        Called with each record as its task returns (after it is written).
+    on_progress : callable, optional
+        ``on_progress(log_id, rows)`` as each log finishes on its worker (before its
+        task returns; for progress bars, exceptions in it are ignored).
 
     Returns
     -------
@@ -246,46 +382,54 @@ def run_logs(
     results = str(Path(results).resolve())
     client, cluster = _connect(workers, scheduler)
     records = []
+    token = uuid.uuid4().hex[:8]
+    topic = f"tireforce-progress-{token}" if on_progress is not None else None
     try:
         client.register_plugin(ModelPlugin(model_files, model_hash))
-        token = uuid.uuid4().hex[:8]
+        if topic is not None:
+
+            def handler(event) -> None:
+                try:
+                    on_progress(*event[1])
+                except Exception:  # noqa: BLE001, S110 - a progress bar must not stop the run
+                    pass
+
+            client.subscribe_topic(topic, handler)
+        groups = groups_of([p.log.size for p in todo], _n_workers(client, workers), logs_per_task)
         futures = {}
-        for p in todo:
+        for members in groups:
+            ps = [todo[i] for i in members]
             fut = client.submit(
                 estimate_task,
-                p.log.log_id,
-                p.log.path,
-                p.content_hash,
+                [(p.log.log_id, p.log.path, p.content_hash) for p in ps],
                 results,
                 model_hash,
                 channels,
                 dbc,
-                key=f"tireforce-estimate-{p.log.log_id}-{token}",
+                retries,
+                topic,
+                key=_task_key([p.log.log_id for p in ps], token),
                 retries=retries,
                 pure=False,
             )
-            futures[fut] = p
+            futures[fut] = ps
         for fut in as_completed(futures):
-            p = futures[fut]
+            ps = futures[fut]
             try:
-                rec = fut.result()
+                recs = fut.result()
             except Exception as exc:  # after retries / too many lost workers: record it
-                rec = {
-                    "log_id": p.log.log_id,
-                    "path": p.log.path,
-                    "content_hash": p.content_hash,
-                    "model_hash": model_hash,
-                    "status": "failed",
-                    "error": f"{type(exc).__name__}: {one_line(exc)}",
-                }
-            if rec["status"] != "done":  # no estimates of an older run beside a failure
-                shutil.rmtree(partition_dir(results, p.log.log_id), ignore_errors=True)
-            atomic_write_json(status_path(results, p.log.log_id), rec)
-            records.append(rec)
-            if on_result is not None:
-                on_result(rec)
+                recs = [_lost_task(p, results, model_hash, exc) for p in ps]
+            for rec in recs:
+                records.append(rec)
+                if on_result is not None:
+                    on_result(rec)
             fut.release()
     finally:
+        if topic is not None:
+            try:
+                client.unsubscribe_topic(topic)
+            except Exception:  # noqa: BLE001, S110 - closing anyway
+                pass
         client.close()
         if cluster is not None:
             cluster.close()
