@@ -8,6 +8,7 @@ the faults injected into the logs, and summary numbers recomputed here by hand.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -212,8 +213,6 @@ def test_resume_after_an_interrupted_run(fleet_model, fleet_logs, reference, clu
     assert res.exit_code == 1, res.output
     # the logs whose records were written before the interruption (the worker writes each
     # as its log finishes; the tasks in flight may finish too) are skipped
-    import re
-
     done = int(re.search(r"(\d+) already done", res.output).group(1))
     assert 1 <= done <= len(GOOD)
     assert json.loads((out / "status" / f"{seen[0]}.json").read_text())["status"] == "done"
