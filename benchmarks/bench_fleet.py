@@ -12,11 +12,14 @@
 4. reports logs/s and samples/s for 1 and 2 workers, the speed-up, the overhead per log
    (1-worker phase time minus the in-process compute, per log: scheduling, task transfer,
    partition and status writes) and the fixed costs (cluster start, summary + page);
-5. projects, on paper, the throughput of 100 workers from those figures (see
-   ``docs/fleet.md``): 100 workers on cores of their own, each log costing its measured
-   task CPU time plus the measured gap between tasks, capped by the one driver, whose
-   measured CPU time per log (client and scheduler) bounds the logs per second. It is a
-   projection, not a measurement.
+5. runs the 2-worker batch again with one log per task (24 tasks) and with 8 logs per task
+   (3 tasks): the driver's CPU time (client and scheduler) is then split into a cost per
+   task and a cost per log;
+6. projects, on paper, 1000 h of such logs on 100 workers (see ``docs/fleet.md``): 100
+   workers on cores of their own, each log costing its measured CPU time in a worker plus
+   the measured gap between logs, against the one driver's time (tasks x cost per task +
+   logs x cost per log), with one log per task and with the grouping ``tireforce batch``
+   uses (:mod:`tireforce.fleet.grouping`). It is a projection, not a measurement.
 
 The goals of the fleet issue are a speed-up >= 1.8 from 1 to 2 workers on 2 cores and an
 overhead <= 0.2 s per log. On a shared machine the measured speed-up depends on the other
@@ -85,8 +88,11 @@ def _in_process(model: Path, logs: list[Path], cm) -> tuple[float, int]:
     return min(times), rows
 
 
-def _timed_batch(model: Path, root: Path, addr: str, out: Path) -> dict:
-    """One batch of the bench logs into a fresh folder: phase time and per-log records."""
+def _timed_batch(
+    model: Path, root: Path, addr: str, out: Path, logs_per_task: int | None = None
+) -> dict:
+    """One batch of the bench logs into a fresh folder: phase time and per-log records
+    (tasks grouped as ``tireforce batch`` groups them, or ``logs_per_task`` logs each)."""
     from tireforce.fleet import run_batch
 
     marks: dict[str, float] = {}
@@ -108,8 +114,10 @@ def _timed_batch(model: Path, root: Path, addr: str, out: Path) -> dict:
         out,
         channels=CHANNELS,
         scheduler=addr,
+        logs_per_task=logs_per_task,
         on_plan=on_plan,
         on_result=on_result,
+        on_progress=lambda log_id, rows: None,  # as the CLI: one progress event per log
     )
     total = time.perf_counter() - t1
     assert (summary["status"] == "done").all(), summary["error"].dropna().tolist()
@@ -121,11 +129,14 @@ def _timed_batch(model: Path, root: Path, addr: str, out: Path) -> dict:
         "task_wall": sum(r["elapsed_s"] for r in recs),
         "task_cpu": sum(r["cpu_s"] for r in recs),
         "driver_cpu": marks["cpu1"] - marks["cpu0"],
+        "bytes": sum(Path(r["path"]).stat().st_size for r in recs),
     }
 
 
-def _cluster_runs(model: Path, root: Path) -> tuple[dict[int, dict], float]:
-    """Best of REPEATS batches on warm clusters of 1 and 2 workers, run alternately."""
+def _cluster_runs(model: Path, root: Path) -> tuple[dict, float]:
+    """Best of REPEATS batches on warm clusters of 1 and 2 workers, run alternately; and on
+    the 2-worker cluster with one log per task and with 8 logs per task (the driver's
+    CPU per task and per log)."""
     from tireforce.fleet.cluster import local_cluster as local
 
     t0 = time.perf_counter()
@@ -135,13 +146,28 @@ def _cluster_runs(model: Path, root: Path) -> tuple[dict[int, dict], float]:
             clusters = {1: c1, 2: c2}
             for w, c in clusters.items():  # warm: numba caches and the model plugin
                 _timed_batch(model, root, c.scheduler_address, root / f"warm-{w}")
-            runs: dict[int, list[dict]] = {1: [], 2: []}
+            runs: dict = {1: [], 2: [], "1 per task": [], "8 per task": []}
             for k in range(REPEATS):
                 for w, c in clusters.items():
                     runs[w].append(
                         _timed_batch(model, root, c.scheduler_address, root / f"o{w}-{k}")
                     )
-    return {w: min(r, key=lambda x: x["phase"]) for w, r in runs.items()}, start
+                for name, lpt in (("1 per task", 1), ("8 per task", 8)):
+                    runs[name].append(
+                        _timed_batch(model, root, c2.scheduler_address, root / f"g{lpt}-{k}", lpt)
+                    )
+            # the driver process's CPU while idle (both clusters up, as during the runs)
+            time.sleep(0.5)
+            c0, w0 = time.process_time(), time.perf_counter()
+            time.sleep(2.0)
+            idle = (time.process_time() - c0) / (time.perf_counter() - w0)
+    best = {w: min(r, key=lambda x: x["phase"]) for w, r in runs.items()}
+    for name in ("1 per task", "8 per task"):  # the driver's CPU beyond its idle load
+        for r in runs[name]:
+            r["driver_busy"] = r["driver_cpu"] - idle * r["phase"]
+        best[name]["driver_busy"] = min(r["driver_busy"] for r in runs[name])
+    best["idle_cpu_per_s"] = idle
+    return best, start
 
 
 def run() -> list[dict]:
@@ -164,6 +190,8 @@ def run() -> list[dict]:
         res, start = _cluster_runs(model, root)
     load = os.getloadavg()[0]
     for w, r in res.items():
+        if w not in (1, 2):
+            continue
         rows.append(
             {
                 "name": f"batch, {w} worker(s): logs/s",
@@ -201,7 +229,7 @@ def run() -> list[dict]:
     )
     rows.append(
         {
-            "name": "  of it between tasks (phase - task wall)",
+            "name": "  of it between logs (phase - sum of the logs' wall time)",
             "value": (res[1]["phase"] - res[1]["task_wall"]) / n_logs,
             "unit": "s",
         }
@@ -216,8 +244,15 @@ def run() -> list[dict]:
     )
     rows.append(
         {
-            "name": "driver + scheduler CPU per log (2 workers)",
+            "name": "driver + scheduler CPU per log (2 workers, grouped)",
             "value": res[2]["driver_cpu"] / n_logs,
+            "unit": "s",
+        }
+    )
+    rows.append(
+        {
+            "name": "driver + scheduler CPU per log (2 workers, 1 log per task)",
+            "value": res["1 per task"]["driver_cpu"] / n_logs,
             "unit": "s",
         }
     )
@@ -240,42 +275,73 @@ def run() -> list[dict]:
             "unit": "s",
         }
     )
-    fleet_samples = FLEET_HOURS * 3600.0 * RATE_HZ
-    # a worker on a core of its own: a log costs its task CPU plus the gap between tasks
-    per_log = (res[1]["task_cpu"] + max(0.0, res[1]["phase"] - res[1]["task_wall"])) / n_logs
-    samples_per_log = n_rows / n_logs
-    rate_workers = WORKERS_PROJECTED * samples_per_log / per_log
-    # the one driver (client + scheduler) handles every log: its CPU per log caps the rate
-    rate_driver = samples_per_log / (res[2]["driver_cpu"] / n_logs)
-    rate_100 = min(rate_workers, rate_driver)
+    # the driver's CPU beyond its idle load = a per task + b per log (24 and 3 tasks)
+    idle = res["idle_cpu_per_s"]
     rows.append(
         {
-            "name": "PROJECTION 100 workers: samples/s",
-            "value": rate_100,
-            "unit": "samples/s",
-            "how": (
-                f"min(100 workers x {samples_per_log / per_log:.4g}, driver cap "
-                f"{rate_driver:.4g}) for {samples_per_log:.0f}-sample logs"
-            ),
+            "name": "driver process CPU while idle (two local clusters)",
+            "value": idle,
+            "unit": "s/s",
         }
     )
+    d1, d8 = res["1 per task"]["driver_busy"], res["8 per task"]["driver_busy"]
+    per_task = max((d1 - d8) / (n_logs - n_logs / 8), 0.0)
+    per_log_driver = max((d8 - per_task * n_logs / 8) / n_logs, 0.0)
     rows.append(
         {
-            "name": "PROJECTION 1000 h at 100 Hz on 100 workers",
-            "value": fleet_samples / rate_100 / 60.0,
-            "unit": "min",
-            "goal": "< 10",
-        }
-    )
-    # log length from which the driver is no longer the cap
-    rows.append(
-        {
-            "name": "PROJECTION: driver not the cap for logs longer than",
-            "value": WORKERS_PROJECTED * res[2]["driver_cpu"] / res[1]["task_cpu"] * DURATION_S,
+            "name": "driver + scheduler CPU per task (2 workers)",
+            "value": per_task,
             "unit": "s",
-            "how": "100 x driver CPU / task CPU per log x log length",
+            "how": "(busy CPU with 24 tasks - with 3 tasks) / 21; busy = CPU - idle x phase",
         }
     )
+    rows.append(
+        {
+            "name": "driver + scheduler CPU per log beyond its task",
+            "value": per_log_driver,
+            "unit": "s",
+        }
+    )
+    rows.append(
+        {
+            "name": "phase, 2 workers: 1 log per task / 8 logs per task",
+            "value": res["1 per task"]["phase"] / res["8 per task"]["phase"],
+            "unit": "x",
+            "phase_1_s": res["1 per task"]["phase"],
+            "phase_8_s": res["8 per task"]["phase"],
+        }
+    )
+    from tireforce.fleet.grouping import task_count
+
+    fleet_samples = FLEET_HOURS * 3600.0 * RATE_HZ
+    samples_per_log = n_rows / n_logs
+    fleet_logs = fleet_samples / samples_per_log
+    log_bytes = res[2]["bytes"] / n_logs
+    # a worker on a core of its own: a log costs its task CPU plus the gap between logs
+    per_log = (res[1]["task_cpu"] + max(0.0, res[1]["phase"] - res[1]["task_wall"])) / n_logs
+    for label, lpt in (("1 log per task", 1), ("grouped by size", None)):
+        n_tasks = (
+            fleet_logs
+            if lpt == 1
+            else task_count([int(log_bytes)] * int(fleet_logs), WORKERS_PROJECTED)
+        )
+        t_workers = fleet_logs * per_log / WORKERS_PROJECTED
+        # the idle load keeps its share of the driver's core
+        t_driver = (n_tasks * per_task + fleet_logs * per_log_driver) / (1.0 - idle)
+        wall = max(t_workers, t_driver)
+        rows.append(
+            {
+                "name": f"PROJECTION 1000 h at 100 Hz on 100 workers, {label}",
+                "value": wall / 60.0,
+                "unit": "min",
+                "goal": "< 10",
+                "how": (
+                    f"max(workers {t_workers / 60:.3g} min, driver {t_driver / 60:.3g} min) for "
+                    f"{fleet_logs:.0f} logs of {samples_per_log:.0f} samples in {n_tasks:.0f} tasks"
+                ),
+                "samples_per_s": fleet_samples / wall,
+            }
+        )
     return rows
 
 

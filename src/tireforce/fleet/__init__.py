@@ -1,6 +1,7 @@
 """Fleet scale: estimate many logs on a Dask cluster, resumable, with a fleet summary.
 
-``tireforce batch`` in library form. Each log is one task, estimated alone from its first
+``tireforce batch`` in library form. Short logs are packed several to a Dask task
+(:mod:`~tireforce.fleet.grouping`); each log is estimated alone from its first
 sample (causal inside the log, exactly what ``tireforce estimate`` writes for it); the
 results folder holds a hive-partitioned Parquet dataset of the estimates (one partition per
 log id), a status record per log, the fleet summary (Parquet) and an HTML page.
@@ -8,7 +9,8 @@ log id), a status record per log, the fleet summary (Parquet) and an HTML page.
 Modules: :mod:`~tireforce.fleet.logs` (finding and estimating one log),
 :mod:`~tireforce.fleet.hashing` (content hashes), :mod:`~tireforce.fleet.store` (the results
 folder, atomic writes, resume plans), :mod:`~tireforce.fleet.summary` (one row per log),
-:mod:`~tireforce.fleet.report` (the page), :mod:`~tireforce.fleet.batch` (the whole run) and
+:mod:`~tireforce.fleet.report` (the page), :mod:`~tireforce.fleet.grouping` (logs per
+task), :mod:`~tireforce.fleet.batch` (the whole run) and
 :mod:`~tireforce.fleet.cluster` (the only one that imports dask, the ``[fleet]`` extra).
 Importing this package does not import dask.
 """
