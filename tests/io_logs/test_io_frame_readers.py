@@ -10,7 +10,13 @@ import pytest
 from _oem_styles import DBC, SAS_ZERO_DEG, doc_map, write_dbc
 
 from tireforce.io.asc import read_asc_arrays
-from tireforce.io.can import FRAME_READERS, encode_samples, read_can_log, write_can_log
+from tireforce.io.can import (
+    FRAME_READERS,
+    CanLogError,
+    encode_samples,
+    read_can_log,
+    write_can_log,
+)
 from tireforce.io.dbc import DbcWarning
 from tireforce.io.mf4bus import read_mf4_bus_arrays
 from tireforce.params import load_vehicle
@@ -210,3 +216,27 @@ def test_style_logs_equal_python_can_and_read_the_same(
     for key in ("frames", "unknown_frames", "unused_frames", "decode_errors", "error_frames"):
         assert meta_fast["can"][key] == meta_slow["can"][key], key
     assert meta_fast["start_time"] == meta_slow["start_time"]
+
+
+@pytest.mark.parametrize(
+    "line",
+    [
+        "   0.002000 CANFD   1 Rx",  # python-can cannot split it
+        "   0.002000 1  1B0             Rx   d",  # no DLC
+        "   0.002000 1  1B0             Rx   d 2 1FF 00",  # a byte of three digits
+    ],
+)
+def test_lines_python_can_fails_on_are_left_to_it(tmp_path, line):
+    path = tmp_path / "odd.asc"
+    path.write_text(f"base hex  timestamps absolute\ninternal events logged\n{line}\n")
+    assert read_asc_arrays(path) is None
+    with pytest.raises(CanLogError, match="odd.asc"):  # python-can's error, one line
+        read_can_log(path, "paper-car", "paper-car")
+
+
+def test_a_date_python_can_cannot_read_is_left_to_it(tmp_path):
+    path = tmp_path / "date.asc"
+    path.write_text("date Sat Dec 99 99:46:40.000 2025\nbase hex  timestamps absolute\n")
+    assert read_asc_arrays(path) is None
+    with pytest.raises(CanLogError, match="date.asc"):
+        read_can_log(path, "paper-car", "paper-car")

@@ -332,7 +332,7 @@ def _block(buf: np.ndarray, digits, start_time: float, relative: bool):
         data=_payload(tk, data_l, np.full(data_l.size, 6), nbytes, digits, 8),
     )
     # ---- CAN FD: <t> CANFD <ch> <dir> ErrorFrame | <id> [<name>] <brs> <esi> <dlc> <len> ..
-    if (tk.count[li_f] < 4).any():
+    if (tk.count[li_f] < 5).any():  # channel, direction and more: else python-can fails
         raise _Unreadable
     tf0 = t0[fd_line]
     f2, f3, f4 = tk.at(li_f, 2), tk.at(li_f, 3), tk.at(li_f, 4)
@@ -391,7 +391,10 @@ def read_asc_arrays(path: str | Path, *, relative_timestamp: bool = False) -> Fr
     except OSError:
         return None
     head_lines = raw.split(b"\n", 64)[:64]
-    used, base, start = _header(head_lines)
+    try:
+        used, base, start = _header(head_lines)
+    except ValueError:  # a date python-can cannot read: its error is reported
+        return None
     offset = sum(len(x) + 1 for x in head_lines[:used])
     start_time = 0.0 if relative_timestamp or start is None else start
     digits = _DEC if base == "dec" else _HEX
