@@ -5,8 +5,9 @@ without it until a CAN file is read.
 
 Reading (:func:`read_can_log`)
     The DBC is loaded leniently and the mapped signals are checked strictly
-    (:mod:`tireforce.io.dbc`, :func:`resolve_map`). BLF files are read into numpy frame
-    arrays (:mod:`tireforce.io.blf`), other logs through python-can. Every frame is sorted
+    (:mod:`tireforce.io.dbc`, :func:`resolve_map`). BLF, ASC and MF4 bus-logging files
+    are read into numpy frame arrays (:mod:`tireforce.io.blf`, :mod:`tireforce.io.asc`,
+    :mod:`tireforce.io.mf4bus`); python-can reads what those readers decline. Every frame is sorted
     by its id: frames of DBC messages that carry mapped signals are decoded, vectorised
     over all frames of a message (:mod:`tireforce.io.bitfields`: any byte order,
     multiplexed, CAN FD), each signal once; frames of other DBC messages are counted as
@@ -590,12 +591,12 @@ def read_can_log(
     bus_channel: int | str | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Read a BLF/ASC log, decode it through a DBC and assemble contract samples.
+    """Read a BLF/ASC/MF4 CAN log, decode it through a DBC and assemble contract samples.
 
     Parameters
     ----------
     path : str or Path
-        ``.blf`` or ``.asc`` log (python-can also reads ``.mf4`` bus logging).
+        ``.blf``, ``.asc`` or ``.mf4`` (bus logging) log.
     dbc : path, name or cantools Database
         The sensor DBC (see :func:`load_dbc`).
     channels : ChannelMap or path
