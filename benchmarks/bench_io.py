@@ -197,8 +197,8 @@ def _python_can_read(log, dbc, cmap, vehicle, read_can_log) -> float:
 
 
 def decode_rows(seconds: float) -> list[dict]:
-    """Frames per second of the vectorised decoder, cantools and the whole BLF read, per
-    DBC layout."""
+    """Frames per second of the vectorised decoder, cantools and the whole read of a BLF,
+    an ASC and an MF4 bus log (and of the ASC through python-can), per DBC layout."""
     import warnings
 
     from tireforce.io.can import (
