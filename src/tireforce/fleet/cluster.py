@@ -318,11 +318,14 @@ def _lost_task(p: PlannedLog, results: str, model_hash: str, exc: BaseException)
     return out
 
 
-def _n_workers(client, fallback: int | None) -> int:
+def _n_workers(client, requested: int | None) -> int:
+    """Workers to plan the tasks for: those the scheduler knows, or the requested number
+    of a local cluster whose workers are still joining."""
     try:
-        return max(len(client.scheduler_info().get("workers", {})), 1)
-    except Exception:  # noqa: BLE001 - an estimate only: fall back to the requested count
-        return max(fallback or 1, 1)
+        known = len(client.scheduler_info().get("workers", {}))
+    except Exception:  # noqa: BLE001 - an estimate only: the requested count
+        known = 0
+    return max(known, requested or 0, 1)
 
 
 def run_logs(
