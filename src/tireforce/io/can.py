@@ -5,8 +5,9 @@ without it until a CAN file is read.
 
 Reading (:func:`read_can_log`)
     The DBC is loaded leniently and the mapped signals are checked strictly
-    (:mod:`tireforce.io.dbc`, :func:`resolve_map`). BLF files are read into numpy frame
-    arrays (:mod:`tireforce.io.blf`), other logs through python-can. Every frame is sorted
+    (:mod:`tireforce.io.dbc`, :func:`resolve_map`). BLF, ASC and MF4 bus-logging files
+    are read into numpy frame arrays (:mod:`tireforce.io.blf`, :mod:`tireforce.io.asc`,
+    :mod:`tireforce.io.mf4bus`); python-can reads what those readers decline. Every frame is sorted
     by its id: frames of DBC messages that carry mapped signals are decoded, vectorised
     over all frames of a message (:mod:`tireforce.io.bitfields`: any byte order,
     multiplexed, CAN FD), each signal once; frames of other DBC messages are counted as
@@ -40,10 +41,12 @@ import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import DataContractError, OutputExistsError, TireforceError
+from tireforce.io.asc import read_asc_arrays
 from tireforce.io.bitfields import decode_fields, fits_words, pack_fields
 from tireforce.io.blf import read_blf_arrays
 from tireforce.io.channels import ChannelMap, ChannelMapError, as_channel_map
 from tireforce.io.dbc import DbcError, check_signals, dbc_warnings, load_dbc_file
+from tireforce.io.mf4bus import read_mf4_bus_arrays
 from tireforce.io.raster import (
     STALE_PERIODS,
     Series,
@@ -524,6 +527,22 @@ def _sort_frames(path: Path, sorter: FrameSorter, bus_channel, progress):
     return t_first, by_name, n_fast
 
 
+#: the numpy frame readers by suffix (python-can reads what they return None for)
+FRAME_READERS: dict[str, tuple[Callable[[Path], Any], str]] = {
+    ".blf": (read_blf_arrays, "numpy (tireforce.io.blf)"),
+    ".asc": (read_asc_arrays, "numpy (tireforce.io.asc)"),
+    ".mf4": (read_mf4_bus_arrays, "numpy (tireforce.io.mf4bus)"),
+}
+
+
+def read_frame_arrays(path: Path):
+    """The frames of a log as :class:`~tireforce.io.frames.FrameArrays` and the reader's
+    name, or ``(None, "python-can")`` when only python-can reads the file."""
+    fn, name = FRAME_READERS.get(path.suffix.lower(), (None, "python-can"))
+    arrays = fn(path) if fn is not None else None
+    return arrays, (name if arrays is not None else "python-can")
+
+
 def _sort_arrays(sorter: FrameSorter, fa, bus_channel):
     """:func:`_sort_frames` on the frame arrays of :func:`tireforce.io.blf.read_blf_arrays`,
     with the same counters as :meth:`FrameSorter.classify`."""
@@ -532,13 +551,16 @@ def _sort_arrays(sorter: FrameSorter, fa, bus_channel):
         keep = fa.channel == int(bus_channel)
     t, ids, ext = fa.t[keep], fa.arbitration_id[keep], fa.extended[keep]
     remote, length, data = fa.remote[keep], fa.length[keep], fa.data[keep]
+    error = fa.error_mask()[keep]
     sorter.frames += int(t.size)
+    sorter.error_frames += int(error.sum())
+    remote = remote & ~error  # as FrameSorter.classify: an error frame is counted as such
     sorter.remote_frames += int(remote.sum())
     key = ids * 2 + ext
-    taken = remote.copy()
+    taken = remote | error
     by_name = {}
     for (fid, is_ext), m in sorter.mapped.items():
-        sel = (key == fid * 2 + int(is_ext)) & ~remote
+        sel = (key == fid * 2 + int(is_ext)) & ~taken
         short = sel & (length < m.length)
         if short.any():
             sorter.decode_errors[m.name] = sorter.decode_errors.get(m.name, 0) + int(short.sum())
@@ -569,12 +591,12 @@ def read_can_log(
     bus_channel: int | str | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Read a BLF/ASC log, decode it through a DBC and assemble contract samples.
+    """Read a BLF/ASC/MF4 CAN log, decode it through a DBC and assemble contract samples.
 
     Parameters
     ----------
     path : str or Path
-        ``.blf`` or ``.asc`` log (python-can also reads ``.mf4`` bus logging).
+        ``.blf``, ``.asc`` or ``.mf4`` (bus logging) log.
     dbc : path, name or cantools Database
         The sensor DBC (see :func:`load_dbc`).
     channels : ChannelMap or path
@@ -612,7 +634,7 @@ def read_can_log(
     wheel_radius = getattr(vehicle, "wheel_radius", None)
     cmap.check_wheel_radius(wheel_radius)
     sorter = FrameSorter(db, sources)
-    arrays = read_blf_arrays(path) if path.suffix.lower() == ".blf" else None
+    arrays, reader = read_frame_arrays(path)
     if arrays is not None:
         t_first, by_name = _sort_arrays(sorter, arrays, bus_channel)
         n_fast = 0
@@ -669,7 +691,7 @@ def read_can_log(
         "units": {c: cmap[c].unit for c in cmap.columns},
         "can": {
             **sorter.counts(),
-            "reader": "numpy (tireforce.io.blf)" if arrays is not None else "python-can",
+            "reader": reader,
             "messages": per_message,
         },
         "dbc_warnings": dbc_warnings(db),
