@@ -1,0 +1,346 @@
+"""Axle lateral tire model (brush / Fiala) with a load-dependent stiffness, and its identification.
+
+The sideslip observer (:mod:`tireforce.observers.sideslip`) needs, per axle, the lateral force
+as a function of the axle slip angle, and the inverse. The model is the brush (Fiala) tire
+with a parabolic pressure distribution, Pacejka (2012) sec. 3.2.3, Eq. (3.61) with the
+slip written as t = tan(alpha):
+
+    z = C |t| / (3 F_peak),   F_y = sign(t) F_peak (1 - (1 - z)^3)   for z < 1,
+    F_y = sign(t) F_peak                                               for z >= 1,
+
+which is the polynomial F_y = C t - C^2 t |t| / (3 F_peak) + C^3 t^3 / (27 F_peak^2)
+(slope C at t = 0, saturation at t_sl = 3 F_peak / C). The inverse is closed-form,
+t = 3 F_peak (1 - (1 - |F|/F_peak)^(1/3)) / C.
+
+Axle quantities: F_peak = d mu F_z,axle (``peak_factor`` d, identified), and the axle
+cornering stiffness C = 2 C_tire(F_z,axle / 2) with the quadratic load dependence of the
+cornering stiffness per tire (Milliken & Milliken 1995, ch. 2; Dixon 1996),
+
+    C_tire(F_z) = k1 F_z - k2 F_z^2,
+
+so that a heavier axle has a smaller stiffness per unit load. k1 [1/rad] and k2
+[1/(N rad)] are a property of the tire family, identified from training recordings by
+:func:`identify_axle_tire`; they carry over to another vehicle through its axle loads.
+Nothing is copied from the vehicle file's cornering stiffness.
+
+The scalar kernels are numba-compiled (``cache=True``) so that the observer kernel calls
+the same arithmetic that the identification fits.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+from scipy.optimize import least_squares
+from scipy.signal import savgol_filter
+
+from tireforce.errors import TireforceError
+from tireforce.params.vehicle import GRAVITY
+from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
+from tireforce.physics.load_transfer import vertical_loads
+
+#: Version of the JSON layout of :class:`AxleTireModel`.
+MODEL_VERSION = 1
+
+#: Lower bound of the stiffness per unit load, as a fraction of k1 (keeps C > 0 far outside
+#: the identified load range).
+_MIN_STIFFNESS_FRACTION = 0.2
+
+
+@njit(cache=True)
+def axle_cornering_stiffness(fz_axle, k1, k2):
+    """Axle cornering stiffness 2 C_tire(F_z/2), C_tire = k1 F_z - k2 F_z^2 [N/rad].
+
+    Parameters
+    ----------
+    fz_axle : float
+        Vertical load of the axle [N].
+    k1 : float
+        Stiffness per unit load at zero load [1/rad].
+    k2 : float
+        Quadratic load coefficient [1/(N rad)].
+    """
+    fz = max(fz_axle, 0.0) * 0.5
+    c = k1 * fz - k2 * fz * fz
+    return 2.0 * max(c, _MIN_STIFFNESS_FRACTION * k1 * fz)
+
+
+@njit(cache=True)
+def brush_force(t, stiffness, peak):
+    """Brush-model lateral force of slip t = tan(alpha) (Pacejka 2012, Eq. 3.61) [N].
+
+    Parameters
+    ----------
+    t : float
+        tan of the slip angle [-] (positive alpha gives a positive force, ISO 8855).
+    stiffness : float
+        Cornering stiffness C [N/rad].
+    peak : float
+        Peak force F_peak = d mu F_z > 0 [N].
+    """
+    z = stiffness * abs(t) / (3.0 * peak)
+    if z >= 1.0:
+        return math.copysign(peak, t)
+    w = 1.0 - z
+    return math.copysign(peak * (1.0 - w * w * w), t)
+
+
+@njit(cache=True)
+def brush_slope(t, stiffness, peak):
+    """dF_y/dt of :func:`brush_force`: C (1 - z)^2 below saturation, 0 beyond [N]."""
+    z = stiffness * abs(t) / (3.0 * peak)
+    if z >= 1.0:
+        return 0.0
+    w = 1.0 - z
+    return stiffness * w * w
+
+
+@njit(cache=True)
+def brush_inverse(force, stiffness, peak):
+    """Slip t = tan(alpha) that gives ``force`` (inverse of :func:`brush_force`).
+
+    Returns NaN when |force| >= peak (the tire is saturated: the slip is not determined).
+    """
+    q = abs(force) / peak
+    if not q < 1.0:
+        return math.nan
+    z = 1.0 - (1.0 - q) ** (1.0 / 3.0)
+    return math.copysign(3.0 * peak * z / stiffness, force)
+
+
+@njit(cache=True)
+def _brush_forces(t, fz, mu, k1, k2, peak_factor, out):
+    for i in range(t.shape[0]):
+        c = axle_cornering_stiffness(fz[i], k1, k2)
+        out[i] = brush_force(t[i], c, peak_factor * mu[i] * fz[i])
+
+
+def axle_forces(tan_alpha, fz_axle, mu, k1, k2, peak_factor):
+    """Vectorised :func:`brush_force` of an axle with the load-dependent stiffness [N].
+
+    Parameters
+    ----------
+    tan_alpha, fz_axle, mu : array_like
+        Slip tan(alpha) [-], axle load [N] and road friction [-] (broadcast together).
+    k1, k2, peak_factor : float
+        Tire-family parameters (see the module docstring).
+    """
+    t, fz, m = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(
+        tan_alpha, fz_axle, mu))  # fmt: skip
+    out = np.empty_like(t)
+    _brush_forces(t, fz, m, float(k1), float(k2), float(peak_factor), out)
+    return out.reshape(np.shape(np.broadcast(tan_alpha, fz_axle, mu)))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AxleTireModel:
+    """Identified axle tire family and body gravity-compensation gains.
+
+    Attributes
+    ----------
+    k1 : float
+        Cornering stiffness per unit load at zero load [1/rad].
+    k2 : float
+        Quadratic load coefficient of the cornering stiffness [1/(N rad)].
+    peak_factor : float
+        d in F_peak = d mu F_z [-].
+    roll_gradient : float
+        Body roll per lateral acceleration, phi = k_phi a_y [rad/(m/s^2)].
+    pitch_gradient : float
+        Body pitch per longitudinal acceleration, theta = -k_theta a_x [rad/(m/s^2)].
+    sigma_force_abs, sigma_force_rel : float
+        Fit residual of the axle force, sigma = s_abs + s_rel |F| [N], [-].
+    n_samples : int
+        Samples the fit used.
+    """
+
+    k1: float
+    k2: float
+    peak_factor: float
+    roll_gradient: float
+    pitch_gradient: float
+    sigma_force_abs: float
+    sigma_force_rel: float
+    n_samples: int = 0
+    version: int = MODEL_VERSION
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, int | float) and math.isfinite(v)):
+                raise TireforceError(f"axle tire model: {f.name} must be a finite number")
+        if self.k1 <= 0 or self.peak_factor <= 0:
+            raise TireforceError("axle tire model: k1 and peak_factor must be positive")
+        if self.sigma_force_abs < 0 or self.sigma_force_rel < 0:
+            raise TireforceError("axle tire model: the force sigmas must be >= 0")
+        if self.version != MODEL_VERSION:
+            raise TireforceError(
+                f"axle tire model version {self.version} (this tireforce reads {MODEL_VERSION})"
+            )
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> AxleTireModel:
+        """Validated model from :meth:`to_dict` output."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise TireforceError(f"axle tire model: unknown key(s) {sorted(unknown)}")
+        return cls(**data)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model as JSON (no pickle)."""
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> AxleTireModel:
+        """Read and validate a JSON model file."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as exc:
+            raise TireforceError(f"cannot read axle tire model {path}: {exc}") from None
+        if not isinstance(data, dict):
+            raise TireforceError(f"axle tire model {path}: not a JSON object")
+        return cls.from_dict(data)
+
+    def stiffness(self, fz_axle: float) -> float:
+        """Axle cornering stiffness at axle load ``fz_axle`` [N/rad]."""
+        return float(axle_cornering_stiffness(float(fz_axle), self.k1, self.k2))
+
+
+def _savgol(y: np.ndarray, dt: float, window: float, deriv: int = 0) -> np.ndarray:
+    """Savitzky-Golay smoothing (quadratic) over ``window`` seconds (offline, non-causal)."""
+    n = max(5, int(round(window / dt)) | 1)
+    return savgol_filter(y, n, 2, deriv=deriv, delta=dt, mode="interp")
+
+
+def _gradient(y: np.ndarray, x: np.ndarray) -> float:
+    """Least-squares slope of y = k x through the origin."""
+    den = float(np.dot(x, x))
+    return float(np.dot(x, y) / den) if den > 0 else 0.0
+
+
+def identify_axle_tire(
+    recordings, vehicle, *, min_speed: float = 5.0, smoothing: float = 0.1
+) -> AxleTireModel:
+    """Fit the axle tire family and the roll/pitch gradients from training recordings.
+
+    For every sample with u >= ``min_speed``:
+
+    * the **axle forces** come from the planar equations (paper Eqs. 1-3 / S17-S19 with the
+      longitudinal forces neglected): F_yr = (m a_y a - I_z r_dot) / l and
+      F_yf cos(delta) = (m a_y b + I_z r_dot) / l, with a_y the *sensor* lateral acceleration
+      compensated for roll (a_y,m / (1 + g k_phi)) and r_dot the derivative of the *sensor*
+      yaw rate (Savitzky-Golay, ``smoothing`` seconds, offline);
+    * the **kinematic slip angle** of each axle is the mean of its two wheels' slip angles
+      (S21/S22, :mod:`tireforce.physics.kinematics`) from the recorded velocity ``true_u``,
+      ``true_v``, ``true_yaw_rate`` (a test car's optical sideslip sensor / INS);
+    * the axle loads are Eq. 16 / S29 (:func:`tireforce.physics.load_transfer.vertical_loads`)
+      summed per axle; the friction is the recording's ``mu``.
+
+    (k1, k2, d) minimise the squared force error of both axles (scipy ``least_squares``);
+    the residual gives the force noise sigma = s_abs + s_rel |F|. The roll and pitch
+    gradients are least-squares slopes of ``true_roll`` on ``true_ay`` and ``true_pitch``
+    on ``-true_ax``.
+
+    Parameters
+    ----------
+    recordings : sequence of DataFrame
+        Training runs with the sensor columns and ``mu``, ``true_u``, ``true_v``,
+        ``true_yaw_rate``, ``true_roll``, ``true_pitch``, ``true_ax``, ``true_ay``.
+    vehicle : VehicleParams
+        The vehicle the recordings were made with (mass, inertia, geometry).
+    min_speed : float
+        Samples slower than this are not used [m/s].
+    smoothing : float
+        Window of the offline smoothing and differentiation [s].
+
+    Returns
+    -------
+    AxleTireModel
+    """
+    need = ("t", "ay", "ax", "yaw_rate", "delta_fl", "delta_fr", "mu", "true_u", "true_v",
+            "true_yaw_rate", "true_roll", "true_pitch", "true_ax", "true_ay")  # fmt: skip
+    recordings = list(recordings)
+    if not recordings:
+        raise TireforceError("identify_axle_tire: no recordings")
+    roll_x, roll_y, pitch_x, pitch_y = [], [], [], []
+    for df in recordings:
+        missing = [c for c in need if c not in df.columns]
+        if missing:
+            raise TireforceError(f"identify_axle_tire: recording lacks column(s) {missing}")
+        roll_x.append(df["true_ay"].to_numpy(float))
+        roll_y.append(df["true_roll"].to_numpy(float))
+        pitch_x.append(-df["true_ax"].to_numpy(float))
+        pitch_y.append(df["true_pitch"].to_numpy(float))
+    k_phi = _gradient(np.concatenate(roll_y), np.concatenate(roll_x))
+    k_theta = _gradient(np.concatenate(pitch_y), np.concatenate(pitch_x))
+    m, iz, a, b, l = vehicle.mass, vehicle.yaw_inertia, vehicle.a, vehicle.b, vehicle.wheelbase
+    tan_f, tan_r, force_f, force_r, fz_f, fz_r, mu_all = [], [], [], [], [], [], []
+    for df in recordings:
+        t = df["t"].to_numpy(float)
+        dt = float(np.median(np.diff(t)))
+        fill = {c: df[c].interpolate(limit_direction="both").to_numpy(float)
+                for c in ("ax", "ay", "yaw_rate", "delta_fl", "delta_fr")}  # fmt: skip
+        ay = _savgol(fill["ay"], dt, smoothing) / (1.0 + GRAVITY * k_phi)
+        ax = _savgol(fill["ax"], dt, smoothing) / (1.0 + GRAVITY * k_theta)
+        r_dot = _savgol(fill["yaw_rate"], dt, smoothing, deriv=1)
+        delta = 0.5 * (fill["delta_fl"] + fill["delta_fr"])
+        steer = steer_per_wheel(fill["delta_fl"], fill["delta_fr"])
+        vx, vy = wheel_centre_velocity(
+            df["true_u"].to_numpy(float), df["true_v"].to_numpy(float),
+            df["true_yaw_rate"].to_numpy(float), steer, vehicle.wheel_x, vehicle.wheel_y,
+        )  # fmt: skip
+        alpha = slip_angle(vx, vy)
+        fz = vertical_loads(ax, ay, vehicle)
+        ok = (df["true_u"].to_numpy(float) >= min_speed) & np.isfinite(df["mu"].to_numpy(float))
+        tan_f.append(np.tan(alpha[ok, :2].mean(axis=1)))
+        tan_r.append(np.tan(alpha[ok, 2:].mean(axis=1)))
+        force_f.append(((m * ay * b + iz * r_dot) / (l * np.cos(delta)))[ok])
+        force_r.append(((m * ay * a - iz * r_dot) / l)[ok])
+        fz_f.append(fz[ok, :2].sum(axis=1))
+        fz_r.append(fz[ok, 2:].sum(axis=1))
+        mu_all.append(df["mu"].to_numpy(float)[ok])
+    t_all = np.concatenate(tan_f + tan_r)
+    f_all = np.concatenate(force_f + force_r)
+    fz_all = np.concatenate(fz_f + fz_r)
+    mu_cat = np.concatenate(mu_all)
+    mu_both = np.concatenate([mu_cat, mu_cat])
+    if t_all.size < 50:
+        raise TireforceError(
+            f"identify_axle_tire: only {t_all.size} usable samples (u >= {min_speed} m/s)"
+        )
+    fz_ref = float(np.mean(fz_all)) / 2.0  # per tire, scales k2
+
+    def residual(p):
+        k1, k2n, d = p
+        return axle_forces(t_all, fz_all, mu_both, k1, k2n / fz_ref, d) - f_all
+
+    fit = least_squares(
+        residual, x0=[15.0, 2.0, 1.0], bounds=([0.5, -20.0, 0.3], [100.0, 50.0, 2.0]),
+        loss="soft_l1", f_scale=200.0,
+    )  # fmt: skip
+    k1, k2n, d = (float(v) for v in fit.x)
+    res = np.abs(residual(fit.x))
+    design = np.column_stack([np.ones_like(f_all), np.abs(f_all)])
+    coef, *_ = np.linalg.lstsq(design, res * math.sqrt(math.pi / 2.0), rcond=None)
+    return AxleTireModel(
+        k1=k1,
+        k2=k2n / fz_ref,
+        peak_factor=d,
+        roll_gradient=k_phi,
+        pitch_gradient=k_theta,
+        sigma_force_abs=float(max(coef[0], 10.0)),
+        sigma_force_rel=float(max(coef[1], 0.0)),
+        n_samples=int(t_all.size),
+    )

@@ -1,0 +1,812 @@
+"""Sideslip / vehicle-state observer: kinematic EKF with brush-model axle slip measurements.
+
+State (index constants below), all in the body frame of ISO 8855::
+
+    x = [u, v, r, r_dot, b_ax, b_ay]
+
+u, v: CG velocity [m/s]; r: yaw rate [rad/s]; r_dot: yaw acceleration [rad/s^2];
+b_ax, b_ay: accelerometer biases [m/s^2].
+
+**Process (kinematic integration, always on).** The accelerometers drive the velocity
+equations as inputs, compensated for the body's roll and pitch (gravity seen by a sensor
+fixed to the rolling body: a_y,m = a_y cos(phi) + g sin(phi), a_x,m = a_x cos(theta) -
+g sin(theta), with the quasi-static gradients phi = k_phi a_y and theta = -k_theta a_x of
+the identified :class:`~tireforce.observers.axle_tire.AxleTireModel`)::
+
+    a_x = (a_x,m - b_ax) / (1 + g k_theta),   a_y = (a_y,m - b_ay) / (1 + g k_phi)   (E1)
+    u' = a_x + r v,  v' = a_y - r u,  r' = r_dot,  r_dot', b_ax', b_ay' = white noise   (E2)
+
+discretised with Euler over the measured time step, F = I + dt df/dx,
+P <- F P F^T + Q dt (E3; Q are spectral densities, so 50, 100 and 200 Hz behave alike).
+
+**Measurements** (scalar, sequential; each skipped when its channel is NaN):
+
+=================  ==========================================================  ==========
+name               h(x)  = z                                                   eq.
+=================  ==========================================================  ==========
+gyro               r = yaw_rate                                                (E4)
+wheel ij           v_x,ij(u, r, delta_ij) = omega_ij R_w (S21; v held fixed)   (E5)
+GPS / INS speed    u = u_gps (only when the stream carries ``u``)              (E6)
+rear axle slip     alpha_r(x) = atan(brush^-1(F_yr(a_y, r_dot); C_r, d mu Fz_r))  (E7)
+front axle slip    alpha_f(x) = atan(brush^-1(F_yf(a_y, r_dot); C_f, d mu Fz_f))  (E8)
+standstill         v = 0, only below ``min_speed``                             (E9)
+=================  ==========================================================  ==========
+
+E7/E8 are the model: the planar equations (S17-S19, longitudinal forces neglected) give the
+axle lateral forces F_yr = (m a_y a - I_z r_dot)/l and F_yf cos(delta) = (m a_y b +
+I_z r_dot)/l; the brush model (:mod:`tireforce.observers.axle_tire`) turns each into the
+axle slip angle it implies, compared with the kinematic slip angle of the axle centre
+(S22: alpha_r = -atan((v - b r)/u), alpha_f = delta - atan((v + a r)/u)). The pseudo-
+measurement 0 = alpha_meas(r_dot, b_ay) - alpha(x) is linearised in every state, including
+r_dot and b_ay through F_y. Its variance grows where the model is uncertain:
+
+* force noise (accelerometer, fit residual) times (d alpha/dF)^2, which diverges as the
+  tire saturates (the slope of the brush curve goes to 0),
+* friction: the spread between the slip at mu and at mu - k sigma_mu; when the force is
+  beyond the peak at mu - k sigma_mu the update is skipped (no slip information),
+* stiffness: sigma_C,rel |alpha| (the identified family on another car),
+* transients (tire relaxation): tau = sigma_relax / u times |alpha_dot|, with
+  alpha_dot ~ |delta_dot| + a |r_dot| / u at the front and b |r_dot| / u at the rear,
+
+so the filter integrates the accelerometers where the model is not trusted (kinematic
+fusion) and leans on the tire model in the linear range. Every update is
+Joseph-form (E10), P <- (I - K H) P (I - K H)^T + K R K^T, K = P H^T / S, S = H P H^T + R,
+innovation y = z - h(x) (filterpy's names), and the normalised innovation squared y^2/S
+of every scalar update is summed into the sample's NIS (its degrees of freedom beside it;
+with a diagonal R the sequential sum equals the batch NIS).
+
+The designs compared on validation (``benchmarks/bench_sideslip.py``) are two settings of
+the same kernel: ``design="brush"`` (both axles, brush model) and ``design="kinematic"``
+(kinematic integration with a linear rear-axle slip measurement gated by the utilisation).
+
+All kernels are numba ``njit(cache=True)`` functions on preallocated arrays; ``step`` and
+``run`` of :class:`SideslipObserver` call the same per-sample kernel (batch == step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from tireforce.contract import WHEELS
+from tireforce.errors import TireforceError
+from tireforce.observers.axle_tire import (
+    AxleTireModel,
+    axle_cornering_stiffness,
+    brush_inverse,
+    brush_slope,
+)
+from tireforce.params import load_vehicle
+from tireforce.params.vehicle import GRAVITY
+from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
+from tireforce.sensors.guard import AX, AY, CHANNELS, DELTA_FL, N_CHANNELS, OMEGA, U_GPS, YAW_RATE
+
+N_STATES = 6
+U, V, R, RDOT, B_AX, B_AY = range(N_STATES)
+STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay")
+
+DESIGNS = ("brush", "kinematic")
+
+# ------------------------------------------------------------------ parameter array layout
+(P_DT, P_M, P_IZ, P_A, P_B, P_H, P_RW, P_K1, P_K2, P_D, P_KPHI, P_KTHETA, P_SFA, P_SFR,
+ P_SCREL, P_RELAX, P_QU, P_QV, P_QR, P_QRDOT, P_QBAX, P_QBAY, P_SAX, P_SAY, P_SGYRO,
+ P_SWHEEL, P_SLIP0, P_SUGPS, P_MU, P_SMU, P_KMU, P_UMIN, P_TAUSTEER, P_FRONT, P_LINEAR,
+ P_UTILGATE, P_MAXDT, P_SALPHA0) = range(38)  # fmt: skip
+P_WX = 38  # wheel x (4)
+P_WY = 42  # wheel y (4)
+N_PARAMS = 46
+
+# ------------------------------------------------------------------ packed float state layout
+F_X = 0
+F_P = F_X + N_STATES
+F_ST = F_P + N_STATES * N_STATES
+# st: t_prev, initialised, hold ax, hold ay, hold yaw, hold dfl, hold dfr, steer_prev,
+#     steer_rate (filtered), nis, nis_dof, flags
+N_ST = 12
+F_H = F_ST + N_ST
+F_PH = F_H + N_STATES
+F_A = F_PH + N_STATES
+F_B = F_A + N_STATES * N_STATES
+N_FLOAT = F_B + N_STATES * N_STATES
+
+# ------------------------------------------------------------------ kernel output row
+(O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY, O_BETA, O_SBETA, O_SV, O_ROLL, O_PITCH, O_BAX,
+ O_BAY, O_NIS, O_NDOF, O_FLAGS, O_DFL, O_DFR) = range(19)  # fmt: skip
+N_OUT = 19
+KERNEL_COLUMNS = ("t", "u", "v", "yaw_rate", "yaw_acceleration", "ax", "ay", "beta",
+                  "beta_sigma", "v_sigma", "roll", "pitch", "bias_ax", "bias_ay", "nis",
+                  "nis_dof", "flags", "delta_fl", "delta_fr")  # fmt: skip
+#: Output columns of :meth:`SideslipObserver.run` (kernel row + the four slip angles).
+OUTPUT_COLUMNS = KERNEL_COLUMNS[:17] + tuple(f"alpha_{w}" for w in WHEELS)
+
+#: Flag bits of the ``flags`` output.
+FLAGS = {
+    "rear_model": 1,  # the rear-axle slip measurement was fused
+    "front_model": 2,  # the front-axle slip measurement was fused
+    "saturated": 4,  # an axle was beyond the peak at the plausible friction: skipped
+    "missing_input": 8,  # a channel was NaN (skipped / held)
+    "low_speed": 16,  # below min_speed: standstill pseudo-measurement, no tire model
+}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SideslipSettings:
+    """Noise model and gates of the sideslip observer (every time in seconds).
+
+    Attributes
+    ----------
+    design : {"brush", "kinematic"}
+        ``brush``: both axles with the brush model; ``kinematic``: rear axle only, linear
+        tire, fused only while the utilisation is below ``utilisation_gate``.
+    q_u, q_v : float
+        Velocity model error densities (accelerometer noise, roll dynamics) [(m/s)^2/s].
+    q_yaw_rate, q_yaw_acceleration : float
+        [(rad/s)^2/s], [(rad/s^2)^2/s].
+    q_bias_ax, q_bias_ay : float
+        Accelerometer bias random walks [(m/s^2)^2/s].
+    sigma_ax, sigma_ay : float
+        Accelerometer noise in the force-measurement variance [m/s^2].
+    sigma_gyro : float
+        Gyro noise [rad/s].
+    sigma_wheel, slip_inflation : float
+        Wheel speed noise [m/s], inflated by sqrt(1 + (slip / slip_inflation)^2).
+    sigma_speed : float
+        GPS/INS speed noise [m/s].
+    sigma_stiffness_rel : float
+        Relative error of the identified axle stiffness on this car [-].
+    sigma_alpha : float
+        Floor of the slip-measurement noise [rad].
+    relaxation_length : float
+        Tire relaxation length: lag tau = relaxation_length / u [m].
+    mu, mu_sigma : float
+        Friction assumed when no estimate is given, and its sigma [-].
+    mu_sigmas : float
+        The force must be below the peak at mu - mu_sigmas * sigma_mu for an update [-].
+    min_speed : float
+        Below this the tire model is off and v -> 0 is fused [m/s].
+    steer_rate_time_constant : float
+        Low-pass of the steer rate |delta_dot| [s].
+    utilisation_gate : float
+        ``kinematic`` design: fuse only while |F| / (d mu_lo Fz) is below this [-].
+    max_dt : float
+        A longer gap is integrated as max_dt [s].
+    """
+
+    design: str = "brush"
+    q_u: float = 0.02
+    q_v: float = 0.02
+    q_yaw_rate: float = 1e-4
+    q_yaw_acceleration: float = 20.0
+    q_bias_ax: float = 1e-4
+    q_bias_ay: float = 1e-4
+    sigma_ax: float = 0.1
+    sigma_ay: float = 0.1
+    sigma_gyro: float = 0.004
+    sigma_wheel: float = 0.05
+    slip_inflation: float = 0.02
+    sigma_speed: float = 0.1
+    sigma_stiffness_rel: float = 0.15
+    sigma_alpha: float = 0.002
+    relaxation_length: float = 0.6
+    mu: float = 0.85
+    mu_sigma: float = 0.3
+    mu_sigmas: float = 2.0
+    min_speed: float = 3.0
+    steer_rate_time_constant: float = 0.05
+    utilisation_gate: float = 0.5
+    max_dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.design not in DESIGNS:
+            raise TireforceError(f"design must be one of {DESIGNS}, got {self.design!r}")
+        for k, v in asdict(self).items():
+            if k != "design" and not (math.isfinite(v) and v >= 0):
+                raise TireforceError(f"sideslip setting {k} must be finite and >= 0, got {v!r}")
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict."""
+        return asdict(self)
+
+
+def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, dt: float):
+    """The kernel's parameter array (layout ``P_*``)."""
+    s = settings
+    p = np.zeros(N_PARAMS)
+    p[P_DT], p[P_M], p[P_IZ] = dt, vehicle.mass, vehicle.yaw_inertia
+    p[P_A], p[P_B], p[P_H], p[P_RW] = vehicle.a, vehicle.b, vehicle.cg_height, vehicle.wheel_radius
+    p[P_K1], p[P_K2], p[P_D] = model.k1, model.k2, model.peak_factor
+    p[P_KPHI], p[P_KTHETA] = model.roll_gradient, model.pitch_gradient
+    p[P_SFA], p[P_SFR] = model.sigma_force_abs, model.sigma_force_rel
+    p[P_SCREL], p[P_RELAX] = s.sigma_stiffness_rel, s.relaxation_length
+    p[P_QU], p[P_QV], p[P_QR], p[P_QRDOT] = s.q_u, s.q_v, s.q_yaw_rate, s.q_yaw_acceleration
+    p[P_QBAX], p[P_QBAY] = s.q_bias_ax, s.q_bias_ay
+    p[P_SAX], p[P_SAY], p[P_SGYRO] = s.sigma_ax, s.sigma_ay, s.sigma_gyro
+    p[P_SWHEEL], p[P_SLIP0], p[P_SUGPS] = s.sigma_wheel, s.slip_inflation, s.sigma_speed
+    p[P_MU], p[P_SMU], p[P_KMU] = s.mu, s.mu_sigma, s.mu_sigmas
+    p[P_UMIN], p[P_TAUSTEER] = s.min_speed, s.steer_rate_time_constant
+    p[P_FRONT] = 1.0 if s.design == "brush" else 0.0
+    p[P_LINEAR] = 1.0 if s.design == "kinematic" else 0.0
+    p[P_UTILGATE], p[P_MAXDT], p[P_SALPHA0] = s.utilisation_gate, s.max_dt, s.sigma_alpha
+    p[P_WX : P_WX + 4] = vehicle.wheel_x
+    p[P_WY : P_WY + 4] = vehicle.wheel_y
+    return p
+
+
+# ================================================================== filter kernels
+@njit(cache=True)
+def joseph_update(x, P, H, y, R, PH, A, B):
+    """Scalar Kalman update in Joseph form (E10); returns the NIS y^2/S (NaN if skipped).
+
+    S = H P H^T + R,  K = P H^T / S,  x <- x + K y,
+    P <- (I - K H) P (I - K H)^T + K R K^T.
+    ``PH`` (n), ``A`` and ``B`` (n, n) are work arrays.
+    """
+    n = x.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[i, j] * H[j]
+        PH[i] = acc
+    S = R
+    for i in range(n):
+        S += H[i] * PH[i]
+    if not (S > 0.0) or not math.isfinite(y) or not math.isfinite(S):
+        return math.nan
+    for i in range(n):
+        PH[i] /= S  # PH now holds K
+    for i in range(n):
+        x[i] += PH[i] * y
+    for i in range(n):  # A = I - K H
+        for j in range(n):
+            A[i, j] = (1.0 if i == j else 0.0) - PH[i] * H[j]
+    for i in range(n):  # B = A P
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += A[i, k] * P[k, j]
+            B[i, j] = acc
+    for i in range(n):  # P = B A^T + K R K^T
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += B[i, k] * A[j, k]
+            P[i, j] = acc + PH[i] * R * PH[j]
+    for i in range(n):
+        for j in range(i + 1, n):
+            m = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = m
+            P[j, i] = m
+    return y * y / S
+
+
+@njit(cache=True)
+def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
+    """Prediction over ``dt`` (E2, E3): Euler step of the kinematic model and P <- F P F^T + Q dt.
+
+    ``ax_c``, ``ay_c`` are the gravity-compensated accelerations before the bias (E1 without
+    b), ``c_x = 1/(1 + g k_theta)``, ``c_y = 1/(1 + g k_phi)`` their bias gains.
+    """
+    n = N_STATES
+    u, v, r, rd = x[U], x[V], x[R], x[RDOT]
+    a_x = ax_c - c_x * x[B_AX]
+    a_y = ay_c - c_y * x[B_AY]
+    x[U] = u + dt * (a_x + r * v)
+    x[V] = v + dt * (a_y - r * u)
+    x[R] = r + dt * rd
+    for i in range(n):  # F = I + dt df/dx
+        for j in range(n):
+            A[i, j] = 1.0 if i == j else 0.0
+    A[U, V] += dt * r
+    A[U, R] += dt * v
+    A[U, B_AX] -= dt * c_x
+    A[V, U] -= dt * r
+    A[V, R] -= dt * u
+    A[V, B_AY] -= dt * c_y
+    A[R, RDOT] += dt
+    for i in range(n):  # B = F P
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += A[i, k] * P[k, j]
+            B[i, j] = acc
+    for i in range(n):  # P = B F^T
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += B[i, k] * A[j, k]
+            P[i, j] = acc
+    P[U, U] += prm[P_QU] * dt
+    P[V, V] += prm[P_QV] * dt
+    P[R, R] += prm[P_QR] * dt
+    P[RDOT, RDOT] += prm[P_QRDOT] * dt
+    P[B_AX, B_AX] += prm[P_QBAX] * dt
+    P[B_AY, B_AY] += prm[P_QBAY] * dt
+
+
+@njit(cache=True)
+def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
+    """First component of S21 for one wheel: (u - r y_i) cos(delta) + (v + r x_i) sin(delta).
+
+    The scalar form of :func:`tireforce.physics.kinematics.wheel_centre_velocity` for the
+    compiled kernel (the outputs use the physics function; a test checks they agree).
+    """
+    return (u - r * y_i) * math.cos(steer) + (v + r * x_i) * math.sin(steer)
+
+
+@njit(cache=True)
+def _clear(H):
+    for i in range(H.shape[0]):
+        H[i] = 0.0
+
+
+@njit(cache=True)
+def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
+                     prm, H, PH, A, B, st):  # fmt: skip
+    """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
+
+    Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
+    """
+    m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
+    l = a + b
+    h = prm[P_H]
+    u = x[U]
+    a_y = ay_c - c_y * x[B_AY]
+    rd = x[RDOT]
+    cd = math.cos(delta) if front else 1.0
+    # planar-equation axle force (S17-S19) and its partial derivatives
+    if front:
+        force = (m * a_y * b + iz * rd) / (l * cd)
+        dF_drd = iz / (l * cd)
+        dF_dbay = -m * b * c_y / (l * cd)
+        dF_day = m * b / (l * cd)
+        fz = m * (GRAVITY * b - ax_comp * h) / l
+    else:
+        force = (m * a_y * a - iz * rd) / l
+        dF_drd = -iz / l
+        dF_dbay = -m * a * c_y / l
+        dF_day = m * a / l
+        fz = m * (GRAVITY * a + ax_comp * h) / l
+    fz = max(fz, 0.05 * m * GRAVITY)
+    stiff = axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
+    d = prm[P_D]
+    mu_lo = max(mu - prm[P_KMU] * mu_sigma, 0.05)
+    linear = prm[P_LINEAR] > 0.5
+    if linear:
+        if abs(force) > prm[P_UTILGATE] * d * mu_lo * fz:
+            return 0
+        t_meas = force / stiff
+        dt_dF = 1.0 / stiff
+        sig_mu = 0.0
+    else:
+        t_meas = brush_inverse(force, stiff, d * mu * fz)
+        t_lo = brush_inverse(force, stiff, d * mu_lo * fz)
+        if not (math.isfinite(t_meas) and math.isfinite(t_lo)):
+            return 0
+        slope = brush_slope(t_meas, stiff, d * mu * fz)
+        if not slope > 0.0:
+            return 0
+        dt_dF = 1.0 / slope
+        sig_mu = 0.5 * abs(math.atan(t_lo) - math.atan(t_meas))
+    alpha_meas = math.atan(t_meas)
+    da_dF = dt_dF / (1.0 + t_meas * t_meas)
+    # kinematic slip angle of the axle centre (S22) and its Jacobian
+    if front:
+        w = x[V] + a * x[R]
+        alpha = delta - math.atan2(w, u)
+    else:
+        w = x[V] - b * x[R]
+        alpha = -math.atan2(w, u)
+    den = u * u + w * w
+    _clear(H)
+    # pseudo-measurement 0 = alpha_meas(r_dot, b_ay) - alpha(x): H = d alpha/dx - d alpha_meas/dx
+    H[U] = w / den
+    H[V] = -u / den
+    H[R] = (-a if front else b) * u / den
+    H[RDOT] = -da_dF * dF_drd
+    H[B_AY] = -da_dF * dF_dbay
+    # variance of the slip measurement (module docstring)
+    sig_f = prm[P_SFA] + prm[P_SFR] * abs(force)
+    var_f = sig_f * sig_f + (dF_day * prm[P_SAY]) ** 2
+    tau = prm[P_RELAX] / max(u, 1.0)
+    if front:
+        alpha_rate = abs(steer_rate) + a * abs(rd) / max(u, 1.0)
+    else:
+        alpha_rate = b * abs(rd) / max(u, 1.0)
+    var = (
+        da_dF * da_dF * var_f
+        + sig_mu * sig_mu
+        + (prm[P_SCREL] * alpha_meas) ** 2
+        + (tau * alpha_rate) ** 2
+        + prm[P_SALPHA0] ** 2
+    )
+    y = alpha_meas - alpha
+    nis = joseph_update(x, P, H, y, var, PH, A, B)
+    if math.isfinite(nis):
+        st[9] += nis
+        st[10] += 1.0
+        return 1
+    return 0
+
+
+@njit(cache=True)
+def initialise(x, P, z, has_u, prm):
+    """Initial state from the first sample: u from GPS or the mean wheel speed, v = 0."""
+    for i in range(N_STATES):
+        x[i] = 0.0
+        for j in range(N_STATES):
+            P[i, j] = 0.0
+    s = 0.0
+    n = 0
+    for k in range(4):
+        if math.isfinite(z[OMEGA + k]):
+            s += z[OMEGA + k] * prm[P_RW]
+            n += 1
+    if has_u and math.isfinite(z[U_GPS]):
+        x[U] = z[U_GPS]
+    elif n > 0:
+        x[U] = s / n
+    if math.isfinite(z[YAW_RATE]):
+        x[R] = z[YAW_RATE]
+    P[U, U] = 1.0
+    P[V, V] = 0.25
+    P[R, R] = 0.01
+    P[RDOT, RDOT] = 0.25
+    P[B_AX, B_AX] = 0.04
+    P[B_AY, B_AY] = 0.04
+
+
+@njit(cache=True)
+def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
+    """One sample through the observer; fills ``out`` (layout ``KERNEL_COLUMNS``).
+
+    Parameters
+    ----------
+    z : ndarray, shape (N_CHANNELS,)
+        Sensor sample in :data:`tireforce.sensors.guard.CHANNELS` order (NaN = missing).
+    t : float
+        Time stamp [s] (NaN: nominal step).
+    mu_in, mu_sigma_in : float
+        Friction estimate and its sigma (NaN: the settings' default).
+    has_u : bool
+        Whether the stream carries the GPS/INS speed.
+    prm : ndarray
+        Parameter array (:func:`parameter_array`).
+    fs : ndarray
+        Packed float state (layout ``F_*``), updated in place.
+    out : ndarray, shape (N_OUT,)
+    """
+    n = N_STATES
+    x = fs[F_X : F_X + n]
+    P = fs[F_P : F_P + n * n].reshape((n, n))
+    st = fs[F_ST : F_ST + N_ST]
+    H = fs[F_H : F_H + n]
+    PH = fs[F_PH : F_PH + n]
+    A = fs[F_A : F_A + n * n].reshape((n, n))
+    B = fs[F_B : F_B + n * n].reshape((n, n))
+    flags = 0
+    # hold the inputs that drive the model over a dropped frame
+    for k, c in enumerate((AX, AY, YAW_RATE, DELTA_FL, DELTA_FL + 1)):
+        if math.isfinite(z[c]):
+            st[2 + k] = z[c]
+        elif st[1] > 0.0:
+            flags |= 8
+    delta_fl, delta_fr = st[5], st[6]
+    delta = 0.5 * (delta_fl + delta_fr)
+    mu = mu_in if math.isfinite(mu_in) and mu_in > 0.0 else prm[P_MU]
+    mu_sigma = mu_sigma_in if math.isfinite(mu_sigma_in) and mu_sigma_in >= 0.0 else prm[P_SMU]
+    c_x = 1.0 / (1.0 + GRAVITY * prm[P_KTHETA])
+    c_y = 1.0 / (1.0 + GRAVITY * prm[P_KPHI])
+    ax_c = st[2] * c_x
+    ay_c = st[3] * c_y
+    if st[1] == 0.0:
+        initialise(x, P, z, has_u, prm)
+        st[1] = 1.0
+        st[7] = delta
+        st[8] = 0.0
+        dt = prm[P_DT]
+    else:
+        dt = t - st[0]
+        if not (dt > 0.0 and math.isfinite(dt)):
+            dt = prm[P_DT]
+        dt = min(dt, prm[P_MAXDT])
+        predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B)
+        # steer rate, first-order low-pass with a time constant in seconds
+        g = dt / (prm[P_TAUSTEER] + dt)
+        st[8] += g * ((delta - st[7]) / dt - st[8])
+        st[7] = delta
+    st[0] = t if math.isfinite(t) else st[0] + dt
+    st[9] = 0.0
+    st[10] = 0.0
+    # E4 gyro
+    if math.isfinite(z[YAW_RATE]):
+        _clear(H)
+        H[R] = 1.0
+        nis = joseph_update(x, P, H, z[YAW_RATE] - x[R], prm[P_SGYRO] ** 2, PH, A, B)
+        if math.isfinite(nis):
+            st[9] += nis
+            st[10] += 1.0
+    # E5 wheel speeds: the most slipping wheel is dropped, noise inflated by apparent slip
+    worst = -1
+    worst_slip = -1.0
+    n_ok = 0
+    for k in range(4):
+        if math.isfinite(z[OMEGA + k]):
+            sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
+            vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+            sl = abs(z[OMEGA + k] * prm[P_RW] - vx) / max(abs(vx), 1.0)
+            n_ok += 1
+            if sl > worst_slip:
+                worst_slip = sl
+                worst = k
+        else:
+            flags |= 8
+    for k in range(4):
+        if not math.isfinite(z[OMEGA + k]) or (n_ok >= 3 and k == worst):
+            continue
+        sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
+        vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+        y = z[OMEGA + k] * prm[P_RW] - vx
+        sl = y / max(abs(vx), 1.0)
+        _clear(H)
+        H[U] = math.cos(sd)
+        H[R] = -prm[P_WY + k] * math.cos(sd) + prm[P_WX + k] * math.sin(sd)
+        var = prm[P_SWHEEL] ** 2 * (1.0 + (sl / prm[P_SLIP0]) ** 2)
+        nis = joseph_update(x, P, H, y, var, PH, A, B)
+        if math.isfinite(nis):
+            st[9] += nis
+            st[10] += 1.0
+    # E6 GPS / INS speed
+    if has_u and math.isfinite(z[U_GPS]):
+        _clear(H)
+        H[U] = 1.0
+        nis = joseph_update(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, A, B)
+        if math.isfinite(nis):
+            st[9] += nis
+            st[10] += 1.0
+    ax_comp = ax_c - c_x * x[B_AX]
+    if x[U] < prm[P_UMIN]:
+        # E9 standstill / creep: v -> 0, no tire model
+        flags |= 16
+        _clear(H)
+        H[V] = 1.0
+        sv = 0.05 + 0.1 * max(x[U], 0.0)
+        nis = joseph_update(x, P, H, -x[V], sv * sv, PH, A, B)
+        if math.isfinite(nis):
+            st[9] += nis
+            st[10] += 1.0
+    else:
+        # E7 rear, E8 front axle slip from the tire model
+        if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
+                            prm, H, PH, A, B, st):  # fmt: skip
+            flags |= 1
+        else:
+            flags |= 4
+        if prm[P_FRONT] > 0.5:
+            if axle_slip_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], mu, mu_sigma,
+                                prm, H, PH, A, B, st):  # fmt: skip
+                flags |= 2
+            else:
+                flags |= 4
+    # outputs
+    u = x[U]
+    ua = max(abs(u), 0.1)
+    a_x = ax_c - c_x * x[B_AX]
+    a_y = ay_c - c_y * x[B_AY]
+    out[O_T] = st[0]
+    out[O_U] = u
+    out[O_V] = x[V]
+    out[O_R] = x[R]
+    out[O_RDOT] = x[RDOT]
+    out[O_AX] = a_x
+    out[O_AY] = a_y
+    # beta = atan2(v, max(|u|, 0.1)) and its first-order sigma
+    out[O_BETA] = math.atan2(x[V], ua)
+    den = ua * ua + x[V] * x[V]
+    jb_v = ua / den
+    jb_u = -x[V] / den if abs(u) > 0.1 else 0.0
+    if u < 0.0:
+        jb_u = -jb_u
+    var_b = jb_v * jb_v * P[V, V] + 2.0 * jb_v * jb_u * P[U, V] + jb_u * jb_u * P[U, U]
+    out[O_SBETA] = math.sqrt(max(var_b, 0.0))
+    out[O_SV] = math.sqrt(max(P[V, V], 0.0))
+    out[O_ROLL] = prm[P_KPHI] * a_y
+    out[O_PITCH] = -prm[P_KTHETA] * a_x
+    out[O_BAX] = x[B_AX]
+    out[O_BAY] = x[B_AY]
+    out[O_NIS] = st[9]
+    out[O_NDOF] = st[10]
+    out[O_FLAGS] = flags
+    out[O_DFL] = delta_fl
+    out[O_DFR] = delta_fr
+
+
+@njit(cache=True)
+def sideslip_run_kernel(Z, T, MU, MUS, has_u, prm, fs, OUT):
+    """:func:`sideslip_kernel` over every row of ``Z``; fills ``OUT`` (n, N_OUT)."""
+    for i in range(Z.shape[0]):
+        sideslip_kernel(Z[i], T[i], MU[i], MUS[i], has_u, prm, fs, OUT[i])
+
+
+# ================================================================== the stage
+def sensor_arrays(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Whitelisted sensor channels of ``df`` as a (n, N_CHANNELS) array, times, has-u.
+
+    Raises
+    ------
+    TireforceError
+        When a required column (``t``, ``ax``, ``ay``, ``yaw_rate``, ``delta_*``,
+        ``omega_*``) is absent.
+    """
+    required = ("t", *CHANNELS[:9])
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise TireforceError(f"sideslip observer: missing sensor column(s) {missing}")
+    n = len(df)
+    Z = np.full((n, N_CHANNELS), np.nan)
+    for i, name in enumerate(CHANNELS):
+        if name in df.columns:
+            Z[:, i] = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
+    T = pd.to_numeric(df["t"], errors="coerce").to_numpy(dtype=float, copy=True)
+    return np.ascontiguousarray(Z), T, "u" in df.columns
+
+
+def axle_slip_angles(u, v, yaw_rate, delta_fl, delta_fr, vehicle) -> np.ndarray:
+    """Slip angle of each wheel from the estimated state, S21 + S22 [rad], shape (..., 4)."""
+    steer = steer_per_wheel(delta_fl, delta_fr)
+    vx, vy = wheel_centre_velocity(u, v, yaw_rate, steer, vehicle.wheel_x, vehicle.wheel_y)
+    return slip_angle(vx, vy)
+
+
+class SideslipObserver:
+    """Sideslip / velocity observer over the raw sensors (see the module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams, optional
+        Mass, yaw inertia and geometry (its cornering stiffnesses are **not** used); the
+        Table 4 car by default.
+    model : AxleTireModel
+        Identified axle tire family and roll/pitch gradients (:func:`identify`).
+    settings : SideslipSettings, optional
+        Noise model, gates and design.
+    dt : float, optional
+        Nominal sample time, used only when a time stamp is missing or not increasing [s].
+
+    Notes
+    -----
+    ``step`` and ``run`` call the same compiled kernel; the filter is causal.
+    Inputs: the contract's sensor columns (:data:`tireforce.contract.ESTIMATOR_INPUTS`)
+    and optionally a friction estimate ``mu`` with ``mu_sigma`` per sample.
+    """
+
+    def __init__(self, vehicle=None, model: AxleTireModel | None = None, settings=None,
+                 dt: float | None = None) -> None:  # fmt: skip
+        if model is None:
+            raise TireforceError("SideslipObserver needs an identified AxleTireModel (identify())")
+        self.vehicle = vehicle if vehicle is not None else load_vehicle()
+        self.model = model
+        self.settings = settings if settings is not None else SideslipSettings()
+        self.dt = float(dt) if dt is not None else 0.01
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to the initial state (a new stream)."""
+        self._prm = parameter_array(self.vehicle, self.model, self.settings, self.dt)
+        self._fs = np.zeros(N_FLOAT)
+        self._out = np.zeros(N_OUT)
+        self._z = np.empty(N_CHANNELS)
+        self._has_u: bool | None = None
+
+    def with_settings(self, **changes) -> SideslipObserver:
+        """A new observer with some settings changed."""
+        return SideslipObserver(self.vehicle, self.model, replace(self.settings, **changes),
+                                self.dt)  # fmt: skip
+
+    @property
+    def x(self) -> np.ndarray:
+        """State [u, v, r, r_dot, b_ax, b_ay] (a view)."""
+        return self._fs[F_X : F_X + N_STATES]
+
+    @property
+    def P(self) -> np.ndarray:
+        """State covariance (a view)."""
+        return self._fs[F_P : F_P + N_STATES * N_STATES].reshape(N_STATES, N_STATES)
+
+    def step(self, sample, mu: float = math.nan, mu_sigma: float = math.nan) -> dict:
+        """One sample (a mapping of contract sensor columns to SI values).
+
+        Missing keys or NaN mean "no measurement". Whether the stream carries ``u`` is
+        fixed by the first sample.
+
+        Returns
+        -------
+        dict
+            :data:`OUTPUT_COLUMNS` -> value.
+        """
+        if self._has_u is None:
+            self._has_u = "u" in sample
+        z = self._z
+        for i, name in enumerate(CHANNELS):
+            try:
+                z[i] = float(sample.get(name, math.nan))
+            except (TypeError, ValueError):
+                z[i] = math.nan
+        try:
+            t = float(sample.get("t", math.nan))
+        except (TypeError, ValueError):
+            t = math.nan
+        sideslip_kernel(z, t, float(mu), float(mu_sigma), self._has_u, self._prm, self._fs,
+                        self._out)  # fmt: skip
+        o = self._out
+        row = dict(zip(KERNEL_COLUMNS[:17], o[:17].tolist(), strict=True))
+        row["flags"] = int(row["flags"])
+        alpha = axle_slip_angles(o[O_U], o[O_V], o[O_R], o[O_DFL], o[O_DFR], self.vehicle)
+        for k, w in enumerate(WHEELS):
+            row[f"alpha_{w}"] = float(alpha[k])
+        return row
+
+    def run_arrays(self, Z, T, mu=None, mu_sigma=None, has_u: bool = False) -> np.ndarray:
+        """Continue the stream over arrays; returns the kernel rows (n, N_OUT)."""
+        n = Z.shape[0]
+        if self._has_u is None:
+            self._has_u = bool(has_u)
+        MU = np.full(n, np.nan) if mu is None else np.ascontiguousarray(mu, dtype=float)
+        MUS = np.full(n, np.nan) if mu_sigma is None else np.ascontiguousarray(mu_sigma, float)
+        if MU.shape != (n,) or MUS.shape != (n,):
+            raise TireforceError("mu and mu_sigma must have one value per sample")
+        OUT = np.empty((n, N_OUT))
+        sideslip_run_kernel(np.ascontiguousarray(Z, dtype=float), np.asarray(T, float), MU,
+                            MUS, self._has_u, self._prm, self._fs, OUT)  # fmt: skip
+        return OUT
+
+    def run(self, df: pd.DataFrame, mu=None, mu_sigma=None) -> pd.DataFrame:
+        """Estimate a whole recording (resets first); identical to stepping every row.
+
+        Parameters
+        ----------
+        df : DataFrame
+            Contract dataset; only the sensor columns are read.
+        mu, mu_sigma : array_like, optional
+            Friction estimate per sample and its sigma (NaN: the default).
+
+        Returns
+        -------
+        DataFrame
+            Columns :data:`OUTPUT_COLUMNS` (``flags`` as int).
+        """
+        self.reset()
+        Z, T, has_u = sensor_arrays(df)
+        OUT = self.run_arrays(Z, T, mu, mu_sigma, has_u)
+        out = pd.DataFrame(OUT[:, :17], columns=list(KERNEL_COLUMNS[:17]))
+        out["flags"] = out["flags"].astype(np.int64)
+        alpha = axle_slip_angles(OUT[:, O_U], OUT[:, O_V], OUT[:, O_R], OUT[:, O_DFL],
+                                 OUT[:, O_DFR], self.vehicle)  # fmt: skip
+        for k, w in enumerate(WHEELS):
+            out[f"alpha_{w}"] = alpha[:, k]
+        return out
+
+    def __repr__(self) -> str:
+        return f"SideslipObserver(design={self.settings.design!r})"
+
+
+def identify(recordings, vehicle, **kwargs) -> AxleTireModel:
+    """Identify the observer's axle tire model from training recordings.
+
+    See :func:`tireforce.observers.axle_tire.identify_axle_tire` (same arguments).
+    """
+    from tireforce.observers.axle_tire import identify_axle_tire
+
+    return identify_axle_tire(recordings, vehicle, **kwargs)
+
+
+__all__ = [
+    "FLAGS",
+    "OUTPUT_COLUMNS",
+    "SideslipObserver",
+    "SideslipSettings",
+    "identify",
+]
