@@ -114,14 +114,119 @@ def brush_inverse(force, stiffness, peak):
 
 
 @njit(cache=True)
-def _brush_forces(t, fz, mu, k1, k2, peak_factor, out):
+def _mf_phi(bt, shape_e):
+    return bt - shape_e * (bt - math.atan(bt))
+
+
+@njit(cache=True)
+def mf_force(t, stiffness, peak, shape_c, shape_e):
+    """Magic-Formula-like axle force (Pacejka 2012, Eq. 4.49 without shifts) [N].
+
+    F = D sin(C_s atan(B t - E (B t - atan(B t)))), D = ``peak``, C_s = ``shape_c``,
+    E = ``shape_e``, B = stiffness / (C_s D) (slope ``stiffness`` at t = 0). Beyond the peak
+    (C_s atan(.) >= pi/2) the force is held at D: the observer never uses the falling branch.
+    """
+    b = stiffness / (shape_c * peak)
+    arg = shape_c * math.atan(_mf_phi(b * abs(t), shape_e))
+    if arg >= 0.5 * math.pi:
+        return math.copysign(peak, t)
+    return math.copysign(peak * math.sin(arg), t)
+
+
+@njit(cache=True)
+def mf_slope(t, stiffness, peak, shape_c, shape_e):
+    """dF/dt of :func:`mf_force` (0 at and beyond the peak) [N]."""
+    b = stiffness / (shape_c * peak)
+    bt = b * abs(t)
+    phi = _mf_phi(bt, shape_e)
+    arg = shape_c * math.atan(phi)
+    if arg >= 0.5 * math.pi:
+        return 0.0
+    dphi = b * (1.0 - shape_e * (1.0 - 1.0 / (1.0 + bt * bt)))
+    return peak * math.cos(arg) * shape_c / (1.0 + phi * phi) * dphi
+
+
+@njit(cache=True)
+def mf_inverse(force, stiffness, peak, shape_c, shape_e):
+    """Slip t >= 0 branch inverse of :func:`mf_force` by bisection (NaN at/beyond the peak)."""
+    q = abs(force) / peak
+    if not q < 1.0:
+        return math.nan
+    b = stiffness / (shape_c * peak)
+    # the peak: phi(B t) = tan(pi / (2 C_s)); phi is increasing for E <= 1
+    phi_peak = math.tan(0.5 * math.pi / shape_c) if shape_c > 1.0 else 1e6
+    lo, hi = 0.0, 1.0
+    while _mf_phi(hi, shape_e) < phi_peak and hi < 1e6:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _mf_phi(mid, shape_e) < phi_peak:
+            lo = mid
+        else:
+            hi = mid
+    bt_hi = lo
+    target = math.asin(q) / shape_c  # atan(phi) at the force
+    phi_t = math.tan(target)
+    lo, hi = 0.0, bt_hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _mf_phi(mid, shape_e) < phi_t:
+            lo = mid
+        else:
+            hi = mid
+    return math.copysign(0.5 * (lo + hi) / b, force)
+
+
+#: Axle model forms: 0 brush (Fiala), 1 Magic-Formula-like.
+FORMS = ("brush", "mf")
+
+
+@njit(cache=True)
+def axle_force(t, stiffness, peak, form, shape_c, shape_e):
+    """Force of the axle model of ``form`` (0 brush, 1 MF-like) [N]."""
+    if form == 0:
+        return brush_force(t, stiffness, peak)
+    return mf_force(t, stiffness, peak, shape_c, shape_e)
+
+
+@njit(cache=True)
+def axle_slope(t, stiffness, peak, form, shape_c, shape_e):
+    """dF/dt of :func:`axle_force` [N]."""
+    if form == 0:
+        return brush_slope(t, stiffness, peak)
+    return mf_slope(t, stiffness, peak, shape_c, shape_e)
+
+
+@njit(cache=True)
+def axle_inverse(force, stiffness, peak, form, shape_c, shape_e):
+    """Slip t that gives ``force`` under :func:`axle_force` (NaN when saturated)."""
+    if form == 0:
+        return brush_inverse(force, stiffness, peak)
+    return mf_inverse(force, stiffness, peak, shape_c, shape_e)
+
+
+@njit(cache=True)
+def relaxed_slip(alpha, u, dt, relaxation_length, out):
+    """First-order relaxation of the slip, d alpha'/dt = (u / sigma)(alpha - alpha'), exact
+    per step for piecewise-constant input (Pacejka 2012, Eq. 7.9); sigma = 0 copies."""
+    out[0] = alpha[0]
+    for i in range(1, alpha.shape[0]):
+        if relaxation_length <= 0.0:
+            out[i] = alpha[i]
+        else:
+            g = 1.0 - math.exp(-max(u[i], 0.0) * dt / relaxation_length)
+            out[i] = out[i - 1] + g * (alpha[i] - out[i - 1])
+
+
+@njit(cache=True)
+def _axle_forces(t, fz, mu, k1, k2, peak_factor, form, shape_c, shape_e, out):
     for i in range(t.shape[0]):
         c = axle_cornering_stiffness(fz[i], k1, k2)
-        out[i] = brush_force(t[i], c, peak_factor * mu[i] * fz[i])
+        out[i] = axle_force(t[i], c, peak_factor * mu[i] * fz[i], form, shape_c, shape_e)
 
 
-def axle_forces(tan_alpha, fz_axle, mu, k1, k2, peak_factor):
-    """Vectorised :func:`brush_force` of an axle with the load-dependent stiffness [N].
+def axle_forces(tan_alpha, fz_axle, mu, k1, k2, peak_factor, form=0, shape_c=1.3, shape_e=0.0):
+    """Vectorised :func:`axle_force` of an axle with the load-dependent stiffness [N].
 
     Parameters
     ----------
@@ -129,11 +234,16 @@ def axle_forces(tan_alpha, fz_axle, mu, k1, k2, peak_factor):
         Slip tan(alpha) [-], axle load [N] and road friction [-] (broadcast together).
     k1, k2, peak_factor : float
         Tire-family parameters (see the module docstring).
+    form : int
+        0 brush, 1 MF-like.
+    shape_c, shape_e : float
+        MF shape factors C_s, E (``form`` 1 only).
     """
     t, fz, m = (np.ascontiguousarray(a, dtype=float).ravel() for a in np.broadcast_arrays(
         tan_alpha, fz_axle, mu))  # fmt: skip
     out = np.empty_like(t)
-    _brush_forces(t, fz, m, float(k1), float(k2), float(peak_factor), out)
+    _axle_forces(t, fz, m, float(k1), float(k2), float(peak_factor), int(form), float(shape_c),
+                 float(shape_e), out)  # fmt: skip
     return out.reshape(np.shape(np.broadcast(tan_alpha, fz_axle, mu)))
 
 
@@ -155,6 +265,12 @@ class AxleTireModel:
         Body pitch per longitudinal acceleration, theta = -k_theta a_x [rad/(m/s^2)].
     sigma_force_abs, sigma_force_rel : float
         Fit residual of the axle force, sigma = s_abs + s_rel |F| [N], [-].
+    form : {"brush", "mf"}
+        Axle model form.
+    shape_c, shape_e : float
+        MF shape factors C_s (1 < C_s < 2) and E (<= 1); unused by the brush form.
+    relaxation_length : float
+        Lateral relaxation length of the axle, lag tau = sigma / u (Pacejka 2012, sec. 7.2) [m].
     n_samples : int
         Samples the fit used.
     """
@@ -166,11 +282,21 @@ class AxleTireModel:
     pitch_gradient: float
     sigma_force_abs: float
     sigma_force_rel: float
+    form: str = "brush"
+    shape_c: float = 1.3
+    shape_e: float = 0.0
+    relaxation_length: float = 0.0
     n_samples: int = 0
     version: int = MODEL_VERSION
 
     def __post_init__(self) -> None:
+        if self.form not in FORMS:
+            raise TireforceError(f"axle tire model: form must be one of {FORMS}")
+        if not (1.0 < self.shape_c < 2.0 and self.shape_e <= 1.0):
+            raise TireforceError("axle tire model: need 1 < shape_c < 2 and shape_e <= 1")
         for f in fields(self):
+            if f.name == "form":
+                continue
             v = getattr(self, f.name)
             if not (isinstance(v, int | float) and math.isfinite(v)):
                 raise TireforceError(f"axle tire model: {f.name} must be a finite number")
@@ -231,7 +357,7 @@ def _gradient(y: np.ndarray, x: np.ndarray) -> float:
 
 
 def identify_axle_tire(
-    recordings, vehicle, *, min_speed: float = 5.0, smoothing: float = 0.1
+    recordings, vehicle, *, form: str = "brush", min_speed: float = 5.0, smoothing: float = 0.1
 ) -> AxleTireModel:
     """Fit the axle tire family and the roll/pitch gradients from training recordings.
 
@@ -245,6 +371,8 @@ def identify_axle_tire(
     * the **kinematic slip angle** of each axle is the mean of its two wheels' slip angles
       (S21/S22, :mod:`tireforce.physics.kinematics`) from the recorded velocity ``true_u``,
       ``true_v``, ``true_yaw_rate`` (a test car's optical sideslip sensor / INS);
+    * the slip is lagged by the tire relaxation (:func:`relaxed_slip`); its length is chosen
+      on a 0.05 m grid from 0 to 1.5 m by the force residual;
     * the axle loads are Eq. 16 / S29 (:func:`tireforce.physics.load_transfer.vertical_loads`)
       summed per axle; the friction is the recording's ``mu``.
 
@@ -260,6 +388,8 @@ def identify_axle_tire(
         ``true_yaw_rate``, ``true_roll``, ``true_pitch``, ``true_ax``, ``true_ay``.
     vehicle : VehicleParams
         The vehicle the recordings were made with (mass, inertia, geometry).
+    form : {"brush", "mf"}
+        Axle model form; ``mf`` also fits the shape factors C_s and E.
     min_speed : float
         Samples slower than this are not used [m/s].
     smoothing : float
@@ -286,7 +416,7 @@ def identify_axle_tire(
     k_phi = _gradient(np.concatenate(roll_y), np.concatenate(roll_x))
     k_theta = _gradient(np.concatenate(pitch_y), np.concatenate(pitch_x))
     m, iz, a, b, l = vehicle.mass, vehicle.yaw_inertia, vehicle.a, vehicle.b, vehicle.wheelbase
-    tan_f, tan_r, force_f, force_r, fz_f, fz_r, mu_all = [], [], [], [], [], [], []
+    runs = []  # per run: axle slip angles (n, 2), forces (n, 2), loads (n, 2), mu, u, dt, mask
     for df in recordings:
         t = df["t"].to_numpy(float)
         dt = float(np.median(np.diff(t)))
@@ -297,43 +427,81 @@ def identify_axle_tire(
         r_dot = _savgol(fill["yaw_rate"], dt, smoothing, deriv=1)
         delta = 0.5 * (fill["delta_fl"] + fill["delta_fr"])
         steer = steer_per_wheel(fill["delta_fl"], fill["delta_fr"])
+        u = df["true_u"].to_numpy(float)
         vx, vy = wheel_centre_velocity(
-            df["true_u"].to_numpy(float), df["true_v"].to_numpy(float),
-            df["true_yaw_rate"].to_numpy(float), steer, vehicle.wheel_x, vehicle.wheel_y,
+            u, df["true_v"].to_numpy(float), df["true_yaw_rate"].to_numpy(float), steer,
+            vehicle.wheel_x, vehicle.wheel_y,
         )  # fmt: skip
         alpha = slip_angle(vx, vy)
         fz = vertical_loads(ax, ay, vehicle)
-        ok = (df["true_u"].to_numpy(float) >= min_speed) & np.isfinite(df["mu"].to_numpy(float))
-        tan_f.append(np.tan(alpha[ok, :2].mean(axis=1)))
-        tan_r.append(np.tan(alpha[ok, 2:].mean(axis=1)))
-        force_f.append(((m * ay * b + iz * r_dot) / (l * np.cos(delta)))[ok])
-        force_r.append(((m * ay * a - iz * r_dot) / l)[ok])
-        fz_f.append(fz[ok, :2].sum(axis=1))
-        fz_r.append(fz[ok, 2:].sum(axis=1))
-        mu_all.append(df["mu"].to_numpy(float)[ok])
-    t_all = np.concatenate(tan_f + tan_r)
-    f_all = np.concatenate(force_f + force_r)
-    fz_all = np.concatenate(fz_f + fz_r)
-    mu_cat = np.concatenate(mu_all)
-    mu_both = np.concatenate([mu_cat, mu_cat])
-    if t_all.size < 50:
-        raise TireforceError(
-            f"identify_axle_tire: only {t_all.size} usable samples (u >= {min_speed} m/s)"
+        mu = df["mu"].to_numpy(float)
+        runs.append(
+            (
+                np.column_stack([alpha[:, :2].mean(axis=1), alpha[:, 2:].mean(axis=1)]),
+                np.column_stack(
+                    [(m * ay * b + iz * r_dot) / (l * np.cos(delta)), (m * ay * a - iz * r_dot) / l]
+                ),
+                np.column_stack([fz[:, :2].sum(axis=1), fz[:, 2:].sum(axis=1)]),
+                mu,
+                u,
+                dt,
+                (u >= min_speed) & np.isfinite(mu),
+            )
         )
-    fz_ref = float(np.mean(fz_all)) / 2.0  # per tire, scales k2
+    n_used = 2 * sum(int(r[-1].sum()) for r in runs)
+    if n_used < 50:
+        raise TireforceError(
+            f"identify_axle_tire: only {n_used} usable samples (u >= {min_speed} m/s)"
+        )
+    if form not in FORMS:
+        raise TireforceError(f"identify_axle_tire: form must be one of {FORMS}")
+    code = FORMS.index(form)
 
-    def residual(p):
-        k1, k2n, d = p
-        return axle_forces(t_all, fz_all, mu_both, k1, k2n / fz_ref, d) - f_all
+    def stack(relax):
+        """Masked, stacked (tan alpha_lagged, F, Fz, mu) of both axles for a relaxation length."""
+        cols = [[], [], [], []]
+        for alpha, force, fz, mu, u, dt, ok in runs:
+            for j in range(2):
+                lagged = np.empty_like(u)
+                relaxed_slip(alpha[:, j], u, dt, relax, lagged)
+                cols[0].append(np.tan(lagged[ok]))
+                cols[1].append(force[ok, j])
+                cols[2].append(fz[ok, j])
+                cols[3].append(mu[ok])
+        return [np.concatenate(c) for c in cols]
 
-    fit = least_squares(
-        residual, x0=[15.0, 2.0, 1.0], bounds=([0.5, -20.0, 0.3], [100.0, 50.0, 2.0]),
-        loss="soft_l1", f_scale=200.0,
-    )  # fmt: skip
-    k1, k2n, d = (float(v) for v in fit.x)
-    res = np.abs(residual(fit.x))
+    def fit(relax, x0):
+        t_all, f_all, fz_all, mu_all = stack(relax)
+        fz_ref = float(np.mean(fz_all)) / 2.0  # per tire, scales k2
+
+        def residual(p):
+            c, e = (p[3], p[4]) if code == 1 else (1.3, 0.0)
+            return axle_forces(t_all, fz_all, mu_all, p[0], p[1] / fz_ref, p[2], code, c, e) - f_all
+
+        lo, hi = [0.5, -20.0, 0.3], [100.0, 50.0, 2.0]
+        if code == 1:
+            lo, hi = lo + [1.05, -3.0], hi + [1.95, 0.95]
+        sol = least_squares(residual, x0=x0, bounds=(lo, hi), loss="soft_l1", f_scale=200.0)
+        return sol.x, residual(sol.x), f_all, fz_ref
+
+    # (k1, k2, d[, C_s, E]) without lag, then the relaxation length on a grid with those
+    # fixed, then the refit at the chosen length
+    x0 = [15.0, 2.0, 1.0] + ([1.3, 0.0] if code == 1 else [])
+    p0, _, _, _ = fit(0.0, x0)
+    grid = np.arange(0.0, 1.51, 0.05)
+    cost = []
+    for relax in grid:
+        t_all, f_all, fz_all, mu_all = stack(relax)
+        fz_ref = float(np.mean(fz_all)) / 2.0
+        c, e = (p0[3], p0[4]) if code == 1 else (1.3, 0.0)
+        res = axle_forces(t_all, fz_all, mu_all, p0[0], p0[1] / fz_ref, p0[2], code, c, e) - f_all
+        cost.append(float(np.mean(np.minimum(res**2, 1e6))))
+    relax = float(grid[int(np.argmin(cost))])
+    p, res, f_all, fz_ref = fit(relax, p0)
+    k1, k2n, d = (float(v) for v in p[:3])
+    shape_c, shape_e = (float(p[3]), float(p[4])) if code == 1 else (1.3, 0.0)
     design = np.column_stack([np.ones_like(f_all), np.abs(f_all)])
-    coef, *_ = np.linalg.lstsq(design, res * math.sqrt(math.pi / 2.0), rcond=None)
+    coef, *_ = np.linalg.lstsq(design, np.abs(res) * math.sqrt(math.pi / 2.0), rcond=None)
     return AxleTireModel(
         k1=k1,
         k2=k2n / fz_ref,
@@ -342,5 +510,9 @@ def identify_axle_tire(
         pitch_gradient=k_theta,
         sigma_force_abs=float(max(coef[0], 10.0)),
         sigma_force_rel=float(max(coef[1], 0.0)),
-        n_samples=int(t_all.size),
+        form=form,
+        shape_c=shape_c,
+        shape_e=shape_e,
+        relaxation_length=relax,
+        n_samples=int(f_all.size),
     )

@@ -2,10 +2,12 @@
 
 State (index constants below), all in the body frame of ISO 8855::
 
-    x = [u, v, r, r_dot, b_ax, b_ay]
+    x = [u, v, r, r_dot, b_ax, b_ay, s_C]
 
 u, v: CG velocity [m/s]; r: yaw rate [rad/s]; r_dot: yaw acceleration [rad/s^2];
-b_ax, b_ay: accelerometer biases [m/s^2].
+b_ax, b_ay: accelerometer biases [m/s^2]; s_C: scale of the identified axle cornering
+stiffness on this car [-] (held at 1 unless ``adapt_stiffness``; observable in cornering
+through the front-rear slip difference alpha_f - alpha_r = delta - (l r - ...)/u).
 
 **Process (kinematic integration, always on).** The accelerometers drive the velocity
 equations as inputs, compensated for the body's roll and pitch (gravity seen by a sensor
@@ -75,19 +77,20 @@ from numba import njit
 from tireforce.contract import WHEELS
 from tireforce.errors import TireforceError
 from tireforce.observers.axle_tire import (
+    FORMS,
     AxleTireModel,
     axle_cornering_stiffness,
-    brush_inverse,
-    brush_slope,
+    axle_inverse,
+    axle_slope,
 )
 from tireforce.params import load_vehicle
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
 from tireforce.sensors.guard import AX, AY, CHANNELS, DELTA_FL, N_CHANNELS, OMEGA, U_GPS, YAW_RATE
 
-N_STATES = 6
-U, V, R, RDOT, B_AX, B_AY = range(N_STATES)
-STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay")
+N_STATES = 7
+U, V, R, RDOT, B_AX, B_AY, S_C = range(N_STATES)
+STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay", "stiffness_scale")
 
 DESIGNS = ("brush", "kinematic")
 
@@ -95,10 +98,12 @@ DESIGNS = ("brush", "kinematic")
 (P_DT, P_M, P_IZ, P_A, P_B, P_H, P_RW, P_K1, P_K2, P_D, P_KPHI, P_KTHETA, P_SFA, P_SFR,
  P_SCREL, P_RELAX, P_QU, P_QV, P_QR, P_QRDOT, P_QBAX, P_QBAY, P_SAX, P_SAY, P_SGYRO,
  P_SWHEEL, P_SLIP0, P_SUGPS, P_MU, P_SMU, P_KMU, P_UMIN, P_TAUSTEER, P_FRONT, P_LINEAR,
- P_UTILGATE, P_MAXDT, P_SALPHA0) = range(38)  # fmt: skip
-P_WX = 38  # wheel x (4)
-P_WY = 42  # wheel y (4)
-N_PARAMS = 46
+ P_UTILGATE, P_MAXDT, P_SALPHA0, P_ADAPT, P_QS, P_SS0, P_SRATIO, P_FORM, P_SHC,
+ P_SHE, P_SUTIL, P_RELAXERR, P_SPEAK, P_TAUSS, P_SVDOT, P_SSRDOT, P_SSDDOT,
+ P_SSGATE) = range(53)  # fmt: skip
+P_WX = 53  # wheel x (4)
+P_WY = 57  # wheel y (4)
+N_PARAMS = 61
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -106,7 +111,7 @@ F_P = F_X + N_STATES
 F_ST = F_P + N_STATES * N_STATES
 # st: t_prev, initialised, hold ax, hold ay, hold yaw, hold dfl, hold dfr, steer_prev,
 #     steer_rate (filtered), nis, nis_dof, flags
-N_ST = 12
+N_ST = 14  # ... + low-passed |r_dot|, low-passed |delta_dot| (steady-state detector)
 F_H = F_ST + N_ST
 F_PH = F_H + N_STATES
 F_A = F_PH + N_STATES
@@ -130,6 +135,7 @@ FLAGS = {
     "saturated": 4,  # an axle was beyond the peak at the plausible friction: skipped
     "missing_input": 8,  # a channel was NaN (skipped / held)
     "low_speed": 16,  # below min_speed: standstill pseudo-measurement, no tire model
+    "steady_state": 32,  # the steady-state pseudo-measurement v_dot = 0 (E11) was fused
 }
 
 
@@ -161,7 +167,8 @@ class SideslipSettings:
     sigma_alpha : float
         Floor of the slip-measurement noise [rad].
     relaxation_length : float
-        Tire relaxation length: lag tau = relaxation_length / u [m].
+        Tire relaxation length, lag tau = relaxation_length / u [m]; negative (default):
+        the identified one of the model.
     mu, mu_sigma : float
         Friction assumed when no estimate is given, and its sigma [-].
     mu_sigmas : float
@@ -174,6 +181,35 @@ class SideslipSettings:
         ``kinematic`` design: fuse only while |F| / (d mu_lo Fz) is below this [-].
     max_dt : float
         A longer gap is integrated as max_dt [s].
+    adapt_stiffness : bool
+        Estimate the stiffness scale s_C online (prior 1 +- ``sigma_stiffness_scale``,
+        random walk ``q_stiffness``); then ``sigma_stiffness_ratio`` replaces
+        ``sigma_stiffness_rel`` in the slip-measurement noise.
+    q_stiffness : float
+        Random walk of s_C [1/s].
+    sigma_stiffness_scale : float
+        Prior sigma of s_C [-].
+    sigma_stiffness_ratio : float
+        Relative error of the front/rear stiffness ratio left when s_C is estimated [-].
+    sigma_peak_rel : float
+        Relative spread of the axle's peak force against mu F_z between tires; adds to
+        the friction sigma in the saturation test [-].
+    steady_time_constant : float
+        Low-pass of |r_dot| and |delta_dot| of the steady-state detector [s].
+    sigma_vdot : float
+        Noise of the steady-state pseudo-measurement v_dot = a_y - r u = 0 (E11) [m/s^2],
+        inflated by sqrt(1 + (|r_dot|_lp / steady_yaw_acceleration)^2 +
+        (|delta_dot|_lp / steady_steer_rate)^2) and skipped when that factor exceeds
+        ``steady_gate``.
+    steady_yaw_acceleration, steady_steer_rate, steady_gate : float
+        [rad/s^2], [rad/s], [-].
+    relaxation_error : float
+        Relative error of the relaxation correction tau alpha_dot [-].
+    use_front_axle : bool
+        ``brush`` design: fuse the front axle (E8) as well as the rear.
+    sigma_utilisation : float
+        Model-form error near the peak: the force sigma grows by
+        ``sigma_utilisation`` (|F| / (d mu F_z))^2 |F| [-].
     """
 
     design: str = "brush"
@@ -191,7 +227,7 @@ class SideslipSettings:
     sigma_speed: float = 0.1
     sigma_stiffness_rel: float = 0.15
     sigma_alpha: float = 0.002
-    relaxation_length: float = 0.6
+    relaxation_length: float = -1.0
     mu: float = 0.85
     mu_sigma: float = 0.3
     mu_sigmas: float = 2.0
@@ -199,12 +235,27 @@ class SideslipSettings:
     steer_rate_time_constant: float = 0.05
     utilisation_gate: float = 0.5
     max_dt: float = 0.1
+    adapt_stiffness: bool = False
+    q_stiffness: float = 1e-4
+    sigma_stiffness_scale: float = 0.3
+    sigma_stiffness_ratio: float = 0.05
+    sigma_utilisation: float = 0.0
+    use_front_axle: bool = True
+    relaxation_error: float = 0.5
+    sigma_peak_rel: float = 0.0
+    steady_time_constant: float = 0.5
+    sigma_vdot: float = 0.1
+    steady_yaw_acceleration: float = 0.05
+    steady_steer_rate: float = 0.005
+    steady_gate: float = 3.0
 
     def __post_init__(self) -> None:
         if self.design not in DESIGNS:
             raise TireforceError(f"design must be one of {DESIGNS}, got {self.design!r}")
         for k, v in asdict(self).items():
-            if k != "design" and not (math.isfinite(v) and v >= 0):
+            if k in ("design", "relaxation_length"):
+                continue
+            if not (math.isfinite(v) and v >= 0):
                 raise TireforceError(f"sideslip setting {k} must be finite and >= 0, got {v!r}")
 
     def to_dict(self) -> dict:
@@ -221,16 +272,28 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
     p[P_K1], p[P_K2], p[P_D] = model.k1, model.k2, model.peak_factor
     p[P_KPHI], p[P_KTHETA] = model.roll_gradient, model.pitch_gradient
     p[P_SFA], p[P_SFR] = model.sigma_force_abs, model.sigma_force_rel
-    p[P_SCREL], p[P_RELAX] = s.sigma_stiffness_rel, s.relaxation_length
+    p[P_SCREL] = s.sigma_stiffness_rel
+    p[P_RELAX] = model.relaxation_length if s.relaxation_length < 0 else s.relaxation_length
     p[P_QU], p[P_QV], p[P_QR], p[P_QRDOT] = s.q_u, s.q_v, s.q_yaw_rate, s.q_yaw_acceleration
     p[P_QBAX], p[P_QBAY] = s.q_bias_ax, s.q_bias_ay
     p[P_SAX], p[P_SAY], p[P_SGYRO] = s.sigma_ax, s.sigma_ay, s.sigma_gyro
     p[P_SWHEEL], p[P_SLIP0], p[P_SUGPS] = s.sigma_wheel, s.slip_inflation, s.sigma_speed
     p[P_MU], p[P_SMU], p[P_KMU] = s.mu, s.mu_sigma, s.mu_sigmas
     p[P_UMIN], p[P_TAUSTEER] = s.min_speed, s.steer_rate_time_constant
-    p[P_FRONT] = 1.0 if s.design == "brush" else 0.0
+    p[P_FRONT] = 1.0 if s.design == "brush" and s.use_front_axle else 0.0
     p[P_LINEAR] = 1.0 if s.design == "kinematic" else 0.0
     p[P_UTILGATE], p[P_MAXDT], p[P_SALPHA0] = s.utilisation_gate, s.max_dt, s.sigma_alpha
+    p[P_ADAPT] = 1.0 if s.adapt_stiffness else 0.0
+    p[P_QS], p[P_SS0], p[P_SRATIO] = s.q_stiffness, s.sigma_stiffness_scale, s.sigma_stiffness_ratio
+    p[P_SUTIL], p[P_RELAXERR] = s.sigma_utilisation, s.relaxation_error
+    p[P_SPEAK] = s.sigma_peak_rel
+    p[P_TAUSS], p[P_SVDOT] = s.steady_time_constant, s.sigma_vdot
+    p[P_SSRDOT], p[P_SSDDOT], p[P_SSGATE] = (
+        s.steady_yaw_acceleration,
+        s.steady_steer_rate,
+        s.steady_gate,
+    )
+    p[P_FORM], p[P_SHC], p[P_SHE] = FORMS.index(model.form), model.shape_c, model.shape_e
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -325,6 +388,8 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
     P[RDOT, RDOT] += prm[P_QRDOT] * dt
     P[B_AX, B_AX] += prm[P_QBAX] * dt
     P[B_AY, B_AY] += prm[P_QBAY] * dt
+    if prm[P_ADAPT] > 0.5:
+        P[S_C, S_C] += prm[P_QS] * dt
 
 
 @njit(cache=True)
@@ -371,9 +436,13 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         dF_day = m * a / l
         fz = m * (GRAVITY * a + ax_comp * h) / l
     fz = max(fz, 0.05 * m * GRAVITY)
-    stiff = axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
+    adapt = prm[P_ADAPT] > 0.5
+    scale = min(max(x[S_C], 0.5), 2.0)
+    stiff = scale * axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
     d = prm[P_D]
-    mu_lo = max(mu - prm[P_KMU] * mu_sigma, 0.05)
+    # the axle's peak relative to the road friction also varies from tire to tire
+    sig_peak = math.sqrt(mu_sigma * mu_sigma + (prm[P_SPEAK] * mu) ** 2)
+    mu_lo = max(mu - prm[P_KMU] * sig_peak, 0.05)
     linear = prm[P_LINEAR] > 0.5
     if linear:
         if abs(force) > prm[P_UTILGATE] * d * mu_lo * fz:
@@ -382,11 +451,12 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         dt_dF = 1.0 / stiff
         sig_mu = 0.0
     else:
-        t_meas = brush_inverse(force, stiff, d * mu * fz)
-        t_lo = brush_inverse(force, stiff, d * mu_lo * fz)
+        form, shc, she = int(prm[P_FORM]), prm[P_SHC], prm[P_SHE]
+        t_meas = axle_inverse(force, stiff, d * mu * fz, form, shc, she)
+        t_lo = axle_inverse(force, stiff, d * mu_lo * fz, form, shc, she)
         if not (math.isfinite(t_meas) and math.isfinite(t_lo)):
             return 0
-        slope = brush_slope(t_meas, stiff, d * mu * fz)
+        slope = axle_slope(t_meas, stiff, d * mu * fz, form, shc, she)
         if not slope > 0.0:
             return 0
         dt_dF = 1.0 / slope
@@ -408,19 +478,33 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
     H[R] = (-a if front else b) * u / den
     H[RDOT] = -da_dF * dF_drd
     H[B_AY] = -da_dF * dF_dbay
+    # brush inverse: t = 3 F_peak z / (s C) with z free of s, so d t / d s = -t / s
+    H[S_C] = t_meas / (scale * (1.0 + t_meas * t_meas)) if adapt else 0.0
     # variance of the slip measurement (module docstring)
     sig_f = prm[P_SFA] + prm[P_SFR] * abs(force)
-    var_f = sig_f * sig_f + (dF_day * prm[P_SAY]) ** 2
-    tau = prm[P_RELAX] / max(u, 1.0)
+    util = abs(force) / (d * mu * fz)
+    sig_u = prm[P_SUTIL] * util * util * abs(force)
+    var_f = sig_f * sig_f + sig_u * sig_u + (dF_day * prm[P_SAY]) ** 2
+    # tire relaxation (Pacejka 2012, sec. 7.2.1): the force follows the slip through a lag
+    # tau = sigma_relax / u, so the force-implied slip is the lagged one, alpha - tau alpha_dot;
+    # alpha_dot from the kinematics: v_dot = a_y - r u (E2) and r_dot
+    ui = 1.0 / max(u, 1.0)
+    tau = prm[P_RELAX] * ui
+    v_dot = a_y - x[R] * u
     if front:
-        alpha_rate = abs(steer_rate) + a * abs(rd) / max(u, 1.0)
+        alpha_dot = steer_rate - (v_dot + a * rd) * ui
+        H[RDOT] += tau * a * ui
     else:
-        alpha_rate = b * abs(rd) / max(u, 1.0)
+        alpha_dot = -(v_dot - b * rd) * ui
+        H[RDOT] -= tau * b * ui
+    H[R] -= tau  # d(tau alpha_dot)/dr = tau u / u
+    H[B_AY] -= tau * c_y * ui
+    alpha_meas += tau * alpha_dot
     var = (
         da_dF * da_dF * var_f
         + sig_mu * sig_mu
-        + (prm[P_SCREL] * alpha_meas) ** 2
-        + (tau * alpha_rate) ** 2
+        + ((prm[P_SRATIO] if adapt else prm[P_SCREL]) * alpha_meas) ** 2
+        + (prm[P_RELAXERR] * tau * alpha_dot) ** 2
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
@@ -457,6 +541,9 @@ def initialise(x, P, z, has_u, prm):
     P[RDOT, RDOT] = 0.25
     P[B_AX, B_AX] = 0.04
     P[B_AY, B_AY] = 0.04
+    x[S_C] = 1.0
+    if prm[P_ADAPT] > 0.5:
+        P[S_C, S_C] = prm[P_SS0] ** 2
 
 
 @njit(cache=True)
@@ -518,6 +605,9 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         g = dt / (prm[P_TAUSTEER] + dt)
         st[8] += g * ((delta - st[7]) / dt - st[8])
         st[7] = delta
+        g = dt / (prm[P_TAUSS] + dt)
+        st[12] += g * (abs(x[RDOT]) - st[12])
+        st[13] += g * (abs(st[8]) - st[13])
     st[0] = t if math.isfinite(t) else st[0] + dt
     st[9] = 0.0
     st[10] = 0.0
@@ -568,6 +658,20 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             st[9] += nis
             st[10] += 1.0
     ax_comp = ax_c - c_x * x[B_AX]
+    # E11 steady state (v_dot = 0), gated and inflated by the low-passed |r_dot| and
+    # |delta_dot|: it holds only after the transients have died out
+    infl2 = 1.0 + (st[12] / prm[P_SSRDOT]) ** 2 + (st[13] / prm[P_SSDDOT]) ** 2
+    if x[U] >= prm[P_UMIN] and infl2 < prm[P_SSGATE] ** 2:
+        _clear(H)
+        H[B_AY] = -c_y
+        H[R] = -x[U]
+        H[U] = -x[R]
+        resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
+        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2, PH, A, B)
+        if math.isfinite(nis):
+            st[9] += nis
+            st[10] += 1.0
+            flags |= 32
     if x[U] < prm[P_UMIN]:
         # E9 standstill / creep: v -> 0, no tire model
         flags |= 16
@@ -708,7 +812,7 @@ class SideslipObserver:
 
     @property
     def x(self) -> np.ndarray:
-        """State [u, v, r, r_dot, b_ax, b_ay] (a view)."""
+        """State [u, v, r, r_dot, b_ax, b_ay, s_C] (a view)."""
         return self._fs[F_X : F_X + N_STATES]
 
     @property
