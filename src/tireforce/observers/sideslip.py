@@ -27,7 +27,7 @@ P <- F P F^T + Q dt (E3; Q are spectral densities, so 50, 100 and 200 Hz behave 
 name               h(x)  = z                                                   eq.
 =================  ==========================================================  ==========
 gyro               r = yaw_rate                                                (E4)
-wheel ij           v_x,ij(u, r, delta_ij) = omega_ij R_w (S21; v held fixed)   (E5)
+wheel ij           v_x,ij(u, r, delta_ij) = omega_ij R_w (S21; v, r held fixed)  (E5)
 GPS / INS speed    u = u_gps (only when the stream carries ``u``)              (E6)
 rear axle slip     alpha_r(x) = atan(brush^-1(F_yr(a_y, r_dot); C_r, d mu Fz_r))  (E7)
 front axle slip    alpha_f(x) = atan(brush^-1(F_yf(a_y, r_dot); C_f, d mu Fz_f))  (E8)
@@ -100,10 +100,10 @@ DESIGNS = ("brush", "kinematic")
  P_SWHEEL, P_SLIP0, P_SUGPS, P_MU, P_SMU, P_KMU, P_UMIN, P_TAUSTEER, P_FRONT, P_LINEAR,
  P_UTILGATE, P_MAXDT, P_SALPHA0, P_ADAPT, P_QS, P_SS0, P_SRATIO, P_FORM, P_SHC,
  P_SHE, P_SUTIL, P_RELAXERR, P_SPEAK, P_TAUSS, P_SVDOT, P_SSRDOT, P_SSDDOT,
- P_SSGATE) = range(53)  # fmt: skip
-P_WX = 53  # wheel x (4)
-P_WY = 57  # wheel y (4)
-N_PARAMS = 61
+ P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
+P_WX = 55  # wheel x (4)
+P_WY = 59  # wheel y (4)
+N_PARAMS = 63
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -111,7 +111,7 @@ F_P = F_X + N_STATES
 F_ST = F_P + N_STATES * N_STATES
 # st: t_prev, initialised, hold ax, hold ay, hold yaw, hold dfl, hold dfr, steer_prev,
 #     steer_rate (filtered), nis, nis_dof, flags
-N_ST = 14  # ... + low-passed |r_dot|, low-passed |delta_dot| (steady-state detector)
+N_ST = 18  # ... nis_model, nis_model_dof, adaptive R of gyro and wheels, LP r_dot, LP delta_dot
 F_H = F_ST + N_ST
 F_PH = F_H + N_STATES
 F_A = F_PH + N_STATES
@@ -120,13 +120,15 @@ N_FLOAT = F_B + N_STATES * N_STATES
 
 # ------------------------------------------------------------------ kernel output row
 (O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY, O_BETA, O_SBETA, O_SV, O_ROLL, O_PITCH, O_BAX,
- O_BAY, O_NIS, O_NDOF, O_FLAGS, O_DFL, O_DFR) = range(19)  # fmt: skip
-N_OUT = 19
+ O_BAY, O_SC, O_NIS, O_NDOF, O_NISM, O_NDOFM, O_FLAGS, O_DFL, O_DFR) = range(22)  # fmt: skip
+N_OUT = 22
+N_PUBLIC = 20  # kernel columns in the output (the held steer angles are not)
 KERNEL_COLUMNS = ("t", "u", "v", "yaw_rate", "yaw_acceleration", "ax", "ay", "beta",
-                  "beta_sigma", "v_sigma", "roll", "pitch", "bias_ax", "bias_ay", "nis",
-                  "nis_dof", "flags", "delta_fl", "delta_fr")  # fmt: skip
+                  "beta_sigma", "v_sigma", "roll", "pitch", "bias_ax", "bias_ay",
+                  "stiffness_scale", "nis", "nis_dof", "nis_model", "nis_model_dof", "flags",
+                  "delta_fl", "delta_fr")  # fmt: skip
 #: Output columns of :meth:`SideslipObserver.run` (kernel row + the four slip angles).
-OUTPUT_COLUMNS = KERNEL_COLUMNS[:17] + tuple(f"alpha_{w}" for w in WHEELS)
+OUTPUT_COLUMNS = KERNEL_COLUMNS[:N_PUBLIC] + tuple(f"alpha_{w}" for w in WHEELS)
 
 #: Flag bits of the ``flags`` output.
 FLAGS = {
@@ -191,15 +193,22 @@ class SideslipSettings:
         Prior sigma of s_C [-].
     sigma_stiffness_ratio : float
         Relative error of the front/rear stiffness ratio left when s_C is estimated [-].
+    model_error_time : float
+        Correlation time tau_c of the model (axle slip, steady state) errors: sampled with
+        dt < tau_c their variance is multiplied by tau_c / dt, so faster input does not
+        count the same model error twice [s]; 0 disables.
+    noise_time_constant : float
+        Time constant of the covariance matching of the gyro and wheel-speed noise [s]
+        (the wheels' is 4x longer); 0 keeps the nominal sigmas.
     sigma_peak_rel : float
         Relative spread of the axle's peak force against mu F_z between tires; adds to
         the friction sigma in the saturation test [-].
     steady_time_constant : float
-        Low-pass of |r_dot| and |delta_dot| of the steady-state detector [s].
+        Low-pass of r_dot and delta_dot of the steady-state detector [s].
     sigma_vdot : float
         Noise of the steady-state pseudo-measurement v_dot = a_y - r u = 0 (E11) [m/s^2],
-        inflated by sqrt(1 + (|r_dot|_lp / steady_yaw_acceleration)^2 +
-        (|delta_dot|_lp / steady_steer_rate)^2) and skipped when that factor exceeds
+        inflated by sqrt(1 + (r_dot_lp / steady_yaw_acceleration)^2 +
+        (delta_dot_lp / steady_steer_rate)^2) and skipped when that factor exceeds
         ``steady_gate``.
     steady_yaw_acceleration, steady_steer_rate, steady_gate : float
         [rad/s^2], [rad/s], [-].
@@ -243,6 +252,8 @@ class SideslipSettings:
     use_front_axle: bool = True
     relaxation_error: float = 0.5
     sigma_peak_rel: float = 0.0
+    noise_time_constant: float = 5.0
+    model_error_time: float = 0.01
     steady_time_constant: float = 0.5
     sigma_vdot: float = 0.1
     steady_yaw_acceleration: float = 0.05
@@ -286,7 +297,8 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
     p[P_ADAPT] = 1.0 if s.adapt_stiffness else 0.0
     p[P_QS], p[P_SS0], p[P_SRATIO] = s.q_stiffness, s.sigma_stiffness_scale, s.sigma_stiffness_ratio
     p[P_SUTIL], p[P_RELAXERR] = s.sigma_utilisation, s.relaxation_error
-    p[P_SPEAK] = s.sigma_peak_rel
+    p[P_SPEAK], p[P_TAUR] = s.sigma_peak_rel, s.noise_time_constant
+    p[P_TAUC] = s.model_error_time
     p[P_TAUSS], p[P_SVDOT] = s.steady_time_constant, s.sigma_vdot
     p[P_SSRDOT], p[P_SSDDOT], p[P_SSGATE] = (
         s.steady_yaw_acceleration,
@@ -403,6 +415,31 @@ def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
 
 
 @njit(cache=True)
+def hph(P, H):
+    """H P H^T of a measurement row."""
+    n = H.shape[0]
+    acc = 0.0
+    for i in range(n):
+        if H[i] != 0.0:
+            for j in range(n):
+                acc += H[i] * P[i, j] * H[j]
+    return acc
+
+
+@njit(cache=True)
+def match_noise(r_hat, sample, gain, r_nominal):
+    """Covariance matching of a measurement variance (Mehra 1972; Myers & Tapley 1976).
+
+    R <- R + gain (y^2 - H P H^T - R), bounded to [0.01, 100] x the nominal variance;
+    ``gain`` = dt / (tau + dt) with tau in seconds (0: R stays nominal).
+    """
+    if gain <= 0.0 or not math.isfinite(sample):
+        return r_hat
+    r = r_hat + gain * (sample - r_hat)
+    return min(max(r, 0.01 * r_nominal), 100.0 * r_nominal)
+
+
+@njit(cache=True)
 def _clear(H):
     for i in range(H.shape[0]):
         H[i] = 0.0
@@ -410,7 +447,7 @@ def _clear(H):
 
 @njit(cache=True)
 def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, A, B, st):  # fmt: skip
+                     prm, H, PH, A, B, st, corr):  # fmt: skip
     """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
 
     Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
@@ -508,10 +545,12 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var, PH, A, B)
+    nis = joseph_update(x, P, H, y, var * corr, PH, A, B)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
+        st[14] += nis
+        st[15] += 1.0
         return 1
     return 0
 
@@ -592,6 +631,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     if st[1] == 0.0:
         initialise(x, P, z, has_u, prm)
         st[1] = 1.0
+        st[16] = prm[P_SGYRO] ** 2
+        st[17] = prm[P_SWHEEL] ** 2
         st[7] = delta
         st[8] = 0.0
         dt = prm[P_DT]
@@ -606,20 +647,28 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         st[8] += g * ((delta - st[7]) / dt - st[8])
         st[7] = delta
         g = dt / (prm[P_TAUSS] + dt)
-        st[12] += g * (abs(x[RDOT]) - st[12])
-        st[13] += g * (abs(st[8]) - st[13])
+        st[12] += g * (x[RDOT] - st[12])
+        st[13] += g * (st[8] - st[13])
     st[0] = t if math.isfinite(t) else st[0] + dt
     st[9] = 0.0
     st[10] = 0.0
+    st[14] = 0.0
+    st[15] = 0.0
     # E4 gyro
+    g_r = dt / (prm[P_TAUR] + dt) if prm[P_TAUR] > 0.0 else 0.0
     if math.isfinite(z[YAW_RATE]):
         _clear(H)
         H[R] = 1.0
-        nis = joseph_update(x, P, H, z[YAW_RATE] - x[R], prm[P_SGYRO] ** 2, PH, A, B)
+        y = z[YAW_RATE] - x[R]
+        st[16] = match_noise(st[16], y * y - P[R, R], g_r, prm[P_SGYRO] ** 2)
+        nis = joseph_update(x, P, H, y, st[16], PH, A, B)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
-    # E5 wheel speeds: the most slipping wheel is dropped, noise inflated by apparent slip
+    # E5 wheel speeds: the most slipping wheel is dropped, noise inflated by apparent slip.
+    # They update u (and b_ax) only: v enters v_x through sin(delta) and r through the track,
+    # where the slip differences of the wheels (load transfer, drive) would leak into v and r;
+    # the gyro measures r far better.
     worst = -1
     worst_slip = -1.0
     n_ok = 0
@@ -643,9 +692,9 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         sl = y / max(abs(vx), 1.0)
         _clear(H)
         H[U] = math.cos(sd)
-        H[R] = -prm[P_WY + k] * math.cos(sd) + prm[P_WX + k] * math.sin(sd)
-        var = prm[P_SWHEEL] ** 2 * (1.0 + (sl / prm[P_SLIP0]) ** 2)
-        nis = joseph_update(x, P, H, y, var, PH, A, B)
+        infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
+        st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_r * 0.25, prm[P_SWHEEL] ** 2)
+        nis = joseph_update(x, P, H, y, st[17] * infl, PH, A, B)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -658,8 +707,13 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             st[9] += nis
             st[10] += 1.0
     ax_comp = ax_c - c_x * x[B_AX]
+    # model errors are correlated over tau_c: sampled faster than that, their variance is
+    # scaled by tau_c / dt so that the information per second stays that of one sample per
+    # tau_c (errors further apart than tau_c count as independent)
+    corr = max(prm[P_TAUC] / dt, 1.0)
     # E11 steady state (v_dot = 0), gated and inflated by the low-passed |r_dot| and
     # |delta_dot|: it holds only after the transients have died out
+    # (low-passed before the magnitude is taken, so sensor noise averages out at any rate)
     infl2 = 1.0 + (st[12] / prm[P_SSRDOT]) ** 2 + (st[13] / prm[P_SSDDOT]) ** 2
     if x[U] >= prm[P_UMIN] and infl2 < prm[P_SSGATE] ** 2:
         _clear(H)
@@ -667,10 +721,12 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2, PH, A, B)
+        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, A, B)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
+            st[14] += nis
+            st[15] += 1.0
             flags |= 32
     if x[U] < prm[P_UMIN]:
         # E9 standstill / creep: v -> 0, no tire model
@@ -685,13 +741,13 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
-                            prm, H, PH, A, B, st):  # fmt: skip
+                            prm, H, PH, A, B, st, corr):  # fmt: skip
             flags |= 1
         else:
             flags |= 4
         if prm[P_FRONT] > 0.5:
             if axle_slip_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], mu, mu_sigma,
-                                prm, H, PH, A, B, st):  # fmt: skip
+                                prm, H, PH, A, B, st, corr):  # fmt: skip
                 flags |= 2
             else:
                 flags |= 4
@@ -721,8 +777,11 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     out[O_PITCH] = -prm[P_KTHETA] * a_x
     out[O_BAX] = x[B_AX]
     out[O_BAY] = x[B_AY]
+    out[O_SC] = x[S_C]
     out[O_NIS] = st[9]
     out[O_NDOF] = st[10]
+    out[O_NISM] = st[14]
+    out[O_NDOFM] = st[15]
     out[O_FLAGS] = flags
     out[O_DFL] = delta_fl
     out[O_DFR] = delta_fr
@@ -846,7 +905,7 @@ class SideslipObserver:
         sideslip_kernel(z, t, float(mu), float(mu_sigma), self._has_u, self._prm, self._fs,
                         self._out)  # fmt: skip
         o = self._out
-        row = dict(zip(KERNEL_COLUMNS[:17], o[:17].tolist(), strict=True))
+        row = dict(zip(KERNEL_COLUMNS[:N_PUBLIC], o[:N_PUBLIC].tolist(), strict=True))
         row["flags"] = int(row["flags"])
         alpha = axle_slip_angles(o[O_U], o[O_V], o[O_R], o[O_DFL], o[O_DFR], self.vehicle)
         for k, w in enumerate(WHEELS):
@@ -885,7 +944,7 @@ class SideslipObserver:
         self.reset()
         Z, T, has_u = sensor_arrays(df)
         OUT = self.run_arrays(Z, T, mu, mu_sigma, has_u)
-        out = pd.DataFrame(OUT[:, :17], columns=list(KERNEL_COLUMNS[:17]))
+        out = pd.DataFrame(OUT[:, :N_PUBLIC], columns=list(KERNEL_COLUMNS[:N_PUBLIC]))
         out["flags"] = out["flags"].astype(np.int64)
         alpha = axle_slip_angles(OUT[:, O_U], OUT[:, O_V], OUT[:, O_R], OUT[:, O_DFL],
                                  OUT[:, O_DFR], self.vehicle)  # fmt: skip
