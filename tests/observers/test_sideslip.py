@@ -19,6 +19,9 @@ from tireforce.observers.axle_tire import (
     brush_force,
     brush_inverse,
     brush_slope,
+    mf_force,
+    mf_inverse,
+    mf_slope,
 )
 from tireforce.observers.sideslip import (
     OUTPUT_COLUMNS,
@@ -60,6 +63,23 @@ def test_brush_force_hand_values():
         )
     assert math.isnan(brush_inverse(5000.0, 1e5, 5000.0))
     assert math.isnan(brush_inverse(-6000.0, 1e5, 5000.0))
+
+
+def test_mf_form_hand_values():
+    # D = 5000, C_s = 1.5, E = 0, B = 1e5 / (1.5 * 5000) = 13.33: at t = 0.03, B t = 0.4,
+    # F = 5000 sin(1.5 atan(0.4)) = 5000 sin(0.57108) = 2702.9 N
+    assert mf_force(0.03, 1e5, 5000.0, 1.5, 0.0) == pytest.approx(
+        5000.0 * math.sin(1.5 * math.atan(0.4)), rel=1e-12
+    )
+    # slope C at t = 0, peak D where 1.5 atan(B t) = pi/2, i.e. B t = tan(pi/3) = sqrt(3)
+    assert mf_slope(0.0, 1e5, 5000.0, 1.5, 0.0) == pytest.approx(1e5)
+    t_peak = math.sqrt(3.0) / (1e5 / 7500.0)
+    assert mf_force(t_peak * 1.01, 1e5, 5000.0, 1.5, 0.0) == 5000.0
+    for t in (-0.05, 0.01, 0.05):  # below the peak for every E here
+        for e in (-1.0, 0.0, 0.5):
+            f = mf_force(t, 1e5, 5000.0, 1.5, e)
+            assert mf_inverse(f, 1e5, 5000.0, 1.5, e) == pytest.approx(t, abs=1e-9)
+    assert math.isnan(mf_inverse(5000.0, 1e5, 5000.0, 1.5, 0.0))
 
 
 def test_axle_stiffness_hand_values():
