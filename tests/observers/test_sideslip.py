@@ -170,3 +170,16 @@ def test_model_json_round_trip_and_validation(tmp_path):
         AxleTireModel.from_dict(MODEL.to_dict() | {"pickle": 1})
     with pytest.raises(TireforceError, match="version"):
         AxleTireModel.from_dict(MODEL.to_dict() | {"version": 99})
+
+
+def test_causal():
+    """Changing the future leaves the past untouched."""
+    df = _frame(n=400)
+    obs = SideslipObserver(load_vehicle(), MODEL)
+    a = obs.run(df)
+    future = df.copy()
+    future.loc[250:, "ay"] += 3.0
+    future.loc[250:, "yaw_rate"] -= 0.1
+    b = obs.run(future)
+    np.testing.assert_array_equal(a.iloc[:250].to_numpy(), b.iloc[:250].to_numpy())
+    assert not np.allclose(a["v"].iloc[260:], b["v"].iloc[260:])

@@ -7,7 +7,7 @@ State (index constants below), all in the body frame of ISO 8855::
 u, v: CG velocity [m/s]; r: yaw rate [rad/s]; r_dot: yaw acceleration [rad/s^2];
 b_ax, b_ay: accelerometer biases [m/s^2]; s_C: scale of the identified axle cornering
 stiffness on this car [-] (held at 1 unless ``adapt_stiffness``; observable in cornering
-through the front-rear slip difference alpha_f - alpha_r = delta - (l r - ...)/u).
+through the front-rear slip difference alpha_f - alpha_r = delta - l r / u).
 
 **Process (kinematic integration, always on).** The accelerometers drive the velocity
 equations as inputs, compensated for the body's roll and pitch (gravity seen by a sensor
@@ -27,39 +27,50 @@ P <- F P F^T + Q dt (E3; Q are spectral densities, so 50, 100 and 200 Hz behave 
 name               h(x)  = z                                                   eq.
 =================  ==========================================================  ==========
 gyro               r = yaw_rate                                                (E4)
-wheel ij           v_x,ij(u, r, delta_ij) = omega_ij R_w (S21; v, r held fixed)  (E5)
+wheel ij           v_x,ij(u, r, delta_ij) = omega_ij R_w (S21; updates u only)  (E5)
 GPS / INS speed    u = u_gps (only when the stream carries ``u``)              (E6)
-rear axle slip     alpha_r(x) = atan(brush^-1(F_yr(a_y, r_dot); C_r, d mu Fz_r))  (E7)
-front axle slip    alpha_f(x) = atan(brush^-1(F_yf(a_y, r_dot); C_f, d mu Fz_f))  (E8)
+rear axle slip     alpha_r(x) = atan(F^-1(F_yr(a_y, r_dot); s_C C_r, d mu Fz_r))
+                   + tau alpha_r_dot                                           (E7)
+front axle slip    the same for the front axle                                 (E8)
 standstill         v = 0, only below ``min_speed``                             (E9)
+steady state       v_dot = a_y - r u = 0, only when the low-passed r_dot and   (E11)
+                   delta_dot are small (gated and inflated by them)
 =================  ==========================================================  ==========
 
 E7/E8 are the model: the planar equations (S17-S19, longitudinal forces neglected) give the
 axle lateral forces F_yr = (m a_y a - I_z r_dot)/l and F_yf cos(delta) = (m a_y b +
-I_z r_dot)/l; the brush model (:mod:`tireforce.observers.axle_tire`) turns each into the
-axle slip angle it implies, compared with the kinematic slip angle of the axle centre
-(S22: alpha_r = -atan((v - b r)/u), alpha_f = delta - atan((v + a r)/u)). The pseudo-
-measurement 0 = alpha_meas(r_dot, b_ay) - alpha(x) is linearised in every state, including
-r_dot and b_ay through F_y. Its variance grows where the model is uncertain:
+I_z r_dot)/l; the axle tire model F (brush by default, :mod:`tireforce.observers.axle_tire`)
+turns each into the slip angle it implies, compared with the kinematic slip angle of the
+axle centre (S22: alpha_r = -atan((v - b r)/u), alpha_f = delta - atan((v + a r)/u)). The
+tire force follows the slip through the relaxation lag tau = sigma_relax / u (Pacejka 2012,
+sec. 7.2; sigma_relax identified), so the force-implied slip is corrected by tau alpha_dot,
+alpha_dot from the kinematics. The pseudo-measurement 0 = alpha_meas(r_dot, b_ay, r, s_C) -
+alpha(x) is linearised in every state it depends on. Its variance grows where the model is
+uncertain:
 
 * force noise (accelerometer, fit residual) times (d alpha/dF)^2, which diverges as the
-  tire saturates (the slope of the brush curve goes to 0),
+  tire saturates (the slope of the tire curve goes to 0),
 * friction: the spread between the slip at mu and at mu - k sigma_mu; when the force is
   beyond the peak at mu - k sigma_mu the update is skipped (no slip information),
 * stiffness: sigma_C,rel |alpha| (the identified family on another car),
-* transients (tire relaxation): tau = sigma_relax / u times |alpha_dot|, with
-  alpha_dot ~ |delta_dot| + a |r_dot| / u at the front and b |r_dot| / u at the rear,
+* the relaxation correction: ``relaxation_error`` tau |alpha_dot|,
+* model errors are correlated over ``model_error_time``: sampled faster, the variance is
+  scaled by tau_c / dt (200 Hz does not count one model error twice),
 
 so the filter integrates the accelerometers where the model is not trusted (kinematic
-fusion) and leans on the tire model in the linear range. Every update is
-Joseph-form (E10), P <- (I - K H) P (I - K H)^T + K R K^T, K = P H^T / S, S = H P H^T + R,
-innovation y = z - h(x) (filterpy's names), and the normalised innovation squared y^2/S
-of every scalar update is summed into the sample's NIS (its degrees of freedom beside it;
-with a diagonal R the sequential sum equals the batch NIS).
+fusion) and leans on the tire model in the linear range; in long saturated phases E11
+stops the drift. The gyro and wheel-speed noise variances are tracked by covariance
+matching (time constant in seconds). Every update is Joseph-form (E10),
+P <- (I - K H) P (I - K H)^T + K R K^T, K = P H^T / S, S = H P H^T + R, innovation
+y = z - h(x) (filterpy's names), and the normalised innovation squared y^2/S of every scalar
+update is summed into the sample's NIS (its degrees of freedom beside it; with a diagonal R
+the sequential sum equals the batch NIS); ``nis_model`` is the part of E7, E8 and E11.
 
-The designs compared on validation (``benchmarks/bench_sideslip.py``) are two settings of
-the same kernel: ``design="brush"`` (both axles, brush model) and ``design="kinematic"``
-(kinematic integration with a linear rear-axle slip measurement gated by the utilisation).
+The designs compared on validation (``benchmarks/bench_sideslip.py``, ``results/
+sideslip.json``) are settings of the same kernel: ``design="brush"`` (both axles, brush
+model; kept), ``adapt_stiffness=True`` (estimate s_C), with or without a friction input,
+and ``design="kinematic"`` (kinematic integration with a linear rear-axle slip measurement
+gated by the utilisation).
 
 All kernels are numba ``njit(cache=True)`` functions on preallocated arrays; ``step`` and
 ``run`` of :class:`SideslipObserver` call the same per-sample kernel (batch == step).
