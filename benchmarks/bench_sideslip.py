@@ -106,8 +106,8 @@ def is_limit_run(df) -> bool:
     return float(np.abs(df["true_ay"]).max()) >= LIMIT_UTILISATION * float(df["mu"].min()) * GRAVITY
 
 
-def score(runs, estimates, sigmas=None):
-    """Pooled and per-run beta scores [deg], NEES and NIS statistics."""
+def score(runs, estimates, sigmas=None, alphas=None):
+    """Pooled and per-run beta scores [deg], NEES, slip-angle RMSE per wheel [deg]."""
     errs, maxes, limit_max, nees = [], [], [], []
     for k, (df, beta) in enumerate(zip(runs, estimates, strict=True)):
         e, m = beta_errors(df, beta)
@@ -125,6 +125,13 @@ def score(runs, estimates, sigmas=None):
         "beta_max_limit_runs_deg": float(np.rad2deg(max(limit_max))) if limit_max else None,
         "n_limit_runs": len(limit_max),
     }
+    if alphas is not None:
+        for w in ("fl", "fr", "rl", "rr"):
+            ea = np.concatenate(
+                [(a[w] - df[f"true_slip_angle_{w}"].to_numpy())[df["true_u"].to_numpy() >= 5.0]
+                 for df, a in zip(runs, alphas, strict=True)]
+            )  # fmt: skip
+            row[f"alpha_{w}_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(ea**2))))
     if nees:
         n_all = np.concatenate(nees)
         lo, hi = chi2.ppf([0.025, 0.975], 1)
@@ -142,16 +149,17 @@ def run_methods(runs, vehicle, model, designs):
     res = {}
     for name, (settings, use_mu) in designs.items():
         obs = SideslipObserver(vehicle, model, settings)
-        betas, sigmas, nis, dof = [], [], [], []
+        betas, sigmas, nis, dof, alphas = [], [], [], [], []
         for df in runs:
             mu = df["mu"].to_numpy() if use_mu else None
             mus = np.full(len(df), 0.05) if use_mu else None
             out = obs.run(df, mu=mu, mu_sigma=mus)
             betas.append(out["beta"].to_numpy())
+            alphas.append({w: out[f"alpha_{w}"].to_numpy() for w in ("fl", "fr", "rl", "rr")})
             sigmas.append(out["beta_sigma"].to_numpy())
             nis.append(out["nis"].sum())
             dof.append(out["nis_dof"].sum())
-        row = score(runs, betas, sigmas)
+        row = score(runs, betas, sigmas, alphas)
         row["nis_per_dof"] = float(np.sum(nis) / np.sum(dof))
         res[name] = row
     cond = Conditioner(vehicle)
@@ -254,8 +262,9 @@ def print_tables(result) -> None:
     """Markdown tables of the result."""
     for rate in ("100Hz", "50Hz"):
         print(f"\n### beta at {rate}: RMSE [deg] (u >= 5 m/s) / worst run / max on limit runs")
-        print("| plant | method | RMSE | worst-run RMSE | limit max | NEES in 95% | NIS/dof |")
-        print("|---|---|---|---|---|---|---|")
+        print("| plant | method | RMSE | worst-run RMSE | limit max | NEES in 95% | NIS/dof | "
+              "alpha RMSE fl/rl |")  # fmt: skip
+        print("|---|---|---|---|---|---|---|---|")
         for pname, entry in result["plants"].items():
             for meth, r in entry[rate].items():
                 lim = r["beta_max_limit_runs_deg"]
@@ -263,7 +272,8 @@ def print_tables(result) -> None:
                     f"| {pname} ({entry['role']}) | {meth} | {r['beta_rmse_deg']:.3f} | "
                     f"{r['beta_rmse_worst_run_deg']:.3f} | "
                     f"{'-' if lim is None else f'{lim:.2f}'} ({r['n_limit_runs']}) | "
-                    f"{r.get('nees_in_95', float('nan')):.2f} | {r.get('nis_per_dof', float('nan')):.2f} |"
+                    f"{r.get('nees_in_95', float('nan')):.2f} | {r.get('nis_per_dof', float('nan')):.2f} | "
+                    f"{r.get('alpha_fl_rmse_deg', float('nan')):.3f}/{r.get('alpha_rl_rmse_deg', float('nan')):.3f} |"
                 )
     print("\nstep cost:", result["step_cost"])
 
