@@ -27,9 +27,11 @@ from tireforce.conditioning.conditioner import (
     ConditioningStage,
 )
 from tireforce.forces.features import BASE_NAMES, feature_indices, module_inputs
+from tireforce.forces.physics_stage import PhysicsForceStage, ResidualBank
 from tireforce.forces.stage import DIRECTIONS, ForceBank, ForceStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
+from tireforce.observers.stage import ObserverStage, SideslipStage
 from tireforce.outputs import OutputStage
 from tireforce.road.classifier import decision_intervals
 from tireforce.road.stage import PhysicsCheckStage, RoadStage
@@ -69,22 +71,44 @@ class Layout:
         return lo, hi
 
 
-def front_stages(vehicle, config) -> list:
-    """Input guard, conditioning and kinematics (no trained model needed)."""
-    return [
+def front_stages(vehicle, config, tire_model=None) -> list:
+    """Input guard, conditioning, (physics mode: the sideslip observer) and kinematics.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    config : EstimatorConfig
+    tire_model : AxleTireModel, optional
+        The sideslip observer's axle tire model (needed in ``physics`` mode).
+    """
+    physics = config.estimator_mode == "physics"
+    stages = [
         InputGuardStage(dt=NOMINAL_DT),
         ConditioningStage(vehicle, MODES[config.conditioning], NOMINAL_DT),
-        KinematicsStage(vehicle),
     ]
+    if physics:
+        if tire_model is None:
+            raise ValueError("physics mode needs the sideslip observer's axle tire model")
+        stages.append(SideslipStage(vehicle, tire_model, dt=NOMINAL_DT))
+    stages.append(KinematicsStage(vehicle, sideslip=physics))
+    return stages
+
+
+def n_front(config) -> int:
+    """Number of :func:`front_stages` of a configuration."""
+    return 4 if config.estimator_mode == "physics" else 3
 
 
 def set_present(stages, names) -> None:
     """Tell the guard and the conditioning which optional channels the stream carries."""
     guard = next(s for s in stages if isinstance(s, InputGuardStage))
     guard.set_present(names)
+    torque = bool(guard.present[TORQUE : TORQUE + 4].all())
     for s in stages:
-        if isinstance(s, ConditioningStage):
+        if isinstance(s, ConditioningStage | SideslipStage | ObserverStage):
             s.has_u = bool(guard.present[U_GPS])
+        if isinstance(s, ObserverStage):
+            s.has_torque = torque
 
 
 def has_torque(stages) -> bool:
@@ -179,8 +203,55 @@ def force_bank(config, layout, model) -> ForceBank:
     return ForceBank(modules, set_of, layout.indices, mu_range, fixed)
 
 
+def residual_bank(config, model) -> ResidualBank:
+    """The residual sets of every road type of a physics-mode model."""
+    set_of = road_sets(config, model.sets)[0]
+    # the friction input is clipped to the set's training range, as in training
+    mu_range = np.array([model.sets[k]["mu_range"] for k in set_of], float)
+    residuals = [
+        {d: model.residuals[n] for d, n in zip(DIRECTIONS, s["modules"], strict=True)
+         if n is not None}
+        for s in model.sets
+    ]  # fmt: skip
+    return ResidualBank(residuals, set_of, mu_range, model.vehicle)
+
+
+def physics_model_stages(vehicle, config, model) -> list:
+    """Observers, friction, road, physics-first forces and outputs of a physics-mode model."""
+    layout = Layout.of(config.feature_set, False)
+    protos = np.array([m for _, m in config.road_types], float)
+    road_lo, road_hi = decision_intervals(protos)
+    lo, hi = layout.range_limits(model.training_ranges, config.range_margin)
+    fr = config.friction
+    return [
+        ObserverStage(vehicle),
+        friction_stage(
+            vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
+        ),
+        RoadStage(protos, config.road.to_array(), False),
+        PhysicsForceStage(residual_bank(config, model), config.low_speed, model.has_torque),
+        OutputStage(
+            [n for n, _ in config.road_types],
+            protos,
+            road_lo,
+            road_hi,
+            layout.used,
+            lo,
+            hi,
+            mu_from_road=config.mu_output == "road",
+            bound_margin=float(fr.bound_margin) if fr.utilisation_bound else math.inf,
+            low_speed=float(config.low_speed),
+            sigma_max=float(fr.sigma_max),
+            checked=False,
+            sideslip=True,
+        ),
+    ]
+
+
 def model_stages(vehicle, config, model) -> list:
     """Friction, road, forces, physics check and outputs of a fitted model."""
+    if config.estimator_mode == "physics":
+        return physics_model_stages(vehicle, config, model)
     layout = Layout.of(config.feature_set, model.has_torque)
     protos = np.array([m for _, m in config.road_types], float)
     road_lo, road_hi = decision_intervals(protos)
@@ -221,7 +292,7 @@ def model_stages(vehicle, config, model) -> list:
 
 def estimator_stages(vehicle, config, model) -> list:
     """The whole stage list, checked for its order."""
-    stages = front_stages(vehicle, config) + model_stages(vehicle, config, model)
+    stages = front_stages(vehicle, config, model.tire_model) + model_stages(vehicle, config, model)
     check_order(stages, INPUT_FIELDS)
     return stages
 
@@ -232,6 +303,9 @@ __all__ = [
     "estimator_stages",
     "force_bank",
     "front_stages",
+    "n_front",
+    "physics_model_stages",
+    "residual_bank",
     "model_stages",
     "road_sets",
     "run_recording",

@@ -24,6 +24,12 @@ LEARNER_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Estimator modes (:attr:`EstimatorConfig.mode`).
+MODES_OF_ESTIMATOR = ("physics", "networks")
+#: SOFNN keywords of the residual modules (as validated in benchmarks/bench_observers.py).
+RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Configuration of :class:`OnlineEstimator` (JSON-serialisable, stored with a model).
@@ -89,7 +95,26 @@ class EstimatorConfig:
         Physics prior of the vertical-force modules (:mod:`tireforce.forces.priors`, beyond
         the paper): the Fz modules learn the residual over the Eq. (16) load transfer.
         ``None`` (default) means ``"physics"`` with the extended features and ``"none"``
-        with the paper's.
+        with the paper's. (``mode="networks"`` only.)
+    mode : {"physics", "networks"} or None
+        ``physics`` (physics first): the sideslip observer gives v, beta and the slip
+        angles, the force observers give Fx, Fy, Fz and SOFNN modules learn only a bounded,
+        domain-gated residual over them on car-independent features
+        (:mod:`tireforce.forces.physics_stage`); the road classifier decides on mu (no
+        per-road force networks to check). ``networks``: the force networks on the
+        module features with the EKF's v (the paper's structure; with
+        ``feature_set="paper"`` the reproduction). ``None`` (default): ``physics`` with
+        the extended features, ``networks`` with the paper's.
+    residual : bool
+        ``physics`` mode: learn the residuals (False: the observers alone, an ablation).
+    residual_clip : float
+        Largest residual correction [static wheel loads] (0.05: chosen on validation
+        runs of drawn plants, ``results/observers.json``).
+    residual_stride : int
+        Train the residuals on every k-th sample.
+    residual_learner_params : dict
+        SOFNN keywords of the residual modules (defaults: 8 rules, 3 batch epochs, as
+        validated in ``benchmarks/bench_observers.py``).
     """
 
     feature_set: str = "extended"
@@ -116,6 +141,11 @@ class EstimatorConfig:
     range_margin: float = 0.1
     online_learning: bool = True
     force_prior: str | None = None
+    mode: str | None = None
+    residual: bool = True
+    residual_clip: float = 0.05
+    residual_stride: int = 4
+    residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -159,8 +189,24 @@ class EstimatorConfig:
             raise ValueError("road_decision='physics' needs physics_check=True")
         if int(self.check_every) < 1 or int(self.train_stride) < 1:
             raise ValueError("check_every and train_stride must be >= 1")
+        if self.mode not in (None, *MODES_OF_ESTIMATOR):
+            raise ValueError(f"mode must be one of {MODES_OF_ESTIMATOR} or None")
+        if self.estimator_mode == "physics" and self.feature_set == "paper":
+            raise ValueError("mode='physics' needs feature_set='extended' (paper: the networks)")
+        if not (isinstance(self.residual_clip, int | float) and self.residual_clip > 0):
+            raise ValueError("residual_clip must be a positive number [static wheel loads]")
+        if int(self.residual_stride) < 1:
+            raise ValueError("residual_stride must be >= 1")
+        object.__setattr__(self, "residual_learner_params", dict(self.residual_learner_params))
         if self.force_prior not in (None, *PRIOR_KINDS):
             raise ValueError(f"force_prior must be one of {PRIOR_KINDS} or None")
+
+    @property
+    def estimator_mode(self) -> str:
+        """The mode in effect (``None`` resolved by the feature set)."""
+        if self.mode is not None:
+            return self.mode
+        return "networks" if self.feature_set == "paper" else "physics"
 
     @property
     def force_prior_kind(self) -> str:
@@ -195,4 +241,4 @@ class EstimatorConfig:
         return dataclasses.replace(self, **changes)
 
 
-__all__ = ["LEARNER_DEFAULTS", "EstimatorConfig"]
+__all__ = ["LEARNER_DEFAULTS", "MODES_OF_ESTIMATOR", "RESIDUAL_LEARNER_DEFAULTS", "EstimatorConfig"]

@@ -8,7 +8,12 @@ Layout::
                             road sets, training-data hash, per-feature training ranges,
                             the learned mu-confidence table, metadata
       modules/<name>.json   the module (inputs, outputs, learner name, learner.to_dict())
+      residuals/<name>.json physics mode: a bounded residual (clip, domain gate, learner)
       history.json          training history per module (rule count, loss; Figs. 7-8)
+
+The manifest of a physics-mode model also holds the sideslip observer's axle tire model
+(``tire_model``). Format version 2; a version-1 directory (before the physics-first
+estimator) is refused with a one-line "retrain" message.
 
 No pickle anywhere: everything is JSON, and the learners restore through their own
 ``from_dict`` (:mod:`tireforce.learners`). :func:`save_model` writes a
@@ -38,12 +43,12 @@ from tireforce.params import vehicle_from_mapping
 from tireforce.training import FittedModel
 
 FORMAT = "tireforce-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 RETRAIN = "retrain it with `tireforce train`"
 
 
-def _module_file(name: str) -> str:
-    return "modules/" + name.replace("/", "__") + ".json"
+def _module_file(name: str, folder: str = "modules") -> str:
+    return f"{folder}/" + name.replace("/", "__") + ".json"
 
 
 def save_model(model, model_dir, *, force: bool = False) -> Path:
@@ -94,6 +99,13 @@ def save_model(model, model_dir, *, force: bool = False) -> Path:
             "road": mod.road,
             "n_rules": mod.n_rules,
         }
+    residuals = {}
+    if model.residuals:
+        (tmp / "residuals").mkdir()
+    for name, res in model.residuals.items():
+        rel = _module_file(name, "residuals")
+        (tmp / rel).write_text(json.dumps(res.to_dict(), default=_default))
+        residuals[name] = {"file": rel}
     cfg = model.config
     manifest: dict[str, Any] = {
         "format": FORMAT,
@@ -114,6 +126,8 @@ def save_model(model, model_dir, *, force: bool = False) -> Path:
             "sigma": [float(x) for x in model.sigma_table],
         },
         "metadata": dict(model.metadata),
+        "tire_model": None if model.tire_model is None else model.tire_model.to_dict(),
+        "residuals": residuals,
     }
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, default=_default))
     (tmp / "history.json").write_text(json.dumps(dict(model.history), default=_default))
@@ -256,6 +270,8 @@ def load_model(model_dir):
         modules[name] = _load_module(model_dir, name, info, path)
     if "mu" not in modules:
         raise _bad(path, "modules", "the model has no mu module")
+    physics = config.estimator_mode == "physics"
+    tire_model, residuals = _load_physics(model_dir, manifest, path, physics)
     sets = []
     for k, s in enumerate(manifest["sets"]):
         where = f"sets[{k}]."
@@ -265,6 +281,12 @@ def load_model(model_dir):
         if len(mr) != 2:
             raise _bad(path, where + "mu_range", "expected [lo, hi]")
         lo, hi = (_number(x, path, where + "mu_range") for x in mr)
+        if physics:  # residual names (None: the observer alone)
+            mods = s["modules"]
+            if len(mods) != 3 or any(m is not None and m not in residuals for m in mods):
+                raise _bad(path, where + "modules", "must name three residuals of the model")
+            sets.append({**s, "mu_range": [lo, hi]})
+            continue
         mods = _names(s["modules"], path, where + "modules")
         if len(mods) != 3 or any(m not in modules for m in mods):
             raise _bad(
@@ -301,8 +323,9 @@ def load_model(model_dir):
         except (json.JSONDecodeError, UnicodeDecodeError):
             history = {}  # the history is documentation, not needed to estimate
     model = FittedModel(
-        vehicle, config, modules, tuple(sets), ranges, sig, has_torque, metadata, history
-    )
+        vehicle, config, modules, tuple(sets), ranges, sig, has_torque, metadata, history,
+        tire_model, residuals,
+    )  # fmt: skip
     layout = model.layout
     for name, mod in modules.items():
         direction = "mu" if name == "mu" else name.rsplit("/", 1)[-1]
@@ -315,6 +338,42 @@ def load_model(model_dir):
             )
     _try_estimate(model, path)
     return model
+
+
+def _load_physics(model_dir: Path, manifest, path, physics: bool):
+    """The sideslip tire model and the residuals of a physics-mode manifest (validated)."""
+    from tireforce.forces.residual import BoundedResidual
+    from tireforce.observers.axle_tire import AxleTireModel
+
+    if not physics:
+        return None, {}
+    tm = _get(manifest, "tire_model", dict, path)
+    try:
+        tire_model = AxleTireModel.from_dict(tm)
+    except (TireforceError, TypeError, ValueError) as exc:
+        raise _bad(path, "tire_model", str(exc).splitlines()[0][:160]) from None
+    residuals = {}
+    for name, info in _get(manifest, "residuals", dict, path).items():
+        where = f"residuals.{name}."
+        rel = _get(info, "file", str, path, where)
+        rpath = model_dir / rel
+        if not rpath.resolve().is_relative_to(model_dir.resolve()):
+            raise _bad(path, where + "file", "points outside the model directory")
+        data = _read_json(rpath, f"residual file of {name!r}")
+        try:
+            res = BoundedResidual.from_dict(data)
+            k = res.gate_.mean_.size
+            y = np.asarray(res.predict_one(res.gate_.mean_), float)
+        except TireforceError as exc:
+            raise ModelFileError(f"{rpath}: {str(exc).splitlines()[0][:160]}; {RETRAIN}") from None
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ModelFileError(
+                f"{rpath}: {type(exc).__name__}: {str(exc)[:120]}; {RETRAIN}"
+            ) from None
+        if k != 18 or y.shape != (4,) or not np.all(np.isfinite(y)):
+            raise _bad(rpath, "learner", f"expected 18 inputs and 4 outputs, got {k} and {y.shape}")
+        residuals[name] = res
+    return tire_model, residuals
 
 
 def _try_estimate(model, path) -> None:

@@ -18,9 +18,10 @@ import pandas as pd
 from numba import njit
 
 from tireforce.conditioning.conditioner import O_FLAGS, O_T
-from tireforce.contract import FORCE_COLUMNS
+from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.forces.features import B_ACCEL_G, B_U
 from tireforce.friction.gate import confidence_one
+from tireforce.observers.stage import S_BETA, S_SBETA, S_V
 from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT, ltr_one
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS, Estimate
@@ -29,7 +30,12 @@ _UNOBS = FLAG_BITS["mu_unobservable"]
 _OOR = FLAG_BITS["out_of_training_range"]
 _ROLL = FLAG_BITS["rollover_risk"]
 _LOW = FLAG_BITS["low_speed"]
-_BAD = FLAG_BITS["missing_input"] | FLAG_BITS["stale_input"] | FLAG_BITS["implausible_input"]
+_BAD = (
+    FLAG_BITS["missing_input"]
+    | FLAG_BITS["stale_input"]
+    | FLAG_BITS["implausible_input"]
+    | FLAG_BITS["reversing"]
+)
 
 #: Columns of :meth:`OnlineEstimator.predict` (the contract's estimate columns, then
 #: confidences and flags).
@@ -48,6 +54,15 @@ PREDICT_COLUMNS: tuple[str, ...] = (
     "flags",
     "mu_confidence",
     "road_physics",
+)
+
+#: Columns the physics-first estimator adds: sideslip beta [rad] and its sigma [rad], lateral
+#: velocity v [m/s], slip angle per wheel [rad].
+SIDESLIP_COLUMNS: tuple[str, ...] = (
+    "beta",
+    "beta_sigma",
+    "v",
+    *(f"alpha_{w}" for w in WHEELS),
 )
 
 
@@ -148,6 +163,7 @@ class OutputStage(Stage):
         low_speed,
         sigma_max,
         checked: bool,
+        sideslip: bool = False,
     ) -> None:
         self.road_names = tuple(road_names)
         self.used = np.asarray(used, np.int64)
@@ -164,6 +180,9 @@ class OutputStage(Stage):
         )
         if checked:
             self.reads = (*self.reads, "road_physics")
+        self.sideslip = bool(sideslip)
+        if sideslip:  # the physics-first stages: their flags and the sideslip state
+            self.reads = (*self.reads, "force_flags", "sideslip", "slips")
         self._unchecked = np.full(1, -1, np.int64)
 
     def _best(self, s):
@@ -184,6 +203,8 @@ class OutputStage(Stage):
             s["report"],
             s["status"],
         )
+        if self.sideslip:
+            s["status"][0] |= s["force_flags"][0]
 
     def run(self, S) -> None:
         """A recording."""
@@ -202,6 +223,8 @@ class OutputStage(Stage):
             S["report"],
             S["status"],
         )
+        if self.sideslip:
+            S["status"][:, 0] |= S["force_flags"][:, 0]
 
     def estimate(self, s) -> Estimate:
         """The :class:`Estimate` of the sample in ``s``."""
@@ -209,6 +232,14 @@ class OutputStage(Stage):
         flags, best = s["status"].tolist()
         fr = s["friction"]
         names = self.road_names
+        extra = {"mu_confidence": conf, "road_physics": names[best]}
+        if self.sideslip:
+            ss = s["sideslip"]
+            extra["beta"] = ss[S_BETA].item()
+            extra["beta_sigma"] = ss[S_SBETA].item()
+            extra["v"] = ss[S_V].item()
+            for k, w in enumerate(WHEELS):
+                extra[f"alpha_{w}"] = s["slips"][4 + k].item()
         return Estimate(
             s["conditioned"][O_T].item(),
             mu,
@@ -220,7 +251,7 @@ class OutputStage(Stage):
             s["fz"].copy(),
             ltr,
             flags,
-            {"mu_confidence": conf, "road_physics": names[best]},
+            extra,
         )
 
     def frame(self, S, index) -> pd.DataFrame:
@@ -244,10 +275,17 @@ class OutputStage(Stage):
         cols["flags"] = flags
         cols["mu_confidence"] = S["report"][:, 2]
         cols["road_physics"] = names[S["status"][:, 1]]
+        if self.sideslip:
+            ss = S["sideslip"]
+            cols["beta"] = ss[:, S_BETA]
+            cols["beta_sigma"] = ss[:, S_SBETA]
+            cols["v"] = ss[:, S_V]
+            for k, w in enumerate(WHEELS):
+                cols[f"alpha_{w}"] = S["slips"][:, 4 + k]
         out = pd.DataFrame(cols, index=index)
         out["road_type"] = out["road_type"].astype(str)
         out["road_physics"] = out["road_physics"].astype(str)
         return out
 
 
-__all__ = ["PREDICT_COLUMNS", "OutputStage", "outputs_kernel"]
+__all__ = ["PREDICT_COLUMNS", "SIDESLIP_COLUMNS", "OutputStage", "outputs_kernel"]

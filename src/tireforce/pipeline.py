@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from tireforce.assembly import estimator_stages, run_recording, set_present
+from tireforce.assembly import estimator_stages, n_front, run_recording, set_present
 from tireforce.conditioning.conditioner import INPUT_FIELDS, sample_time
 from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.errors import DataContractError, TireforceError
@@ -112,6 +112,11 @@ class OnlineEstimator:
         cfg = self.model_.config if self.model_ is not None else self.config
         return np.array([m for _, m in cfg.road_types], float)
 
+    def _needs_torque(self) -> bool:
+        """Whether the model's networks read hub torques (a physics-mode model's observer
+        runs without them: the torque-free path, flagged ``no_torque``)."""
+        return bool(self.model_.has_torque and self.model_.config.estimator_mode == "networks")
+
     def _check_fitted(self) -> None:
         if self.model_ is None:
             raise TireforceError("the estimator is not trained: call fit() or load a model")
@@ -190,7 +195,7 @@ class OnlineEstimator:
         """
         self._check_fitted()
         if not self._detected:
-            check_stream(sample.keys(), self.model_.has_torque)
+            check_stream(sample.keys(), self._needs_torque())
             set_present(self.stages_, sample.keys())
             self._detected = True
         s = self._s
@@ -222,7 +227,7 @@ class OnlineEstimator:
             :data:`PREDICT_COLUMNS`.
         """
         self._check_fitted()
-        check_stream(sensor_columns(df), self.model_.has_torque)
+        check_stream(sensor_columns(df), self._needs_torque())
         S = run_recording(self.stages_, df)
         out = self.stages_[-1].frame(S, df.index)
         self.reset()
@@ -237,7 +242,7 @@ class OnlineEstimator:
             Feature name -> fraction outside (only features with a non-zero fraction).
         """
         self._check_fitted()
-        S = run_recording(self.stages_[:3], df)
+        S = run_recording(self.stages_[: n_front(self.model_.config)], df)
         out = self.stages_[-1]
         used, lo, hi = out.used, out.lo, out.hi
         report = {}

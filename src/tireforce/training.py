@@ -36,6 +36,11 @@ from tireforce.forces.stage import DIRECTIONS
 from tireforce.friction.gate import SIGMA_EDGES, sigma_table
 from tireforce.friction.physics import axle_lateral_forces, linear_axle_stiffness
 from tireforce.learners import get_learner
+from tireforce.observers.stage import B_FX as OB_FX
+from tireforce.observers.stage import B_FY as OB_FY
+from tireforce.observers.stage import B_FZ as OB_FZ
+from tireforce.observers.stage import N_OBSERVED, S_U, ObserverStage, observed_features
+from tireforce.physics import static_loads
 from tireforce.road.classifier import nearest_road
 from tireforce.road.stage import RoadStage
 from tireforce.sensors.guard import CHANNELS
@@ -65,9 +70,15 @@ class FittedModel:
     has_torque : bool
         The Fx modules read hub torques.
     metadata : dict
-        Training-data hash, sample counts per road, road fallbacks, front-axle stiffness.
+        Training-data hash, sample counts per road, road fallbacks, front-axle stiffness,
+        where the sideslip observer's tire model came from (``sideslip_model``) and the
+        training ``warnings``.
     history : dict
         Per module, the learner's ``history_``.
+    tire_model : AxleTireModel or None
+        The sideslip observer's axle tire model (``physics`` mode).
+    residuals : dict of str -> BoundedResidual
+        ``physics`` mode: the residual modules, ``"<set>/fx"`` ...; ``sets`` name them.
     """
 
     vehicle: Any
@@ -79,11 +90,14 @@ class FittedModel:
     has_torque: bool
     metadata: Mapping[str, Any] = field(default_factory=dict)
     history: Mapping[str, Any] = field(default_factory=dict)
+    tire_model: Any = None
+    residuals: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def layout(self) -> Layout:
-        """Module inputs of the model."""
-        return Layout.of(self.config.feature_set, self.has_torque)
+        """Module inputs of the model (physics mode: no force networks read torques)."""
+        networks = self.config.estimator_mode == "networks"
+        return Layout.of(self.config.feature_set, self.has_torque and networks)
 
     def replace(self, **changes) -> FittedModel:
         """A copy with some fields changed."""
@@ -91,7 +105,8 @@ class FittedModel:
 
 
 def check_stream(names, has_torque: bool) -> None:
-    """Refuse a stream that lacks a required channel (or the torques a model reads)."""
+    """Refuse a stream that lacks a required channel (or the torques a model's networks read;
+    ``has_torque`` False for a physics-mode model: its observer runs without them)."""
     names = set(names)
     missing = [c for c in ESTIMATOR_INPUTS[:10] if c not in names]
     if missing:
@@ -132,9 +147,39 @@ class Trainer:
         params.setdefault("seed", int(cfg.seed) + k)
         return cls(**params)
 
-    def _front(self, df):
-        S = run_recording(front_stages(self.vehicle, self.config), df)
+    def _front(self, df, tire_model=None):
+        S = run_recording(front_stages(self.vehicle, self.config, tire_model), df)
+        self._last_front = S
         return S["conditioned"], S["base"]
+
+    def tire_model(self, datasets):
+        """The sideslip observer's axle tire model: identified from the training runs'
+        velocity truth (:func:`tireforce.observers.sideslip.identify`) or, when they lack
+        it (real data with force hubs has no ``true_v``), the vehicle file's
+        (:func:`tireforce.observers.axle_tire.axle_tire_from_vehicle`).
+
+        Returns
+        -------
+        (AxleTireModel, str, str or None)
+            The model, its source and a one-line warning (None when identified).
+        """
+        from tireforce.observers.axle_tire import IDENTIFY_COLUMNS, axle_tire_from_vehicle
+        from tireforce.observers.sideslip import identify
+
+        lacking = sorted({c for df in datasets for c in IDENTIFY_COLUMNS if c not in df.columns})
+        if not lacking:
+            try:
+                return identify(datasets, self.vehicle), "identified from the training runs", None
+            except TireforceError as exc:
+                reason = str(exc)
+        else:
+            reason = f"the training runs lack {', '.join(lacking)}"
+        source = "vehicle file (cornering stiffness, roll/pitch stiffness)"
+        warning = (
+            f"sideslip tire model not identified ({reason}): using the vehicle file's "
+            "cornering stiffness; slip angles and Fy splits are less accurate"
+        )
+        return axle_tire_from_vehicle(self.vehicle), source, warning
 
     def _mu_stream(self, friction, OUT, BASE, decide_road=False):
         """Friction (and, optionally, the mu-decided road) over a recording."""
@@ -209,7 +254,11 @@ class Trainer:
         torque = all_torque if cfg.use_torque is None else bool(cfg.use_torque)
         if torque and not all_torque:
             raise DataContractError("use_torque=True but not every dataset has torque_fl..rr")
-        layout = Layout.of(cfg.feature_set, torque)
+        physics = cfg.estimator_mode == "physics"
+        tire_model, tire_source, warning = (
+            self.tire_model(datasets) if physics else (None, None, None)
+        )
+        layout = Layout.of(cfg.feature_set, torque and not physics)
         idx = layout.indices
         names = [n for n, _ in cfg.road_types]
         protos = np.array([m for _, m in cfg.road_types], float)
@@ -223,9 +272,10 @@ class Trainer:
             if progress is not None:
                 progress(done, total)
 
-        prepared = []
+        prepared, fronts = [], []
         for df in datasets:
-            OUT, BASE = self._front(df)
+            OUT, BASE = self._front(df, tire_model)
+            fronts.append(self._last_front)
             truth = {c: df[c].to_numpy(dtype=float) for c in TRUTH_COLUMNS}
             keep = (OUT[:, O_FLAGS].astype(np.int64) & _WARMING) == 0
             keep &= np.isfinite(truth["mu"])
@@ -270,6 +320,13 @@ class Trainer:
         )
         # --- force modules --------------------------------------------------------
         labels = [nearest_road(t["mu"], protos) for _, _, t, _ in prepared]
+        if physics:
+            return self._fit_physics(
+                datasets, prepared, fronts, streams, labels, mu_mod, table, torque, layout,
+                {"front_axle_stiffness": stiffness, "sideslip_model": tire_source,
+                 "warnings": [warning] if warning else []},
+                tire_model, tick,
+            )  # fmt: skip
         modules = {"mu": mu_mod}
         sets, counts = [], {}
         groups = (
@@ -368,6 +425,137 @@ class Trainer:
             {name: jsonable(getattr(m.learner, "history_", {})) for name, m in modules.items()},
         )
 
+    # ------------------------------------------------------------------ physics first
+    def _observe(self, front, friction, df) -> np.ndarray:
+        """The force observers over a recording, as the estimator runs them: the friction
+        estimate one sample late, hub torques when the recording has all four."""
+        S = {k: front[k] for k in ("z", "ok", "t", "slips")}
+        S["friction"] = friction
+        S["observed"] = np.zeros((len(df), N_OBSERVED))
+        stage = ObserverStage(self.vehicle)
+        stage.has_u = "u" in df.columns
+        stage.has_torque = all(f"torque_{w}" in df.columns for w in WHEELS)
+        stage.run(S)
+        return S["observed"]
+
+    def _residual_set(self, name, X, Y, k_seed) -> tuple[dict, list]:
+        """Fit the three residual modules of one set; returns (residuals, names)."""
+        from tireforce.config import RESIDUAL_LEARNER_DEFAULTS
+        from tireforce.forces.residual import BoundedResidual
+        from tireforce.sofnn import SOFNNRegressor
+
+        cfg = self.config
+        out, names = {}, []
+        for j, d in enumerate(DIRECTIONS):
+            if not cfg.residual:
+                names.append(None)
+                continue
+            params = {**RESIDUAL_LEARNER_DEFAULTS, **cfg.residual_learner_params}
+            params.setdefault("seed", int(cfg.seed) + k_seed + j)
+            ok = np.all(np.isfinite(Y[d]), axis=1) & np.all(np.isfinite(X), axis=1)
+            res = BoundedResidual(SOFNNRegressor(**params), clip=float(cfg.residual_clip))
+            res.fit(X[ok], Y[d][ok])
+            out[f"{name}/{d}"] = res
+            names.append(f"{name}/{d}")
+        return out, names
+
+    def _residual_rows(self, front, observed, friction, truth, rows, mu_range):
+        """Normalised inputs and residual targets (truth - observer) / Fz0 of some rows."""
+        fz0 = static_loads(self.vehicle)
+        X = np.column_stack(
+            [
+                observed_features(observed[rows], self.vehicle),
+                np.clip(friction[rows, 0], *mu_range),
+            ]
+        )
+        Y = {}
+        for d in DIRECTIONS:
+            k = {"fx": OB_FX, "fy": OB_FY, "fz": OB_FZ}[d]
+            T = np.column_stack([truth[c][rows] for c in FORCE_COLUMNS[d]])
+            Y[d] = (T - observed[rows, k : k + 4]) / fz0
+        return X, Y
+
+    def _fit_physics(self, datasets, prepared, fronts, streams, labels, mu_mod, table, torque,
+                     layout, extra, tire_model, tick) -> FittedModel:  # fmt: skip
+        """Physics mode: the residual sets over the observers (per road or single)."""
+        cfg = self.config
+        names = [n for n, _ in cfg.road_types]
+        observed = [
+            self._observe(F, S["friction"], df)
+            for F, S, df in zip(fronts, streams, datasets, strict=True)
+        ]
+        groups = (
+            [("all", None)]
+            if cfg.road_modules == "single"
+            else [(n, r) for r, n in enumerate(names)]
+        )
+        stride = int(cfg.residual_stride)
+        residuals, sets, counts = {}, [], {}
+        k_seed = 1
+        for set_name, r in groups:
+            rows_l = []
+            for (_OUT, _BASE, _truth, keep), lab, F in zip(prepared, labels, fronts, strict=True):
+                rows = keep & (F["sideslip"][:, S_U] >= cfg.low_speed)
+                rows = rows if r is None else rows & (lab == r)
+                rows_l.append(np.flatnonzero(rows)[::stride])
+            n_rows = int(sum(len(x) for x in rows_l))
+            counts[set_name] = n_rows
+            if n_rows < cfg.min_road_samples:
+                for _ in DIRECTIONS:
+                    tick()
+                continue
+            mu_true = np.concatenate(
+                [p[2]["mu"][rw] for p, rw in zip(prepared, rows_l, strict=True)]
+            )
+            mu_range = [float(mu_true.min()), float(mu_true.max())]
+            parts = [
+                self._residual_rows(F, O, S["friction"], p[2], rw, mu_range)
+                for F, O, S, p, rw in zip(fronts, observed, streams, prepared, rows_l, strict=True)
+            ]
+            X = np.concatenate([x for x, _ in parts])
+            Y = {d: np.concatenate([y[d] for _, y in parts]) for d in DIRECTIONS}
+            res, res_names = self._residual_set(set_name, X, Y, k_seed)
+            k_seed += len(DIRECTIONS)
+            residuals.update(res)
+            for _ in DIRECTIONS:
+                tick()
+            sets.append(
+                {
+                    "name": set_name,
+                    "road": set_name,
+                    "mu_range": mu_range,
+                    "modules": res_names,
+                    "n_samples": n_rows,
+                }
+            )
+        if not sets:
+            raise DataContractError(
+                f"no road type has {cfg.min_road_samples} training samples: {counts}"
+            )
+        allB = np.concatenate([p[1][p[3]] for p in prepared])
+        ranges = {
+            BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used
+        }
+        metadata = {
+            "training_data_hash": dataset_hash(datasets),
+            "n_datasets": len(datasets),
+            "n_samples": int(sum(len(df) for df in datasets)),
+            "samples_per_road": counts,
+            "has_torque": torque,
+            "lateral_velocity": "sideslip observer (brush axle model)",
+            "forces": "observers + bounded residual" if cfg.residual else "observers",
+            "road_fallback": road_sets(cfg, sets)[3],
+            **extra,
+        }
+        modules = {"mu": mu_mod}
+        history = {"mu": jsonable(getattr(mu_mod.learner, "history_", {}))}
+        for name, res in residuals.items():
+            history[name] = jsonable(getattr(res.learner_, "history_", {}))
+        return FittedModel(
+            self.vehicle, cfg, modules, tuple(sets), ranges, table, torque, metadata, history,
+            tire_model, residuals,
+        )  # fmt: skip
+
     # ------------------------------------------------------------------ new road
     def add_road(self, model: FittedModel, name: str, mu: float, datasets) -> FittedModel:
         """A copy of ``model`` with one more road type, trained on its Fx, Fy, Fz only."""
@@ -383,9 +571,12 @@ class Trainer:
         rows_X = {d: [] for d in DIRECTIONS}
         rows_Y = {d: [] for d in DIRECTIONS}
         mu_true, prepared = [], []
+        physics = cfg.estimator_mode == "physics"
+        fronts = []
         for df in datasets:
-            check_stream(sensor_columns(df), model.has_torque)
-            OUT, BASE = self._front(df)
+            check_stream(sensor_columns(df), model.has_torque and not physics)
+            OUT, BASE = self._front(df, model.tire_model)
+            fronts.append(self._last_front)
             S = self._mu_stream(friction, OUT, BASE)
             keep = (OUT[:, O_FLAGS].astype(np.int64) & _WARMING) == 0
             prepared.append((BASE, S["friction"], keep, df))
@@ -396,6 +587,8 @@ class Trainer:
             mu_range = [float(np.nanmin(mt)), float(np.nanmax(mt))]
         else:
             mu_range = [float(mu), float(mu)]
+        if physics:
+            return self._add_road_physics(model, name, mu, prepared, fronts, mu_range)
         for BASE, FR, keep, df in prepared:
             mu_in = (
                 np.full(int(keep.sum()), float(mu))
@@ -433,6 +626,37 @@ class Trainer:
             config=config, modules=modules, sets=sets, history=history, metadata=metadata
         )
 
+    def _add_road_physics(self, model, name, mu, prepared, fronts, mu_range) -> FittedModel:
+        """Physics mode: one more residual set, trained on the new road's recordings."""
+        cfg = model.config
+        parts = []
+        for (_BASE, FR, keep, df), F in zip(prepared, fronts, strict=True):
+            missing = [c for c in TRUTH_COLUMNS[1:] if c not in df.columns]
+            if missing:
+                raise DataContractError(f"add_road_type: a dataset lacks {missing}")
+            observed = self._observe(F, FR, df)
+            truth = {c: df[c].to_numpy(float) for c in TRUTH_COLUMNS[1:]}
+            rows = np.flatnonzero(keep & (F["sideslip"][:, S_U] >= cfg.low_speed))
+            parts.append(self._residual_rows(F, observed, FR, truth,
+                                             rows[:: int(cfg.residual_stride)], mu_range))  # fmt: skip
+        X = np.concatenate([x for x, _ in parts])
+        Y = {d: np.concatenate([y[d] for _, y in parts]) for d in DIRECTIONS}
+        if len(X) < cfg.min_road_samples:
+            raise DataContractError(
+                f"add_road_type: {len(X)} usable samples, need {cfg.min_road_samples}"
+            )
+        res, names = self._residual_set(name, X, Y, len(model.residuals) + 1)
+        sets = (
+            *model.sets,
+            {"name": name, "road": name, "mu_range": mu_range, "modules": names,
+             "n_samples": int(len(X))},
+        )  # fmt: skip
+        config = cfg.replace(road_types=(*cfg.road_types, (name, float(mu))))
+        metadata = {**model.metadata, "road_fallback": road_sets(config, sets)[3]}
+        return model.replace(
+            config=config, sets=sets, residuals={**model.residuals, **res}, metadata=metadata
+        )
+
 
 def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> None:
     """One online learning step of the modules from this sample's truth (a force-hub rig).
@@ -443,12 +667,14 @@ def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> N
     cfg = model.config
     base = s["base"]
     friction = next(st for st in stages if st.name == "friction")
-    bank = next(st for st in stages if st.name == "forces").bank
+    bank = getattr(next(st for st in stages if st.name == "forces"), "bank", None)
     mu_t = truth.get("mu")
     mu_t = float(mu_t) if mu_t is not None else math.nan
     mu_mod = model.modules["mu"]
     if math.isfinite(mu_t) and mu_mod.can_learn and base[B_ACCEL_G] >= cfg.mu_train_min_accel:
         mu_mod.learn_one(base[friction.indices], np.array([mu_t]))
+    if cfg.estimator_mode == "physics":
+        return  # the bounded residuals are batch-trained and frozen (their domain gate too)
     protos = np.array([m for _, m in cfg.road_types], float)
     r = int(nearest_road(mu_t, protos)) if math.isfinite(mu_t) else int(s["road"][0])
     k = bank.set_of[r]

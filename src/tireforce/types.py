@@ -23,6 +23,8 @@ FLAG_BITS: dict[str, int] = {
     "rollover_risk": 1 << 5,  # |LTR| > 0.8
     "low_speed": 1 << 6,  # below the speed where slips are meaningful
     "warming_up": 1 << 7,  # filters not yet converged (first samples)
+    "no_torque": 1 << 8,  # trained with hub torques, the stream has none: torque-free Fx path
+    "reversing": 1 << 9,  # the car moves backwards: forces not estimated (invalid)
 }
 
 

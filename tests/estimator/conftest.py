@@ -113,3 +113,21 @@ def trained(tmp_path_factory):
     cfg = EstimatorConfig(learner_params=FAST_SOFNN, train_stride=2, min_road_samples=100)
     est = OnlineEstimator(config=cfg).fit(runs)
     return est, runs
+
+
+@pytest.fixture(scope="session")
+def trained_networks():
+    """The same toy training with the force networks (``mode="networks"``, the paper's
+    structure on the extended features) instead of the physics-first default."""
+    from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+
+    runs = [
+        toy_run(1200, seed=1, mu=0.85, steer_amp=0.05),
+        toy_run(1200, seed=2, mu=0.6, steer_amp=0.04),
+        toy_run(1200, seed=3, mu=0.25, steer_amp=0.02),
+    ]
+    cfg = EstimatorConfig(
+        learner_params=FAST_SOFNN, train_stride=2, min_road_samples=100, mode="networks"
+    )
+    est = OnlineEstimator(config=cfg).fit(runs)
+    return est, runs

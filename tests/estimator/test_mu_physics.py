@@ -193,7 +193,7 @@ def test_reported_mu_respects_the_friction_circle(trained, toy):
     est, _ = trained
     df = toy(800, seed=33, mu=0.25, steer_amp=0.06)
     p = est.predict(df)
-    BASE = run_recording(front_stages(est.vehicle, est.config), df)["base"]
+    BASE = run_recording(front_stages(est.vehicle, est.config, est.model_.tire_model), df)["base"]
     obs = p["mu_observable"].to_numpy()
     bound = BASE[:, B_ACCEL_G] - est.config.friction.bound_margin
     assert obs.any()
@@ -211,4 +211,6 @@ def test_config_and_model_keep_the_saturation_settings(trained, tmp_path):
     est.save(tmp_path / "m")
     loaded = OnlineEstimator.load(tmp_path / "m")
     assert loaded.metadata_["front_axle_stiffness"] == est.metadata_["front_axle_stiffness"]
-    np.testing.assert_array_equal(loaded.stages_[3].saturation, est.stages_[3].saturation)
+    fr = [st for st in est.stages_ if st.name == "friction"][0]
+    fr_loaded = [st for st in loaded.stages_ if st.name == "friction"][0]
+    np.testing.assert_array_equal(fr_loaded.saturation, fr.saturation)

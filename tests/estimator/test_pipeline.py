@@ -11,6 +11,7 @@ import pytest
 
 from tireforce.contract import ESTIMATE_COLUMNS
 from tireforce.errors import DataContractError, ModelFileError, OutputExistsError, TireforceError
+from tireforce.outputs import SIDESLIP_COLUMNS
 from tireforce.pipeline import PREDICT_COLUMNS, EstimatorConfig, OnlineEstimator
 from tireforce.types import FLAG_BITS, Estimate
 
@@ -29,10 +30,21 @@ def test_predict_has_contract_columns_and_no_nan(trained, toy):
     est, _ = trained
     df = toy(700, seed=11, mu=0.6)
     p = est.predict(df)
-    assert list(p.columns) == list(PREDICT_COLUMNS)
+    # the physics-first default adds the sideslip state after the common columns
+    assert list(p.columns) == list(PREDICT_COLUMNS) + list(SIDESLIP_COLUMNS)
     assert set(ESTIMATE_COLUMNS) <= set(p.columns)
-    assert np.isfinite(p[NUMERIC].to_numpy(dtype=float)).all()
+    assert np.isfinite(p[NUMERIC + list(SIDESLIP_COLUMNS)].to_numpy(dtype=float)).all()
     assert set(p["road_type"]) <= set(est.road_names)
+    # the mu module, and one residual per direction and road over the observers
+    assert list(est.modules_) == ["mu"]
+    assert len(est.model_.residuals) == 9
+
+
+def test_networks_mode_has_the_papers_modules(trained_networks, toy):
+    est, _ = trained_networks
+    p = est.predict(toy(700, seed=11, mu=0.6))
+    assert list(p.columns) == list(PREDICT_COLUMNS)
+    assert np.isfinite(p[NUMERIC].to_numpy(dtype=float)).all()
     assert len(est.modules_) == 10  # mu + 3 roads x (fx, fy, fz): the paper's 12 outputs per road
 
 
@@ -119,8 +131,8 @@ def test_mu_follows_road_and_holds_when_unexcited(trained, toy):
     assert (p["mu_sigma"] > 0).all() and (p["mu_confidence"].between(0, 1)).all()
 
 
-def test_online_learning_only_with_truth(trained, toy):
-    est0, runs = trained
+def test_online_learning_only_with_truth(trained_networks, toy):
+    est0, runs = trained_networks
     cfg = est0.config
     est = OnlineEstimator(config=cfg).fit(runs)
     before = json.dumps(est.modules_["dry_asphalt/fy"].to_dict())
@@ -137,8 +149,8 @@ def test_online_learning_only_with_truth(trained, toy):
     )  # other roads untouched
 
 
-def test_add_road_type_trains_only_its_modules(trained, toy):
-    est0, runs = trained
+def test_add_road_type_trains_only_its_modules(trained_networks, toy):
+    est0, runs = trained_networks
     est = OnlineEstimator(config=est0.config).fit(runs)
     others = {k: json.dumps(m.to_dict()) for k, m in est.modules_.items()}
     est.add_road_type("snow", 0.35, [toy(900, seed=20, mu=0.35, steer_amp=0.02)])
@@ -198,8 +210,11 @@ def test_errors_for_untrained_and_bad_inputs(trained, toy):
     est, _ = trained
     with pytest.raises(DataContractError):
         est.predict(toy(100).drop(columns=["ay"]))
-    with pytest.raises(DataContractError):  # trained with hub torques
-        est.predict(toy(100, torque=False))
+    # the physics-first model runs without hub torques: the observer's torque-free path,
+    # every row flagged
+    p = est.predict(toy(100, torque=False))
+    assert np.all(p["flags"].to_numpy() & FLAG_BITS["no_torque"])
+    assert np.isfinite(p[NUMERIC].to_numpy(dtype=float)).all()
     with pytest.raises(DataContractError):
         OnlineEstimator().fit([toy(100).drop(columns=["fx_fl"])])
 
@@ -213,8 +228,8 @@ def test_reported_mu_agrees_with_road_type(trained, toy):
         assert nearest == road or mu == protos[road]
 
 
-def test_single_module_set_ablation(trained, toy):
-    est0, runs = trained
+def test_single_module_set_ablation(trained_networks, toy):
+    est0, runs = trained_networks
     est = OnlineEstimator(config=est0.config.replace(road_modules="single")).fit(runs)
     assert sorted(est.modules_) == ["all/fx", "all/fy", "all/fz", "mu"]
     df = toy(400, seed=24)
@@ -225,3 +240,35 @@ def test_single_module_set_ablation(trained, toy):
     )
     with pytest.raises(TireforceError):
         est.add_road_type("snow", 0.35, [df])
+
+
+def test_networks_model_refuses_a_stream_without_its_torques(trained_networks, toy):
+    est, _ = trained_networks
+    with pytest.raises(DataContractError):  # its Fx networks read hub torques
+        est.predict(toy(100, torque=False))
+
+
+def test_physics_add_road_type_trains_only_its_residuals(trained, toy):
+    est0, runs = trained
+    est = OnlineEstimator.from_model(est0.model_)
+    before = {k: json.dumps(r.to_dict()) for k, r in est.model_.residuals.items()}
+    est.add_road_type("snow", 0.35, [toy(900, seed=20, mu=0.35, steer_amp=0.02)])
+    assert est.road_names[-1] == "snow"
+    assert {"snow/fx", "snow/fy", "snow/fz"} <= set(est.model_.residuals)
+    for k, v in before.items():
+        assert json.dumps(est.model_.residuals[k].to_dict()) == v
+    p = est.predict(toy(300, seed=21, mu=0.35))
+    assert set(p["road_type"]) <= set(est.road_names)
+
+
+def test_physics_single_set_batch_equals_step(trained, toy):
+    est0, runs = trained
+    est = OnlineEstimator(config=est0.config.replace(road_modules="single")).fit(runs)
+    assert sorted(est.model_.residuals) == ["all/fx", "all/fy", "all/fz"]
+    df = toy(400, seed=24)
+    batch = est.predict(df)
+    stream = _stream(est, df)
+    cols = NUMERIC + list(SIDESLIP_COLUMNS)
+    np.testing.assert_allclose(
+        stream[cols].to_numpy(float), batch[cols].to_numpy(float), atol=1e-9, rtol=0
+    )

@@ -52,6 +52,14 @@ def register(app: typer.Typer) -> None:
         conditioning: Annotated[
             str, typer.Option("--conditioning", help="'default' (MA 10) or 'paper' (MA 100).")
         ] = "default",
+        mode: Annotated[
+            str | None,
+            typer.Option(
+                "--mode",
+                help="'physics' (observers + bounded residual; default with the extended "
+                "features) or 'networks' (force networks; default with --feature-set paper).",
+            ),
+        ] = None,
         road_modules: Annotated[
             str, typer.Option("--road-modules", help="'per-road' or 'single' (ablation).")
         ] = "per-road",
@@ -102,6 +110,7 @@ def register(app: typer.Typer) -> None:
         try:
             config = EstimatorConfig(
                 feature_set=feature_set,
+                mode=mode,
                 conditioning=conditioning,
                 road_modules=road_modules,
                 road_decision=road_decision,
@@ -123,6 +132,9 @@ def register(app: typer.Typer) -> None:
             est = OnlineEstimator(veh, config).fit(datasets, progress=bar)
         finally:
             bar.close()
+        for warning in est.metadata_.get("warnings", []):
+            typer.echo(f"warning: {warning}", err=True)
         est.save(out, force=force)
         rules = {k: m.n_rules for k, m in est.modules_.items()}
+        rules.update({k: r.learner_.n_rules_ for k, r in est.model_.residuals.items()})
         typer.echo(f"wrote {out} ({len(rules)} modules; rules: {rules})")

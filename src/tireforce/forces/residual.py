@@ -212,6 +212,22 @@ class BoundedResidual:
         corr = np.clip(raw, -self.clip, self.clip)
         return corr * (g if corr.ndim == 1 else g[:, None])
 
+    def predict_rows(self, X) -> np.ndarray:
+        """As :meth:`predict`, every row through the learner's per-sample kernel where it has
+        one (``predict_rows``), so a recording gives the numbers of :meth:`predict_one`."""
+        X = np.atleast_2d(np.asarray(X, float))
+        if len(X) == 0:
+            return np.zeros((0,) if self.n_outputs_ == 1 else (0, self.n_outputs_))
+        g = self.gate_(X)
+        Xs = np.where(np.isfinite(X), X, self.gate_.mean_)
+        rows = getattr(self.learner_, "predict_rows", self.learner_.predict)
+        raw = np.asarray(rows(Xs), float).reshape(len(X), -1)
+        if self.n_outputs_ == 1:
+            raw = raw[:, 0]
+        raw = np.where(np.isfinite(raw), raw, 0.0)
+        corr = np.clip(raw, -self.clip, self.clip)
+        return corr * (g if corr.ndim == 1 else g[:, None])
+
     def predict_one(self, x) -> np.ndarray | float:
         """One sample through the learner's ``predict_one`` (the streaming path)."""
         x = np.asarray(x, float)

@@ -8,9 +8,11 @@ every module reads its inputs from). Stateless.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from tireforce.conditioning.conditioner import (
+    N_OUT,
     O_AX,
     O_AY,
     O_OMEGA,
@@ -23,6 +25,7 @@ from tireforce.conditioning.conditioner import (
 )
 from tireforce.forces.features import N_BASE, fill_base
 from tireforce.kinematics.slips import slips_kernel, wheel_geometry
+from tireforce.observers.stage import S_R, S_U, S_V
 from tireforce.stage import Stage
 
 
@@ -55,6 +58,25 @@ def kinematics_run_kernel(COND, geo, SLIPS, BASE):
         kinematics_kernel(COND[i], geo, SLIPS[i], BASE[i])
 
 
+@njit(cache=True)
+def sideslip_kinematics_kernel(o, ss, geo, row, slips, base):
+    """:func:`kinematics_kernel` with u, v and r of the sideslip state ``ss``
+    (:data:`tireforce.observers.stage.SIDESLIP_FIELDS`) in place of the conditioning's."""
+    row[:] = o
+    row[O_U] = ss[S_U]
+    row[O_V] = ss[S_V]
+    row[O_R] = ss[S_R]
+    kinematics_kernel(row, geo, slips, base)
+
+
+@njit(cache=True)
+def sideslip_kinematics_run_kernel(COND, SS, geo, SLIPS, BASE):
+    """:func:`sideslip_kinematics_kernel` over every row."""
+    row = np.empty(COND.shape[1])
+    for i in range(COND.shape[0]):
+        sideslip_kinematics_kernel(COND[i], SS[i], geo, row, SLIPS[i], BASE[i])
+
+
 class KinematicsStage(Stage):
     """Wheel slips and module features from the conditioned state.
 
@@ -62,22 +84,37 @@ class KinematicsStage(Stage):
     ----------
     vehicle : VehicleParams
         Wheel positions and radius.
+    sideslip : bool
+        Take u, v and r from the sideslip observer (field ``sideslip``) instead of the
+        conditioning's EKF (the physics-first estimator).
     """
 
     name = "kinematics"
     reads = ("conditioned",)
     writes = {"slips": (12, float), "base": (N_BASE, float)}
 
-    def __init__(self, vehicle) -> None:
+    def __init__(self, vehicle, sideslip: bool = False) -> None:
         self.geo = wheel_geometry(vehicle)
+        self.sideslip = bool(sideslip)
+        if self.sideslip:
+            self.reads = ("conditioned", "sideslip")
+        self._row = np.empty(N_OUT)
 
     def step(self, s) -> None:
         """One sample."""
-        kinematics_kernel(s["conditioned"], self.geo, s["slips"], s["base"])
+        if self.sideslip:
+            sideslip_kinematics_kernel(s["conditioned"], s["sideslip"], self.geo, self._row,
+                                       s["slips"], s["base"])  # fmt: skip
+        else:
+            kinematics_kernel(s["conditioned"], self.geo, s["slips"], s["base"])
 
     def run(self, S) -> None:
         """A recording."""
-        kinematics_run_kernel(S["conditioned"], self.geo, S["slips"], S["base"])
+        if self.sideslip:
+            sideslip_kinematics_run_kernel(S["conditioned"], S["sideslip"], self.geo,
+                                           S["slips"], S["base"])  # fmt: skip
+        else:
+            kinematics_run_kernel(S["conditioned"], self.geo, S["slips"], S["base"])
 
 
 __all__ = ["KinematicsStage", "kinematics_kernel", "kinematics_run_kernel"]

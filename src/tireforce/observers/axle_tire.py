@@ -44,6 +44,11 @@ from tireforce.params.vehicle import GRAVITY
 from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
 from tireforce.physics.load_transfer import vertical_loads
 
+#: Columns :func:`identify_axle_tire` needs in every training recording (sensors and truth).
+IDENTIFY_COLUMNS = ("t", "ay", "ax", "yaw_rate", "delta_fl", "delta_fr", "mu", "true_u",
+                    "true_v", "true_yaw_rate", "true_roll", "true_pitch", "true_ax",
+                    "true_ay")  # fmt: skip
+
 #: Version of the JSON layout of :class:`AxleTireModel`.
 MODEL_VERSION = 1
 
@@ -399,8 +404,7 @@ def identify_axle_tire(
     -------
     AxleTireModel
     """
-    need = ("t", "ay", "ax", "yaw_rate", "delta_fl", "delta_fr", "mu", "true_u", "true_v",
-            "true_yaw_rate", "true_roll", "true_pitch", "true_ax", "true_ay")  # fmt: skip
+    need = IDENTIFY_COLUMNS
     recordings = list(recordings)
     if not recordings:
         raise TireforceError("identify_axle_tire: no recordings")
@@ -515,4 +519,48 @@ def identify_axle_tire(
         shape_e=shape_e,
         relaxation_length=relax,
         n_samples=int(f_all.size),
+    )
+
+
+def axle_tire_from_vehicle(vehicle) -> AxleTireModel:
+    """The axle tire model the vehicle file implies, for training data without velocity truth.
+
+    * stiffness per unit load k1 = mean of C_f / Fz_f and C_r / Fz_r, the file's per-tire
+      cornering stiffnesses over the static tire loads (k2 = 0: no load sensitivity);
+    * peak factor d = 1 (the peak force is mu Fz);
+    * roll gradient of the quasi-static roll balance, phi / a_y = m_s h_phi / (K_phi -
+      m_s g h_phi), K_phi = (k_f T_f^2 + k_r T_r^2) / 2 + K_arb,f + K_arb,r (springs at the
+      wheel, the ride model's sprung mass and roll-axis height,
+      :func:`tireforce.observers.vertical_load.pack_params`); pitch gradient likewise with
+      K_theta = 2 (k_f a^2 + k_r b^2) and the sprung CG height h_s;
+    * no relaxation length, force noise 200 N + 10 % (a model not fitted to this car).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+
+    Returns
+    -------
+    AxleTireModel
+    """
+    from tireforce.observers import vertical_load as vl
+
+    p = vl.pack_params(vehicle)
+    ms, h_phi, hs = p[vl.P_MS], p[vl.P_HPHI], p[vl.P_HS]
+    k_roll = 0.5 * (p[vl.P_KF] * p[vl.P_TF] ** 2 + p[vl.P_KR] * p[vl.P_TR] ** 2)
+    k_roll += p[vl.P_ARBF] + p[vl.P_ARBR]
+    k_pitch = 2.0 * (p[vl.P_KF] * vehicle.a**2 + p[vl.P_KR] * vehicle.b**2)
+    k_phi = ms * h_phi / max(k_roll - ms * GRAVITY * h_phi, 1e-6 * k_roll)
+    k_theta = ms * hs / max(k_pitch - ms * GRAVITY * hs, 1e-6 * k_pitch)
+    fz_f = vehicle.mass * GRAVITY * vehicle.b / (2.0 * vehicle.wheelbase)
+    fz_r = vehicle.mass * GRAVITY * vehicle.a / (2.0 * vehicle.wheelbase)
+    k1 = 0.5 * (vehicle.cornering_stiffness_front / fz_f + vehicle.cornering_stiffness_rear / fz_r)
+    return AxleTireModel(
+        k1=float(k1),
+        k2=0.0,
+        peak_factor=1.0,
+        roll_gradient=float(k_phi),
+        pitch_gradient=float(k_theta),
+        sigma_force_abs=200.0,
+        sigma_force_rel=0.1,
     )

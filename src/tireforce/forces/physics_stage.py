@@ -1,0 +1,177 @@
+"""The physics-first force stage: observer + bounded, gated residual (issue 12).
+
+Per direction d (Fx, Fy, Fz) and wheel::
+
+    F_d = F_d,observer + Fz0 * w_speed * gate(x) * clip(learner_d(x), -c, c)
+
+with x the car-independent normalised features of the observers' outputs
+(:func:`tireforce.observers.stage.observed_features`) and the friction estimate (clipped to
+the module set's training range), the learners SOFNN modules of the classified road's set
+(:class:`tireforce.forces.residual.BoundedResidual`: clipped, faded to exactly 0 outside the
+training domain by its :class:`~tireforce.forces.residual.DomainGate`), Fz0 the static
+wheel load and w_speed = 0 below ``low_speed`` (slips mean nothing there) and 1 above. So far
+from the training data, and at rest, the estimate is the physics. During the road
+classifier's cross-fade the two roads' corrections are blended as in
+:class:`tireforce.forces.stage.ForceStage`.
+
+Flags (``force_flags``): ``no_torque`` when the model's observer used hub torques in
+training but the stream has none (the m a_x split runs instead), ``reversing`` when the
+estimated speed is below -``reverse_speed`` (not estimated: the rows are invalid).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tireforce.forces.stage import DIRECTIONS
+from tireforce.observers.stage import (
+    B_FX,
+    B_FY,
+    B_FZ,
+    B_TORQUE,
+    S_U,
+    observed_features,
+)
+from tireforce.physics import static_loads
+from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_NO_TORQUE = FLAG_BITS["no_torque"]
+_REVERSING = FLAG_BITS["reversing"]
+_OBS = {"fx": B_FX, "fy": B_FY, "fz": B_FZ}
+
+#: Speed below which a negative estimate counts as reversing [m/s].
+REVERSE_SPEED = 0.5
+
+
+class ResidualBank:
+    """The residual sets of every road type.
+
+    Parameters
+    ----------
+    residuals : sequence of dict
+        Per set: direction -> fitted :class:`BoundedResidual` (a missing direction: no
+        residual, the observer alone).
+    set_of : sequence of int
+        Set of each road type.
+    mu_range : ndarray, shape (n_roads, 2)
+        Clip range of the friction input per road type.
+    vehicle : VehicleParams
+    """
+
+    def __init__(self, residuals, set_of, mu_range, vehicle) -> None:
+        self.residuals = [dict(r) for r in residuals]
+        self.set_of = [int(k) for k in set_of]
+        self.mu_range = np.asarray(mu_range, float)
+        self.vehicle = vehicle
+        self.fz0 = static_loads(vehicle)
+
+    def features(self, r: int, OBS, mu_hat) -> np.ndarray:
+        """Inputs of road r's learners, shape (n, 18)."""
+        lo, hi = self.mu_range[r]
+        mu_in = np.clip(np.asarray(mu_hat, float).reshape(-1), lo, hi)
+        return np.column_stack([observed_features(OBS, self.vehicle), mu_in])
+
+    def corrections(self, r: int, OBS, mu_hat) -> dict:
+        """Road r's corrections over rows: direction -> (n, 4) [static wheel loads]."""
+        X = self.features(r, OBS, mu_hat)
+        out = {}
+        for d in DIRECTIONS:
+            res = self.residuals[self.set_of[r]].get(d)
+            out[d] = np.zeros((len(X), 4)) if res is None else res.predict_rows(X)
+        return out
+
+    def one(self, r: int, obs, mu_hat: float) -> dict:
+        """Road r's corrections at one sample: direction -> (4,) [static wheel loads]."""
+        x = self.features(r, obs, mu_hat)[0]
+        out = {}
+        for d in DIRECTIONS:
+            res = self.residuals[self.set_of[r]].get(d)
+            out[d] = np.zeros(4) if res is None else np.asarray(res.predict_one(x), float)
+        return out
+
+
+class PhysicsForceStage(Stage):
+    """Fx, Fy, Fz: the observers plus the classified road's bounded residual.
+
+    Parameters
+    ----------
+    bank : ResidualBank
+    low_speed : float
+        Below this estimated speed the residual is off [m/s].
+    trained_with_torque : bool
+        The observers used hub torques in training (a stream without them is flagged).
+    """
+
+    name = "forces"
+    reads = ("observed", "friction", "road", "sideslip")
+    writes = {
+        "fx": (4, float),
+        "fy": (4, float),
+        "fz": (4, float),
+        "force_flags": (1, np.int64),
+    }
+
+    def __init__(self, bank: ResidualBank, low_speed: float, trained_with_torque: bool):
+        self.bank = bank
+        self.low_speed = float(low_speed)
+        self.trained_with_torque = bool(trained_with_torque)
+
+    def _flags(self, u, torque_path):
+        f = np.where(u < -REVERSE_SPEED, _REVERSING, 0)
+        if self.trained_with_torque:
+            f = f | np.where(torque_path < 0.5, _NO_TORQUE, 0)
+        return f
+
+    def step(self, s) -> None:
+        """One sample."""
+        obs = s["observed"]
+        cur_f, prev_f, w = s["road"].tolist()
+        cur, prev = int(cur_f), int(prev_f)
+        u = float(s["sideslip"][S_U])
+        mu_hat = float(s["friction"][0])
+        on = u >= self.low_speed
+        if on:
+            c = self.bank.one(cur, obs[None, :], mu_hat)
+            if w < 1.0 and prev != cur:
+                cp = self.bank.one(prev, obs[None, :], mu_hat)
+                c = {d: w * c[d] + (1.0 - w) * cp[d] for d in DIRECTIONS}
+        fz0 = self.bank.fz0
+        for d in DIRECTIONS:
+            k = _OBS[d]
+            s[d][:] = obs[k : k + 4] + (fz0 * c[d] if on else 0.0)
+        s["force_flags"][0] = int(self._flags(u, obs[B_TORQUE]))
+
+    def run(self, S) -> None:
+        """A recording: each road's residuals over the rows where it is needed."""
+        OBS = S["observed"]
+        road = S["road"]
+        cur = road[:, 0].astype(np.int64)
+        prev = road[:, 1].astype(np.int64)
+        w = road[:, 2]
+        u = S["sideslip"][:, S_U]
+        on = u >= self.low_speed
+        fading = on & (w < 1.0) & (prev != cur)
+        mu_hat = S["friction"][:, 0]
+        corr = {d: np.zeros((len(OBS), 4)) for d in DIRECTIONS}
+        previous = {d: np.zeros((len(OBS), 4)) for d in DIRECTIONS}
+        roads = set(np.unique(cur[on]).tolist()) | set(np.unique(prev[fading]).tolist())
+        for r in sorted(roads):
+            m_cur = on & (cur == r)
+            m_prev = fading & (prev == r)
+            rows = np.flatnonzero(m_cur | m_prev)
+            C = self.bank.corrections(r, OBS[rows], mu_hat[rows])
+            at_cur, at_prev = m_cur[rows], m_prev[rows]
+            for d in DIRECTIONS:
+                corr[d][rows[at_cur]] = C[d][at_cur]
+                previous[d][rows[at_prev]] = C[d][at_prev]
+        wf = w[fading, None]
+        fz0 = self.bank.fz0
+        for d in DIRECTIONS:
+            corr[d][fading] = wf * corr[d][fading] + (1.0 - wf) * previous[d][fading]
+            k = _OBS[d]
+            S[d][:] = OBS[:, k : k + 4] + fz0 * corr[d]
+        S["force_flags"][:, 0] = self._flags(u, OBS[:, B_TORQUE])
+
+
+__all__ = ["REVERSE_SPEED", "PhysicsForceStage", "ResidualBank"]
