@@ -116,8 +116,13 @@ def test_standstill_static_loads_and_no_forces(physics_model, vehicles):
     fz0 = static_loads(veh)
     fz = np.array([e.fz for e in out[100:]])
     np.testing.assert_allclose(fz, np.broadcast_to(fz0, fz.shape), rtol=0.01)
-    assert np.abs([e.fx for e in out[100:]]).max() < 0.01 * fz0.min()
-    assert np.abs([e.fy for e in out[100:]]).max() < 0.01 * fz0.min()
+    # with hub torques at 0 and the wheels still, no longitudinal force (no rolling
+    # resistance at rest)
+    assert np.abs([e.fx for e in out[100:]]).max() < 1e-6
+    # Fy is m a_y of the accelerometer noise: m sigma_a = 1412 kg x 0.02 m/s^2 = 28 N for the
+    # car, about 10 N RMS a wheel; allowed 1 % of the lightest static load (24 N) RMS
+    fy = np.array([e.fy for e in out[100:]])
+    assert np.sqrt(np.mean(fy**2)) < 0.01 * fz0.min()
 
 
 def test_reversing_is_flagged_invalid(physics_model, runs, vehicles):

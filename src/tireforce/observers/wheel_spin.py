@@ -4,6 +4,9 @@ With hub torques (design note S36), per wheel
 
     I_w dω/dt = T - c_rr Fz R_eff - R_eff Fx   =>   Fx = (T - c_rr Fz R_eff - I_w dω/dt) / R_eff
 
+(the rolling resistance times tanh(ω R_eff / :data:`ROLLING_SPEED`): it opposes the rolling
+and is 0 at rest)
+
 with dω/dt from a Kalman filter on (ω, dω/dt) (:mod:`tireforce.observers.rate_filter`). That
 filter is the random-walk Fx filter of S36 written in the spin speed, driven by the torque
 input: the tire force follows a change of the hub torque through a first-order lag of
@@ -50,6 +53,9 @@ SPIN_NOISE_DENSITY = 0.05**2 * 0.01
 RELAXATION_LENGTH = 0.15
 #: Slip ratio below which the torque-free split tends to the load split [-]; 0: load only.
 SPLIT_SLIP_RATIO = 0.005
+#: Wheel-centre speed over which the rolling resistance builds up, c_rr Fz tanh(ω R / v) [m/s]:
+#: it opposes rolling and vanishes at rest (a car standing still feels no rolling resistance).
+ROLLING_SPEED = 0.3
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -174,7 +180,9 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             else:
                 missing = True
             r_i = st[S_SUW + i] / st[S_SWW + i]
-            f_t = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i) / r_i  # torque as a force [N]
+            o = S_RF + i * rf.N_STATE
+            rolling = math.tanh(st[o + rf.X] * r_i / ROLLING_SPEED)  # 0 at rest
+            f_t = (st[S_TQ + i] - rolling * crr * st[S_FZ + i] * r_i) / r_i  # torque as force [N]
             if st[S_TQ_OK] < 0.5:
                 st[S_LAG + i] = f_t
                 st[S_H + i] = 0.0
@@ -218,7 +226,8 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         for i in range(4):
             r_i = st[S_SUW + i] / st[S_SWW + i]
             wdot = st[S_RF + i * rf.N_STATE + rf.XDOT]
-            out[O_FX + i] = (st[S_TQ + i] - crr * st[S_FZ + i] * r_i - iw * wdot) / r_i
+            rolling = math.tanh(st[S_RF + i * rf.N_STATE + rf.X] * r_i / ROLLING_SPEED)
+            out[O_FX + i] = (st[S_TQ + i] - rolling * crr * st[S_FZ + i] * r_i - iw * wdot) / r_i
     else:
         speed = u
         if not math.isfinite(speed):
