@@ -1,0 +1,690 @@
+"""Friction fusion: a Kalman filter over the four wheels' mu with a random walk, fed by
+the physics sources of :mod:`tireforce.friction.sources` (and any external source with its
+own sigma), gated by the input guard's flags.
+
+State and model (filterpy notation)::
+
+    x = [mu_fl, mu_fr, mu_rl, mu_rr]                                              (F1)
+    x_k = x_{k-1} + w,   w ~ N(0, Q dt),  Q = q (r 11^T + (1 - r) I)              (F2)
+
+``q`` [1/s] is the random-walk growth of the variance (sigma grows as sqrt(q t) while no
+tire shows mu: mu *holds*, its sigma grows, up to ``sigma_max``); ``r`` the correlation of
+the wheels' walks (one road under all four wheels is the usual case, split mu the exception).
+
+Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
+
+    y = z - H x,  S = H P H^T + R,  K = P H^T / S,
+    x <- x + K y,  P <- (I - K H) P (I - K H)^T + K R K^T                         (F3)
+
+* longitudinal source of wheel w (hub torque -> Fx_w against its slip ratio): H = e_w;
+* lateral source of axle a (axle Fy against the axle slip angle): H = (e_l + e_r) / 2;
+* friction-circle bound of axle a, sqrt(Fx_a^2 + Fy_a^2) / Fz_a <= mu_a, and of each
+  wheel, |Fx_w| / Fz_w <= mu_w: one-sided, applied only while the estimate is below it;
+* an external source (e.g. the SOFNN mu module) with its own sigma: H = 1^T / 4.
+
+Successive samples of one manoeuvre are not independent: each observation's variance is
+inflated by ``tau_corr / dt`` (at most one independent observation per ``tau_corr``
+seconds), so the filter's sigma does not depend on the sample rate (50/100/200 Hz).
+
+Faults never move mu: while any bit of ``fault_mask`` is set in the guard's flags, or the
+speed is below ``speed_min``, the filter only predicts. Channels with a physically
+impossible point (|F|/F_z > ``y_max``, |kappa| > ``slip_max``, F_z <= 0, non-finite) are
+skipped one by one.
+
+Observability: ``mu_observable`` is true when the vehicle mu's sigma is at most
+``sigma_observable`` and an informative observation (a value with sigma at most
+``sigma_informative``, or an active friction-circle bound) was made within the last
+``recent`` seconds. The vehicle mu is the mean of the four wheels, each axle's the mean of
+its two.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from tireforce.friction.sources import (
+    OBS_LOWER_BOUND,
+    OBS_VALUE,
+    brush_mu_observation,
+    stiffness_update,
+)
+from tireforce.params.vehicle import GRAVITY
+from tireforce.types import FLAG_BITS
+
+WHEELS = ("fl", "fr", "rl", "rr")
+AXLES = ("front", "rear")
+
+#: Input columns of :meth:`FrictionFusion.run`, in kernel order. Per wheel: Fx [N], Fz [N],
+#: slip ratio [-], sigma of Fx [N] (NaN: default); per axle: Fy [N] (sum of the axle's two
+#: tires, each in its wheel frame), slip angle [rad], sigma of Fy [N]; sigmas of the slip
+#: ratios [-] and slip angles [rad] (NaN: default); the external source's mu and sigma (NaN:
+#: none); speed [m/s]; the guard's flag bits.
+INPUT_COLUMNS: tuple[str, ...] = (
+    *(f"fx_{w}" for w in WHEELS),
+    *(f"fz_{w}" for w in WHEELS),
+    *(f"slip_ratio_{w}" for w in WHEELS),
+    *(f"sigma_fx_{w}" for w in WHEELS),
+    *(f"fy_{a}" for a in AXLES),
+    *(f"slip_angle_{a}" for a in AXLES),
+    *(f"sigma_fy_{a}" for a in AXLES),
+    *(f"sigma_slip_ratio_{w}" for w in WHEELS),
+    *(f"sigma_slip_angle_{a}" for a in AXLES),
+    "mu_external",
+    "sigma_external",
+    "speed",
+    "flags",
+)
+(I_FX, I_FZ, I_KAPPA, I_SFX) = (0, 4, 8, 12)
+(I_FY, I_ALPHA, I_SFY) = (16, 18, 20)
+I_SKAP, I_SALP = 22, 26
+I_MU_EXT, I_SIG_EXT, I_SPEED, I_FLAGS = 28, 29, 30, 31
+N_INPUTS = 32
+
+#: Output columns, in kernel order.
+OUTPUT_COLUMNS: tuple[str, ...] = (
+    "mu",
+    "mu_sigma",
+    "mu_observable",
+    *(f"mu_{w}" for w in WHEELS),
+    *(f"mu_sigma_{w}" for w in WHEELS),
+    *(f"mu_observable_{w}" for w in WHEELS),
+    *(f"mu_{a}" for a in AXLES),
+    *(f"mu_sigma_{a}" for a in AXLES),
+    *(f"mu_source_x_{w}" for w in WHEELS),
+    *(f"mu_source_y_{a}" for a in AXLES),
+    *(f"sigma_source_x_{w}" for w in WHEELS),
+    *(f"sigma_source_y_{a}" for a in AXLES),
+    *(f"stiffness_x_{w}" for w in WHEELS),
+    *(f"stiffness_y_{a}" for a in AXLES),
+)
+O_MU, O_SIG, O_OBS, O_MUW, O_SIGW, O_OBSW, O_MUA, O_SIGA = 0, 1, 2, 3, 7, 11, 15, 17
+O_ZX, O_ZY, O_SZX, O_SZY, O_CX, O_CY = 19, 23, 25, 29, 31, 35
+N_OUTPUTS = 37
+
+#: Input columns that are low-pass filtered before the sources read them (I_FX ... I_ALPHA+1,
+#: without the sigmas).
+_LP_COLS = np.array([*range(0, 12), *range(16, 20)], dtype=np.int64)
+N_LP = 16
+
+# state layout
+S_X, S_P, S_C, S_VC, S_T, S_TOBS, S_TOBSW, S_STARTED = 0, 4, 20, 26, 32, 33, 34, 38
+S_LP, S_LPT = 39, 39 + N_LP
+S_TRANS = 39 + 2 * N_LP
+N_STATE = S_TRANS + 6
+
+_FAULTS = (
+    "missing_input",
+    "stale_input",
+    "implausible_input",
+    "low_speed",
+    "warming_up",
+)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FusionSettings:
+    """Settings of the friction fusion (every time in seconds).
+
+    Attributes
+    ----------
+    mu_prior : float
+        mu before any tire has shown it [-].
+    sigma_max : float
+        Largest sigma of a wheel's mu (also the prior's) [-].
+    q : float
+        Random-walk growth of a wheel's mu variance [1/s].
+    q_correlation : float
+        Correlation of the four wheels' random walks [-].
+    tau_corr : float
+        Correlation time of successive observations [s].
+    tau_lowpass : float
+        Time constant of the first-order low-pass on forces and slips before the sources
+        read them (white noise in the slip would read as a bend) [s].
+    quasi_static_rel : float
+        A sample farther than ``bend_nsigma`` (its sigma + this share of the filtered value)
+        from the filtered signal marks a transient [-].
+    settle_time : float
+        How long a channel waits after a transient [s].
+    relaxation_long, relaxation_lat : float
+        Relaxation lengths of the tire, longitudinal and lateral (Pacejka 2012 ch. 7.2:
+        measured 0.3-0.6 m laterally on passenger tires, about half of it longitudinally) [m].
+    sigma_fx, sigma_fy : float
+        Default one-sigma of a wheel's Fx and an axle's Fy when the observers give none [N].
+    sigma_slip_ratio, sigma_slip_angle : float
+        One-sigma of the slip ratio [-] and of the axle slip angle [rad].
+    model_error : float
+        One-sigma error of the brush curve's saturation ratio against a real tire [-].
+    bend_nsigma : float
+        Significance of the bend a value observation needs (in sigmas of rho) [-].
+    h_min : float
+        Least brush sensitivity dF/dmu / F_z for a value observation [-].
+    y_min : float
+        Least |F|/F_z for any observation [-].
+    y_max, slip_max : float
+        Largest plausible |F|/F_z [-] and |slip ratio| [-].
+    theta_linear : float
+        Largest brush theta (with a pessimistic mu) where the stiffness is learned [-].
+    stiffness_time : float
+        Random-walk time constant of the slip stiffness [s].
+    stiffness_rel_sigma : float
+        Relative one-sigma of the stiffness prior [-]; 0 (the default) keeps the vehicle
+        file's stiffness: learned online (0.3) it biased mu on validation runs (relaxation
+        transients at small slip read as stiffness).
+    bound_nsigma : float
+        Friction-circle bounds are lowered by this many of their sigmas [-].
+    sigma_observable, sigma_informative : float
+        sigma limits of the observable flag (vehicle mu) and of an informative source [-].
+    recent : float
+        How long an informative observation keeps mu observable [s].
+    speed_min : float
+        Least speed for any update [m/s].
+    mu_min, mu_max : float
+        Clip range [-].
+    """
+
+    mu_prior: float = 0.85
+    sigma_max: float = 0.35
+    q: float = 0.02
+    q_correlation: float = 0.5
+    tau_corr: float = 0.1
+    tau_lowpass: float = 0.05
+    quasi_static_rel: float = 0.1
+    settle_time: float = 0.2
+    relaxation_long: float = 0.2
+    relaxation_lat: float = 0.45
+    sigma_fx: float = 150.0
+    sigma_fy: float = 300.0
+    sigma_slip_ratio: float = 0.003
+    sigma_slip_angle: float = 0.005
+    model_error: float = 0.04
+    bend_nsigma: float = 3.0
+    h_min: float = 0.15
+    y_min: float = 0.1
+    y_max: float = 1.6
+    slip_max: float = 0.5
+    theta_linear: float = 0.15
+    stiffness_time: float = 30.0
+    stiffness_rel_sigma: float = 0.0
+    bound_nsigma: float = 1.0
+    sigma_observable: float = 0.12
+    sigma_informative: float = 0.2
+    recent: float = 0.5
+    speed_min: float = 3.0
+    mu_min: float = 0.05
+    mu_max: float = 1.3
+
+    def to_array(self) -> np.ndarray:
+        """Parameter array of :func:`fusion_kernel` (field order)."""
+        return np.array([float(v) for v in asdict(self).values()])
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-safe dict."""
+        return asdict(self)
+
+
+(
+    P_MU0, P_SIGMAX, P_Q, P_QCORR, P_TAUC, P_TAULP, P_QSREL, P_SETTLE, P_RELAXX, P_RELAXY, P_SFX, P_SFY, P_SKAPPA, P_SALPHA, P_MODEL,
+    P_BENDK, P_HMIN, P_YMIN, P_YMAX, P_SLIPMAX, P_THLIN, P_CTIME, P_CREL, P_BOUNDK, P_SOBS, P_SINF,
+    P_RECENT, P_SPEEDMIN, P_MUMIN, P_MUMAX,
+) = range(30)  # fmt: skip
+
+
+def stiffness_priors(vehicle) -> np.ndarray:
+    """Normalised slip-stiffness priors C / F_z from the vehicle file [-].
+
+    Per wheel: ``longitudinal_stiffness`` over the front tire's static load (the file's
+    stiffness is the tire's at its nominal load; tires' slip stiffness grows about in
+    proportion to the load, Pacejka 2012 App. 3); per axle: twice the tire's cornering
+    stiffness over the axle's static load.
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        [c_x fl, fr, rl, rr, c_y front, rear].
+    """
+    m, l = vehicle.mass, vehicle.wheelbase
+    fz_front = m * GRAVITY * vehicle.b / l
+    fz_rear = m * GRAVITY * vehicle.a / l
+    cx = vehicle.longitudinal_stiffness / (fz_front / 2.0)
+    return np.array(
+        [
+            cx,
+            cx,
+            cx,
+            cx,
+            2.0 * vehicle.cornering_stiffness_front / fz_front,
+            2.0 * vehicle.cornering_stiffness_rear / fz_rear,
+        ]
+    )
+
+
+@njit(cache=True)
+def _update(x, P, h, z, r, lo, hi):
+    """Scalar Kalman update in Joseph form (F3); returns the innovation."""
+    n = x.shape[0]
+    ph = P @ h
+    s = h @ ph + r
+    k = ph / s
+    innov = z - h @ x
+    for i in range(n):
+        x[i] = min(max(x[i] + k[i] * innov, lo), hi)
+    a = np.eye(n) - np.outer(k, h)
+    P[:, :] = a @ P @ a.T + r * np.outer(k, k)
+    return innov
+
+
+@njit(cache=True)
+def _predict(P, dt, q, corr, var_max):
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(n):
+            P[i, j] += q * dt * (1.0 if i == j else corr)
+    # cap each wheel's variance, keeping the correlation structure
+    for i in range(n):
+        if P[i, i] > var_max:
+            f = math.sqrt(var_max / P[i, i])
+            for j in range(n):
+                P[i, j] *= f
+                P[j, i] *= f
+
+
+@njit(cache=True)
+def _plausible(z, col, prm):
+    v = z[col]
+    if not math.isfinite(v):
+        return False
+    if col < I_FZ:  # Fx of a wheel against its load
+        fz = z[I_FZ + col]
+        return math.isfinite(fz) and fz > 0.0 and abs(v / fz) <= prm[P_YMAX]
+    if col < I_KAPPA:
+        return v > 0.0
+    if col < I_SFX:
+        return abs(v) <= prm[P_SLIPMAX]
+    if col < I_ALPHA:  # Fy of an axle against its load
+        a = col - I_FY
+        fz = z[I_FZ + 2 * a] + z[I_FZ + 2 * a + 1]
+        return math.isfinite(fz) and fz > 0.0 and abs(v / fz) <= prm[P_YMAX]
+    return abs(v) <= prm[P_SLIPMAX]
+
+
+@njit(cache=True)
+def _column_sigma(z, col, prm):
+    """One-sigma of a raw input column (its given sigma, else the default)."""
+    if col < I_FZ:
+        return z[I_SFX + col] if math.isfinite(z[I_SFX + col]) else prm[P_SFX]
+    if col < I_KAPPA:
+        return prm[P_SFX]
+    if col < I_SFX:
+        return _sigma_or(z[I_SKAP + col - I_KAPPA], prm[P_SKAPPA])
+    if col < I_ALPHA:
+        a = col - I_FY
+        return z[I_SFY + a] if math.isfinite(z[I_SFY + a]) else prm[P_SFY]
+    return _sigma_or(z[I_SALP + col - I_ALPHA], prm[P_SALPHA])
+
+
+@njit(cache=True)
+def _sigma_or(value, default):
+    return value if (math.isfinite(value) and value > 0.0) else default
+
+
+@njit(cache=True)
+def _prefilter(z, t, dt, gate, st, prm):
+    """First-order low-pass of the force and slip inputs, fed only by plausible samples
+    while the gate is open; returns (filtered inputs, fed this sample, variance factor).
+
+    y_k = y_{k-1} + beta (x_k - y_{k-1}), beta = 1 - exp(-dt / tau); for white input
+    noise the output variance is beta / (2 - beta) of the input's (applied to the forces'
+    sigmas; slip errors come from the speed estimates and are slow, so their sigmas are
+    kept).
+    """
+    zf = z.copy()
+    fresh = np.zeros(z.shape[0], dtype=np.bool_)
+    tau = prm[P_TAULP]
+    beta = 1.0 - math.exp(-dt / tau) if (tau > 0.0 and dt > 0.0) else 1.0
+    speed = max(abs(z[I_SPEED]), 1.0) if math.isfinite(z[I_SPEED]) else 1.0
+    jump = np.zeros(z.shape[0], dtype=np.bool_)
+    for i in range(N_LP):
+        col = _LP_COLS[i]
+        b = beta
+        if (I_KAPPA <= col < I_SFX) or col >= I_ALPHA:
+            # the force follows the slip through the tire's relaxation length (Pacejka
+            # 2012 ch. 7.2.1): the slip's time constant is the low-pass's plus sigma / u
+            relax = prm[P_RELAXX] if col < I_SFX else prm[P_RELAXY]
+            tau_s = tau + relax / speed
+            b = 1.0 - math.exp(-dt / tau_s) if (tau_s > 0.0 and dt > 0.0) else 1.0
+        if gate and _plausible(z, col, prm):
+            if t - st[S_LPT + i] > 5.0 * tau or not math.isfinite(st[S_LP + i]):
+                st[S_LP + i] = z[col]  # first sample, or after a gap
+            else:
+                # quasi-steady test: the sample far from the filtered signal is a transient
+                # (wheel oscillation, brake release): the static curve does not hold
+                dev = abs(z[col] - st[S_LP + i])
+                jump[col] = dev > prm[P_BENDK] * (
+                    _column_sigma(z, col, prm) + prm[P_QSREL] * abs(st[S_LP + i])
+                )
+                st[S_LP + i] += b * (z[col] - st[S_LP + i])
+            st[S_LPT + i] = t
+            fresh[col] = True
+        zf[col] = st[S_LP + i]
+    return zf, fresh, jump, beta / (2.0 - beta)
+
+
+@njit(cache=True)
+def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
+    """One sample of the friction fusion.
+
+    Parameters
+    ----------
+    z : ndarray, shape (N_INPUTS,)
+        Inputs in :data:`INPUT_COLUMNS` order.
+    t : float
+        Time [s].
+    st : ndarray, shape (N_STATE,)
+        State (updated in place).
+    prm : ndarray
+        :meth:`FusionSettings.to_array`.
+    c_prior : ndarray, shape (6,)
+        :func:`stiffness_priors`.
+    fault_mask : int
+        Flag bits that stop every update.
+    out : ndarray, shape (N_OUTPUTS,)
+        :data:`OUTPUT_COLUMNS`.
+    """
+    x = st[S_X : S_X + 4]
+    P = st[S_P : S_P + 16].reshape((4, 4))
+    var_max = prm[P_SIGMAX] ** 2
+    lo, hi = prm[P_MUMIN], prm[P_MUMAX]
+    if st[S_STARTED] == 0.0:
+        for i in range(4):
+            x[i] = prm[P_MU0]
+            for j in range(4):
+                P[i, j] = var_max * (1.0 if i == j else prm[P_QCORR])
+        for i in range(6):
+            st[S_C + i] = c_prior[i]
+            st[S_VC + i] = (prm[P_CREL] * c_prior[i]) ** 2
+        for i in range(N_LP):
+            st[S_LP + i] = math.nan
+            st[S_LPT + i] = -math.inf
+        for i in range(6):
+            st[S_TRANS + i] = -math.inf
+        st[S_T] = t
+        st[S_TOBS] = -math.inf
+        for i in range(4):
+            st[S_TOBSW + i] = -math.inf
+        st[S_STARTED] = 1.0
+    dt = t - st[S_T]
+    if not (dt > 0.0) or not math.isfinite(dt):
+        dt = 0.0
+    if math.isfinite(t):
+        st[S_T] = max(st[S_T], t)
+    _predict(P, dt, prm[P_Q], prm[P_QCORR], var_max)
+    for i in range(6):
+        st[S_VC + i] += (prm[P_CREL] * c_prior[i]) ** 2 * dt / prm[P_CTIME]
+    # one independent observation per tau_corr seconds at most
+    inflate = prm[P_TAUC] / dt if dt > 0.0 else math.inf
+    if inflate < 1.0:
+        inflate = 1.0
+    for i in range(O_ZX, O_SZY + 2):
+        out[i] = math.nan
+    flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
+    gate = (flags & fault_mask) == 0 and z[I_SPEED] >= prm[P_SPEEDMIN] and math.isfinite(inflate)
+    obs = np.zeros(4)
+    h = np.zeros(4)
+    zf, fresh, jump, var_lp = _prefilter(z, t, dt, gate, st, prm)
+    settle = prm[P_SETTLE]
+    for w in range(4):
+        if jump[I_FX + w] or jump[I_FZ + w] or jump[I_KAPPA + w]:
+            st[S_TRANS + w] = t
+    for a in range(2):
+        if jump[I_FY + a] or jump[I_ALPHA + a]:
+            st[S_TRANS + 4 + a] = t
+    if gate:
+        # ---- longitudinal sources, one per wheel (B1-B8)
+        for w in range(4):
+            if not (fresh[I_FZ + w] and fresh[I_FX + w] and fresh[I_KAPPA + w]):
+                continue
+            if t - st[S_TRANS + w] < settle:
+                continue
+            fz = zf[I_FZ + w]
+            fx = zf[I_FX + w]
+            kap = zf[I_KAPPA + w]
+            y = fx / fz
+            if abs(y) > prm[P_YMAX] or abs(kap) > prm[P_SLIPMAX]:
+                continue
+            a = w // 2
+            fz_axle = zf[I_FZ + 2 * a] + zf[I_FZ + 2 * a + 1]
+            fy_a = zf[I_FY + a]
+            y_perp = fy_a / fz_axle if (fresh[I_FY + a] and fz_axle > 0.0) else 0.0
+            sfx = z[I_SFX + w] if math.isfinite(z[I_SFX + w]) else prm[P_SFX]
+            sig_y = sfx / fz * math.sqrt(var_lp)
+            c = st[S_C + w]
+            so = np.empty(4)
+            brush_mu_observation(
+                y, kap, c, y_perp, sig_y, _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
+                math.sqrt(st[S_VC + w]),
+                prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], so,
+            )  # fmt: skip
+            h[:] = 0.0
+            h[w] = 1.0
+            sig_w = math.sqrt(P[w, w])
+            if so[0] == OBS_VALUE:
+                out[O_ZX + w] = so[1]
+                out[O_SZX + w] = so[2]
+                _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
+                if so[2] <= prm[P_SINF]:
+                    obs[w] = 1.0
+            # friction circle of the wheel alone: mu_w >= |Fx_w| / Fz_w (also in sliding)
+            bound = abs(y) - prm[P_BOUNDK] * sig_y
+            if so[0] == OBS_LOWER_BOUND:
+                bound = so[1] - prm[P_BOUNDK] * so[2]
+            if x[w] < bound:
+                _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi)
+                obs[w] = 1.0
+            # stiffness where the tire is linear even for a pessimistic mu
+            mu_pess = x[w] - 2.0 * sig_w
+            cn, vn = stiffness_update(
+                c, st[S_VC + w], y, kap, mu_pess, prm[P_THLIN],
+                math.sqrt(sig_y * sig_y * inflate),
+                3.0 * _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
+            )  # fmt: skip
+            st[S_C + w] = cn
+            st[S_VC + w] = vn
+        # ---- lateral sources, one per axle, and the axle's friction circle
+        for a in range(2):
+            if not (fresh[I_FZ + 2 * a] and fresh[I_FZ + 2 * a + 1] and fresh[I_FY + a]):
+                continue
+            fz_axle = zf[I_FZ + 2 * a] + zf[I_FZ + 2 * a + 1]
+            fy_a = zf[I_FY + a]
+            alpha = zf[I_ALPHA + a]
+            y = fy_a / fz_axle
+            if abs(y) > prm[P_YMAX]:
+                continue
+            fx_l, fx_r = zf[I_FX + 2 * a], zf[I_FX + 2 * a + 1]
+            both = fresh[I_FX + 2 * a] and fresh[I_FX + 2 * a + 1]
+            fx_a = fx_l + fx_r if both else 0.0
+            y_perp = fx_a / fz_axle
+            if abs(y_perp) > prm[P_YMAX]:
+                y_perp = 0.0
+            sfy = z[I_SFY + a] if math.isfinite(z[I_SFY + a]) else prm[P_SFY]
+            sig_y = sfy / fz_axle * math.sqrt(var_lp)
+            h[:] = 0.0
+            h[2 * a] = 0.5
+            h[2 * a + 1] = 0.5
+            mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
+            sig_a = math.sqrt(max(h @ P @ h, 0.0))
+            if fresh[I_ALPHA + a] and t - st[S_TRANS + 4 + a] >= settle:
+                slip = math.tan(alpha)
+                c = st[S_C + 4 + a]
+                so = np.empty(4)
+                brush_mu_observation(
+                    y, slip, c, y_perp, sig_y,
+                    _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
+                    math.sqrt(st[S_VC + 4 + a]),
+                    prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], so,
+                )  # fmt: skip
+                if so[0] == OBS_VALUE:
+                    out[O_ZY + a] = so[1]
+                    out[O_SZY + a] = so[2]
+                    _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
+                    if so[2] <= prm[P_SINF]:
+                        obs[2 * a] = 1.0
+                        obs[2 * a + 1] = 1.0
+                cn, vn = stiffness_update(
+                    c, st[S_VC + 4 + a], y, slip, mu_a - 2.0 * sig_a, prm[P_THLIN],
+                    math.sqrt(sig_y * sig_y * inflate),
+                    3.0 * _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
+                )  # fmt: skip
+                st[S_C + 4 + a] = cn
+                st[S_VC + 4 + a] = vn
+            # friction circle of the axle: mu_a >= sqrt(Fx_a^2 + Fy_a^2) / Fz_a
+            util = math.sqrt(y * y + y_perp * y_perp)
+            bound = util - prm[P_BOUNDK] * sig_y
+            mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
+            if mu_a < bound:
+                _update(x, P, h, bound, sig_y * sig_y * inflate, lo, hi)
+                obs[2 * a] = 1.0
+                obs[2 * a + 1] = 1.0
+        # ---- an external source of the vehicle mu with its own sigma (e.g. SOFNN)
+        mu_e, sig_e = z[I_MU_EXT], z[I_SIG_EXT]
+        if math.isfinite(mu_e) and math.isfinite(sig_e) and sig_e > 0.0:
+            h[:] = 0.25
+            _update(x, P, h, mu_e, sig_e * sig_e * inflate, lo, hi)
+    # ---- outputs
+    any_obs = False
+    for w in range(4):
+        if obs[w] > 0.0:
+            st[S_TOBSW + w] = t
+            any_obs = True
+    if any_obs:
+        st[S_TOBS] = t
+    h[:] = 0.25
+    out[O_MU] = h @ x
+    out[O_SIG] = math.sqrt(max(h @ P @ h, 0.0))
+    out[O_OBS] = 1.0 if (out[O_SIG] <= prm[P_SOBS] and t - st[S_TOBS] <= prm[P_RECENT]) else 0.0
+    for w in range(4):
+        out[O_MUW + w] = x[w]
+        out[O_SIGW + w] = math.sqrt(max(P[w, w], 0.0))
+        out[O_OBSW + w] = (
+            1.0
+            if (out[O_SIGW + w] <= prm[P_SOBS] and t - st[S_TOBSW + w] <= prm[P_RECENT])
+            else 0.0
+        )
+    for a in range(2):
+        h[:] = 0.0
+        h[2 * a] = 0.5
+        h[2 * a + 1] = 0.5
+        out[O_MUA + a] = h @ x
+        out[O_SIGA + a] = math.sqrt(max(h @ P @ h, 0.0))
+    for i in range(4):
+        out[O_CX + i] = st[S_C + i]
+    for a in range(2):
+        out[O_CY + a] = st[S_C + 4 + a]
+
+
+@njit(cache=True)
+def fusion_run_kernel(Z, T, st, prm, c_prior, fault_mask, OUT):
+    """:func:`fusion_kernel` over every row (the same kernel as ``step``)."""
+    for k in range(T.shape[0]):
+        fusion_kernel(Z[k], T[k], st, prm, c_prior, fault_mask, OUT[k])
+
+
+def fault_mask(names=_FAULTS) -> int:
+    """Bit mask of the guard's flags that stop the friction update."""
+    m = 0
+    for n in names:
+        m |= FLAG_BITS[n]
+    return m
+
+
+class FrictionFusion:
+    """The friction stage: physics sources fused in a random-walk Kalman filter.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Gives the slip-stiffness priors (:func:`stiffness_priors`).
+    settings : FusionSettings, optional
+    sigma_scale : float, optional
+        Calibration factor of the reported sigmas (cross-fitted on validation runs) [-].
+
+    Notes
+    -----
+    ``step`` and ``run`` call the same compiled kernel, so a recording run in one call
+    equals the same recording stepped sample by sample.
+    """
+
+    def __init__(self, vehicle, settings: FusionSettings | None = None, sigma_scale: float = 1.0):
+        self.vehicle = vehicle
+        self.settings = settings or FusionSettings()
+        self.sigma_scale = float(sigma_scale)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: the prior mu, the vehicle file's stiffnesses."""
+        self._prm = self.settings.to_array()
+        self._c_prior = stiffness_priors(self.vehicle)
+        self._mask = fault_mask()
+        self._st = np.zeros(N_STATE)
+        self._out = np.zeros(N_OUTPUTS)
+
+    def _scaled(self, out: np.ndarray) -> np.ndarray:
+        out = out.copy()
+        sig = [O_SIG, *range(O_SIGW, O_SIGW + 4), O_SIGA, O_SIGA + 1]
+        out[..., sig] *= self.sigma_scale
+        return out
+
+    def step(self, t: float, inputs: np.ndarray) -> np.ndarray:
+        """One sample: ``inputs`` in :data:`INPUT_COLUMNS` order; returns :data:`OUTPUT_COLUMNS`."""
+        z = np.asarray(inputs, dtype=np.float64)
+        if z.shape != (N_INPUTS,):
+            raise ValueError(f"expected {N_INPUTS} inputs, got shape {z.shape}")
+        fusion_kernel(z, float(t), self._st, self._prm, self._c_prior, self._mask, self._out)
+        return self._scaled(self._out)
+
+    def run_arrays(self, T: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """Rows of inputs (continuing the current state); rows of outputs."""
+        Z = np.ascontiguousarray(Z, dtype=np.float64)
+        T = np.ascontiguousarray(T, dtype=np.float64)
+        OUT = np.empty((T.shape[0], N_OUTPUTS))
+        fusion_run_kernel(Z, T, self._st, self._prm, self._c_prior, self._mask, OUT)
+        return self._scaled(OUT)
+
+    def run(self, frame: pd.DataFrame) -> pd.DataFrame:
+        """A whole recording (resets first): columns ``t`` and :data:`INPUT_COLUMNS`.
+
+        Missing optional columns (sigmas, the external source) read as NaN; a missing
+        ``flags`` column as 0.
+        """
+        self.reset()
+        n = len(frame)
+        Z = np.full((n, N_INPUTS), np.nan)
+        for i, c in enumerate(INPUT_COLUMNS):
+            if c in frame:
+                Z[:, i] = frame[c].to_numpy(dtype=float)
+            elif c == "flags":
+                Z[:, i] = 0.0
+        OUT = self.run_arrays(frame["t"].to_numpy(float), Z)
+        df = pd.DataFrame(OUT, columns=list(OUTPUT_COLUMNS), index=frame.index)
+        for c in ("mu_observable", *(f"mu_observable_{w}" for w in WHEELS)):
+            df[c] = df[c] > 0.5
+        return df
+
+    def __repr__(self) -> str:
+        return f"FrictionFusion(sigma_scale={self.sigma_scale:g})"
+
+
+__all__ = [
+    "INPUT_COLUMNS",
+    "OUTPUT_COLUMNS",
+    "FrictionFusion",
+    "FusionSettings",
+    "fault_mask",
+    "fusion_kernel",
+    "fusion_run_kernel",
+    "stiffness_priors",
+]

@@ -1,0 +1,209 @@
+"""Friction sources: mu from the force-slip relation of a tire, with a sigma from its
+information content (brush model, pure slip; Pacejka 2012 sec. 3.2; Gustafsson 1997).
+
+Every source reads one *channel*: a load-normalised force ``y = F / F_z`` against a slip
+``s`` (the slip ratio kappa of a driven wheel, or tan(alpha) of an axle). The brush model
+with a parabolic pressure distribution gives, with the normalised slip stiffness
+``c = C / F_z`` and ``theta = c |s| / (3 mu)``::
+
+    |y| = mu (1 - (1 - theta)^3)      theta < 1   (adhesion + sliding zone)       (B1)
+    |y| = mu                          theta >= 1  (full sliding)                   (B2)
+
+The slope at zero slip is ``c`` whatever mu (the slip slope; on our simulator's tire the
+slip stiffness does not depend on mu, on real roads it partly does, Gustafsson 1997): mu is
+seen only in the **bend** of the curve. Dividing (B1) by ``c |s|`` gives the saturation
+ratio ``rho = |y| / (c |s|) = 1 - theta + theta^2 / 3`` (B3), which is inverted in closed
+form, ``theta = (3 - sqrt(12 rho - 3)) / 2`` for 1/3 <= rho < 1 (B4), so that::
+
+    mu = c |s| / (3 theta)                                                         (B5)
+
+The information about mu is the sensitivity ``H = d|y|/dmu = 3 theta^2 - 2 theta^3``
+(B6): 0 in the linear region, 1 in full sliding, so the observation's one-sigma is::
+
+    sigma_mu^2 = (sigma_y^2 + ((1 - theta)^2 sigma_cs)^2 + (c |s| e_rho)^2) / H^2      (B7)
+
+with ``sigma_cs^2 = (s sigma_c)^2 + (c sigma_s)^2`` the uncertainty of ``c |s|`` and
+``e_rho`` the error of the brush curve's shape against a real tire, as an error of the
+saturation ratio. A point is used only when its bend is significant, 1 - rho at least
+``n_sigma`` sigmas of rho: noise in the slip would otherwise read as a bend (a low mu).
+For ``rho < 1/3`` (full sliding) the measured utilisation ``|y|`` is only a **lower
+bound** of the peak friction (real tires lose force past their peak): the source then
+reports a bound, not a value.
+
+The stiffness ``c`` itself is learned per channel where the tire is linear (theta small
+even for a pessimistic mu), by a scalar Kalman filter with a random walk (time constant in
+seconds), from the vehicle file's stiffness as prior.
+
+Friction circle (combined slip): a channel that also carries a force across it (``y_perp``,
+e.g. the wheel's share of the axle's lateral force) sees only the remaining grip; the
+observation is lifted to ``sqrt(mu_eff^2 + y_perp^2)`` (B8).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: Kinds of an observation returned by :func:`brush_mu_observation`.
+OBS_NONE, OBS_VALUE, OBS_LOWER_BOUND = 0, 1, 2
+
+
+@njit(cache=True)
+def brush_force(slip_stiffness_times_slip, mu):
+    """Normalised brush-model force |y| = |F|/F_z for c|s| >= 0 (B1, B2) [-].
+
+    Parameters
+    ----------
+    slip_stiffness_times_slip : float
+        c |s|, the normalised slip stiffness times the slip magnitude [-].
+    mu : float
+        Friction coefficient [-] (> 0).
+    """
+    theta = slip_stiffness_times_slip / (3.0 * mu)
+    if theta >= 1.0:
+        return mu
+    return mu * (1.0 - (1.0 - theta) ** 3)
+
+
+@njit(cache=True)
+def brush_theta_from_ratio(rho):
+    """theta of the saturation ratio rho = |y| / (c |s|) (B4); 0 for rho >= 1, 1 for rho <= 1/3."""
+    if rho >= 1.0:
+        return 0.0
+    if rho <= 1.0 / 3.0:
+        return 1.0
+    return 0.5 * (3.0 - math.sqrt(12.0 * rho - 3.0))
+
+
+@njit(cache=True)
+def brush_mu_sensitivity(theta):
+    """H = d|y|/dmu of the brush model at theta (B6) [-]."""
+    if theta >= 1.0:
+        return 1.0
+    return 3.0 * theta * theta - 2.0 * theta**3
+
+
+@njit(cache=True)
+def brush_mu_observation(
+    y, slip, c, y_perp, sigma_y, sigma_slip, sigma_c, model_error, h_min, y_min, n_sigma, out
+):
+    """mu observed by one channel from its force-slip point (B3-B8).
+
+    Parameters
+    ----------
+    y : float
+        Load-normalised force F / F_z [-].
+    slip : float
+        Slip of the channel (slip ratio, or tan of the slip angle) [-].
+    c : float
+        Normalised slip stiffness C / F_z [-].
+    y_perp : float
+        Load-normalised force across the channel (friction circle, B8) [-].
+    sigma_y, sigma_slip, sigma_c : float
+        One-sigma of y [-], of the slip [-] and of c [-].
+    model_error : float
+        One-sigma error of the brush curve's saturation ratio against a real tire [-].
+    h_min : float
+        Least sensitivity H (B6) for a value observation [-].
+    y_min : float
+        Least |y| for any observation [-].
+    n_sigma : float
+        The point must lie this many sigmas of rho below the linear line rho = 1, and the
+        slip this many of its sigmas away from zero [-].
+    out : ndarray, shape (4,)
+        [kind (OBS_*), mu, sigma_mu, H].
+    """
+    out[0] = OBS_NONE
+    out[1] = math.nan
+    out[2] = math.inf
+    out[3] = 0.0
+    ay = abs(y)
+    cs = c * abs(slip)
+    if not (math.isfinite(ay) and math.isfinite(cs)) or ay < y_min or c <= 0.0:
+        return
+    if y * slip < 0.0:  # force against the slip: not a point of the curve
+        return
+    yp2 = y_perp * y_perp if math.isfinite(y_perp) else 0.0
+    if cs <= 0.0 or abs(slip) < n_sigma * sigma_slip:  # slip within its noise: no bend to see
+        return
+    rho = ay / cs
+    theta = brush_theta_from_ratio(rho)
+    h = brush_mu_sensitivity(theta)
+    sig_cs2 = (abs(slip) * sigma_c) ** 2 + (c * sigma_slip) ** 2
+    if theta >= 1.0:  # full sliding: the utilisation bounds the peak friction from below
+        mu = math.sqrt(ay * ay + yp2)
+        out[0] = OBS_LOWER_BOUND
+        out[1] = mu
+        out[2] = math.sqrt(sigma_y * sigma_y + (model_error * mu) ** 2)
+        out[3] = 1.0
+        return
+    # significance of the bend: 1 - rho against the sigma of rho (noise + model shape)
+    var_rho = (sigma_y * sigma_y + rho * rho * sig_cs2) / (cs * cs) + model_error * model_error
+    if h < h_min or (1.0 - rho) < n_sigma * math.sqrt(var_rho):
+        return
+    mu_eff = cs / (3.0 * theta)
+    mu = math.sqrt(mu_eff * mu_eff + yp2)
+    var_eff = sigma_y * sigma_y + ((1.0 - theta) ** 2) ** 2 * sig_cs2 + (cs * model_error) ** 2
+    var_eff /= h * h
+    # B8 propagated: d mu / d mu_eff = mu_eff / mu, d mu / d y_perp = y_perp / mu
+    var = ((mu_eff / mu) ** 2) * var_eff + (yp2 / (mu * mu)) * sigma_y * sigma_y
+    out[0] = OBS_VALUE
+    out[1] = mu
+    out[2] = math.sqrt(var)
+    out[3] = h
+
+
+@njit(cache=True)
+def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, slip_min):
+    """One Kalman update of the normalised slip stiffness c where the tire is linear.
+
+    The measurement is y = c s (1 - theta + theta^2/3) (B1 divided through), linearised
+    at the current c; it is used only when theta, computed with a pessimistic (low) mu, is
+    below ``theta_linear`` and |s| >= ``slip_min``.
+
+    Parameters
+    ----------
+    c, var_c : float
+        Prior stiffness [-] and its variance.
+    y, slip : float
+        Normalised force [-] and slip [-].
+    mu_pessimistic : float
+        A low mu for the linearity test [-].
+    theta_linear : float
+        Largest theta counted as linear [-].
+    sigma_y : float
+        One-sigma of y [-].
+    slip_min : float
+        Least |slip| [-].
+
+    Returns
+    -------
+    (float, float)
+        Posterior c and variance.
+    """
+    s = abs(slip)
+    if not (math.isfinite(y) and math.isfinite(s)) or s < slip_min or y * slip < 0.0:
+        return c, var_c
+    theta = c * s / (3.0 * max(mu_pessimistic, 0.05))
+    if theta > theta_linear:
+        return c, var_c
+    g = 1.0 - theta + theta * theta / 3.0
+    h = s * g  # dy/dc at fixed theta-shape (small-theta linearisation)
+    r = sigma_y * sigma_y
+    k = var_c * h / (h * h * var_c + r)
+    c_new = c + k * (abs(y) - h * c)
+    var_new = (1.0 - k * h) * var_c
+    return c_new, var_new
+
+
+__all__ = [
+    "OBS_LOWER_BOUND",
+    "OBS_NONE",
+    "OBS_VALUE",
+    "brush_force",
+    "brush_mu_observation",
+    "brush_mu_sensitivity",
+    "brush_theta_from_ratio",
+    "stiffness_update",
+]
