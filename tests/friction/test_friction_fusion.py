@@ -46,15 +46,18 @@ def test_unobservable_holds_and_sigma_grows(vehicle):
 def test_split_mu_per_wheel(vehicle):
     df = sim("split-mu-brake")
     out = FrictionFusion(vehicle).run(truth_inputs(df, seed=1))
-    # the front axle brakes hardest (65 %): its wheels show their own mu
-    left = out["mu_fl"].to_numpy()
-    right = out["mu_fr"].to_numpy()
-    true_left = df["true_mu_fl"].to_numpy()
-    true_right = df["true_mu_fr"].to_numpy()
     braking = ((df["t"] > 3.0) & (df["t"] < 7.0)).to_numpy()
-    assert np.all(true_left[braking] - true_right[braking] > 0.5)  # the scenario is split
-    # after a second of braking the estimate has split the same way, by at least 0.3
+    assert np.all(df["true_mu_fl"][braking] - df["true_mu_fr"][braking] > 0.5)  # it is split
     late = ((df["t"] > 4.0) & (df["t"] < 7.0)).to_numpy()
-    assert np.median(left[late] - right[late]) >= 0.3
-    err_right = np.abs(right[late] - true_right[late])
-    assert np.median(err_right) <= 0.1
+    # the ice wheels brake under ABS: they show their own mu
+    for w in ("fr", "rr"):
+        err = np.abs(out[f"mu_{w}"] - df[f"true_mu_{w}"]).to_numpy()[late]
+        assert np.median(err) <= 0.05
+        assert out[f"mu_observable_{w}"].to_numpy()[late].mean() >= 0.5
+    # the dry front wheel stays well above its ice neighbour, and where it is not
+    # observable its sigma says so: the truth lies inside its 2-sigma band
+    split = (out["mu_fl"] - out["mu_fr"]).to_numpy()[late]
+    assert np.median(split) >= 0.2
+    fl_err = np.abs(out["mu_fl"] - df["true_mu_fl"]).to_numpy()
+    hidden = late & ~out["mu_observable_fl"].to_numpy()
+    assert np.mean(fl_err[hidden] <= 2 * out["mu_sigma_fl"].to_numpy()[hidden]) >= 0.9

@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 
 from tireforce.friction.fusion import stiffness_priors
-from tireforce.friction.sources import OBS_LOWER_BOUND, OBS_NONE, OBS_VALUE, brush_mu_observation
+from tireforce.friction.sources import OBS_NONE, OBS_VALUE, brush_mu_observation
 from tireforce.params import load_vehicle
 from tireforce.simulator.tire import load_tire, magic_formula, tune_to_vehicle
 
 
 def _observe(y, slip, c, sigma_y=0.01, sigma_slip=0.0005):
-    out = np.empty(4)
-    brush_mu_observation(y, slip, c, 0.0, sigma_y, sigma_slip, 0.0, 0.04, 0.15, 0.1, 3.0, out)
+    out = np.empty(5)
+    brush_mu_observation(
+        y, slip, c, 0.0, sigma_y, sigma_slip, 0.0, 0.04, 0.15, 0.1, 3.0, 0.85, 0.12, out
+    )
     return out
 
 
@@ -46,11 +48,13 @@ def test_linear_region_carries_no_value():
     assert _observe(float(fx) / tire.fz_nominal, 0.01, c)[0] == OBS_NONE
 
 
-def test_full_sliding_gives_a_lower_bound():
+@pytest.mark.parametrize("mu", [0.85, 0.25])
+def test_full_sliding_reads_mu_with_a_lower_bound(mu):
     veh = load_vehicle()
     tire = tune_to_vehicle(load_tire(), veh)
     c = stiffness_priors(veh)[0]
-    fx, _ = magic_formula(0.3, 0.0, tire.fz_nominal, 0.25, tire)  # far past the ice peak
-    o = _observe(float(fx) / tire.fz_nominal, 0.3, c)
-    assert o[0] == OBS_LOWER_BOUND
-    assert o[1] <= 0.25 + 1e-9  # a sliding tire shows at most its peak friction
+    fx, _ = magic_formula(-0.3, 0.0, tire.fz_nominal, mu, tire)  # locked far past the peak
+    o = _observe(float(fx) / tire.fz_nominal, -0.3, c)
+    assert o[0] == OBS_VALUE
+    assert o[4] <= mu + 1e-9  # a sliding tire shows at most its peak friction
+    assert abs(o[1] - mu) <= 2.0 * o[2]

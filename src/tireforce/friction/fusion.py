@@ -41,7 +41,7 @@ its two.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import pandas as pd
@@ -159,6 +159,9 @@ class FusionSettings:
         One-sigma of the slip ratio [-] and of the axle slip angle [rad].
     model_error : float
         One-sigma error of the brush curve's saturation ratio against a real tire [-].
+    sliding_ratio, sliding_sigma : float
+        Mean and one-sigma of a tire's sliding-to-peak friction ratio (prior knowledge of
+        tires: 0.7-0.95) [-].
     bend_nsigma : float
         Significance of the bend a value observation needs (in sigmas of rho) [-].
     h_min : float
@@ -202,6 +205,8 @@ class FusionSettings:
     sigma_slip_ratio: float = 0.003
     sigma_slip_angle: float = 0.005
     model_error: float = 0.04
+    sliding_ratio: float = 0.85
+    sliding_sigma: float = 0.12
     bend_nsigma: float = 3.0
     h_min: float = 0.15
     y_min: float = 0.1
@@ -227,11 +232,40 @@ class FusionSettings:
         return asdict(self)
 
 
-(
-    P_MU0, P_SIGMAX, P_Q, P_QCORR, P_TAUC, P_TAULP, P_QSREL, P_SETTLE, P_RELAXX, P_RELAXY, P_SFX, P_SFY, P_SKAPPA, P_SALPHA, P_MODEL,
-    P_BENDK, P_HMIN, P_YMIN, P_YMAX, P_SLIPMAX, P_THLIN, P_CTIME, P_CREL, P_BOUNDK, P_SOBS, P_SINF,
-    P_RECENT, P_SPEEDMIN, P_MUMIN, P_MUMAX,
-) = range(30)  # fmt: skip
+# parameter-array indices, by field name (FusionSettings.to_array keeps the field order)
+_P = {f.name: i for i, f in enumerate(fields(FusionSettings))}
+P_MU0 = _P["mu_prior"]
+P_SIGMAX = _P["sigma_max"]
+P_Q = _P["q"]
+P_QCORR = _P["q_correlation"]
+P_TAUC = _P["tau_corr"]
+P_TAULP = _P["tau_lowpass"]
+P_QSREL = _P["quasi_static_rel"]
+P_SETTLE = _P["settle_time"]
+P_RELAXX = _P["relaxation_long"]
+P_RELAXY = _P["relaxation_lat"]
+P_SFX = _P["sigma_fx"]
+P_SFY = _P["sigma_fy"]
+P_SKAPPA = _P["sigma_slip_ratio"]
+P_SALPHA = _P["sigma_slip_angle"]
+P_MODEL = _P["model_error"]
+P_SLIDE = _P["sliding_ratio"]
+P_SLIDESIG = _P["sliding_sigma"]
+P_BENDK = _P["bend_nsigma"]
+P_HMIN = _P["h_min"]
+P_YMIN = _P["y_min"]
+P_YMAX = _P["y_max"]
+P_SLIPMAX = _P["slip_max"]
+P_THLIN = _P["theta_linear"]
+P_CTIME = _P["stiffness_time"]
+P_CREL = _P["stiffness_rel_sigma"]
+P_BOUNDK = _P["bound_nsigma"]
+P_SOBS = _P["sigma_observable"]
+P_SINF = _P["sigma_informative"]
+P_RECENT = _P["recent"]
+P_SPEEDMIN = _P["speed_min"]
+P_MUMIN = _P["mu_min"]
+P_MUMAX = _P["mu_max"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -463,11 +497,12 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             sfx = z[I_SFX + w] if math.isfinite(z[I_SFX + w]) else prm[P_SFX]
             sig_y = sfx / fz * math.sqrt(var_lp)
             c = st[S_C + w]
-            so = np.empty(4)
+            so = np.empty(5)
             brush_mu_observation(
                 y, kap, c, y_perp, sig_y, _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
                 math.sqrt(st[S_VC + w]),
-                prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], so,
+                prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK],
+                prm[P_SLIDE], prm[P_SLIDESIG], so,
             )  # fmt: skip
             h[:] = 0.0
             h[w] = 1.0
@@ -480,8 +515,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
                     obs[w] = 1.0
             # friction circle of the wheel alone: mu_w >= |Fx_w| / Fz_w (also in sliding)
             bound = abs(y) - prm[P_BOUNDK] * sig_y
-            if so[0] == OBS_LOWER_BOUND:
-                bound = so[1] - prm[P_BOUNDK] * so[2]
+            if math.isfinite(so[4]):
+                bound = so[4] - prm[P_BOUNDK] * sig_y
             if x[w] < bound:
                 _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi)
                 obs[w] = 1.0
@@ -520,12 +555,13 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             if fresh[I_ALPHA + a] and t - st[S_TRANS + 4 + a] >= settle:
                 slip = math.tan(alpha)
                 c = st[S_C + 4 + a]
-                so = np.empty(4)
+                so = np.empty(5)
                 brush_mu_observation(
                     y, slip, c, y_perp, sig_y,
                     _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
                     math.sqrt(st[S_VC + 4 + a]),
-                    prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], so,
+                    prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK],
+                prm[P_SLIDE], prm[P_SLIDESIG], so,
                 )  # fmt: skip
                 if so[0] == OBS_VALUE:
                     out[O_ZY + a] = so[1]

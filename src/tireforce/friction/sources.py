@@ -26,9 +26,11 @@ with ``sigma_cs^2 = (s sigma_c)^2 + (c sigma_s)^2`` the uncertainty of ``c |s|``
 ``e_rho`` the error of the brush curve's shape against a real tire, as an error of the
 saturation ratio. A point is used only when its bend is significant, 1 - rho at least
 ``n_sigma`` sigmas of rho: noise in the slip would otherwise read as a bend (a low mu).
-For ``rho < 1/3`` (full sliding) the measured utilisation ``|y|`` is only a **lower
-bound** of the peak friction (real tires lose force past their peak): the source then
-reports a bound, not a value.
+For ``rho < 1/3`` (full sliding) the brush model says ``|y| = mu``, but real tires lose
+force past their peak: the sliding friction is a share ``r_slide`` of the peak (about
+0.7-0.95, nearer 1 on wet and icy roads; Pacejka 2012 sec. 4.3, Gustafsson 1997), so a
+sliding tire gives ``mu = |y| / r_slide`` with the spread of that share in its sigma (B9),
+and ``|y|`` itself as a hard lower bound.
 
 The stiffness ``c`` itself is learned per channel where the tire is linear (theta small
 even for a pessimistic mu), by a scalar Kalman filter with a random walk (time constant in
@@ -86,8 +88,9 @@ def brush_mu_sensitivity(theta):
 
 @njit(cache=True)
 def brush_mu_observation(
-    y, slip, c, y_perp, sigma_y, sigma_slip, sigma_c, model_error, h_min, y_min, n_sigma, out
-):
+    y, slip, c, y_perp, sigma_y, sigma_slip, sigma_c, model_error, h_min, y_min, n_sigma,
+    sliding_ratio, sliding_sigma, out,
+):  # fmt: skip
     """mu observed by one channel from its force-slip point (B3-B8).
 
     Parameters
@@ -111,13 +114,16 @@ def brush_mu_observation(
     n_sigma : float
         The point must lie this many sigmas of rho below the linear line rho = 1, and the
         slip this many of its sigmas away from zero [-].
-    out : ndarray, shape (4,)
-        [kind (OBS_*), mu, sigma_mu, H].
+    sliding_ratio, sliding_sigma : float
+        Mean and one-sigma of the sliding-to-peak friction ratio r_slide (B9) [-].
+    out : ndarray, shape (5,)
+        [kind (OBS_*), mu, sigma_mu, H, lower bound of mu].
     """
     out[0] = OBS_NONE
     out[1] = math.nan
     out[2] = math.inf
     out[3] = 0.0
+    out[4] = math.nan
     ay = abs(y)
     cs = c * abs(slip)
     if not (math.isfinite(ay) and math.isfinite(cs)) or ay < y_min or c <= 0.0:
@@ -131,12 +137,16 @@ def brush_mu_observation(
     theta = brush_theta_from_ratio(rho)
     h = brush_mu_sensitivity(theta)
     sig_cs2 = (abs(slip) * sigma_c) ** 2 + (c * sigma_slip) ** 2
-    if theta >= 1.0:  # full sliding: the utilisation bounds the peak friction from below
-        mu = math.sqrt(ay * ay + yp2)
-        out[0] = OBS_LOWER_BOUND
+    if theta >= 1.0:  # full sliding (B9): mu = |y| / r_slide, and mu >= |y|
+        bound = math.sqrt(ay * ay + yp2)
+        mu_eff = ay / sliding_ratio
+        mu = math.sqrt(mu_eff * mu_eff + yp2)
+        var_eff = (sigma_y / sliding_ratio) ** 2 + (mu_eff * sliding_sigma / sliding_ratio) ** 2
+        out[0] = OBS_VALUE
         out[1] = mu
-        out[2] = math.sqrt(sigma_y * sigma_y + (model_error * mu) ** 2)
+        out[2] = math.sqrt(((mu_eff / mu) ** 2) * var_eff + (yp2 / (mu * mu)) * sigma_y**2)
         out[3] = 1.0
+        out[4] = bound
         return
     # significance of the bend: 1 - rho against the sigma of rho (noise + model shape)
     var_rho = (sigma_y * sigma_y + rho * rho * sig_cs2) / (cs * cs) + model_error * model_error
