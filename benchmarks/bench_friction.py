@@ -262,11 +262,11 @@ def measure() -> dict:
         scale = _sigma_scale(vruns, _estimate(vruns, vin, vveh))
         report["calibration"][f"sigma_scale_{kind}"] = scale
         tables = {}
-        for label, (role, veh, runs, failed) in sets.items():
+        for label, (role, veh, runs, _failed) in sets.items():
             inp = _inputs(runs, veh, kind, sigmas)
             tables[f"{role}: {label}"] = _scores(runs, _estimate(runs, inp, veh, scale))
         report["tables"][kind] = tables
-    for label, (role, veh, runs, failed) in sets.items():
+    for label, (role, _veh, runs, failed) in sets.items():
         report["plants"][label] = {"role": role, "runs": len(runs), "failed": failed}
     report["seconds"] = time.perf_counter() - t0
     return report

@@ -5,11 +5,14 @@ own sigma), gated by the input guard's flags.
 State and model (filterpy notation)::
 
     x = [mu_fl, mu_fr, mu_rl, mu_rr]                                              (F1)
-    x_k = x_{k-1} + w,   w ~ N(0, Q dt),  Q = q (r 11^T + (1 - r) I)              (F2)
+    x_k = x_{k-1} + w,   w ~ N(0, Q dt),  Q = q C,  C = C_track (x) C_axle          (F2)
 
 ``q`` [1/s] is the random-walk growth of the variance (sigma grows as sqrt(q t) while no
-tire shows mu: mu *holds*, its sigma grows, up to ``sigma_max``); ``r`` the correlation of
-the wheels' walks (one road under all four wheels is the usual case, split mu the exception).
+tire shows mu: mu *holds*, its sigma grows, up to ``sigma_max``). ``C`` correlates the
+wheels' walks: along a track (front and rear wheel of one side) by ``r_track``, since the
+rear wheel reaches the front wheel's surface a wheelbase later; across an axle by
+``r_axle``, lower, since split mu is a case to keep apart (C = [[1, r_track], [r_track, 1]]
+(x) [[1, r_axle], [r_axle, 1]] in the wheel order fl, fr, rl, rr, positive definite).
 
 Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
 
@@ -26,8 +29,13 @@ Successive samples of one manoeuvre are not independent: each observation's vari
 inflated by ``tau_corr / dt`` (at most one independent observation per ``tau_corr``
 seconds), so the filter's sigma does not depend on the sample rate (50/100/200 Hz).
 
-Faults never move mu: while any bit of ``fault_mask`` is set in the guard's flags, or the
-speed is below ``speed_min``, the filter only predicts. Channels with a physically
+Faults never move mu: while any bit of ``fault_mask`` is set in the guard's flags, the
+speed is below ``speed_min`` or a wheel's slip ratio exceeds ``slip_max`` (a dead
+wheel-speed sensor or a locked wheel: the observers that combine the wheels are not to be
+trusted then), the filter only predicts, and goes on only predicting for ``fault_hold``
+seconds after it.
+Single-sample spikes are kept out of the input low-pass, and a channel's bend must persist
+for ``persist`` seconds before it is used. Channels with a physically
 impossible point (|F|/F_z > ``y_max``, |kappa| > ``slip_max``, F_z <= 0, non-finite) are
 skipped one by one.
 
@@ -48,7 +56,6 @@ import pandas as pd
 from numba import njit
 
 from tireforce.friction.sources import (
-    OBS_LOWER_BOUND,
     OBS_VALUE,
     brush_mu_observation,
     stiffness_update,
@@ -115,7 +122,10 @@ N_LP = 16
 S_X, S_P, S_C, S_VC, S_T, S_TOBS, S_TOBSW, S_STARTED = 0, 4, 20, 26, 32, 33, 34, 38
 S_LP, S_LPT = 39, 39 + N_LP
 S_TRANS = 39 + 2 * N_LP
-N_STATE = S_TRANS + 6
+S_JMP = S_TRANS + 6
+S_PERS = S_JMP + N_LP
+S_TFAULT = S_PERS + 6
+N_STATE = S_TFAULT + 1
 
 _FAULTS = (
     "missing_input",
@@ -138,8 +148,9 @@ class FusionSettings:
         Largest sigma of a wheel's mu (also the prior's) [-].
     q : float
         Random-walk growth of a wheel's mu variance [1/s].
-    q_correlation : float
-        Correlation of the four wheels' random walks [-].
+    r_track, r_axle : float
+        Correlation of the wheels' random walks along a track (front-rear) and across an
+        axle (left-right) [-].
     tau_corr : float
         Correlation time of successive observations [s].
     tau_lowpass : float
@@ -150,6 +161,11 @@ class FusionSettings:
         from the filtered signal marks a transient [-].
     settle_time : float
         How long a channel waits after a transient [s].
+    fault_hold : float
+        How long every update waits after a fault (the observers' transients) [s].
+    persist : float
+        How long a channel must show its bend before it is used (a glitch of a few
+        samples in an observer is no road) [s].
     relaxation_long, relaxation_lat : float
         Relaxation lengths of the tire, longitudinal and lateral (Pacejka 2012 ch. 7.2:
         measured 0.3-0.6 m laterally on passenger tires, about half of it longitudinally) [m].
@@ -193,11 +209,14 @@ class FusionSettings:
     mu_prior: float = 0.85
     sigma_max: float = 0.35
     q: float = 0.02
-    q_correlation: float = 0.5
+    r_track: float = 0.9
+    r_axle: float = 0.4
     tau_corr: float = 0.1
     tau_lowpass: float = 0.05
-    quasi_static_rel: float = 0.1
+    quasi_static_rel: float = 0.05
     settle_time: float = 0.2
+    fault_hold: float = 1.0
+    persist: float = 0.0
     relaxation_long: float = 0.2
     relaxation_lat: float = 0.45
     sigma_fx: float = 150.0
@@ -237,11 +256,14 @@ _P = {f.name: i for i, f in enumerate(fields(FusionSettings))}
 P_MU0 = _P["mu_prior"]
 P_SIGMAX = _P["sigma_max"]
 P_Q = _P["q"]
-P_QCORR = _P["q_correlation"]
+P_RTRACK = _P["r_track"]
+P_RAXLE = _P["r_axle"]
 P_TAUC = _P["tau_corr"]
 P_TAULP = _P["tau_lowpass"]
 P_QSREL = _P["quasi_static_rel"]
 P_SETTLE = _P["settle_time"]
+P_PERSIST = _P["persist"]
+P_FAULTHOLD = _P["fault_hold"]
 P_RELAXX = _P["relaxation_long"]
 P_RELAXY = _P["relaxation_lat"]
 P_SFX = _P["sigma_fx"]
@@ -313,11 +335,22 @@ def _update(x, P, h, z, r, lo, hi):
 
 
 @njit(cache=True)
-def _predict(P, dt, q, corr, var_max):
+def _wheel_correlation(i, j, r_track, r_axle):
+    """C[i, j] of (F2): wheels i, j in the order fl, fr, rl, rr (index = 2 axle + side)."""
+    c = 1.0
+    if i // 2 != j // 2:
+        c *= r_track
+    if i % 2 != j % 2:
+        c *= r_axle
+    return c
+
+
+@njit(cache=True)
+def _predict(P, dt, q, r_track, r_axle, var_max):
     n = P.shape[0]
     for i in range(n):
         for j in range(n):
-            P[i, j] += q * dt * (1.0 if i == j else corr)
+            P[i, j] += q * dt * _wheel_correlation(i, j, r_track, r_axle)
     # cap each wheel's variance, keeping the correlation structure
     for i in range(n):
         if P[i, i] > var_max:
@@ -344,6 +377,18 @@ def _plausible(z, col, prm):
         fz = z[I_FZ + 2 * a] + z[I_FZ + 2 * a + 1]
         return math.isfinite(fz) and fz > 0.0 and abs(v / fz) <= prm[P_YMAX]
     return abs(v) <= prm[P_SLIPMAX]
+
+
+@njit(cache=True)
+def _persists(seen, st, i, t, persist):
+    """Whether a channel has shown its bend for at least ``persist`` seconds (``st[i]``: the
+    start of the current streak, NaN when none)."""
+    if not seen:
+        st[i] = math.nan
+        return False
+    if not math.isfinite(st[i]):
+        st[i] = t
+    return t - st[i] >= persist
 
 
 @njit(cache=True)
@@ -397,13 +442,23 @@ def _prefilter(z, t, dt, gate, st, prm):
             else:
                 # quasi-steady test: the sample far from the filtered signal is a transient
                 # (wheel oscillation, brake release): the static curve does not hold
+                # (wheel oscillation, brake release): the static curve does not hold. A
+                # single far sample (a spike) is kept out of the filter; when the next one
+                # is far too, the signal has moved and the filter restarts from it.
                 dev = abs(z[col] - st[S_LP + i])
                 jump[col] = dev > prm[P_BENDK] * (
                     _column_sigma(z, col, prm) + prm[P_QSREL] * abs(st[S_LP + i])
                 )
-                st[S_LP + i] += b * (z[col] - st[S_LP + i])
+                if not jump[col]:
+                    st[S_LP + i] += b * (z[col] - st[S_LP + i])
+                    st[S_JMP + i] = 0.0
+                elif st[S_JMP + i] > 0.0:
+                    st[S_LP + i] = z[col]
+                    st[S_JMP + i] = 0.0
+                else:
+                    st[S_JMP + i] = 1.0
             st[S_LPT + i] = t
-            fresh[col] = True
+            fresh[col] = not jump[col]
         zf[col] = st[S_LP + i]
     return zf, fresh, jump, beta / (2.0 - beta)
 
@@ -437,7 +492,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         for i in range(4):
             x[i] = prm[P_MU0]
             for j in range(4):
-                P[i, j] = var_max * (1.0 if i == j else prm[P_QCORR])
+                P[i, j] = var_max * _wheel_correlation(i, j, prm[P_RTRACK], prm[P_RAXLE])
         for i in range(6):
             st[S_C + i] = c_prior[i]
             st[S_VC + i] = (prm[P_CREL] * c_prior[i]) ** 2
@@ -446,6 +501,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             st[S_LPT + i] = -math.inf
         for i in range(6):
             st[S_TRANS + i] = -math.inf
+            st[S_PERS + i] = math.nan
+        st[S_TFAULT] = -math.inf
         st[S_T] = t
         st[S_TOBS] = -math.inf
         for i in range(4):
@@ -456,7 +513,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         dt = 0.0
     if math.isfinite(t):
         st[S_T] = max(st[S_T], t)
-    _predict(P, dt, prm[P_Q], prm[P_QCORR], var_max)
+    _predict(P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max)
     for i in range(6):
         st[S_VC + i] += (prm[P_CREL] * c_prior[i]) ** 2 * dt / prm[P_CTIME]
     # one independent observation per tau_corr seconds at most
@@ -467,6 +524,15 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         out[i] = math.nan
     flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
     gate = (flags & fault_mask) == 0 and z[I_SPEED] >= prm[P_SPEEDMIN] and math.isfinite(inflate)
+    # a wheel far beyond any slip a tire runs at (a dead wheel-speed sensor, a locked
+    # wheel): the observers that combine the wheels cannot be trusted at this sample
+    for w in range(4):
+        if math.isfinite(z[I_KAPPA + w]) and abs(z[I_KAPPA + w]) > prm[P_SLIPMAX]:
+            gate = False
+    if not gate:
+        st[S_TFAULT] = t
+    elif t - st[S_TFAULT] < prm[P_FAULTHOLD]:
+        gate = False  # the observers' transients after a fault die out first
     obs = np.zeros(4)
     h = np.zeros(4)
     zf, fresh, jump, var_lp = _prefilter(z, t, dt, gate, st, prm)
@@ -507,7 +573,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             h[:] = 0.0
             h[w] = 1.0
             sig_w = math.sqrt(P[w, w])
-            if so[0] == OBS_VALUE:
+            if _persists(so[0] == OBS_VALUE, st, S_PERS + w, t, prm[P_PERSIST]):
                 out[O_ZX + w] = so[1]
                 out[O_SZX + w] = so[2]
                 _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
@@ -563,7 +629,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
                     prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK],
                 prm[P_SLIDE], prm[P_SLIDESIG], so,
                 )  # fmt: skip
-                if so[0] == OBS_VALUE:
+                if _persists(so[0] == OBS_VALUE, st, S_PERS + 4 + a, t, prm[P_PERSIST]):
                     out[O_ZY + a] = so[1]
                     out[O_SZY + a] = so[2]
                     _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
@@ -601,15 +667,14 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     h[:] = 0.25
     out[O_MU] = h @ x
     out[O_SIG] = math.sqrt(max(h @ P @ h, 0.0))
-    out[O_OBS] = 1.0 if (out[O_SIG] <= prm[P_SOBS] and t - st[S_TOBS] <= prm[P_RECENT]) else 0.0
+    # observable: the gate is open, sigma is small and a tire showed mu within `recent`
+    open_ = 1.0 if gate else 0.0
+    out[O_OBS] = open_ * (out[O_SIG] <= prm[P_SOBS]) * (t - st[S_TOBS] <= prm[P_RECENT])
     for w in range(4):
         out[O_MUW + w] = x[w]
         out[O_SIGW + w] = math.sqrt(max(P[w, w], 0.0))
-        out[O_OBSW + w] = (
-            1.0
-            if (out[O_SIGW + w] <= prm[P_SOBS] and t - st[S_TOBSW + w] <= prm[P_RECENT])
-            else 0.0
-        )
+        recent_w = t - st[S_TOBSW + w] <= prm[P_RECENT]
+        out[O_OBSW + w] = open_ * (out[O_SIGW + w] <= prm[P_SOBS]) * recent_w
     for a in range(2):
         h[:] = 0.0
         h[2 * a] = 0.5
