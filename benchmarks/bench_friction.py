@@ -173,12 +173,15 @@ def _estimate(runs, inputs, vehicle, sigma_scale=1.0):
 
 
 def _sigma_scale(runs, results) -> float:
-    """The factor that makes the 1-sigma band cover 68 % of the validation samples."""
+    """The sigma factor fitted on validation samples: the 1-sigma band covers 68 % of them
+    and the 2-sigma band at least 92 % (errors have heavier tails than a Gaussian, so the
+    larger of the two factors)."""
     z = []
     for (_, df), (out, _) in zip(runs, results, strict=True):
         m = (df["t"] >= SKIP).to_numpy()
         z.append((np.abs(out["mu"] - df["mu"]) / out["mu_sigma"]).to_numpy()[m])
-    return float(np.quantile(np.concatenate(z), 0.68))
+    z = np.concatenate(z)
+    return float(max(np.quantile(z, 0.68), np.quantile(z, 0.92) / 2.0))
 
 
 def _scores(runs, results) -> dict:

@@ -523,16 +523,17 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     for i in range(O_ZX, O_SZY + 2):
         out[i] = math.nan
     flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
-    gate = (flags & fault_mask) == 0 and z[I_SPEED] >= prm[P_SPEEDMIN] and math.isfinite(inflate)
+    fault = (flags & fault_mask) != 0 or not (z[I_SPEED] >= prm[P_SPEEDMIN])
     # a wheel far beyond any slip a tire runs at (a dead wheel-speed sensor, a locked
     # wheel): the observers that combine the wheels cannot be trusted at this sample
     for w in range(4):
         if math.isfinite(z[I_KAPPA + w]) and abs(z[I_KAPPA + w]) > prm[P_SLIPMAX]:
-            gate = False
-    if not gate:
+            fault = True
+    if fault:
         st[S_TFAULT] = t
-    elif t - st[S_TFAULT] < prm[P_FAULTHOLD]:
-        gate = False  # the observers' transients after a fault die out first
+    # no update on a fault, for fault_hold seconds after it (the observers' transients die
+    # out first), nor on a repeated time stamp
+    gate = not fault and t - st[S_TFAULT] >= prm[P_FAULTHOLD] and math.isfinite(inflate)
     obs = np.zeros(4)
     h = np.zeros(4)
     zf, fresh, jump, var_lp = _prefilter(z, t, dt, gate, st, prm)
