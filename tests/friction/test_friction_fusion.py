@@ -105,3 +105,17 @@ def test_road_posterior_on_the_mu_step(vehicle):
     assert np.mean(decided[obs] == truth[obs]) >= 0.9
     p = road[[f"p_{n}" for n in names]].to_numpy()
     np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=1e-12)
+
+
+def test_external_source_with_its_own_sigma(vehicle):
+    # an outside estimate of mu (e.g. the SOFNN module) on the straight run-in, where no
+    # tire shows mu: the fused mu follows it as far as its sigma allows
+    df = sim("paper-mu-jump").iloc[:120].reset_index(drop=True)
+    inp = truth_inputs(df, seed=1)
+    inp["mu_external"] = 0.35
+    inp["sigma_external"] = 0.05
+    out = FrictionFusion(vehicle).run(inp)
+    assert abs(out["mu"].iloc[-1] - 0.35) <= 0.05
+    assert out["mu_sigma"].iloc[-1] <= 0.1
+    inp["sigma_external"] = np.nan  # no sigma: no source
+    assert np.ptp(FrictionFusion(vehicle).run(inp)["mu"].to_numpy()) == 0.0
