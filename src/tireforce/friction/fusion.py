@@ -712,7 +712,8 @@ class FrictionFusion:
         Gives the slip-stiffness priors (:func:`stiffness_priors`).
     settings : FusionSettings, optional
     sigma_scale : float, optional
-        Calibration factor of the reported sigmas (cross-fitted on validation runs) [-].
+        Calibration factor of the reported sigmas (cross-fitted on validation runs) [-];
+        the observable flag compares the calibrated sigma with ``sigma_observable``.
 
     Notes
     -----
@@ -729,6 +730,8 @@ class FrictionFusion:
     def reset(self) -> None:
         """A new stream: the prior mu, the vehicle file's stiffnesses."""
         self._prm = self.settings.to_array()
+        # the observable flag reads the calibrated sigma: sigma * scale <= sigma_observable
+        self._prm[P_SOBS] /= self.sigma_scale
         self._c_prior = stiffness_priors(self.vehicle)
         self._mask = fault_mask()
         self._st = np.zeros(N_STATE)
