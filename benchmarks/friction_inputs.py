@@ -11,9 +11,7 @@ import numpy as np
 import pandas as pd
 
 from tireforce.baselines.physics import PhysObs
-from tireforce.conditioning import Conditioner
 from tireforce.friction.fusion import AXLES, WHEELS
-from tireforce.kinematics.slips import slips_from_frame
 
 #: Noise of the truth inputs (one-sigma): per-wheel Fx [N], Fz [N], axle Fy [N],
 #: slip ratio [-], axle slip angle [rad] -- the size of today's observers' errors.
@@ -99,8 +97,19 @@ def input_error_sigmas(estimated, truth) -> dict[str, float]:
 
 def estimated_inputs(df: pd.DataFrame, vehicle) -> pd.DataFrame:
     """Honest inputs from the sensor columns only: PhysObs forces, EKF slips, guard flags."""
-    cond = Conditioner(vehicle).run(df)
-    slips = slips_from_frame(cond, vehicle)
+    from tireforce.assembly import front_stages, run_recording
+    from tireforce.conditioning.conditioner import O_FLAGS, O_T, O_U
+    from tireforce.config import EstimatorConfig
+
+    # the EKF front of the networks mode: guard, conditioning, kinematics (S21-S23)
+    S = run_recording(front_stages(vehicle, EstimatorConfig(mode="networks")), df)
+    cond = {"u": S["conditioned"][:, O_U], "flags": S["conditioned"][:, O_FLAGS],
+            "t": S["conditioned"][:, O_T]}  # fmt: skip
+    slips = {}
+    for k, w in enumerate(WHEELS):
+        slips[f"slip_ratio_{w}"] = S["slips"][:, k]
+        slips[f"slip_angle_{w}"] = S["slips"][:, 4 + k]
+    slips = pd.DataFrame(slips)
     est = PhysObs(vehicle).predict(df)
 
     def cols(frame, prefix):
@@ -114,7 +123,7 @@ def estimated_inputs(df: pd.DataFrame, vehicle) -> pd.DataFrame:
         cols(est, "fz_"),
         cols(slips, "slip_ratio_"),
         np.column_stack([al[:, :2].mean(axis=1), al[:, 2:].mean(axis=1)]),
-        cond["u"].to_numpy(float),
-        cond["flags"].to_numpy(float),
-        cond["t"].to_numpy(float),
+        cond["u"],
+        cond["flags"].astype(float),
+        cond["t"],
     )
