@@ -29,6 +29,7 @@ from tireforce.conditioning.conditioner import (
 from tireforce.forces.features import BASE_NAMES, feature_indices, module_inputs
 from tireforce.forces.physics_stage import PhysicsForceStage, ResidualBank
 from tireforce.forces.stage import DIRECTIONS, ForceBank, ForceStage
+from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
 from tireforce.observers.stage import ObserverStage, SideslipStage
@@ -223,12 +224,23 @@ def physics_model_stages(vehicle, config, model) -> list:
     road_lo, road_hi = decision_intervals(protos)
     lo, hi = layout.range_limits(model.training_ranges, config.range_margin)
     fr = config.friction
+    fusion = config.friction_kind == "fusion"
+    if fusion:  # mu from the tires, the road as a posterior
+        friction = [
+            ObserverStage(vehicle, friction_feedback=False),
+            FusionStage(vehicle),
+            PosteriorRoadStage(protos),
+        ]
+    else:  # the SOFNN mu module, its gate and the hysteresis classifier
+        friction = [
+            ObserverStage(vehicle),
+            friction_stage(
+                vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
+            ),
+            RoadStage(protos, config.road.to_array(), False),
+        ]
     return [
-        ObserverStage(vehicle),
-        friction_stage(
-            vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
-        ),
-        RoadStage(protos, config.road.to_array(), False),
+        *friction,
         PhysicsForceStage(residual_bank(config, model), config.low_speed, model.has_torque),
         OutputStage(
             [n for n, _ in config.road_types],
@@ -238,12 +250,13 @@ def physics_model_stages(vehicle, config, model) -> list:
             layout.used,
             lo,
             hi,
-            mu_from_road=config.mu_output == "road",
+            mu_from_road=config.mu_output == "road" and not fusion,
             bound_margin=float(fr.bound_margin) if fr.utilisation_bound else math.inf,
             low_speed=float(config.low_speed),
             sigma_max=float(fr.sigma_max),
             checked=False,
             sideslip=True,
+            road_decided=fusion,
         ),
     ]
 

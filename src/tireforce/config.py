@@ -112,6 +112,13 @@ class EstimatorConfig:
         runs of drawn plants, ``results/observers.json``).
     residual_stride : int
         Train the residuals on every k-th sample.
+    friction_source : {"fusion", "gate"} or None
+        ``fusion``: mu and its sigma from the tires (:mod:`tireforce.friction.fusion`, fed
+        by the force observers and the sideslip slip angles) and the road type as a
+        posterior over the road classes (:mod:`tireforce.road.posterior`, "unknown" while
+        nothing is observable); ``gate``: the SOFNN mu module with the excitation gate
+        and the hysteresis classifier. ``None`` (default): ``fusion`` in ``physics``
+        mode, ``gate`` in ``networks`` mode (which has only the gate).
     residual_learner_params : dict
         SOFNN keywords of the residual modules (defaults: 8 rules, 3 batch epochs, as
         validated in ``benchmarks/bench_observers.py``).
@@ -146,6 +153,7 @@ class EstimatorConfig:
     residual_clip: float = 0.05
     residual_stride: int = 4
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
+    friction_source: str | None = None
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -195,6 +203,10 @@ class EstimatorConfig:
             raise ValueError("mode='physics' needs feature_set='extended' (paper: the networks)")
         if not (isinstance(self.residual_clip, int | float) and self.residual_clip > 0):
             raise ValueError("residual_clip must be a positive number [static wheel loads]")
+        if self.friction_source not in (None, "fusion", "gate"):
+            raise ValueError("friction_source must be 'fusion', 'gate' or None")
+        if self.friction_source == "fusion" and self.estimator_mode != "physics":
+            raise ValueError("friction_source='fusion' needs mode='physics'")
         if int(self.residual_stride) < 1:
             raise ValueError("residual_stride must be >= 1")
         object.__setattr__(self, "residual_learner_params", dict(self.residual_learner_params))
@@ -207,6 +219,13 @@ class EstimatorConfig:
         if self.mode is not None:
             return self.mode
         return "networks" if self.feature_set == "paper" else "physics"
+
+    @property
+    def friction_kind(self) -> str:
+        """The friction source in effect (``None`` resolved by the mode)."""
+        if self.friction_source is not None:
+            return self.friction_source
+        return "fusion" if self.estimator_mode == "physics" else "gate"
 
     @property
     def force_prior_kind(self) -> str:

@@ -26,6 +26,8 @@ from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT, ltr_one
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS, Estimate
 
+#: Road type reported while the road posterior knows nothing.
+UNKNOWN_ROAD = "unknown"
 _UNOBS = FLAG_BITS["mu_unobservable"]
 _OOR = FLAG_BITS["out_of_training_range"]
 _ROLL = FLAG_BITS["rollover_risk"]
@@ -164,6 +166,7 @@ class OutputStage(Stage):
         sigma_max,
         checked: bool,
         sideslip: bool = False,
+        road_decided: bool = False,
     ) -> None:
         self.road_names = tuple(road_names)
         self.used = np.asarray(used, np.int64)
@@ -181,6 +184,9 @@ class OutputStage(Stage):
         if checked:
             self.reads = (*self.reads, "road_physics")
         self.sideslip = bool(sideslip)
+        self.road_decided = bool(road_decided)
+        if road_decided:  # the road posterior: "unknown" (-1) while nothing is observable
+            self.reads = (*self.reads, "road_decided")
         if sideslip:  # the physics-first stages: their flags and the sideslip state
             self.reads = (*self.reads, "force_flags", "sideslip", "slips")
         self._unchecked = np.full(1, -1, np.int64)
@@ -232,6 +238,9 @@ class OutputStage(Stage):
         flags, best = s["status"].tolist()
         fr = s["friction"]
         names = self.road_names
+        road = names[int(s["road"][0])]
+        if self.road_decided:
+            road = (*names, UNKNOWN_ROAD)[int(s["road_decided"][0])]
         extra = {"mu_confidence": conf, "road_physics": names[best]}
         if self.sideslip:
             ss = s["sideslip"]
@@ -245,7 +254,7 @@ class OutputStage(Stage):
             mu,
             fr[1].item(),
             bool(fr[2] > 0.5),
-            names[int(s["road"][0])],
+            road,
             s["fx"].copy(),
             s["fy"].copy(),
             s["fz"].copy(),
@@ -264,6 +273,10 @@ class OutputStage(Stage):
             "mu": S["report"][:, 0],
             "road_type": names[S["road"][:, 0].astype(np.int64)],
         }
+        if self.road_decided:
+            cols["road_type"] = np.array([*self.road_names, UNKNOWN_ROAD], dtype=object)[
+                S["road_decided"][:, 0].astype(np.int64)
+            ]
         for d in ("fx", "fy", "fz"):
             for k, c in enumerate(FORCE_COLUMNS[d]):
                 cols[c] = S[d][:, k]

@@ -426,13 +426,26 @@ class Trainer:
         )
 
     # ------------------------------------------------------------------ physics first
+    def _fusion_stream(self, front, observed) -> dict:
+        """mu from the tires over a recording (the estimator's fusion stage)."""
+        from tireforce.friction.fusion_stage import FusionStage
+
+        n = len(observed)
+        S = {k: front[k] for k in ("slips", "sideslip", "flags", "t")}
+        S["observed"] = observed
+        S["friction"] = np.zeros((n, 4))
+        S["friction_wheels"] = np.zeros((n, 4))
+        FusionStage(self.vehicle).run(S)
+        return S
+
     def _observe(self, front, friction, df) -> np.ndarray:
         """The force observers over a recording, as the estimator runs them: the friction
-        estimate one sample late, hub torques when the recording has all four."""
+        estimate one sample late (``friction`` None: no feedback, the fusion), hub torques
+        when the recording has all four."""
         S = {k: front[k] for k in ("z", "ok", "t", "slips")}
-        S["friction"] = friction
+        S["friction"] = np.zeros((len(df), 4)) if friction is None else friction
         S["observed"] = np.zeros((len(df), N_OBSERVED))
-        stage = ObserverStage(self.vehicle)
+        stage = ObserverStage(self.vehicle, friction_feedback=friction is not None)
         stage.has_u = "u" in df.columns
         stage.has_torque = all(f"torque_{w}" in df.columns for w in WHEELS)
         stage.run(S)
@@ -480,10 +493,15 @@ class Trainer:
         """Physics mode: the residual sets over the observers (per road or single)."""
         cfg = self.config
         names = [n for n, _ in cfg.road_types]
-        observed = [
-            self._observe(F, S["friction"], df)
-            for F, S, df in zip(fronts, streams, datasets, strict=True)
-        ]
+        if cfg.friction_kind == "fusion":
+            # the force observers (no friction feedback), then mu from the tires over them
+            observed = [self._observe(F, None, df) for F, df in zip(fronts, datasets, strict=True)]
+            streams = [self._fusion_stream(F, O) for F, O in zip(fronts, observed, strict=True)]
+        else:
+            observed = [
+                self._observe(F, S["friction"], df)
+                for F, S, df in zip(fronts, streams, datasets, strict=True)
+            ]
         groups = (
             [("all", None)]
             if cfg.road_modules == "single"
@@ -634,7 +652,11 @@ class Trainer:
             missing = [c for c in TRUTH_COLUMNS[1:] if c not in df.columns]
             if missing:
                 raise DataContractError(f"add_road_type: a dataset lacks {missing}")
-            observed = self._observe(F, FR, df)
+            if cfg.friction_kind == "fusion":
+                observed = self._observe(F, None, df)
+                FR = self._fusion_stream(F, observed)["friction"]
+            else:
+                observed = self._observe(F, FR, df)
             truth = {c: df[c].to_numpy(float) for c in TRUTH_COLUMNS[1:]}
             rows = np.flatnonzero(keep & (F["sideslip"][:, S_U] >= cfg.low_speed))
             parts.append(self._residual_rows(F, observed, FR, truth,
@@ -665,6 +687,8 @@ def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> N
     classified one without mu truth) learn Fx, Fy, Fz, never another road's forces.
     """
     cfg = model.config
+    if cfg.friction_kind == "fusion":
+        return  # mu from the tires (nothing learned) and frozen bounded residuals
     base = s["base"]
     friction = next(st for st in stages if st.name == "friction")
     bank = getattr(next(st for st in stages if st.name == "forces"), "bank", None)

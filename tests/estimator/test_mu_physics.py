@@ -166,7 +166,8 @@ def eager(trained):
     """The toy model with a saturation observation that fires on ordinary samples."""
     est0, _ = trained
     sat = SaturationSettings(rho_max=2.0, alpha_min=0.0, accel_min=0.02, persist=3, hold=0.3)
-    return est0.with_settings(saturation=sat)
+    # the saturation observation belongs to the SOFNN gate (the default is the fusion)
+    return est0.with_settings(saturation=sat, friction_source="gate")
 
 
 def test_saturation_fusion_batch_equals_stream_and_is_causal(eager, toy):
@@ -190,7 +191,7 @@ def test_saturation_fusion_batch_equals_stream_and_is_causal(eager, toy):
 
 
 def test_reported_mu_respects_the_friction_circle(trained, toy):
-    est, _ = trained
+    est = trained[0].with_settings(friction_source="gate")
     df = toy(800, seed=33, mu=0.25, steer_amp=0.06)
     p = est.predict(df)
     BASE = run_recording(front_stages(est.vehicle, est.config, est.model_.tire_model), df)["base"]
@@ -201,7 +202,7 @@ def test_reported_mu_respects_the_friction_circle(trained, toy):
 
 
 def test_config_and_model_keep_the_saturation_settings(trained, tmp_path):
-    est, _ = trained
+    est = trained[0].with_settings(friction_source="gate")
     sat = SaturationSettings(rho_max=0.6, hold=4.0)
     cfg = EstimatorConfig(saturation=sat)
     back = EstimatorConfig.from_dict(cfg.to_dict())

@@ -34,7 +34,8 @@ def test_predict_has_contract_columns_and_no_nan(trained, toy):
     assert list(p.columns) == list(PREDICT_COLUMNS) + list(SIDESLIP_COLUMNS)
     assert set(ESTIMATE_COLUMNS) <= set(p.columns)
     assert np.isfinite(p[NUMERIC + list(SIDESLIP_COLUMNS)].to_numpy(dtype=float)).all()
-    assert set(p["road_type"]) <= set(est.road_names)
+    # the road posterior says "unknown" while no tire shows mu
+    assert set(p["road_type"]) <= {*est.road_names, "unknown"}
     # the mu module, and one residual per direction and road over the observers
     assert list(est.modules_) == ["mu"]
     assert len(est.model_.residuals) == 9
@@ -219,8 +220,8 @@ def test_errors_for_untrained_and_bad_inputs(trained, toy):
         OnlineEstimator().fit([toy(100).drop(columns=["fx_fl"])])
 
 
-def test_reported_mu_agrees_with_road_type(trained, toy):
-    est, _ = trained
+def test_reported_mu_agrees_with_road_type(trained_networks, toy):
+    est, _ = trained_networks  # mu_output="road" of the SOFNN gate
     p = est.predict(toy(900, seed=23, mu=np.r_[np.full(450, 0.85), np.full(450, 0.25)]))
     protos = dict(est.config.road_types)
     for mu, road in zip(p["mu"], p["road_type"], strict=True):
@@ -258,7 +259,7 @@ def test_physics_add_road_type_trains_only_its_residuals(trained, toy):
     for k, v in before.items():
         assert json.dumps(est.model_.residuals[k].to_dict()) == v
     p = est.predict(toy(300, seed=21, mu=0.35))
-    assert set(p["road_type"]) <= set(est.road_names)
+    assert set(p["road_type"]) <= {*est.road_names, "unknown"}
 
 
 def test_physics_single_set_batch_equals_step(trained, toy):

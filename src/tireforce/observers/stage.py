@@ -210,6 +210,11 @@ class ObserverStage(Stage):
     vehicle : VehicleParams
         Springs, dampers, anti-roll bars, wheel inertia, mass, geometry (documented
         defaults where the file omits them).
+    friction_feedback : bool
+        Read the friction estimate of the previous sample (the lateral split's grip
+        utilisation). False when the friction stage itself reads the observed forces (the
+        fusion): the loop would then have no one-sample delay in ``run``; the split uses
+        the nominal friction.
     """
 
     name = "observer"
@@ -217,8 +222,11 @@ class ObserverStage(Stage):
     delayed_reads = ("friction",)
     writes = {"observed": (N_OBSERVED, float)}
 
-    def __init__(self, vehicle) -> None:
+    def __init__(self, vehicle, friction_feedback: bool = True) -> None:
         self.vehicle = vehicle
+        self.friction_feedback = bool(friction_feedback)
+        if not self.friction_feedback:  # a friction stage that reads the observed forces
+            self.delayed_reads = ()
         self.pv = vl.pack_params(vehicle)
         self.pw = ws.pack_params(vehicle)
         self.pl = al.pack_params(vehicle)
@@ -236,14 +244,15 @@ class ObserverStage(Stage):
 
     def step(self, s) -> None:
         """One sample (``s["friction"]`` still holds the previous sample's estimate)."""
-        observer_kernel(s["z"], s["ok"], s["t"][0], s["slips"][4:8], s["friction"][0],
+        mu = s["friction"][0] if self.friction_feedback else 0.0
+        observer_kernel(s["z"], s["ok"], s["t"][0], s["slips"][4:8], mu,
                         self.has_u, self.has_torque, self.pv, self.pw, self.pl, self.sv,
                         self.sw, self.sl, self._work, s["observed"])  # fmt: skip
 
     def run(self, S, mu_first: float = 0.0) -> None:
         """A recording; the friction column shifted by one row (``mu_first`` before row 0)."""
-        mu = np.empty(len(S["z"]))
-        if len(mu):
+        mu = np.zeros(len(S["z"]))
+        if len(mu) and self.friction_feedback:
             mu[0] = mu_first
             mu[1:] = S["friction"][:-1, 0]
         observer_run_kernel(S["z"], S["ok"], S["t"], np.ascontiguousarray(S["slips"]), mu,

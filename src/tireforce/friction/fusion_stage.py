@@ -1,0 +1,210 @@
+"""The friction fusion and the road posterior as stages of the physics-first estimator.
+
+:class:`FusionStage` feeds :func:`tireforce.friction.fusion.fusion_kernel` with the force
+observers' Fx, Fz per wheel and Fy per axle (field ``observed``), the slip ratios and the
+sideslip observer's slip angles (``slips``), the estimated speed (``sideslip``) and the input
+guard's flags (``flags``), and writes ``friction`` = [mu, sigma, observable, 0] (the layout
+of :class:`tireforce.friction.stage.FrictionStage`; the last entry, a held saturation value
+there, is always 0) and ``friction_wheels`` = mu fl, fr, rl, rr. The input sigmas and the
+sigma calibration are the friction engineer's validation values (``results/friction.json``,
+calibration with estimated inputs).
+
+:class:`PosteriorRoadStage` turns mu and sigma into the road posterior
+(:func:`tireforce.road.posterior.road_posterior_kernel`, hysteresis in seconds) and writes
+``road`` = [class for the force modules, the same, 1] and ``road_decided`` (-1: "unknown").
+While the road is unknown the force modules of the most probable class are used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.friction.fusion import (
+    I_ALPHA,
+    I_FLAGS,
+    I_FX,
+    I_FY,
+    I_FZ,
+    I_KAPPA,
+    I_MU_EXT,
+    I_SALP,
+    I_SFX,
+    I_SFY,
+    I_SIG_EXT,
+    I_SKAP,
+    I_SPEED,
+    N_INPUTS,
+    N_OUTPUTS,
+    N_STATE,
+    O_MU,
+    O_MUW,
+    O_OBS,
+    O_SIG,
+    FusionSettings,
+    fault_mask,
+    fusion_kernel,
+    stiffness_priors,
+)
+from tireforce.observers.stage import B_FX, B_FY, B_FZ, S_U
+from tireforce.road.posterior import N_POSTERIOR_STATE, PosteriorSettings, road_posterior_kernel
+from tireforce.stage import Stage
+
+#: One-sigma errors of the honest inputs and the sigma calibration factor, measured on
+#: validation runs by benchmarks/bench_friction.py (results/friction.json, "calibration").
+INPUT_SIGMAS = {"fx": 256.0, "fy": 157.0, "slip_ratio": 0.045, "slip_angle": 0.019}
+SIGMA_SCALE = 1.75
+
+
+@njit(cache=True)
+def fusion_inputs(obs, slips, ss, flags, sig, z):
+    """The fusion's input row (:data:`tireforce.friction.fusion.INPUT_COLUMNS`)."""
+    for i in range(4):
+        z[I_FX + i] = obs[B_FX + i]
+        z[I_FZ + i] = obs[B_FZ + i]
+        z[I_KAPPA + i] = slips[i]
+        z[I_SFX + i] = sig[0]
+        z[I_SKAP + i] = sig[2]
+    for a in range(2):
+        z[I_FY + a] = obs[B_FY + 2 * a] + obs[B_FY + 2 * a + 1]
+        z[I_ALPHA + a] = 0.5 * (slips[4 + 2 * a] + slips[5 + 2 * a])
+        z[I_SFY + a] = sig[1]
+        z[I_SALP + a] = sig[3]
+    z[I_MU_EXT] = math.nan
+    z[I_SIG_EXT] = math.nan
+    z[I_SPEED] = ss[S_U]
+    z[I_FLAGS] = flags
+
+
+@njit(cache=True)
+def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, prm, c_prior, mask, z, o,
+                        fr, wheels):  # fmt: skip
+    """One sample: inputs, the fusion kernel, the ``friction`` and ``friction_wheels`` rows."""
+    fusion_inputs(obs, slips, ss, flags, sig, z)
+    fusion_kernel(z, t, st, prm, c_prior, mask, o)
+    fr[0] = o[O_MU]
+    fr[1] = o[O_SIG] * scale
+    fr[2] = o[O_OBS]
+    fr[3] = 0.0
+    for i in range(4):
+        wheels[i] = o[O_MUW + i]
+
+
+@njit(cache=True)
+def fusion_stage_run_kernel(OBS, SLIPS, SS, FLAGS, T, sig, scale, st, prm, c_prior, mask,
+                            FR, WHEELS):  # fmt: skip
+    """:func:`fusion_stage_kernel` over every row."""
+    z = np.empty(N_INPUTS)
+    o = np.empty(N_OUTPUTS)
+    for i in range(OBS.shape[0]):
+        fusion_stage_kernel(OBS[i], SLIPS[i], SS[i], FLAGS[i, 0], T[i, 0], sig, scale, st, prm,
+                            c_prior, mask, z, o, FR[i], WHEELS[i])  # fmt: skip
+
+
+class FusionStage(Stage):
+    """mu and its sigma from the tires (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Slip-stiffness priors of the fusion.
+    settings : FusionSettings, optional
+    """
+
+    name = "friction"
+    reads = ("observed", "slips", "sideslip", "flags", "t")
+    writes = {"friction": (4, float), "friction_wheels": (4, float)}
+
+    def __init__(self, vehicle, settings: FusionSettings | None = None) -> None:
+        self.vehicle = vehicle
+        self.settings = settings or FusionSettings()
+        s = INPUT_SIGMAS
+        self.sig = np.array([s["fx"], s["fy"], s["slip_ratio"], s["slip_angle"]])
+        self.scale = SIGMA_SCALE
+        self.prm = self.settings.to_array()
+        self.c_prior = stiffness_priors(vehicle)
+        self.mask = fault_mask()
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: the prior mu."""
+        self.st = np.zeros(N_STATE)
+        self._z = np.empty(N_INPUTS)
+        self._o = np.empty(N_OUTPUTS)
+
+    def step(self, s) -> None:
+        """One sample."""
+        fusion_stage_kernel(s["observed"], s["slips"], s["sideslip"], s["flags"][0], s["t"][0],
+                            self.sig, self.scale, self.st, self.prm, self.c_prior, self.mask,
+                            self._z, self._o, s["friction"], s["friction_wheels"])  # fmt: skip
+
+    def run(self, S) -> None:
+        """A recording."""
+        fusion_stage_run_kernel(S["observed"], S["slips"], S["sideslip"], S["flags"], S["t"],
+                                self.sig, self.scale, self.st, self.prm, self.c_prior,
+                                self.mask, S["friction"], S["friction_wheels"])  # fmt: skip
+
+
+@njit(cache=True)
+def posterior_stage_kernel(fr, t, protos, prm, st, out, road, decided):
+    """One sample of the road posterior; ``road`` for the force modules, ``decided``."""
+    road_posterior_kernel(fr[0], fr[1], t, protos, prm, st, out)
+    k = int(out[0])
+    if k < 0:
+        k = 0
+        for i in range(1, protos.shape[0]):
+            if out[1 + i] > out[1 + k]:
+                k = i
+    road[0] = k
+    road[1] = k
+    road[2] = 1.0
+    decided[0] = out[0]
+
+
+@njit(cache=True)
+def posterior_stage_run_kernel(FR, T, protos, prm, st, ROAD, DECIDED):
+    """:func:`posterior_stage_kernel` over every row."""
+    out = np.empty(1 + protos.shape[0])
+    for i in range(FR.shape[0]):
+        posterior_stage_kernel(FR[i], T[i, 0], protos, prm, st, out, ROAD[i], DECIDED[i])
+
+
+class PosteriorRoadStage(Stage):
+    """The road type as a posterior over the road classes (module docstring).
+
+    Parameters
+    ----------
+    prototypes : array_like
+        Prototype mu of each road class [-].
+    settings : PosteriorSettings, optional
+    """
+
+    name = "road"
+    reads = ("friction", "t")
+    writes = {"road": (3, float), "road_decided": (1, float)}
+
+    def __init__(self, prototypes, settings: PosteriorSettings | None = None) -> None:
+        self.protos = np.asarray(prototypes, float)
+        self.settings = settings or PosteriorSettings()
+        self.prm = self.settings.to_array()
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: the road is unknown."""
+        self.st = np.zeros(N_POSTERIOR_STATE)
+        self._out = np.empty(1 + len(self.protos))
+
+    def step(self, s) -> None:
+        """One sample."""
+        posterior_stage_kernel(s["friction"], s["t"][0], self.protos, self.prm, self.st,
+                               self._out, s["road"], s["road_decided"])  # fmt: skip
+
+    def run(self, S) -> None:
+        """A recording."""
+        posterior_stage_run_kernel(S["friction"], S["t"], self.protos, self.prm, self.st,
+                                   S["road"], S["road_decided"])  # fmt: skip
+
+
+__all__ = ["FusionStage", "INPUT_SIGMAS", "PosteriorRoadStage", "SIGMA_SCALE"]
