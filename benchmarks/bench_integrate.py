@@ -10,9 +10,10 @@ training, validation and test plants.
 * **Own data**: trained on train-mix runs of the target plant itself (V with T), scored on
   other runs of it.
 
-Validation (validation plants only, from-parameters): the residual on/off ablation, per-road
-sets against a single set, and the networks mode (the old estimator) beside the floor; the
-default is chosen there. Test (test plants, scored once): per-run NRMS per wheel of the 12
+Validation (validation plants only, both workflows): the residual on/off ablation (the
+observers alone), per-road residual sets against a single set, and the networks mode (the
+old estimator, from parameters, first plant) beside the floor; the default is the variant
+with the lowest mean NRMS over the 12 forces, both workflows together. Test (test plants, scored once): per-run NRMS per wheel of the 12
 forces and |LTR| MAE, for the chosen default and the floor, at 100 Hz and 50 Hz input.
 """
 
@@ -36,8 +37,8 @@ from benchmarks import bench_observers as bo  # noqa: E402
 WHEELS = bo.WHEELS
 DIRS = bo.DIRS
 SEED = 13
-N_VAL_PLANTS = 2
-N_TEST_PLANTS = 2
+N_VAL_PLANTS = 3
+N_TEST_PLANTS = 4
 RUNS_PER_TIRE = 2
 TEST_SCENARIOS = ("iso3888-2", "brake-in-turn")
 SOFNN = {"max_rules": 8, "lm_every": 40, "batch_epochs": 10}
@@ -92,6 +93,11 @@ def scores(pred, df):
     out["ltr_mae"] = float(
         np.mean(np.abs(np.abs(load_transfer_ratio(fz_e)) - np.abs(load_transfer_ratio(fz_t))))
     )
+    if "beta" in pred.columns:  # sideslip RMSE over u >= 5 m/s [deg]
+        fast = df["true_u"].to_numpy() >= 5.0
+        beta_t = np.arctan2(df["true_v"].to_numpy(), df["true_u"].to_numpy())
+        err = pred["beta"].to_numpy() - beta_t
+        out["beta_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(err[fast] ** 2))))
     return out
 
 
@@ -122,6 +128,9 @@ def mean_table(tables):
     out = {d: np.mean([t[d] for t in tables], axis=0).round(3).tolist() for d in DIRS}
     out["mean12"] = float(np.mean([np.mean([t[d] for d in DIRS]) for t in tables]).round(3))
     out["ltr_mae"] = float(np.mean([t["ltr_mae"] for t in tables]).round(4))
+    if all("beta_rmse_deg" in t for t in tables):
+        out["beta_rmse_deg"] = float(np.mean([t["beta_rmse_deg"] for t in tables]).round(3))
+    out["runs"] = len(tables)
     return out
 
 
@@ -133,6 +142,25 @@ def evaluate(methods, runs, veh):
         for name, est in methods.items():
             tabs[name].append(scores(est.predict(df), df))
     return {name: mean_table(t) for name, t in tabs.items()}
+
+
+def pooled(entries):
+    """Mean over the test plants of each method's mean table, per rate."""
+    out = {}
+    for rate in ("100 Hz", "50 Hz"):
+        out[rate] = {}
+        for name in entries[0][rate]:
+            tabs = [e[rate][name] for e in entries]
+            m = {d: np.mean([t[d] for t in tabs], axis=0).round(3).tolist() for d in DIRS}
+            for k in ("mean12", "ltr_mae", "beta_rmse_deg"):
+                if all(k in t for t in tabs):
+                    m[k] = float(np.mean([t[k] for t in tabs]).round(4))
+            floor = out[rate].get("floor") or m
+            m["cells_beating_floor"] = int(
+                sum(a < b for d in DIRS for a, b in zip(m[d], floor[d], strict=True))
+            )
+            out[rate][name] = m
+    return out
 
 
 def main(out_path="results/integrate.json"):
@@ -153,36 +181,49 @@ def main(out_path="results/integrate.json"):
     val_means = {}
     for p, (veh, tire) in enumerate(plants["val"][:N_VAL_PLANTS]):
         runs = training_runs(veh, train_tires, 1 + p)
-        per_road = train(veh, runs)
-        single = train(veh, runs, road_modules="single")
+        per_road = train(veh, runs, residual=True)
+        single = train(veh, runs, residual=True, road_modules="single")
         methods = {"physics per-road": per_road, "physics single": single,
                    "observers only": without_residual(per_road)}  # fmt: skip
         if p == 0:
             methods["networks (old default)"] = train(veh, runs, mode="networks")
+        own_runs = training_runs(veh, [tire, tire], 60 + p)
+        own = train(veh, own_runs, residual=True)
+        methods["own data: physics per-road"] = own
+        methods["own data: physics single"] = train(
+            veh, own_runs, residual=True, road_modules="single"
+        )
+        methods["own data: observers only"] = without_residual(own)
         val = test_runs(veh, tire, 50 + p, 100.0)
         table = evaluate(methods, val, veh)
         doc["validation"].append({"plant": p, "tables": table})
         for k, v in table.items():
             val_means.setdefault(k, []).append(v["mean12"])
         print("val", p, {k: v["mean12"] for k, v in table.items()}, flush=True)
+    # the default is chosen on both workflows of the validation plants together
     cands = ("physics per-road", "physics single", "observers only")
-    chosen = min(cands, key=lambda k: np.mean(val_means[k]))
+    chosen = min(cands, key=lambda k: np.mean(val_means[k] + val_means["own data: " + k]))
+    doc["validation_mean12"] = {k: float(np.mean(v).round(3)) for k, v in val_means.items()}
     doc["chosen_on_validation"] = chosen
-    cfg = {"physics per-road": {}, "physics single": {"road_modules": "single"},
+    cfg = {"physics per-road": {"residual": True},
+           "physics single": {"residual": True, "road_modules": "single"},
            "observers only": {"residual": False}}[chosen]  # fmt: skip
     # ---- test: from parameters and own data, 100 Hz and 50 Hz -------------------------
     for p, (veh, tire) in enumerate(plants["test"][:N_TEST_PLANTS]):
         from_params = train(veh, training_runs(veh, train_tires, 20 + p), **cfg)
         own = train(veh, training_runs(veh, [tire, tire], 40 + p), **cfg)
+        own_networks = train(veh, training_runs(veh, [tire, tire], 40 + p), mode="networks")
         entry = {"plant": p, "warnings": from_params.metadata_.get("warnings", [])}
         for rate in (100.0, 50.0):
             runs = test_runs(veh, tire, 70 + p, rate)
             entry[f"{int(rate)} Hz"] = evaluate(
-                {"from parameters": from_params, "own data": own}, runs, veh
-            )
+                {"from parameters": from_params, "own data": own,
+                 "networks, own data": own_networks}, runs, veh,
+            )  # fmt: skip
         doc["test"].append(entry)
         print("test", p, {r: {k: v["mean12"] for k, v in entry[r].items()}
                           for r in ("100 Hz", "50 Hz")}, flush=True)  # fmt: skip
+    doc["pooled_test"] = pooled(doc["test"])
     doc["seconds"] = round(time.time() - t0, 1)
     Path(out_path).write_text(json.dumps(doc, indent=1) + "\n")
     return doc

@@ -106,7 +106,11 @@ class EstimatorConfig:
         ``feature_set="paper"`` the reproduction). ``None`` (default): ``physics`` with
         the extended features, ``networks`` with the paper's.
     residual : bool
-        ``physics`` mode: learn the residuals (False: the observers alone, an ablation).
+        ``physics`` mode: learn the bounded residuals over the observers. Off by default:
+        on the validation plants of ``benchmarks/bench_integrate.py`` the observers alone
+        scored a mean NRMS over the 12 forces of 3.64 % against 3.69 % with per-road
+        residuals and 4.73 % with a single set (both workflows, ``results/integrate.json``,
+        ``validation_mean12``); per-road sets are the choice when it is on.
     residual_clip : float
         Largest residual correction [static wheel loads] (0.05: chosen on validation
         runs of drawn plants, ``results/observers.json``).
@@ -149,7 +153,7 @@ class EstimatorConfig:
     online_learning: bool = True
     force_prior: str | None = None
     mode: str | None = None
-    residual: bool = True
+    residual: bool = False
     residual_clip: float = 0.05
     residual_stride: int = 4
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)

@@ -528,6 +528,8 @@ def train_kmeans_rbf(config, vehicle, train_datasets, kmeans_params=None, progre
         learner="kmeans-rbf",
         learner_params=dict(kmeans_params or KMEANS_RBF_PARAMS),
         mu_learner_params=None,
+        mode="networks",  # a network baseline: its force modules are k-means RBF nets
+        friction_source=None,
     )
     return OnlineEstimator(vehicle=vehicle, config=cfg).fit(list(train_datasets), progress=progress)
 

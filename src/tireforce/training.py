@@ -518,7 +518,8 @@ class Trainer:
                 rows_l.append(np.flatnonzero(rows)[::stride])
             n_rows = int(sum(len(x) for x in rows_l))
             counts[set_name] = n_rows
-            if n_rows < cfg.min_road_samples:
+            # without residuals a set only records the road's friction range
+            if n_rows < (cfg.min_road_samples if cfg.residual else 1):
                 for _ in DIRECTIONS:
                     tick()
                 continue

@@ -110,7 +110,11 @@ def trained(tmp_path_factory):
         toy_run(1200, seed=2, mu=0.6, steer_amp=0.04),
         toy_run(1200, seed=3, mu=0.25, steer_amp=0.02),
     ]
-    cfg = EstimatorConfig(learner_params=FAST_SOFNN, train_stride=2, min_road_samples=100)
+    # the physics-first default, with the bounded residuals on (off by default) so that
+    # their machinery is exercised
+    cfg = EstimatorConfig(
+        learner_params=FAST_SOFNN, train_stride=2, min_road_samples=100, residual=True
+    )
     est = OnlineEstimator(config=cfg).fit(runs)
     return est, runs
 

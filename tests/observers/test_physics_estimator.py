@@ -31,6 +31,7 @@ def physics_model(runs, vehicles):
     cfg = EstimatorConfig(
         learner_params=FAST,
         residual_learner_params=FAST_RESIDUAL,
+        residual=True,
         min_road_samples=100,
         road_modules="single",
     )
@@ -179,10 +180,11 @@ def test_model_files_of_the_new_parts(physics_model, runs, tmp_path):
 def test_training_without_velocity_truth_warns(runs, vehicles):
     df = runs[("table4", "iso7401-sine", 100.0)]
     real = df.drop(columns=[c for c in df.columns if c.startswith("true_")])
-    cfg = EstimatorConfig(learner_params=FAST, residual=False, min_road_samples=100)
+    cfg = EstimatorConfig(learner_params=FAST, min_road_samples=100)
     est = OnlineEstimator(vehicles["table4"], cfg).fit([real])
     assert est.metadata_["sideslip_model"].startswith("vehicle file")
     (warning,) = est.metadata_["warnings"]
     assert "true_v" in warning and "\n" not in warning
-    # residual off: the forces are the observers alone
+    # residual off (the default): the forces are the observers alone
     assert est.model_.residuals == {}
+    assert all(s["modules"] == [None, None, None] for s in est.sets_)

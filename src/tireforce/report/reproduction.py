@@ -223,13 +223,15 @@ def run_reproduction(
     if mix_names:
         groups[TEST_MIX_GROUP] = mix_names
 
-    base_cfg = EstimatorConfig()
+    # the paper's reproduction: its structure (force networks with the EKF's v), not the
+    # physics-first default
+    base_cfg = EstimatorConfig(mode="networks")
     if config_changes:
         base_cfg = dataclasses.replace(base_cfg, **config_changes)
     physics_names = [b for b in baselines if b != "kmeans-rbf"]
     physics = build_baselines(physics_names, config=base_cfg) if physics_names else {}
     labels = dict(BASELINE_LABELS)
-    labels["tireforce"] = "LM-MMSOFNN as built here (default configuration)"
+    labels["tireforce"] = "LM-MMSOFNN as built here (networks mode)"
 
     results: list[EvaluationResult] = []
     history: dict[str, dict[str, list]] = {}
