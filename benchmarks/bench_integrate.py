@@ -93,6 +93,19 @@ def scores(pred, df):
     out["ltr_mae"] = float(
         np.mean(np.abs(np.abs(load_transfer_ratio(fz_e)) - np.abs(load_transfer_ratio(fz_t))))
     )
+    if "mu_observable" in pred.columns:  # friction and road type against the truth
+        from tireforce.road.classifier import DEFAULT_ROAD_TYPES, nearest_road
+
+        mu_t = df["mu"].to_numpy()
+        err = np.abs(pred["mu"].to_numpy() - mu_t)
+        obs = pred["mu_observable"].to_numpy(bool)
+        out["mu_mae"] = float(np.mean(err))
+        out["mu_mae_const085"] = float(np.mean(np.abs(0.85 - mu_t)))
+        out["mu_observable_share"] = float(np.mean(obs))
+        names = np.array([n for n, _ in DEFAULT_ROAD_TYPES])
+        right = pred["road_type"].to_numpy() == names[nearest_road(mu_t, np.array(
+            [m for _, m in DEFAULT_ROAD_TYPES]))]  # fmt: skip
+        out["road_right"] = float(np.mean(right))
     if "beta" in pred.columns:  # sideslip RMSE over u >= 5 m/s [deg]
         fast = df["true_u"].to_numpy() >= 5.0
         beta_t = np.arctan2(df["true_v"].to_numpy(), df["true_u"].to_numpy())
@@ -128,8 +141,9 @@ def mean_table(tables):
     out = {d: np.mean([t[d] for t in tables], axis=0).round(3).tolist() for d in DIRS}
     out["mean12"] = float(np.mean([np.mean([t[d] for d in DIRS]) for t in tables]).round(3))
     out["ltr_mae"] = float(np.mean([t["ltr_mae"] for t in tables]).round(4))
-    if all("beta_rmse_deg" in t for t in tables):
-        out["beta_rmse_deg"] = float(np.mean([t["beta_rmse_deg"] for t in tables]).round(3))
+    for k in ("beta_rmse_deg", "mu_mae", "mu_mae_const085", "mu_observable_share", "road_right"):
+        if all(k in t for t in tables):
+            out[k] = float(np.mean([t[k] for t in tables]).round(3))
     out["runs"] = len(tables)
     return out
 
@@ -152,7 +166,8 @@ def pooled(entries):
         for name in entries[0][rate]:
             tabs = [e[rate][name] for e in entries]
             m = {d: np.mean([t[d] for t in tabs], axis=0).round(3).tolist() for d in DIRS}
-            for k in ("mean12", "ltr_mae", "beta_rmse_deg"):
+            for k in ("mean12", "ltr_mae", "beta_rmse_deg", "mu_mae", "mu_mae_const085",
+                      "mu_observable_share", "road_right"):  # fmt: skip
                 if all(k in t for t in tabs):
                     m[k] = float(np.mean([t[k] for t in tabs]).round(4))
             floor = out[rate].get("floor") or m
