@@ -24,6 +24,10 @@ def test_train_then_estimate(tmp_path, toy, fast_sofnn):
     args += [json.dumps(fast_sofnn)]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
+    # the toy runs carry no velocity truth: the sideslip model is the vehicle file's, said
+    # in one line
+    warnings = [ln for ln in res.output.splitlines() if ln.startswith("warning: sideslip")]
+    assert len(warnings) == 1 and "true_u" in warnings[0]
     manifest = json.loads((model / "manifest.json").read_text())
     assert manifest["vehicle"]["mass"] == 1412.0
     assert set(manifest["training_ranges"]) >= {"u", "ay"}
