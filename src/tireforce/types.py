@@ -33,6 +33,7 @@ FLAG_BITS: dict[str, int] = {
     "unit_change": 1 << 13,  # a channel's scale changed mid-stream (g, degrees): excluded
     "standstill": 1 << 14,  # the car is at rest: static loads, no slip forces
     "reversing": 1 << 15,  # the car moves backwards (not estimated: invalid)
+    "no_torque": 1 << 16,  # trained with hub torques, the stream has none: torque-free Fx path
 }
 
 

@@ -115,9 +115,6 @@ def test_standstill_forces_are_static(model, test_run):
     assert s.recovery <= 1.5
 
 
-@pytest.mark.xfail(
-    strict=True, reason="estimator side: a model trained with hub torques refuses input without"
-)
 def test_model_with_torques_runs_without_them(model, test_run):
     s = _score(model, test_run, "no_torque")
     assert s.outcome == "ok", s.outcome

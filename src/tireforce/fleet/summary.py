@@ -134,7 +134,9 @@ def summarize_estimates(est: pd.DataFrame, road_names: Sequence[str]) -> dict[st
         fault_bits |= FLAG_BITS[name]
     row["input_fault_rows"] = int(np.count_nonzero(flags & fault_bits))
     roads = est["road_type"].to_numpy(dtype=object)
-    for road in road_names:
+    # the model's road types, then any other label the estimate uses (e.g. "unknown")
+    extra = sorted(set(roads.tolist()) - set(road_names))
+    for road in [*road_names, *extra]:
         row[road_column(road)] = float(dt[roads == road].sum())
     return row
 

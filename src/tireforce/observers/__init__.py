@@ -10,7 +10,9 @@ the same kernel); causal, time constants in seconds:
 * :mod:`~tireforce.observers.wheel_spin` - Fx from the wheel-spin equation (hub torques) or
   the m a_x split, with the rolling radius estimated online;
 * :mod:`~tireforce.observers.axle_lateral` - Fy from the planar equations, split by load
-  (and slip angle when given).
+  (and slip angle when given);
+* :mod:`~tireforce.observers.sideslip` - the vehicle state (u, v, r, sideslip, slip angles)
+  with the axle tire model of :mod:`~tireforce.observers.axle_tire`.
 
 :class:`ForceObserver` chains the three on the contract's raw sensor columns.
 """
