@@ -56,31 +56,28 @@ NRMS_MIN_PEAK = 200.0
 CHANNELS = tuple(metrics.paper_column(d, w) for d in metrics.DIRECTIONS for w in metrics.WHEELS)
 
 #: The design choices re-decided on validation: config changes per candidate, the criterion
-#: (a key of :func:`summarise`'s scalars or ``nrms:<direction>``) and whether lower is better.
+#: (a key of :func:`summarise`'s scalars, ``mean_nrms`` or ``nrms:<direction>``) and whether
+#: lower is better.
 DECISIONS: dict[str, dict[str, Any]] = {
-    "road_decision": {
-        "what": "what the road classifier decides on (planar-equation check or the mu estimate)",
+    "residual": {
+        "what": "forces: the observers alone, or observer + bounded SOFNN residual (one set per "
+        "road type, or a single set)",
         "candidates": {
-            "physics": {"road_decision": "physics"},
-            "mu": {"road_decision": "mu"},
+            "off": {"residual": False},
+            "per-road": {"residual": True, "road_modules": "per-road"},
+            "single": {"residual": True, "road_modules": "single"},
         },
-        "criterion": "road_type_accuracy",
-        "lower_is_better": False,
-    },
-    "mu_bound_margin": {
-        "what": "margin of the friction-circle bound mu >= |a|/g - margin (gate and saturation)",
-        "candidates": {
-            "0.0": {"friction": {"bound_margin": 0.0}, "saturation": {"bound_margin": 0.0}},
-            "0.05": {"friction": {"bound_margin": 0.05}, "saturation": {"bound_margin": 0.05}},
-            "0.1": {"friction": {"bound_margin": 0.1}, "saturation": {"bound_margin": 0.1}},
-        },
-        "criterion": "mu_mae",
+        "criterion": "mean_nrms",
         "lower_is_better": True,
     },
-    "fz_prior": {
-        "what": "physics prior of the Fz modules (residual over Eq. 16) or none",
-        "candidates": {"physics": {"force_prior": "physics"}, "none": {"force_prior": "none"}},
-        "criterion": "nrms:fz",
+    "friction_source": {
+        "what": "mu from the tires (friction fusion of the physics sources) or the paper's "
+        "SOFNN mu module with its excitation gate",
+        "candidates": {
+            "fusion": {"friction_source": "fusion"},
+            "gate": {"friction_source": "gate"},
+        },
+        "criterion": "mu_mae",
         "lower_is_better": True,
     },
 }
@@ -260,6 +257,8 @@ def summarise(records: list[dict[str, Any]], pooled: list[dict[str, float]]) -> 
 
 def criterion_value(summary: dict[str, Any], criterion: str) -> float:
     """The decision criterion of a method's validation summary."""
+    if criterion == "mean_nrms":
+        return float(summary["mean_nrms"])
     if criterion.startswith("nrms:"):
         d = criterion.split(":", 1)[1]
         return float(np.mean([summary["nrms"][c]["mean"] for c in CHANNELS if c[:2].lower() == d]))
