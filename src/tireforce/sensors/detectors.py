@@ -32,7 +32,8 @@ Detectors (all windows and time constants in seconds; flag bits of
     the band is a locked or spinning wheel only when the dynamics allow it: a lock
     needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
     spin needs no braking, and neither can be reached faster than the wheel's
-    physical spin-acceleration bound ((brake torque + tire torque) / wheel inertia).
+    physical bounds from its last in-band speed (spin-down: brake torque / wheel
+    inertia, the tire opposes a lock; spin-up: (motor + tire torque) / inertia).
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
 ``bias_step``
@@ -42,13 +43,15 @@ Detectors (all windows and time constants in seconds; flag bits of
     so that wheel-slip transients do not accumulate. The channel is excluded until its
     residual mean returns to the baseline.
 ``unit_change``
-    Running RMS ratios (EMA, ``tau_scale``) with an excitation gate: u r over a_y
-    (~1 in m/s^2, 9.81 in g) and the steady-state yaw rate of the steer angle
-    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`) over the gyro yaw
-    rate (~1 in rad, 57 in degrees). RMS ratios, not slopes: they do not care about the
-    phase lag of v_dot in a lane change or the counter-steer of a split-mu stop. When the
-    ratio names the unit (9.81 within a factor 1.5: g; 57.3: degrees) the sample is
-    converted and flagged; otherwise the channel is excluded.
+    a_y: a running RMS ratio (EMA, ``tau_scale``) with an excitation gate, u r over a_y
+    (~1 in m/s^2, 9.81 in g); an RMS ratio, not a slope: it does not care about the
+    phase lag of v_dot in a lane change. When the ratio names the unit (9.81 within a
+    factor 1.5) the sample is converted and flagged; otherwise a_y is excluded.
+    Steer angles: two hypotheses (rad, degrees) tested on the gyro yaw rate against the
+    steady-state yaw rate of the steer angle
+    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`), sample by sample
+    (:func:`_steer_unit`); degrees are named within a few samples of steering and the
+    angles converted (flagged) for as long as the test holds.
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
@@ -124,7 +127,7 @@ C = N_CHANNELS
     P_TRACK_R,
     P_WHEEL_REL,
     P_WHEEL_ABS,
-    P_SPIN_ACC,
+    P_SPIN_UP,
     P_BRAKE_AX,
     P_WHEEL_HOLD,
     P_TAU_RES,
@@ -145,14 +148,16 @@ C = N_CHANNELS
     P_REVERSE_V,
     P_BIAS_SPEED,
     P_BIAS_AMAX,
-    P_STEER_BAD,
-    P_STEER_OK,
     P_SPREAD,
     P_BIAS_AYMAX,
     P_WARMUP,
     P_REVERSE_MAX,
-) = range(44)
-P_FLOOR = 44  # innovation-std floor per channel (C)
+    P_SPIN_DOWN,
+    P_TAU_UNIT,
+    P_UNIT_LR,
+    P_UNIT_HOLD,
+) = range(46)
+P_FLOOR = 46  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -168,7 +173,8 @@ S_PREP = S_REPEATS + C  # probability of an exact repeat (C)
 S_WFAULT = S_PREP + C  # wheel excluded (4)
 S_WAGREE = S_WFAULT + 4  # time the wheel started agreeing again, NaN if not (4)
 S_WJUMP = S_WAGREE + 4  # wheel reached its deviation faster than physics allows (4)
-S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
+S_WPREV = S_WJUMP + 4  # last wheel speed inside the agreement band [rad/s] (4)
+S_WPREV_T = S_WPREV + 4  # its time stamp [s] (4)
 (
     S_TPREV,
     S_DTNOM,
@@ -193,16 +199,18 @@ S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
     S_MEAN_Y,
     S_SYY_AY,
     S_SXX_AY,
-    S_SYY_ST,
-    S_SXX_ST,
     S_UNIT_AY,
     S_UNIT_ST,
-    S_YAWLP,
-    S_DLP,
     S_SPREAD,
     S_REV_EV,
-) = range(S_WPREV + 4, S_WPREV + 4 + 31)
-N_DETECTOR = S_REV_EV + 1
+    S_MS_RAD,
+    S_MS_DEG,
+    S_MS_KIN,
+    S_MS_YAW,
+    S_DEG_T0,
+    S_MS_AY,
+) = range(S_WPREV_T + 4, S_WPREV_T + 4 + 33)
+N_DETECTOR = S_MS_AY + 1
 #: Length of the work array of :func:`detector_kernel`.
 N_DETECTOR_WORK = 8
 
@@ -268,9 +276,6 @@ class DetectorSettings:
     ay_ratio_bad, ay_ratio_ok : float
         RMS ratio of u r over a_y above which a_y is excluded (g reads 1/9.81) and
         below which it is used again [-].
-    steer_ratio_bad, steer_ratio_ok : float
-        The same for the steady-state yaw rate of the steer angle over the gyro yaw
-        rate (degrees read 57.3 times too much; limit understeer on ice reaches ~5) [-].
     wheel_spread : float
         Spread of the four CG-corrected wheel speeds, as a share of the speed, above
         which the bias residuals are not used (slip transients) [-].
@@ -284,6 +289,18 @@ class DetectorSettings:
         u (or the mean wheel speed) below minus this is reversing [m/s].
     reverse_max_speed : float
         Above this wheel speed the yaw-sign evidence of reversing is not used [m/s].
+    spin_margin : float
+        Factor on the vehicle file's brake torque in the spin-down bound of a locking
+        wheel (a car braking harder than its data sheet says) [-].
+    tau_unit : float
+        Time constant of the mean squared kinematic residuals of the two steer-unit
+        hypotheses (rad, degrees) [s].
+    unit_evidence : float
+        Ratio of those mean squares (rad over degrees) that names degrees at once [-]
+        (in rad it stays below ~16 even at limit understeer 5, in degrees it is ~57^2).
+    unit_hold : float
+        The evidence must hold this long (the yaw rate lags a fast steer input by the
+        car's yaw response time; during that lag a steer step reads as either unit) [s].
     """
 
     dt_nominal: float = 0.01
@@ -316,14 +333,16 @@ class DetectorSettings:
     yaw_excitation: float = 0.03
     ay_ratio_bad: float = 4.5
     ay_ratio_ok: float = 2.0
-    steer_ratio_bad: float = 10.0
-    steer_ratio_ok: float = 5.0
     wheel_spread: float = 0.03
     bias_ay_max: float = 4.0
     standstill_speed: float = 0.1
     standstill_accel: float = 1.0
     reverse_speed: float = 0.3
     reverse_max_speed: float = 8.0
+    spin_margin: float = 1.25
+    tau_unit: float = 0.03
+    unit_evidence: float = 100.0
+    unit_hold: float = 0.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -368,11 +387,17 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TRACK_R] = vehicle.track_rear
     ds[P_WHEEL_REL] = s.wheel_rel
     ds[P_WHEEL_ABS] = s.wheel_abs
-    # fastest physical spin acceleration of a wheel: brake (or motor) torque plus the
-    # largest tire torque (mu 1.5 on a static axle load) over the spin inertia [rad/s^2]
+    # fastest physical spin-up of a wheel: motor torque plus the largest tire torque
+    # (mu 1.5 on a static axle load) over the spin inertia; spin-down of a rolling wheel
+    # into a lock: the brake torque alone (the tire's braking force turns the wheel the
+    # other way, I dw/dt = -T_b - F_x R with F_x < 0), with ``spin_margin`` for a stronger
+    # brake than the vehicle file states [rad/s^2]
     tire_torque = 1.5 * vehicle.weight / 2.0 * vehicle.wheel_radius
-    torque = max(vehicle.brake_torque_max, vehicle.motor_torque_max) + tire_torque
-    ds[P_SPIN_ACC] = torque / vehicle.wheel_inertia
+    ds[P_SPIN_UP] = (vehicle.motor_torque_max + tire_torque) / vehicle.wheel_inertia
+    ds[P_TAU_UNIT] = s.tau_unit
+    ds[P_UNIT_LR] = s.unit_evidence
+    ds[P_UNIT_HOLD] = s.unit_hold
+    ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
     ds[P_TAU_RES] = s.tau_residual
@@ -386,8 +411,6 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_YAW_EXC] = s.yaw_excitation
     ds[P_AY_BAD] = s.ay_ratio_bad
     ds[P_AY_OK] = s.ay_ratio_ok
-    ds[P_STEER_BAD] = s.steer_ratio_bad
-    ds[P_STEER_OK] = s.steer_ratio_ok
     ds[P_SPREAD] = s.wheel_spread
     ds[P_BIAS_AYMAX] = s.bias_ay_max
     ds[P_WARMUP] = s.warmup
@@ -418,9 +441,11 @@ def reset_state(ds):
     for k in range(4):
         ds[S_WAGREE + k] = math.nan
         ds[S_WPREV + k] = math.nan
+        ds[S_WPREV_T + k] = math.nan
     ds[S_TPREV] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
+    ds[S_DEG_T0] = math.nan
 
 
 @njit(cache=True)
@@ -571,16 +596,24 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         v_ref = _median4(work[4:8], m)
     for k in range(4):
         w = z[OMEGA + k]
-        if not ok[OMEGA + k]:
-            continue
-        prev = ds[S_WPREV + k]
-        if math.isfinite(prev) and abs(w - prev) > ds[P_SPIN_ACC] * dt:
-            ds[S_WJUMP + k] = 1.0
-        ds[S_WPREV + k] = w
-        if not math.isfinite(v_ref):
+        if not (math.isfinite(v_ref) and math.isfinite(w)):
             continue
         dev = vcg[k] - v_ref
         band = max(ds[P_WHEEL_REL] * abs(v_ref), ds[P_WHEEL_ABS])
+        # the wheel cannot have left its last in-band speed faster than its brake (down)
+        # or motor + tire torque (up) can spin it, however many samples it took (judged
+        # also on samples the spike gate holds back: the gate must not hide the jump)
+        prev = ds[S_WPREV + k]
+        if abs(dev) > band and math.isfinite(prev):
+            since = max(t - ds[S_WPREV_T + k], dt)
+            change = w - prev
+            if change < -ds[P_SPIN_DOWN] * since or change > ds[P_SPIN_UP] * since:
+                ds[S_WJUMP + k] = 1.0
+        if not ok[OMEGA + k]:
+            continue
+        if abs(dev) <= band:
+            ds[S_WPREV + k] = w
+            ds[S_WPREV_T + k] = t
         if abs(dev) > band:
             ds[S_WAGREE + k] = math.nan
             braking = ax_lp < ds[P_BRAKE_AX]
@@ -683,6 +716,63 @@ def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, unit_idx, ds):
     for i in range(i0, i1 + 1):
         z[i] = z[i] * factor
     return True
+
+
+@njit(cache=True)
+def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
+    """Two hypotheses for the steer unit, tested on the yaw-rate kinematics.
+
+    ``r_kin`` is the steady-state yaw rate of the steer angle as given (read as rad,
+    this sample: a filter's memory of the old unit would delay the decision); read as
+    degrees it is ``r_kin`` pi / 180. The mean squared residuals of the gyro yaw rate
+    against both readings are EMAs of ``tau_unit`` over the excited samples
+    (|r_kin| above ``yaw_excitation``; while braking harder than ``bias_accel_max``,
+    where a split-mu yaw moment and its counter-steer break the steady-state relation,
+    only where the degree reading itself asks for that much yaw).
+
+    Degrees are named (``S_UNIT_ST`` = 2) when the rad residual exceeds
+    ``unit_evidence`` times the degree one (a factor 57.3 in the steer angle is ~3300 in
+    the mean square: a few samples) and the degree reading does not make the car yaw more
+    than twice its steady-state rate, nor have more than twice its steady-state lateral
+    acceleration u r_kin (a car understeers: in rad, a car plowing at the limit with k
+    times less yaw than its steer asks for reads as 57/k times oversteer in degrees, and
+    is no unit change). They are cleared when the rad reading fits better
+    and does not oversteer either. Each decision holds ``unit_hold`` seconds first. No
+    ratio threshold on |r_kin| / |r| alone: at the limit it reaches 100 and more in rad.
+    """
+    braking = abs(ax_lp) >= ds[P_BIAS_AMAX]
+    if abs(r_kin) > ds[P_YAW_EXC] and (not braking or abs(r_kin * _RAD) > ds[P_YAW_EXC]):
+        a = _gain(dt, ds[P_TAU_UNIT])
+        e_rad = r_kin - yaw
+        e_deg = r_kin * _RAD - yaw  # r_kin is linear in delta at a given speed
+        ds[S_MS_RAD] += a * (e_rad * e_rad - ds[S_MS_RAD])
+        ds[S_MS_DEG] += a * (e_deg * e_deg - ds[S_MS_DEG])
+        ds[S_MS_KIN] += a * (r_kin * r_kin - ds[S_MS_KIN])
+        ds[S_MS_YAW] += a * (yaw * yaw - ds[S_MS_YAW])
+        ds[S_MS_AY] += a * (ay * ay - ds[S_MS_AY])
+    floor = ds[P_YAW_EXC] * ds[P_YAW_EXC]
+    if ds[S_UNIT_ST] < 2.0:
+        switch = (
+            ds[S_MS_RAD] > floor
+            and ds[S_MS_RAD] > ds[P_UNIT_LR] * (ds[S_MS_DEG] + 1e-6)
+            and ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN] * _RAD * _RAD
+            and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * (v * _RAD) ** 2
+        )
+    else:
+        switch = (
+            ds[S_MS_DEG] > floor
+            and ds[S_MS_DEG] > ds[S_MS_RAD]
+            and ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN]
+            and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * v * v
+        )
+    if not switch:
+        ds[S_DEG_T0] = math.nan
+        return
+    if not math.isfinite(ds[S_DEG_T0]):
+        ds[S_DEG_T0] = t
+    if t - ds[S_DEG_T0] >= ds[P_UNIT_HOLD] - 1e-9:
+        ds[S_UNIT_ST] = 0.0 if ds[S_UNIT_ST] >= 2.0 else 2.0
+        ds[S_DEG_T0] = math.nan
 
 
 @njit(cache=True)
@@ -848,35 +938,14 @@ def detector_kernel(z, t, ok, present, ds, work):
                     ok[AY] = False
         if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
-            ds[S_DLP] += g * (delta - ds[S_DLP])
-            ds[S_YAWLP] += g * (z[YAW_RATE] - ds[S_YAWLP])
-            r_kin = steady_state_yaw_rate(v_ref, ds[S_DLP], ds[P_WHEELBASE], ds[P_KUS])
-            if _scale_check(
-                r_kin,
-                ds[S_YAWLP],
-                ds[P_YAW_EXC],
-                0.005,
-                ds[P_STEER_BAD],
-                ds[P_STEER_OK],
-                S_SXX_ST,
-                S_SYY_ST,
-                S_UNIT_ST,
-                dt,
-                ds,
-            ):
-                flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, DELTA_FL, DELTA_FR, _RAD, S_SXX_ST, S_SYY_ST, S_UNIT_ST, ds):
-                    ok[DELTA_FL] = False
-                    ok[DELTA_FR] = False
-        elif ds[S_UNIT_ST] > 0.0:
-            flags |= _UNIT | _IMPLAUSIBLE
-            named = ds[S_UNIT_ST] >= 2.0
-            for i in (DELTA_FL, DELTA_FR):
-                if named and math.isfinite(z[i]):
-                    z[i] = z[i] * _RAD  # degrees: usable again once converted
-                    ok[i] = present[i]
-                else:
-                    ok[i] = False
+            r_kin = steady_state_yaw_rate(v_ref, delta, ds[P_WHEELBASE], ds[P_KUS])
+            ay = z[AY] if ok[AY] else 0.0
+            _steer_unit(r_kin, z[YAW_RATE], v_ref, ay, ds[S_AXLP], tt, dt, ds)
+    if ds[S_UNIT_ST] >= 2.0:  # degrees: converted, flagged (a degraded estimate)
+        flags |= _UNIT | _IMPLAUSIBLE
+        for i in (DELTA_FL, DELTA_FR):
+            if math.isfinite(z[i]):
+                z[i] = z[i] * _RAD
     ds[S_N] += 1.0
     return flags
 

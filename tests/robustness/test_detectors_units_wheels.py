@@ -1,0 +1,117 @@
+"""Detector gaps of issue 15, round 2, on runs the detectors were not tuned on.
+
+Plant-family test runs (:mod:`tireforce.simulator.plants`: foreign vehicles, tires,
+sensors, IMU mounting) and scenario seeds that no detector threshold was chosen on
+(thresholds were chosen on the train and validation splits). Expectations come from the
+injected fault itself: the rows it corrupts, the values before corruption.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tireforce.conditioning.conditioner import Conditioner
+from tireforce.faults import rate_200hz
+from tireforce.sensors.detectors import FaultDetector
+from tireforce.sensors.guard import CHANNELS, DELTA_FL, DELTA_FR, OMEGA
+from tireforce.simulator import simulate
+from tireforce.simulator.plants import plant_mix
+from tireforce.types import FLAG_BITS
+
+UNIT = FLAG_BITS["unit_change"]
+WHEEL = FLAG_BITS["wheel_speed_fault"]
+BAD = FLAG_BITS["implausible_input"]
+
+
+def _detect(df):
+    Z, T, present = Conditioner.sensor_arrays(df)
+    pres = np.array([c in present for c in CHANNELS])
+    ok = np.isfinite(Z) & pres
+    flags = FaultDetector().run(Z, T, ok, pres)
+    return T, flags, ok, Z
+
+
+@pytest.fixture(scope="module")
+def plant_runs():
+    runs = {}
+    for family in ("sedan-foreign-mf", "sedan-brush"):
+        for r in plant_mix(family, "test", 3, seed=7):
+            runs[r.name] = r.simulate().data
+    return runs
+
+
+def test_clean_plant_runs_keep_their_steer_unit(plant_runs):
+    """No steer angle of a clean run is converted or dropped: not at the limit (a car
+    plowing with 10-100 times less yaw than its steer asks for), not in a split-mu stop."""
+    for name, df in plant_runs.items():
+        for step in (1, 2):  # 100 and 50 Hz
+            d = df.iloc[::step].reset_index(drop=True)
+            _, _, ok, Z = _detect(d)
+            steer = d[["delta_fl", "delta_fr"]].to_numpy()
+            assert ok[:, [DELTA_FL, DELTA_FR]].all(), name
+            np.testing.assert_array_equal(Z[:, [DELTA_FL, DELTA_FR]], steer)
+
+
+@pytest.mark.parametrize("step", [1, 2])
+def test_steer_in_degrees_mid_file_is_named_within_0_1_s_and_converted(plant_runs, step):
+    """The steer angles switch to degrees at 40 % of each run (while driving, whatever
+    the manoeuvre): flagged within 0.1 s of the first steer input that the degree
+    reading turns into a measurable yaw rate, and from then on converted back to rad."""
+    for name, df in plant_runs.items():
+        d = df.iloc[::step].reset_index(drop=True)
+        t = d["t"].to_numpy()
+        t0 = t[0] + 0.4 * (t[-1] - t[0])
+        rad = d[["delta_fl", "delta_fr"]].to_numpy().copy()
+        after = t >= t0
+        for c in ("delta_fl", "delta_fr"):
+            d.loc[after, c] = np.degrees(d.loc[after, c])
+        T, flags, ok, Z = _detect(d)
+        unit = (flags & UNIT) != 0
+        assert not unit[~after].any(), name
+        first = T[after & unit][0]
+        # the first sample where the true steer asks for a yaw rate of 0.03 rad/s
+        u = d["u"].to_numpy()
+        r_ss = u * rad.mean(axis=1) / 2.7  # l ~ 2.7 m, neutral steer: an upper bound
+        excited = after & (np.abs(r_ss) * 1.0 > 0.03)
+        assert first - T[excited][0] <= 0.1 + 1e-9, (name, first - t0)
+        # named and converted (not dropped): the steer values used are the rad values
+        named = T >= first
+        assert np.all(flags[named] & (UNIT | BAD)), name
+        used = named & ok[:, DELTA_FL] & ok[:, DELTA_FR]
+        assert used.mean() >= named.mean() - 1e-9
+        np.testing.assert_allclose(Z[used][:, [DELTA_FL, DELTA_FR]], rad[used], atol=1e-9)
+
+
+@pytest.mark.parametrize("step", [1, 2, 0.5])  # 100, 50, 200 Hz
+def test_wheel_reading_zero_at_high_speed_is_flagged_at_once(step):
+    """A dead wheel-speed sensor at 25 m/s, cruising and while braking hard: a wheel
+    cannot spin down from 71 rad/s to 0 in one sample (brake torque / inertia)."""
+    df = simulate("paper-sim", seed=43, duration=12.0).data
+    if step == 0.5:
+        df = rate_200hz(df, np.random.default_rng(0)).data
+    else:
+        df = df.iloc[::step].reset_index(drop=True)
+    t = df["t"].to_numpy()
+    v = df["omega_fr"].to_numpy() * 0.353
+    rows = np.flatnonzero((t >= 4.0) & (t < 5.0))
+    assert v[rows].min() > 23.0
+    df.loc[rows, "omega_fr"] = 0.0
+    T, flags, ok, _ = _detect(df)
+    assert np.all(flags[rows] & BAD)
+    assert not ok[rows, OMEGA + 1].any()
+    assert np.all(flags[rows[3:]] & WHEEL)
+
+
+def test_dead_wheel_sensor_while_braking_at_50_hz_is_no_lock():
+    """At 50 Hz a wheel at 20 m/s that reads 0 on the next sample while the car brakes
+    hard is a dead sensor: the brake alone spins it down at most T_b / I_w."""
+    df = simulate("brake-in-turn", seed=44, duration=12.0).data.iloc[::2].reset_index(drop=True)
+    t = df["t"].to_numpy()
+    brake = np.flatnonzero(df["ax"].rolling(5).mean().to_numpy() < -3.0)
+    brake = brake[t[brake] > t[brake[0]] + 0.3][:15]
+    assert brake.size == 15 and df["omega_rl"].to_numpy()[brake[0]] * 0.353 > 15.0
+    df.loc[brake, "omega_rl"] = 0.0
+    T, flags, ok, _ = _detect(df)
+    assert not ok[brake, OMEGA + 2].any()
+    assert np.all(flags[brake[2:]] & WHEEL)
