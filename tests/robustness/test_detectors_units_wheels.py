@@ -67,16 +67,19 @@ def test_steer_in_degrees_mid_file_is_named_within_0_1_s_and_converted(plant_run
         for c in ("delta_fl", "delta_fr"):
             d.loc[after, c] = np.degrees(d.loc[after, c])
         T, flags, ok, Z = _detect(d)
-        unit = (flags & UNIT) != 0
-        assert not unit[~after].any(), name
-        first = T[after & unit][0]
+        # the steer angles as the detectors pass them on: converted from degrees
+        converted = np.all(np.abs(Z[:, [DELTA_FL, DELTA_FR]] - rad) < 1e-9, axis=1) & after
+        converted &= np.abs(rad).max(axis=1) > 1e-4  # (0 reads 0 in both units)
+        unit = ((flags & UNIT) != 0) & converted
+        np.testing.assert_array_equal(Z[~after][:, [DELTA_FL, DELTA_FR]], rad[~after])
+        first = T[unit][0]
         # the first sample where the true steer asks for a yaw rate of 0.03 rad/s
         u = d["u"].to_numpy()
         r_ss = u * rad.mean(axis=1) / 2.7  # l ~ 2.7 m, neutral steer: an upper bound
         excited = after & (np.abs(r_ss) * 1.0 > 0.03)
         assert first - T[excited][0] <= 0.1 + 1e-9, (name, first - t0)
         # named and converted (not dropped): the steer values used are the rad values
-        named = T >= first
+        named = (T >= first) & (np.abs(rad).max(axis=1) > 1e-4)
         assert np.all(flags[named] & (UNIT | BAD)), name
         used = named & ok[:, DELTA_FL] & ok[:, DELTA_FR]
         assert used.mean() >= named.mean() - 1e-9
@@ -115,3 +118,31 @@ def test_dead_wheel_sensor_while_braking_at_50_hz_is_no_lock():
     T, flags, ok, _ = _detect(df)
     assert not ok[brake, OMEGA + 2].any()
     assert np.all(flags[brake[2:]] & WHEEL)
+
+
+@pytest.mark.parametrize("step", [1, 2])
+def test_ay_in_g_mid_file_is_named_at_the_first_lateral_manoeuvre(plant_runs, step):
+    """a_y switches to g at 40 % of each run. While the car runs straight nothing tells
+    the units apart (a_y and u r both near 0, and a_y / 9.81 of ~0 is ~0); from the first
+    lateral manoeuvre on (|a_y| above 1.5 m/s^2 in truth) it is named within 0.25 s and
+    converted back to m/s^2, or excluded."""
+    for name, df in plant_runs.items():
+        d = df.iloc[::step].reset_index(drop=True)
+        t = d["t"].to_numpy()
+        t0 = t[0] + 0.4 * (t[-1] - t[0])
+        ay = d["ay"].to_numpy().copy()
+        after = t >= t0
+        d.loc[after, "ay"] = ay[after] / 9.80665
+        T, flags, ok, Z = _detect(d)
+        ur = d["u"].to_numpy() * d["yaw_rate"].to_numpy()
+        manoeuvre = after & (np.abs(ay) > 1.5) & (np.abs(ur) > 1.5)  # a turn
+        if not manoeuvre.any():
+            continue
+        t_man = T[manoeuvre][0]
+        unit = (flags & UNIT) != 0
+        assert unit[after & (T >= t_man)].any(), name
+        assert T[unit & after][0] - t_man <= 0.25, (name, T[unit & after][0] - t_man)
+        late = (T >= t_man + 0.25) & ok[:, 1]
+        # the a_y passed on from then on is the m/s^2 value (converted), or a_y is dropped
+        frac = np.mean(np.abs(Z[late, 1] - ay[late]) < 1e-9)
+        assert frac > 0.8, (name, frac)

@@ -139,8 +139,8 @@ C = N_CHANNELS
     P_TAU_SCALE,
     P_AY_EXC,
     P_YAW_EXC,
-    P_AY_BAD,
-    P_AY_OK,
+    P_AY_LR,
+    P_AY_CONFIRM,
     P_WHEELBASE,
     P_KUS,
     P_STAND_V,
@@ -155,9 +155,8 @@ C = N_CHANNELS
     P_SPIN_DOWN,
     P_TAU_UNIT,
     P_UNIT_LR,
-    P_UNIT_HOLD,
-) = range(46)
-P_FLOOR = 46  # innovation-std floor per channel (C)
+) = range(45)
+P_FLOOR = 45  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -197,20 +196,21 @@ S_WPREV_T = S_WPREV + 4  # its time stamp [s] (4)
     S_ALARM_Y,
     S_MEAN_X,
     S_MEAN_Y,
-    S_SYY_AY,
-    S_SXX_AY,
-    S_UNIT_AY,
-    S_UNIT_ST,
     S_SPREAD,
     S_REV_EV,
-    S_MS_RAD,
-    S_MS_DEG,
     S_MS_KIN,
     S_MS_YAW,
-    S_DEG_T0,
     S_MS_AY,
-) = range(S_WPREV_T + 4, S_WPREV_T + 4 + 33)
-N_DETECTOR = S_MS_AY + 1
+    S_AY_MS_UR,
+    S_AY_MS_AY,
+) = range(S_WPREV_T + 4, S_WPREV_T + 4 + 28)
+# the two-hypothesis unit tests (:func:`_unit_test`): CUSUM, unit (1 suspected, 2
+# confirmed), time suspected
+S_CUSUM_ST = S_AY_MS_AY + 1
+S_UNIT_ST = S_CUSUM_ST + 1
+S_CUSUM_AY = S_UNIT_ST + 2
+S_UNIT_AY = S_CUSUM_AY + 1
+N_DETECTOR = S_UNIT_AY + 2
 #: Length of the work array of :func:`detector_kernel`.
 N_DETECTOR_WORK = 8
 
@@ -273,9 +273,12 @@ class DetectorSettings:
         |u r| above which a_y is compared [m/s^2].
     yaw_excitation : float
         |steady-state yaw rate| above which the steer angle is compared [rad/s].
-    ay_ratio_bad, ay_ratio_ok : float
-        RMS ratio of u r over a_y above which a_y is excluded (g reads 1/9.81) and
-        below which it is used again [-].
+    ay_evidence : float
+        Ratio of the mean squared residuals of a_y = u r + v_dot, a_y read in m/s^2 over
+        read in g, that names g [-] (see :func:`_ay_unit`).
+    ay_confirm : float
+        A suspected g reading of a_y is excluded this long before it is taken as g and
+        converted (a car sliding out at the limit reads like g for a moment) [s].
     wheel_spread : float
         Spread of the four CG-corrected wheel speeds, as a share of the speed, above
         which the bias residuals are not used (slip transients) [-].
@@ -293,14 +296,12 @@ class DetectorSettings:
         Factor on the vehicle file's brake torque in the spin-down bound of a locking
         wheel (a car braking harder than its data sheet says) [-].
     tau_unit : float
-        Time constant of the mean squared kinematic residuals of the two steer-unit
-        hypotheses (rad, degrees) [s].
+        Time scale of the unit tests' CUSUM of log-likelihood ratios and of their
+        plausibility mean squares [s].
     unit_evidence : float
-        Ratio of those mean squares (rad over degrees) that names degrees at once [-]
-        (in rad it stays below ~16 even at limit understeer 5, in degrees it is ~57^2).
-    unit_hold : float
-        The evidence must hold this long (the yaw rate lags a fast steer input by the
-        car's yaw response time; during that lag a steer step reads as either unit) [s].
+        Likelihood ratio of the steer residuals, read as rad over read as degrees, that
+        a sample must beat to count for degrees [-] (in rad it stays below ~16 even at
+        limit understeer 5, in degrees it is ~57^2).
     """
 
     dt_nominal: float = 0.01
@@ -331,8 +332,8 @@ class DetectorSettings:
     tau_scale: float = 0.15
     ay_excitation: float = 1.5
     yaw_excitation: float = 0.03
-    ay_ratio_bad: float = 4.5
-    ay_ratio_ok: float = 2.0
+    ay_evidence: float = 2.0
+    ay_confirm: float = 0.3
     wheel_spread: float = 0.03
     bias_ay_max: float = 4.0
     standstill_speed: float = 0.1
@@ -342,7 +343,6 @@ class DetectorSettings:
     spin_margin: float = 1.25
     tau_unit: float = 0.03
     unit_evidence: float = 100.0
-    unit_hold: float = 0.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -396,7 +396,6 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_SPIN_UP] = (vehicle.motor_torque_max + tire_torque) / vehicle.wheel_inertia
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
-    ds[P_UNIT_HOLD] = s.unit_hold
     ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
@@ -409,8 +408,8 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TAU_SCALE] = s.tau_scale
     ds[P_AY_EXC] = s.ay_excitation
     ds[P_YAW_EXC] = s.yaw_excitation
-    ds[P_AY_BAD] = s.ay_ratio_bad
-    ds[P_AY_OK] = s.ay_ratio_ok
+    ds[P_AY_LR] = s.ay_evidence
+    ds[P_AY_CONFIRM] = s.ay_confirm
     ds[P_SPREAD] = s.wheel_spread
     ds[P_BIAS_AYMAX] = s.bias_ay_max
     ds[P_WARMUP] = s.warmup
@@ -445,7 +444,6 @@ def reset_state(ds):
     ds[S_TPREV] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
-    ds[S_DEG_T0] = math.nan
 
 
 @njit(cache=True)
@@ -675,104 +673,118 @@ def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds)
 
 
 @njit(cache=True)
-def _scale_check(x, y, exc, floor, bad, good, sxx_idx, syy_idx, unit_idx, dt, ds):
-    """Running RMS ratio |x| / |y| of two channels that measure the same motion.
-
-    ``x`` is the kinematic prediction, ``y`` the sensor; their mean squares are EMAs over
-    the samples where |x| exceeds ``exc``. A ratio above ``bad`` (the sensor reads a
-    fraction of what it should: g instead of m/s^2, the kinematic side in degrees) marks
-    a unit change until the ratio falls below ``good``. Returns True while marked.
-    """
-    if abs(x) > exc:
-        a = _gain(dt, ds[P_TAU_SCALE])
-        ds[sxx_idx] += a * (x * x - ds[sxx_idx])
-        ds[syy_idx] += a * (y * y - ds[syy_idx])
-    if ds[sxx_idx] > 0.25 * exc * exc:
-        ratio = math.sqrt(ds[sxx_idx]) / (math.sqrt(ds[syy_idx]) + floor)
-        if ratio > bad:
-            ds[unit_idx] = max(ds[unit_idx], 1.0)  # 2: the unit is already named
-        elif ratio < good:
-            ds[unit_idx] = 0.0
-    return ds[unit_idx] > 0.0
+def _ema(ds, idx, value, a):
+    """One EMA step of ds[idx] towards value with gain a."""
+    ds[idx] += a * (value - ds[idx])
 
 
 @njit(cache=True)
-def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, unit_idx, ds):
-    """Convert channels i0..i1 by ``factor`` when the RMS ratio names that unit.
+def _unit_test(
+    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, t, dt, ds
+):
+    """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
-    A ratio within a factor 1.5 of ``factor`` (9.81 for g, 1/57.3 inverted for degrees)
-    names the unit (``ds[unit_idx] = 2``) for as long as the unit change stays latched:
-    the samples are converted (a flagged, degraded estimate) instead of dropped, also
-    where straight running leaves the ratio to the noise. Returns whether converted.
+    ``e_as`` and ``e_other`` are this sample's residuals of the kinematic relation with
+    the channel read as given and read in the other unit. Over the ``excited`` samples a
+    CUSUM (Page 1954) sums the log-likelihood ratio ln((e_as^2 + eps) / (e_other^2 +
+    eps)) less ln(``evidence``), per ``tau_unit`` seconds (``ds[st]``); the other unit is
+    suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
+    reading is physically plausible (``plausible_other``, the caller's check), confirmed
+    (2) once it has stayed so ``confirm`` seconds, and cleared the same way round. Per
+    sample, unfiltered, and a CUSUM holds no memory of the old unit beyond its clip at 0:
+    the decision comes a few samples after the evidence does. Returns the state (0, 1, 2).
     """
-    if ds[unit_idx] < 2.0:
-        if ds[syy_idx] <= 0.0:
-            return False
-        ratio = math.sqrt(ds[sxx_idx] / ds[syy_idx])
-        expected = factor if factor > 1.0 else 1.0 / factor
-        if not (expected / 1.5 < ratio < expected * 1.5):
-            return False
-        ds[unit_idx] = 2.0
-    for i in range(i0, i1 + 1):
-        z[i] = z[i] * factor
-    return True
+    named = ds[st + 1] >= 1.0
+    if excited:
+        llr = math.log((e_as * e_as + eps) / (e_other * e_other + eps))
+        if named:
+            llr = -llr
+        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
+    if ds[st] > 1.0 and (plausible_as if named else plausible_other):
+        ds[st + 1] = 0.0 if named else 1.0
+        ds[st + 2] = t
+        ds[st] = 0.0
+    if ds[st + 1] == 1.0 and t - ds[st + 2] >= confirm - 1e-9:
+        ds[st + 1] = 2.0
+    return ds[st + 1]
 
 
 @njit(cache=True)
 def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
-    """Two hypotheses for the steer unit, tested on the yaw-rate kinematics.
+    """Steer angle in rad or degrees, from the yaw-rate kinematics (:func:`_unit_test`).
 
-    ``r_kin`` is the steady-state yaw rate of the steer angle as given (read as rad,
-    this sample: a filter's memory of the old unit would delay the decision); read as
-    degrees it is ``r_kin`` pi / 180. The mean squared residuals of the gyro yaw rate
-    against both readings are EMAs of ``tau_unit`` over the excited samples
-    (|r_kin| above ``yaw_excitation``; while braking harder than ``bias_accel_max``,
-    where a split-mu yaw moment and its counter-steer break the steady-state relation,
-    only where the degree reading itself asks for that much yaw).
-
-    Degrees are named (``S_UNIT_ST`` = 2) when the rad residual exceeds
+    ``r_kin`` is the steady-state yaw rate of the steer angle as given (read as rad); read
+    as degrees it is ``r_kin`` pi / 180 (linear in delta at a given speed). Excited:
+    |r_kin| above ``yaw_excitation``; while braking harder than ``bias_accel_max`` (a
+    split-mu yaw moment and its counter-steer break the steady-state relation) only where
+    the degree reading itself asks for that much yaw. Degrees need the rad residual
     ``unit_evidence`` times the degree one (a factor 57.3 in the steer angle is ~3300 in
-    the mean square: a few samples) and the degree reading does not make the car yaw more
-    than twice its steady-state rate, nor have more than twice its steady-state lateral
-    acceleration u r_kin (a car understeers: in rad, a car plowing at the limit with k
-    times less yaw than its steer asks for reads as 57/k times oversteer in degrees, and
-    is no unit change). They are cleared when the rad reading fits better
-    and does not oversteer either. Each decision holds ``unit_hold`` seconds first. No
-    ratio threshold on |r_kin| / |r| alone: at the limit it reaches 100 and more in rad.
+    the mean square: a few samples) and a degree reading that has the car neither yaw
+    more than twice its steady-state rate nor accelerate sideways more than twice
+    u r_kin: a car understeers, and in rad a car plowing at the limit with k times less
+    yaw than its steer asks for reads as 57/k times oversteer in degrees. No ratio
+    threshold on |r_kin| / |r| alone: at the limit it reaches 100 and more in rad.
     """
     braking = abs(ax_lp) >= ds[P_BIAS_AMAX]
-    if abs(r_kin) > ds[P_YAW_EXC] and (not braking or abs(r_kin * _RAD) > ds[P_YAW_EXC]):
+    excited = abs(r_kin) > ds[P_YAW_EXC] and (not braking or abs(r_kin * _RAD) > ds[P_YAW_EXC])
+    if excited:
         a = _gain(dt, ds[P_TAU_UNIT])
-        e_rad = r_kin - yaw
-        e_deg = r_kin * _RAD - yaw  # r_kin is linear in delta at a given speed
-        ds[S_MS_RAD] += a * (e_rad * e_rad - ds[S_MS_RAD])
-        ds[S_MS_DEG] += a * (e_deg * e_deg - ds[S_MS_DEG])
-        ds[S_MS_KIN] += a * (r_kin * r_kin - ds[S_MS_KIN])
-        ds[S_MS_YAW] += a * (yaw * yaw - ds[S_MS_YAW])
-        ds[S_MS_AY] += a * (ay * ay - ds[S_MS_AY])
-    floor = ds[P_YAW_EXC] * ds[P_YAW_EXC]
-    if ds[S_UNIT_ST] < 2.0:
-        switch = (
-            ds[S_MS_RAD] > floor
-            and ds[S_MS_RAD] > ds[P_UNIT_LR] * (ds[S_MS_DEG] + 1e-6)
-            and ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN] * _RAD * _RAD
-            and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * (v * _RAD) ** 2
-        )
-    else:
-        switch = (
-            ds[S_MS_DEG] > floor
-            and ds[S_MS_DEG] > ds[S_MS_RAD]
-            and ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN]
-            and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * v * v
-        )
-    if not switch:
-        ds[S_DEG_T0] = math.nan
-        return
-    if not math.isfinite(ds[S_DEG_T0]):
-        ds[S_DEG_T0] = t
-    if t - ds[S_DEG_T0] >= ds[P_UNIT_HOLD] - 1e-9:
-        ds[S_UNIT_ST] = 0.0 if ds[S_UNIT_ST] >= 2.0 else 2.0
-        ds[S_DEG_T0] = math.nan
+        _ema(ds, S_MS_KIN, r_kin * r_kin, a)
+        _ema(ds, S_MS_YAW, yaw * yaw, a)
+        _ema(ds, S_MS_AY, ay * ay, a)
+    plausible_rad = ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN] and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * v * v
+    k = ds[S_MS_KIN] * _RAD * _RAD
+    plausible_deg = ds[S_MS_YAW] < 4.0 * k and ds[S_MS_AY] < 4.0 * k * v * v
+    return _unit_test(
+        r_kin - yaw,
+        r_kin * _RAD - yaw,
+        excited,
+        plausible_rad,
+        plausible_deg,
+        S_CUSUM_ST,
+        ds[P_YAW_EXC] ** 2,
+        ds[P_UNIT_LR],
+        0.0,
+        t,
+        dt,
+        ds,
+    )
+
+
+@njit(cache=True)
+def _ay_unit(ay, ur, t, dt, ds):
+    """a_y in m/s^2 or g, from a_y = u r + v_dot (:func:`_unit_test`).
+
+    Excited: |u r| above ``ay_excitation``. The residual of the g reading is v_dot (the
+    sideslip rate, up to half of u r in a lane change); that of the m/s^2 reading of a
+    g signal is 0.9 u r. g is named when the m/s^2 residual is ``ay_evidence`` times the
+    g one and the g reading does not exceed 2 |u r| (RMS): in m/s^2 the ratio only
+    reaches that when a_y is 3-20 % of u r, a car sliding out, whose g reading (9.81
+    times its a_y) would then overshoot u r. While driving straight nothing tells g
+    from m/s^2 (a_y and u r both near 0; only the noise scales, which no kinematic
+    relation fixes), and a g reading of a_y near 0 is also near right.
+    """
+    excited = abs(ur) > ds[P_AY_EXC]
+    if excited:
+        a = _gain(dt, ds[P_TAU_UNIT])
+        _ema(ds, S_AY_MS_UR, ur * ur, a)
+        _ema(ds, S_AY_MS_AY, ay * ay, a)
+    plausible_ms = ds[S_AY_MS_AY] < 4.0 * ds[S_AY_MS_UR]
+    plausible_g = ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR]
+    return _unit_test(
+        ay - ur,
+        GRAVITY * ay - ur,
+        excited,
+        plausible_ms,
+        plausible_g,
+        S_CUSUM_AY,
+        (0.2 * ds[P_AY_EXC]) ** 2,
+        ds[P_AY_LR],
+        ds[P_AY_CONFIRM],
+        t,
+        dt,
+        ds,
+    )
 
 
 @njit(cache=True)
@@ -919,28 +931,19 @@ def detector_kernel(z, t, ok, present, ds, work):
             ok[AY] = False
             flags |= _BIAS | _IMPLAUSIBLE
         # ---- unit changes: a_y on u r, yaw rate on the steady-state yaw rate of delta
-        if math.isfinite(ur) and ok[AY] and not first:
-            if _scale_check(
-                ds[S_URLP],
-                ds[S_AYR],
-                ds[P_AY_EXC],
-                0.05,
-                ds[P_AY_BAD],
-                ds[P_AY_OK],
-                S_SXX_AY,
-                S_SYY_AY,
-                S_UNIT_AY,
-                dt,
-                ds,
-            ):
-                flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, AY, AY, GRAVITY, S_SXX_AY, S_SYY_AY, S_UNIT_AY, ds):
-                    ok[AY] = False
+        if math.isfinite(ur) and ok[AY] and not first and v_ref > ds[P_BIAS_SPEED]:
+            _ay_unit(z[AY], ur, tt, dt, ds)
         if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
             r_kin = steady_state_yaw_rate(v_ref, delta, ds[P_WHEELBASE], ds[P_KUS])
             ay = z[AY] if ok[AY] else 0.0
             _steer_unit(r_kin, z[YAW_RATE], v_ref, ay, ds[S_AXLP], tt, dt, ds)
+    if ds[S_UNIT_AY] >= 1.0 and ok[AY]:
+        flags |= _UNIT | _IMPLAUSIBLE
+        if ds[S_UNIT_AY] >= 2.0:  # g, confirmed: converted (a flagged, degraded estimate)
+            z[AY] = z[AY] * GRAVITY
+        else:  # suspected: excluded (a car sliding out on ice reads like g for a moment)
+            ok[AY] = False
     if ds[S_UNIT_ST] >= 2.0:  # degrees: converted, flagged (a degraded estimate)
         flags |= _UNIT | _IMPLAUSIBLE
         for i in (DELTA_FL, DELTA_FR):
