@@ -43,15 +43,16 @@ Detectors (all windows and time constants in seconds; flag bits of
     so that wheel-slip transients do not accumulate. The channel is excluded until its
     residual mean returns to the baseline.
 ``unit_change``
-    a_y: a running RMS ratio (EMA, ``tau_scale``) with an excitation gate, u r over a_y
-    (~1 in m/s^2, 9.81 in g); an RMS ratio, not a slope: it does not care about the
-    phase lag of v_dot in a lane change. When the ratio names the unit (9.81 within a
-    factor 1.5) the sample is converted and flagged; otherwise a_y is excluded.
-    Steer angles: two hypotheses (rad, degrees) tested on the gyro yaw rate against the
-    steady-state yaw rate of the steer angle
-    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`), sample by sample
-    (:func:`_steer_unit`); degrees are named within a few samples of steering and the
-    angles converted (flagged) for as long as the test holds.
+    Two hypotheses per channel, tested sample by sample on a kinematic relation by a
+    CUSUM of log-likelihood ratios (:func:`_unit_test`): a_y in m/s^2 or g on
+    a_y = u r + v_dot (:func:`_ay_unit`), the steer angles in rad or degrees on the gyro
+    yaw rate against the steady-state yaw rate of the steer angle
+    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`, :func:`_steer_unit`).
+    A reading that would make the car overshoot its kinematics (more yaw or lateral
+    acceleration than the steer or u r allow) is never named. Named degrees are
+    converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
+    converted. Both flagged. While the car runs straight neither unit can be told (the
+    kinematic relation reads 0 = 0 in both), and the error of a wrong unit is ~0 there.
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
