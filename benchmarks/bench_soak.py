@@ -8,9 +8,11 @@
 * trains a small model on other runs (other seeds);
 * runs :func:`tireforce.io.stream.estimate_file` in a fresh subprocess on the first 10
   minutes and on the whole log and reports each one's peak resident memory
-  (``VmHWM`` of ``/proc/self/status``; ``resource.getrusage`` max RSS elsewhere) and
-  real-time factor: flat memory means the two peaks
-  match (goal <= 300 MB for a 10-hour log);
+  (``VmHWM`` of ``/proc/self/status``; ``resource.getrusage`` max RSS elsewhere), its
+  resident memory after the imports and after loading the model, and the real-time
+  factor; prints the memory-vs-length table; flat memory means the two peaks match (goal
+  <= 300 MB for a 10-hour log, which does not fit a bench run: extrapolated from the
+  slope);
 * reads the estimate back and reports the per-10-minute NRMS of Fx, Fy, Fz (mean of the
   four wheels, RMSE over max |truth| of the whole log) and the mu MAE: no drift means
   the blocks stay level.
@@ -36,21 +38,25 @@ WHEELS = ("fl", "fr", "rl", "rr")
 
 _CHILD = """
 import json, resource, sys, time
+def mem(key):
+    # VmHWM / VmRSS: this process's own memory (ru_maxrss would also count the parent's
+    # resident set, which Linux carries across the fork + exec that started this process)
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(l.split()[1]) for l in f if l.startswith(key + ":")) / 1024.0
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+base = mem("VmRSS")
 from tireforce.io.stream import estimate_file
 from tireforce.pipeline import OnlineEstimator
+imported = mem("VmRSS")
 est = OnlineEstimator.load(sys.argv[1])
+loaded = mem("VmRSS")
 t0 = time.perf_counter()
 s = estimate_file(est, sys.argv[2], sys.argv[3], force=True)
 wall = time.perf_counter() - t0
-# VmHWM: the peak of this process's own memory map (ru_maxrss would also count the parent's
-# resident set, which Linux carries across the fork + exec that started this process)
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-try:
-    with open("/proc/self/status") as f:
-        rss = next(int(l.split()[1]) for l in f if l.startswith("VmHWM:")) / 1024.0
-except (OSError, StopIteration):
-    pass
-print(json.dumps({"rows": s.rows, "wall_s": wall, "peak_rss_mb": rss}))
+print(json.dumps({"rows": s.rows, "wall_s": wall, "peak_rss_mb": mem("VmHWM"),
+                  "rss_python_mb": base, "rss_import_mb": imported, "rss_load_mb": loaded}))
 """
 
 
@@ -70,9 +76,24 @@ def build_log(minutes: float, seed0: int = 100) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
+def memory_table(res: dict) -> str:
+    """Memory against log length (Markdown): python, after imports, after loading, peak."""
+    lines = [
+        "| log | rows | python MB | + imports MB | + model MB | peak MB | real time |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, r in res.items():
+        lines.append(
+            f"| {name} | {r['rows']} | {r['rss_python_mb']:.0f} | {r['rss_import_mb']:.0f} "
+            f"| {r['rss_load_mb']:.0f} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} s |"
+        )
+    return "\n".join(lines)
+
+
 def _estimate(model: Path, inp: Path, out: Path) -> dict:
     res = subprocess.run(
         [sys.executable, "-c", _CHILD, str(model), str(inp), str(out)],
+        env={**os.environ, "ARROW_DEFAULT_MEMORY_POOL": "system"},  # as `tireforce` sets it
         capture_output=True,
         text=True,
         check=True,
@@ -113,14 +134,29 @@ def run() -> list[dict]:
                 {"name": f"real_time_factor_{name}", "value": dur / r["wall_s"], "unit": "x"}
             )
         long_name = f"{minutes:.0f}min"
+        r10, rl = res["10min"], res[long_name]
+        for key in ("rss_python_mb", "rss_import_mb", "rss_load_mb"):
+            rows.append({"name": key[:-3], "value": r10[key], "unit": "MB"})
+        growth = rl["peak_rss_mb"] - r10["peak_rss_mb"]
         rows.append(
             {
                 "name": "peak_rss_growth",
-                "value": res[long_name]["peak_rss_mb"] - res["10min"]["peak_rss_mb"],
+                "value": growth,
                 "unit": "MB",
                 "goal": "~0 (flat); <= 300 MB total for a 10-hour log",
             }
         )
+        # a 10-hour log does not fit a bench run: extrapolated from the slope 10 min -> long
+        slope = growth / max(minutes - 10.0, 1e-9)
+        rows.append(
+            {
+                "name": "peak_rss_10h_extrapolated",
+                "value": rl["peak_rss_mb"] + slope * (600.0 - minutes),
+                "unit": "MB",
+                "note": f"linear from 10 and {minutes:.0f} min ({slope:.2f} MB/min)",
+            }
+        )
+        print(memory_table(res), flush=True)
         est_df = pd.read_parquet(tmp / f"est_{long_name}.parquet")
         t = est_df["t"].to_numpy()
         for d in ("fx", "fy", "fz"):

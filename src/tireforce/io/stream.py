@@ -45,6 +45,8 @@ from tireforce.io.tabular import (
 CHUNK_ROWS = 1 << 16
 #: Rows per output row group / CSV block (the estimate rows are Python objects until then).
 WRITE_ROWS = 1 << 12
+#: Rows per block of the training-range report (its conditioning restarts per block).
+RANGE_ROWS = 1 << 13
 
 
 @dataclass
@@ -131,8 +133,12 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
         sensors = chunk[[c for c in ESTIMATOR_INPUTS if c in chunk.columns]]
         if n == 0 or len(sensors) >= 1000:  # a short tail chunk says little about units
             check_plausibility(sensors, vehicle=est.vehicle, source=source)
-        for k, v in est.range_report(sensors).items():
-            outside[k] = outside.get(k, 0.0) + v * len(sensors)
+        # the range report runs the front stages: in blocks, so that their field arrays
+        # (tens of floats a row) stay small whatever the chunk size
+        for b0 in range(0, len(sensors), RANGE_ROWS):
+            block = sensors.iloc[b0 : b0 + RANGE_ROWS]
+            for k, v in est.range_report(block).items():
+                outside[k] = outside.get(k, 0.0) + v * len(block)
         n += len(chunk)
         t_last = float(chunk["t"].iloc[-1])
     if n == 0:

@@ -24,7 +24,6 @@ from pathlib import Path
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.cluster import KMeans
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -375,6 +374,8 @@ class SOFNNRegressor(RegressorMixin, BaseEstimator):
         n_unique = np.unique(Xs, axis=0).shape[0]
         l0 = max(1, min(int(self.n_rules_init), n_unique))
         if l0 > 1:
+            from sklearn.cluster import KMeans  # fit only: estimate never loads it
+
             km = KMeans(n_clusters=l0, n_init=3, random_state=int(self.seed) % (2**32))
             centres = km.fit(Xs).cluster_centers_
         else:
