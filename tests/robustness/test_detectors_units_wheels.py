@@ -146,3 +146,28 @@ def test_ay_in_g_mid_file_is_named_at_the_first_lateral_manoeuvre(plant_runs, st
         # the a_y passed on from then on is the m/s^2 value (converted), or a_y is dropped
         frac = np.mean(np.abs(Z[late, 1] - ay[late]) < 1e-9)
         assert frac > 0.8, (name, frac)
+
+
+def test_unit_and_wheel_detectors_batch_equals_step(plant_runs):
+    """Steer in degrees, a_y in g and a dead wheel in one run: the batch kernel and the
+    per-sample kernel flag, exclude and convert alike (to 1e-9)."""
+    df = next(iter(plant_runs.values())).copy()
+    t = df["t"].to_numpy()
+    later = t >= t[0] + 0.4 * (t[-1] - t[0])
+    for c in ("delta_fl", "delta_fr"):
+        df.loc[later, c] = np.degrees(df.loc[later, c])
+    df.loc[later, "ay"] = df.loc[later, "ay"] / 9.80665
+    df.loc[(t > 3.0) & (t < 3.5), "omega_rl"] = 0.0
+    Z, T, present = Conditioner.sensor_arrays(df)
+    pres = np.array([c in present for c in CHANNELS])
+    ok_b = np.isfinite(Z) & pres
+    Zb = Z.copy()
+    flags_b = FaultDetector().run(Zb, T, ok_b, pres)
+    assert np.any(flags_b & UNIT) and np.any(flags_b & WHEEL)
+    det = FaultDetector()
+    for i in range(len(T)):
+        ok = np.isfinite(Z[i]) & pres
+        z = Z[i].copy()
+        assert det.step(z, T[i], ok, pres) == flags_b[i]
+        np.testing.assert_array_equal(ok, ok_b[i])
+        np.testing.assert_allclose(z, Zb[i], rtol=0, atol=1e-9)
