@@ -32,7 +32,8 @@ Detectors (all windows and time constants in seconds; flag bits of
     the band is a locked or spinning wheel only when the dynamics allow it: a lock
     needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
     spin needs no braking, and neither can be reached faster than the wheel's
-    physical spin-acceleration bound ((brake torque + tire torque) / wheel inertia).
+    physical bounds from its last in-band speed (spin-down: brake torque / wheel
+    inertia, the tire opposes a lock; spin-up: (motor + tire torque) / inertia).
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
 ``bias_step``
@@ -42,13 +43,16 @@ Detectors (all windows and time constants in seconds; flag bits of
     so that wheel-slip transients do not accumulate. The channel is excluded until its
     residual mean returns to the baseline.
 ``unit_change``
-    Running RMS ratios (EMA, ``tau_scale``) with an excitation gate: u r over a_y
-    (~1 in m/s^2, 9.81 in g) and the steady-state yaw rate of the steer angle
-    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`) over the gyro yaw
-    rate (~1 in rad, 57 in degrees). RMS ratios, not slopes: they do not care about the
-    phase lag of v_dot in a lane change or the counter-steer of a split-mu stop. When the
-    ratio names the unit (9.81 within a factor 1.5: g; 57.3: degrees) the sample is
-    converted and flagged; otherwise the channel is excluded.
+    Two hypotheses per channel, tested sample by sample on a kinematic relation by a
+    CUSUM of log-likelihood ratios (:func:`_unit_test`): a_y in m/s^2 or g on
+    a_y = u r + v_dot (:func:`_ay_unit`), the steer angles in rad or degrees on the gyro
+    yaw rate against the steady-state yaw rate of the steer angle
+    (:func:`tireforce.physics.steady_state.steady_state_yaw_rate`, :func:`_steer_unit`).
+    A reading that would make the car overshoot its kinematics (more yaw or lateral
+    acceleration than the steer or u r allow) is never named. Named degrees are
+    converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
+    converted. Both flagged. While the car runs straight neither unit can be told (the
+    kinematic relation reads 0 = 0 in both), and the error of a wrong unit is ~0 there.
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
@@ -124,7 +128,7 @@ C = N_CHANNELS
     P_TRACK_R,
     P_WHEEL_REL,
     P_WHEEL_ABS,
-    P_SPIN_ACC,
+    P_SPIN_UP,
     P_BRAKE_AX,
     P_WHEEL_HOLD,
     P_TAU_RES,
@@ -136,8 +140,8 @@ C = N_CHANNELS
     P_TAU_SCALE,
     P_AY_EXC,
     P_YAW_EXC,
-    P_AY_BAD,
-    P_AY_OK,
+    P_AY_LR,
+    P_AY_CONFIRM,
     P_WHEELBASE,
     P_KUS,
     P_STAND_V,
@@ -145,14 +149,15 @@ C = N_CHANNELS
     P_REVERSE_V,
     P_BIAS_SPEED,
     P_BIAS_AMAX,
-    P_STEER_BAD,
-    P_STEER_OK,
     P_SPREAD,
     P_BIAS_AYMAX,
     P_WARMUP,
     P_REVERSE_MAX,
-) = range(44)
-P_FLOOR = 44  # innovation-std floor per channel (C)
+    P_SPIN_DOWN,
+    P_TAU_UNIT,
+    P_UNIT_LR,
+) = range(45)
+P_FLOOR = 45  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -168,7 +173,8 @@ S_PREP = S_REPEATS + C  # probability of an exact repeat (C)
 S_WFAULT = S_PREP + C  # wheel excluded (4)
 S_WAGREE = S_WFAULT + 4  # time the wheel started agreeing again, NaN if not (4)
 S_WJUMP = S_WAGREE + 4  # wheel reached its deviation faster than physics allows (4)
-S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
+S_WPREV = S_WJUMP + 4  # last wheel speed inside the agreement band [rad/s] (4)
+S_WPREV_T = S_WPREV + 4  # its time stamp [s] (4)
 (
     S_TPREV,
     S_DTNOM,
@@ -191,18 +197,21 @@ S_WPREV = S_WJUMP + 4  # previous wheel speed (4)
     S_ALARM_Y,
     S_MEAN_X,
     S_MEAN_Y,
-    S_SYY_AY,
-    S_SXX_AY,
-    S_SYY_ST,
-    S_SXX_ST,
-    S_UNIT_AY,
-    S_UNIT_ST,
-    S_YAWLP,
-    S_DLP,
     S_SPREAD,
     S_REV_EV,
-) = range(S_WPREV + 4, S_WPREV + 4 + 31)
-N_DETECTOR = S_REV_EV + 1
+    S_MS_KIN,
+    S_MS_YAW,
+    S_MS_AY,
+    S_AY_MS_UR,
+    S_AY_MS_AY,
+) = range(S_WPREV_T + 4, S_WPREV_T + 4 + 28)
+# the two-hypothesis unit tests (:func:`_unit_test`): CUSUM, unit (1 suspected, 2
+# confirmed), time suspected
+S_CUSUM_ST = S_AY_MS_AY + 1
+S_UNIT_ST = S_CUSUM_ST + 1
+S_CUSUM_AY = S_UNIT_ST + 2
+S_UNIT_AY = S_CUSUM_AY + 1
+N_DETECTOR = S_UNIT_AY + 2
 #: Length of the work array of :func:`detector_kernel`.
 N_DETECTOR_WORK = 8
 
@@ -265,12 +274,12 @@ class DetectorSettings:
         |u r| above which a_y is compared [m/s^2].
     yaw_excitation : float
         |steady-state yaw rate| above which the steer angle is compared [rad/s].
-    ay_ratio_bad, ay_ratio_ok : float
-        RMS ratio of u r over a_y above which a_y is excluded (g reads 1/9.81) and
-        below which it is used again [-].
-    steer_ratio_bad, steer_ratio_ok : float
-        The same for the steady-state yaw rate of the steer angle over the gyro yaw
-        rate (degrees read 57.3 times too much; limit understeer on ice reaches ~5) [-].
+    ay_evidence : float
+        Ratio of the mean squared residuals of a_y = u r + v_dot, a_y read in m/s^2 over
+        read in g, that names g [-] (see :func:`_ay_unit`).
+    ay_confirm : float
+        A suspected g reading of a_y is excluded this long before it is taken as g and
+        converted (a car sliding out at the limit reads like g for a moment) [s].
     wheel_spread : float
         Spread of the four CG-corrected wheel speeds, as a share of the speed, above
         which the bias residuals are not used (slip transients) [-].
@@ -284,6 +293,16 @@ class DetectorSettings:
         u (or the mean wheel speed) below minus this is reversing [m/s].
     reverse_max_speed : float
         Above this wheel speed the yaw-sign evidence of reversing is not used [m/s].
+    spin_margin : float
+        Factor on the vehicle file's brake torque in the spin-down bound of a locking
+        wheel (a car braking harder than its data sheet says) [-].
+    tau_unit : float
+        Time scale of the unit tests' CUSUM of log-likelihood ratios and of their
+        plausibility mean squares [s].
+    unit_evidence : float
+        Likelihood ratio of the steer residuals, read as rad over read as degrees, that
+        a sample must beat to count for degrees [-] (in rad it stays below ~16 even at
+        limit understeer 5, in degrees it is ~57^2).
     """
 
     dt_nominal: float = 0.01
@@ -314,16 +333,17 @@ class DetectorSettings:
     tau_scale: float = 0.15
     ay_excitation: float = 1.5
     yaw_excitation: float = 0.03
-    ay_ratio_bad: float = 4.5
-    ay_ratio_ok: float = 2.0
-    steer_ratio_bad: float = 10.0
-    steer_ratio_ok: float = 5.0
+    ay_evidence: float = 2.0
+    ay_confirm: float = 0.3
     wheel_spread: float = 0.03
     bias_ay_max: float = 4.0
     standstill_speed: float = 0.1
     standstill_accel: float = 1.0
     reverse_speed: float = 0.3
     reverse_max_speed: float = 8.0
+    spin_margin: float = 1.25
+    tau_unit: float = 0.03
+    unit_evidence: float = 100.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -368,11 +388,16 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TRACK_R] = vehicle.track_rear
     ds[P_WHEEL_REL] = s.wheel_rel
     ds[P_WHEEL_ABS] = s.wheel_abs
-    # fastest physical spin acceleration of a wheel: brake (or motor) torque plus the
-    # largest tire torque (mu 1.5 on a static axle load) over the spin inertia [rad/s^2]
+    # fastest physical spin-up of a wheel: motor torque plus the largest tire torque
+    # (mu 1.5 on a static axle load) over the spin inertia; spin-down of a rolling wheel
+    # into a lock: the brake torque alone (the tire's braking force turns the wheel the
+    # other way, I dw/dt = -T_b - F_x R with F_x < 0), with ``spin_margin`` for a stronger
+    # brake than the vehicle file states [rad/s^2]
     tire_torque = 1.5 * vehicle.weight / 2.0 * vehicle.wheel_radius
-    torque = max(vehicle.brake_torque_max, vehicle.motor_torque_max) + tire_torque
-    ds[P_SPIN_ACC] = torque / vehicle.wheel_inertia
+    ds[P_SPIN_UP] = (vehicle.motor_torque_max + tire_torque) / vehicle.wheel_inertia
+    ds[P_TAU_UNIT] = s.tau_unit
+    ds[P_UNIT_LR] = s.unit_evidence
+    ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
     ds[P_TAU_RES] = s.tau_residual
@@ -384,10 +409,8 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TAU_SCALE] = s.tau_scale
     ds[P_AY_EXC] = s.ay_excitation
     ds[P_YAW_EXC] = s.yaw_excitation
-    ds[P_AY_BAD] = s.ay_ratio_bad
-    ds[P_AY_OK] = s.ay_ratio_ok
-    ds[P_STEER_BAD] = s.steer_ratio_bad
-    ds[P_STEER_OK] = s.steer_ratio_ok
+    ds[P_AY_LR] = s.ay_evidence
+    ds[P_AY_CONFIRM] = s.ay_confirm
     ds[P_SPREAD] = s.wheel_spread
     ds[P_BIAS_AYMAX] = s.bias_ay_max
     ds[P_WARMUP] = s.warmup
@@ -418,6 +441,7 @@ def reset_state(ds):
     for k in range(4):
         ds[S_WAGREE + k] = math.nan
         ds[S_WPREV + k] = math.nan
+        ds[S_WPREV_T + k] = math.nan
     ds[S_TPREV] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
@@ -571,16 +595,24 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         v_ref = _median4(work[4:8], m)
     for k in range(4):
         w = z[OMEGA + k]
-        if not ok[OMEGA + k]:
-            continue
-        prev = ds[S_WPREV + k]
-        if math.isfinite(prev) and abs(w - prev) > ds[P_SPIN_ACC] * dt:
-            ds[S_WJUMP + k] = 1.0
-        ds[S_WPREV + k] = w
-        if not math.isfinite(v_ref):
+        if not (math.isfinite(v_ref) and math.isfinite(w)):
             continue
         dev = vcg[k] - v_ref
         band = max(ds[P_WHEEL_REL] * abs(v_ref), ds[P_WHEEL_ABS])
+        # the wheel cannot have left its last in-band speed faster than its brake (down)
+        # or motor + tire torque (up) can spin it, however many samples it took (judged
+        # also on samples the spike gate holds back: the gate must not hide the jump)
+        prev = ds[S_WPREV + k]
+        if abs(dev) > band and math.isfinite(prev):
+            since = max(t - ds[S_WPREV_T + k], dt)
+            change = w - prev
+            if change < -ds[P_SPIN_DOWN] * since or change > ds[P_SPIN_UP] * since:
+                ds[S_WJUMP + k] = 1.0
+        if not ok[OMEGA + k]:
+            continue
+        if abs(dev) <= band:
+            ds[S_WPREV + k] = w
+            ds[S_WPREV_T + k] = t
         if abs(dev) > band:
             ds[S_WAGREE + k] = math.nan
             braking = ax_lp < ds[P_BRAKE_AX]
@@ -642,47 +674,118 @@ def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds)
 
 
 @njit(cache=True)
-def _scale_check(x, y, exc, floor, bad, good, sxx_idx, syy_idx, unit_idx, dt, ds):
-    """Running RMS ratio |x| / |y| of two channels that measure the same motion.
-
-    ``x`` is the kinematic prediction, ``y`` the sensor; their mean squares are EMAs over
-    the samples where |x| exceeds ``exc``. A ratio above ``bad`` (the sensor reads a
-    fraction of what it should: g instead of m/s^2, the kinematic side in degrees) marks
-    a unit change until the ratio falls below ``good``. Returns True while marked.
-    """
-    if abs(x) > exc:
-        a = _gain(dt, ds[P_TAU_SCALE])
-        ds[sxx_idx] += a * (x * x - ds[sxx_idx])
-        ds[syy_idx] += a * (y * y - ds[syy_idx])
-    if ds[sxx_idx] > 0.25 * exc * exc:
-        ratio = math.sqrt(ds[sxx_idx]) / (math.sqrt(ds[syy_idx]) + floor)
-        if ratio > bad:
-            ds[unit_idx] = max(ds[unit_idx], 1.0)  # 2: the unit is already named
-        elif ratio < good:
-            ds[unit_idx] = 0.0
-    return ds[unit_idx] > 0.0
+def _ema(ds, idx, value, a):
+    """One EMA step of ds[idx] towards value with gain a."""
+    ds[idx] += a * (value - ds[idx])
 
 
 @njit(cache=True)
-def _rescale(z, i0, i1, factor, sxx_idx, syy_idx, unit_idx, ds):
-    """Convert channels i0..i1 by ``factor`` when the RMS ratio names that unit.
+def _unit_test(
+    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, t, dt, ds
+):
+    """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
-    A ratio within a factor 1.5 of ``factor`` (9.81 for g, 1/57.3 inverted for degrees)
-    names the unit (``ds[unit_idx] = 2``) for as long as the unit change stays latched:
-    the samples are converted (a flagged, degraded estimate) instead of dropped, also
-    where straight running leaves the ratio to the noise. Returns whether converted.
+    ``e_as`` and ``e_other`` are this sample's residuals of the kinematic relation with
+    the channel read as given and read in the other unit. Over the ``excited`` samples a
+    CUSUM (Page 1954) sums the log-likelihood ratio ln((e_as^2 + eps) / (e_other^2 +
+    eps)) less ln(``evidence``), per ``tau_unit`` seconds (``ds[st]``); the other unit is
+    suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
+    reading is physically plausible (``plausible_other``, the caller's check), confirmed
+    (2) once it has stayed so ``confirm`` seconds, and cleared the same way round. Per
+    sample, unfiltered, and a CUSUM holds no memory of the old unit beyond its clip at 0:
+    the decision comes a few samples after the evidence does. Returns the state (0, 1, 2).
     """
-    if ds[unit_idx] < 2.0:
-        if ds[syy_idx] <= 0.0:
-            return False
-        ratio = math.sqrt(ds[sxx_idx] / ds[syy_idx])
-        expected = factor if factor > 1.0 else 1.0 / factor
-        if not (expected / 1.5 < ratio < expected * 1.5):
-            return False
-        ds[unit_idx] = 2.0
-    for i in range(i0, i1 + 1):
-        z[i] = z[i] * factor
-    return True
+    named = ds[st + 1] >= 1.0
+    if excited:
+        llr = math.log((e_as * e_as + eps) / (e_other * e_other + eps))
+        if named:
+            llr = -llr
+        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
+    if ds[st] > 1.0 and (plausible_as if named else plausible_other):
+        ds[st + 1] = 0.0 if named else 1.0
+        ds[st + 2] = t
+        ds[st] = 0.0
+    if ds[st + 1] == 1.0 and t - ds[st + 2] >= confirm - 1e-9:
+        ds[st + 1] = 2.0
+    return ds[st + 1]
+
+
+@njit(cache=True)
+def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
+    """Steer angle in rad or degrees, from the yaw-rate kinematics (:func:`_unit_test`).
+
+    ``r_kin`` is the steady-state yaw rate of the steer angle as given (read as rad); read
+    as degrees it is ``r_kin`` pi / 180 (linear in delta at a given speed). Excited:
+    |r_kin| above ``yaw_excitation``; while braking harder than ``bias_accel_max`` (a
+    split-mu yaw moment and its counter-steer break the steady-state relation) only where
+    the degree reading itself asks for that much yaw. Degrees need the rad residual
+    ``unit_evidence`` times the degree one (a factor 57.3 in the steer angle is ~3300 in
+    the mean square: a few samples) and a degree reading that has the car neither yaw
+    more than twice its steady-state rate nor accelerate sideways more than twice
+    u r_kin: a car understeers, and in rad a car plowing at the limit with k times less
+    yaw than its steer asks for reads as 57/k times oversteer in degrees. No ratio
+    threshold on |r_kin| / |r| alone: at the limit it reaches 100 and more in rad.
+    """
+    braking = abs(ax_lp) >= ds[P_BIAS_AMAX]
+    excited = abs(r_kin) > ds[P_YAW_EXC] and (not braking or abs(r_kin * _RAD) > ds[P_YAW_EXC])
+    if excited:
+        a = _gain(dt, ds[P_TAU_UNIT])
+        _ema(ds, S_MS_KIN, r_kin * r_kin, a)
+        _ema(ds, S_MS_YAW, yaw * yaw, a)
+        _ema(ds, S_MS_AY, ay * ay, a)
+    plausible_rad = ds[S_MS_YAW] < 4.0 * ds[S_MS_KIN] and ds[S_MS_AY] < 4.0 * ds[S_MS_KIN] * v * v
+    k = ds[S_MS_KIN] * _RAD * _RAD
+    plausible_deg = ds[S_MS_YAW] < 4.0 * k and ds[S_MS_AY] < 4.0 * k * v * v
+    return _unit_test(
+        r_kin - yaw,
+        r_kin * _RAD - yaw,
+        excited,
+        plausible_rad,
+        plausible_deg,
+        S_CUSUM_ST,
+        ds[P_YAW_EXC] ** 2,
+        ds[P_UNIT_LR],
+        0.0,
+        t,
+        dt,
+        ds,
+    )
+
+
+@njit(cache=True)
+def _ay_unit(ay, ur, t, dt, ds):
+    """a_y in m/s^2 or g, from a_y = u r + v_dot (:func:`_unit_test`).
+
+    Excited: |u r| above ``ay_excitation``. The residual of the g reading is v_dot (the
+    sideslip rate, up to half of u r in a lane change); that of the m/s^2 reading of a
+    g signal is 0.9 u r. g is named when the m/s^2 residual is ``ay_evidence`` times the
+    g one and the g reading does not exceed 2 |u r| (RMS): in m/s^2 the ratio only
+    reaches that when a_y is 3-20 % of u r, a car sliding out, whose g reading (9.81
+    times its a_y) would then overshoot u r. While driving straight nothing tells g
+    from m/s^2 (a_y and u r both near 0; only the noise scales, which no kinematic
+    relation fixes), and a g reading of a_y near 0 is also near right.
+    """
+    excited = abs(ur) > ds[P_AY_EXC]
+    if excited:
+        a = _gain(dt, ds[P_TAU_UNIT])
+        _ema(ds, S_AY_MS_UR, ur * ur, a)
+        _ema(ds, S_AY_MS_AY, ay * ay, a)
+    plausible_ms = ds[S_AY_MS_AY] < 4.0 * ds[S_AY_MS_UR]
+    plausible_g = ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR]
+    return _unit_test(
+        ay - ur,
+        GRAVITY * ay - ur,
+        excited,
+        plausible_ms,
+        plausible_g,
+        S_CUSUM_AY,
+        (0.2 * ds[P_AY_EXC]) ** 2,
+        ds[P_AY_LR],
+        ds[P_AY_CONFIRM],
+        t,
+        dt,
+        ds,
+    )
 
 
 @njit(cache=True)
@@ -829,54 +932,24 @@ def detector_kernel(z, t, ok, present, ds, work):
             ok[AY] = False
             flags |= _BIAS | _IMPLAUSIBLE
         # ---- unit changes: a_y on u r, yaw rate on the steady-state yaw rate of delta
-        if math.isfinite(ur) and ok[AY] and not first:
-            if _scale_check(
-                ds[S_URLP],
-                ds[S_AYR],
-                ds[P_AY_EXC],
-                0.05,
-                ds[P_AY_BAD],
-                ds[P_AY_OK],
-                S_SXX_AY,
-                S_SYY_AY,
-                S_UNIT_AY,
-                dt,
-                ds,
-            ):
-                flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, AY, AY, GRAVITY, S_SXX_AY, S_SYY_AY, S_UNIT_AY, ds):
-                    ok[AY] = False
+        if math.isfinite(ur) and ok[AY] and not first and v_ref > ds[P_BIAS_SPEED]:
+            _ay_unit(z[AY], ur, tt, dt, ds)
         if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
-            ds[S_DLP] += g * (delta - ds[S_DLP])
-            ds[S_YAWLP] += g * (z[YAW_RATE] - ds[S_YAWLP])
-            r_kin = steady_state_yaw_rate(v_ref, ds[S_DLP], ds[P_WHEELBASE], ds[P_KUS])
-            if _scale_check(
-                r_kin,
-                ds[S_YAWLP],
-                ds[P_YAW_EXC],
-                0.005,
-                ds[P_STEER_BAD],
-                ds[P_STEER_OK],
-                S_SXX_ST,
-                S_SYY_ST,
-                S_UNIT_ST,
-                dt,
-                ds,
-            ):
-                flags |= _UNIT | _IMPLAUSIBLE
-                if not _rescale(z, DELTA_FL, DELTA_FR, _RAD, S_SXX_ST, S_SYY_ST, S_UNIT_ST, ds):
-                    ok[DELTA_FL] = False
-                    ok[DELTA_FR] = False
-        elif ds[S_UNIT_ST] > 0.0:
-            flags |= _UNIT | _IMPLAUSIBLE
-            named = ds[S_UNIT_ST] >= 2.0
-            for i in (DELTA_FL, DELTA_FR):
-                if named and math.isfinite(z[i]):
-                    z[i] = z[i] * _RAD  # degrees: usable again once converted
-                    ok[i] = present[i]
-                else:
-                    ok[i] = False
+            r_kin = steady_state_yaw_rate(v_ref, delta, ds[P_WHEELBASE], ds[P_KUS])
+            ay = z[AY] if ok[AY] else 0.0
+            _steer_unit(r_kin, z[YAW_RATE], v_ref, ay, ds[S_AXLP], tt, dt, ds)
+    if ds[S_UNIT_AY] >= 1.0 and ok[AY]:
+        flags |= _UNIT | _IMPLAUSIBLE
+        if ds[S_UNIT_AY] >= 2.0:  # g, confirmed: converted (a flagged, degraded estimate)
+            z[AY] = z[AY] * GRAVITY
+        else:  # suspected: excluded (a car sliding out on ice reads like g for a moment)
+            ok[AY] = False
+    if ds[S_UNIT_ST] >= 2.0:  # degrees: converted, flagged (a degraded estimate)
+        flags |= _UNIT | _IMPLAUSIBLE
+        for i in (DELTA_FL, DELTA_FR):
+            if math.isfinite(z[i]):
+                z[i] = z[i] * _RAD
     ds[S_N] += 1.0
     return flags
 
