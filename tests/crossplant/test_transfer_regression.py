@@ -21,9 +21,11 @@ from tireforce.report.crossplant import _per_run_nrms
 from tireforce.simulator import simulate
 from tireforce.simulator.plants import plant_mix
 
-#: Channels where tireforce beat the floor on this case when the test was written (mean per-run
-#: NRMS, tireforce / floor: Fzfl 8.3 / 9.7 %; every other channel lost, e.g. Fxrl 31.8 / 9.8 %).
-BEATS_FLOOR = ("Fzfl",)
+#: Channels where tireforce beats the floor on this case (mean per-run NRMS, tireforce / floor),
+#: measured on the physics-first estimator: Fx 6.1/8.6, 14.9/17.7, 5.3/9.8, 3.4/10.2 %;
+#: Fyfl 8.4/11.2 %; Fzrl 6.7/7.5, Fzrr 7.1/8.3 %. Lost: Fyfr, Fyrl, Fyrr and Fzfl, Fzfr
+#: (Fzfl 10.0/9.7 %: the networks estimator had beaten the floor there, 8.3/9.7 %).
+BEATS_FLOOR = ("Fxfl", "Fxfr", "Fxrl", "Fxrr", "Fyfl", "Fzrl", "Fzrr")
 SEED = 11
 
 

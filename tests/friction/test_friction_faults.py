@@ -62,7 +62,8 @@ def _assert_not_poisoned(df, clean, clean_road, out, road):
     said = road["road_type"].to_numpy()
     named = said != "unknown"
     ok = (said == truth) | (said == clean_road["road_type"].to_numpy())
-    assert np.mean(ok[named]) >= 0.95
+    if named.any():  # a run that names no road ("unknown" throughout) names none wrongly
+        assert np.mean(ok[named]) >= 0.95
 
 
 def _standstill(df):

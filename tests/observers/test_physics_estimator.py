@@ -42,13 +42,17 @@ def test_sideslip_identified_from_truth_and_in_the_estimate(physics_model, runs,
     est, train = physics_model
     assert est.metadata_["sideslip_model"] == "identified from the training runs"
     assert est.metadata_["warnings"] == []
-    df = runs[("table4", "brake-in-turn", 100.0)]
-    p = est.predict(df)
-    # the stage runs the standalone observer on the guarded sensors: the same beta
-    ref = SideslipObserver(vehicles["table4"], identify(train, vehicles["table4"])).run(df)
+    # the stage runs the standalone observer on the guarded sensors: the same beta on a run
+    # where the input guard excludes nothing (where it does, the stage sees bridged inputs)
+    clean = runs[("table4", "iso7401-sine", 100.0)]
+    p = est.predict(clean)
+    assert p["valid"].all()
+    ref = SideslipObserver(vehicles["table4"], identify(train, vehicles["table4"])).run(clean)
     np.testing.assert_allclose(p["beta"], ref["beta"], atol=1e-9)
     np.testing.assert_allclose(p["beta_sigma"], ref["beta_sigma"], atol=1e-9)
     np.testing.assert_allclose(p["v"], ref["v"], atol=1e-9)
+    df = runs[("table4", "brake-in-turn", 100.0)]
+    p = est.predict(df)
     # slip angles of the estimate against the simulator's truth (u >= 5 m/s)
     fast = df["true_u"].to_numpy() >= 5.0
     for w in WHEELS:
@@ -60,8 +64,9 @@ def test_sideslip_identified_from_truth_and_in_the_estimate(physics_model, runs,
 def test_forces_are_the_observers_plus_a_bounded_residual(physics_model, runs, vehicles):
     est, _ = physics_model
     veh = vehicles["table4"]
-    df = runs[("table4", "brake-in-turn", 100.0)]
+    df = runs[("table4", "iso7401-sine", 100.0)]  # the guard excludes nothing here
     p = est.predict(df)
+    assert p["valid"].all()
     cols = {c: df[c].to_numpy(float) for c in ESTIMATOR_INPUTS if c in df.columns}
     obs = ForceObserver(veh)
     obs.reset()

@@ -898,6 +898,7 @@ def detector_kernel(z, t, ok, present, ds, work):
             and n_ok >= 3
             and ds[S_SPREAD] < ds[P_SPREAD] * v_ref
             and abs(ds[S_AXLP]) < ds[P_BIAS_AMAX]
+            and abs(dv) < ds[P_BIAS_AMAX]  # wheel speeds as plausible as the accelerometer
             and abs(ds[S_AYR]) < ds[P_BIAS_AYMAX]
             and not (wf & _WHEEL)
             and not reversing
