@@ -74,7 +74,7 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "what": "mu from the tires (friction fusion of the physics sources) or the paper's "
         "SOFNN mu module with its excitation gate",
         "candidates": {
-            "fusion": {"friction_source": "fusion"},
+            "fusion": {"friction_source": None},  # the physics mode default: the fusion
             "gate": {"friction_source": "gate"},
         },
         "criterion": "mu_mae",
