@@ -82,6 +82,7 @@ def register(app: typer.Typer) -> None:
                 seeds=tuple(range(seeds)),
                 train_runs=6 if quick else 20,
                 test_runs=2 if quick else 4,
+                physics_first=True,
                 workers=workers,
                 note=note,
                 progress_factory=progress_factory,

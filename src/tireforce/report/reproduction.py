@@ -48,6 +48,9 @@ GROUPS: dict[str, dict[str, Any]] = {
 }
 TEST_MIX_GROUP = "test-mix (unseen manoeuvres)"
 
+#: Method name of the physics-first estimator (the package default) beside the paper's structure.
+PHYSICS_FIRST = "physics-first"
+
 #: Ablations: one component of the paper changed at a time (name -> config changes).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "ablation: paper conditioning (MA 100)": {"conditioning": "paper"},
@@ -147,6 +150,7 @@ def run_reproduction(
     ablations: Sequence[str] = (),
     ablation_seeds: Sequence[int] | None = None,
     config_changes: dict[str, Any] | None = None,
+    physics_first: bool = False,
     workers: int = 2,
     note: Callable[[str], None] = lambda msg: None,
     progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
@@ -169,6 +173,9 @@ def run_reproduction(
     ablation_seeds : sequence of int, optional
         The seeds on which the ablations run (default: all ``seeds``); the mean ± sd of an
         ablation is then over these seeds only.
+    physics_first : bool, optional
+        Also train and score the physics-first estimator (the package default,
+        :data:`PHYSICS_FIRST`) on the same runs, beside the paper's structure.
     config_changes : dict, optional
         Changes to the default :class:`tireforce.pipeline.EstimatorConfig` of tireforce.
     workers : int
@@ -232,10 +239,12 @@ def run_reproduction(
     physics = build_baselines(physics_names, config=base_cfg) if physics_names else {}
     labels = dict(BASELINE_LABELS)
     labels["tireforce"] = "LM-MMSOFNN as built here (networks mode)"
+    labels[PHYSICS_FIRST] = "tireforce's default: physics observers + friction fusion"
 
     results: list[EvaluationResult] = []
     history: dict[str, dict[str, list]] = {}
     timings["train_tireforce"] = timings["train_kmeans"] = timings["train_ablations"] = 0.0
+    timings["train_physics_first"] = 0.0
     physics_result: EvaluationResult | None = None
     for i, seed in enumerate(seeds):
         cfg = dataclasses.replace(base_cfg, seed=seed)
@@ -246,6 +255,13 @@ def run_reproduction(
         if i == 0:
             history = dict(getattr(model, "training_history_", {}) or {})
         estimators: dict[str, Any] = {"tireforce": model}
+        if physics_first:
+            note(f"seed {seed}: training the physics-first estimator (the default)")
+            t0 = time.perf_counter()
+            estimators[PHYSICS_FIRST] = OnlineEstimator(config=EstimatorConfig(seed=seed)).fit(
+                train
+            )
+            timings["train_physics_first"] += time.perf_counter() - t0
         if "dugoff-mu" in baselines:  # Dugoff on this model's mu: depends on the seed
             estimators.update(build_baselines(["dugoff-mu"], config=cfg, estimator=model))
         if "kmeans-rbf" in baselines:
