@@ -394,20 +394,10 @@ class Trainer:
                     "n_samples": n_rows,
                 }
             )
-        if not sets:
-            raise DataContractError(
-                f"no road type has {cfg.min_road_samples} training samples: {counts}"
-            )
         # --- training ranges, history, metadata ----------------------------------------
-        allB = np.concatenate([p[1][p[3]] for p in prepared])
-        ranges = {
-            BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used
-        }
+        ranges, metadata = _ranges_and_metadata(cfg, sets, counts, prepared, layout, datasets)
         metadata = {
-            "training_data_hash": dataset_hash(datasets),
-            "n_datasets": len(datasets),
-            "n_samples": int(sum(len(df) for df in datasets)),
-            "samples_per_road": counts,
+            **metadata,
             "has_torque": torque,
             "lateral_velocity": "EKF (rear-axle pseudo-measurement)",
             "front_axle_stiffness": stiffness,
@@ -547,19 +537,9 @@ class Trainer:
                     "n_samples": n_rows,
                 }
             )
-        if not sets:
-            raise DataContractError(
-                f"no road type has {cfg.min_road_samples} training samples: {counts}"
-            )
-        allB = np.concatenate([p[1][p[3]] for p in prepared])
-        ranges = {
-            BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used
-        }
+        ranges, metadata = _ranges_and_metadata(cfg, sets, counts, prepared, layout, datasets)
         metadata = {
-            "training_data_hash": dataset_hash(datasets),
-            "n_datasets": len(datasets),
-            "n_samples": int(sum(len(df) for df in datasets)),
-            "samples_per_road": counts,
+            **metadata,
             "has_torque": torque,
             "lateral_velocity": "sideslip observer (brush axle model)",
             "forces": "observers + bounded residual" if cfg.residual else "observers",
@@ -679,6 +659,31 @@ class Trainer:
         return model.replace(
             config=config, sets=sets, residuals={**model.residuals, **res}, metadata=metadata
         )
+
+
+def _ranges_and_metadata(cfg, sets, counts, prepared, layout, datasets) -> tuple[dict, dict]:
+    """Per used feature the range seen in training, and the metadata every fit records.
+
+    Raises
+    ------
+    DataContractError
+        When no road type had enough samples for a module set.
+    """
+    if not sets:
+        raise DataContractError(
+            f"no road type has {cfg.min_road_samples} training samples: {counts}"
+        )
+    allB = np.concatenate([p[1][p[3]] for p in prepared])
+    ranges = {
+        BASE_NAMES[i]: [float(allB[:, i].min()), float(allB[:, i].max())] for i in layout.used
+    }
+    metadata = {
+        "training_data_hash": dataset_hash(datasets),
+        "n_datasets": len(datasets),
+        "n_samples": int(sum(len(df) for df in datasets)),
+        "samples_per_road": counts,
+    }
+    return ranges, metadata
 
 
 def learn_sample(model: FittedModel, stages, s, truth: Mapping[str, float]) -> None:
