@@ -48,6 +48,7 @@ def _data(n_runs: int = 3, duration: float = 20.0):
 
 
 def _bench_model(runs, learner="sofnn"):
+    """The paper's structure (networks mode) with fixed-size modules."""
     from tireforce.pipeline import EstimatorConfig, OnlineEstimator
 
     params = (
@@ -55,7 +56,7 @@ def _bench_model(runs, learner="sofnn"):
         if learner == "sofnn"
         else {"n_centers": 10}
     )
-    cfg = EstimatorConfig(learner=learner, learner_params=params, train_stride=4)
+    cfg = EstimatorConfig(mode="networks", learner=learner, learner_params=params, train_stride=4)
     t0 = time.perf_counter()
     est = OnlineEstimator(config=cfg).fit(runs)
     return est, time.perf_counter() - t0
@@ -111,6 +112,18 @@ def run() -> list[dict]:
         t0 = time.perf_counter()
         est.predict(big)
         batch_s = time.perf_counter() - t0
+        # the package default: the physics-first estimator (observers, fusion, posterior)
+        from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+
+        t0 = time.perf_counter()
+        phys = OnlineEstimator(config=EstimatorConfig()).fit(runs)
+        fit_phys = time.perf_counter() - t0
+        phys.predict(test.iloc[:500])
+        _time_steps(phys, records[:300])
+        t_phys = _time_steps(phys, records)
+        t0 = time.perf_counter()
+        phys.predict(big)
+        batch_phys = time.perf_counter() - t0
     med = float(np.median(t_full)) * 1e6
     med_nc = float(np.median(t_nc)) * 1e6
     rows += [
@@ -147,6 +160,24 @@ def run() -> list[dict]:
             "goal": ">= 100000",
         },
         {"name": "fit (3 runs x 20 s, 10 modules, fixed 10 rules)", "value": fit_s, "unit": "s"},
+        {
+            "name": "physics-first (default) step median",
+            "value": float(np.median(t_phys)) * 1e6,
+            "unit": "us",
+            "ratio_vs_networks_step": float(np.median(t_phys)) * 1e6 / med,
+        },
+        {
+            "name": "physics-first (default) step p99",
+            "value": float(np.percentile(t_phys, 99)) * 1e6,
+            "unit": "us",
+        },
+        {
+            "name": "physics-first (default) batch predict",
+            "value": len(big) / batch_phys,
+            "unit": "samples/s",
+            "ratio_vs_networks_batch": batch_s / batch_phys,
+        },
+        {"name": "physics-first (default) fit (3 runs x 20 s)", "value": fit_phys, "unit": "s"},
     ]
     if True:  # the paper's K-means-RBF as the learner: a peer in the same process
         with threadpool_limits(1):
