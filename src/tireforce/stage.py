@@ -18,6 +18,7 @@ the whole recording (it does not depend on the reader) and the reader shifts by 
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 Field = tuple[int, type]
 
 
-class Stage:
+class Stage(ABC):
     """Base class of the estimator stages (see the module docstring).
 
     Attributes
@@ -49,16 +50,16 @@ class Stage:
     #: sample sees at the first sample).
     initial: Mapping[str, float] = {}
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - optional hook: stateless stages keep it
         """Start a new stream (stateless stages do nothing)."""
 
-    def step(self, s: dict[str, np.ndarray]) -> None:  # pragma: no cover - interface
+    @abstractmethod
+    def step(self, s: dict[str, np.ndarray]) -> None:
         """Process one sample (fields are 1-D arrays)."""
-        raise NotImplementedError
 
-    def run(self, S: dict[str, np.ndarray]) -> None:  # pragma: no cover - interface
+    @abstractmethod
+    def run(self, S: dict[str, np.ndarray]) -> None:
         """Process a whole recording (fields are (n, width) arrays), continuing the stream."""
-        raise NotImplementedError
 
 
 def allocate(stages: Sequence[Stage], n: int | None = None, inputs: Mapping[str, Field] = {}):

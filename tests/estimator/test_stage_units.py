@@ -159,6 +159,12 @@ class _S(Stage):
         self.name, self.reads, self.delayed_reads = name, reads, delayed
         self.writes = {w: (1, float) for w in writes}
 
+    def step(self, s):  # only the declared fields matter to the ordering
+        pass
+
+    def run(self, S):
+        pass
+
 
 def test_stage_order_is_checked_and_feedback_runs_first_in_batch():
     a = _S("a", writes=("x",))
