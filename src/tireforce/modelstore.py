@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -283,7 +284,9 @@ def load_model(model_dir):
         lo, hi = (_number(x, path, where + "mu_range") for x in mr)
         if physics:  # residual names (None: the observer alone)
             mods = s["modules"]
-            if len(mods) != 3 or any(m is not None and m not in residuals for m in mods):
+            if len(mods) != 3 or any(
+                m is not None and (not isinstance(m, str) or m not in residuals) for m in mods
+            ):
                 raise _bad(path, where + "modules", "must name three residuals of the model")
             sets.append({**s, "mu_range": [lo, hi]})
             continue
@@ -383,14 +386,17 @@ def _try_estimate(model, path) -> None:
     from tireforce.conditioning.conditioner import INPUT_FIELDS
     from tireforce.stage import allocate
 
-    try:
-        stages = estimator_stages(model.vehicle, model.config, model)
-        set_present(stages, ())
-        s = allocate(stages, None, INPUT_FIELDS)
-        s["z"][:] = 1.0
-        for st in stages:
-            st.step(s)
+    try:  # an overflow on the way (a huge number in the file) refuses the model too
+        with warnings.catch_warnings(), np.errstate(over="raise", invalid="raise"):
+            warnings.simplefilter("error", RuntimeWarning)
+            stages = estimator_stages(model.vehicle, model.config, model)
+            set_present(stages, ())
+            s = allocate(stages, None, INPUT_FIELDS)
+            s["z"][:] = 1.0
+            for st in stages:
+                st.step(s)
     except (
+        RuntimeWarning,
         TypeError,
         ValueError,
         KeyError,

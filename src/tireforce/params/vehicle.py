@@ -45,6 +45,11 @@ CONTRACT_KEYS = (
 )
 
 
+#: A vehicle parameter more than this many times its Table 4 / documented default is refused
+#: (a unit mistake or a corrupted file; a 40 t truck is 28 times the default mass).
+PLAUSIBLE_RATIO = 1000.0
+
+
 class VehicleParameterError(TireforceError, ValueError):
     """A vehicle file or mapping is missing a key, has an unknown key or an invalid value."""
 
@@ -180,6 +185,12 @@ class VehicleParams:
             if f.metadata.get("positive") and value <= 0:
                 raise VehicleParameterError(
                     f"vehicle key {f.name!r} must be positive [{f.metadata['unit']}], got {value!r}"
+                )
+            default = f.default if isinstance(f.default, int | float) else None
+            if default and abs(value) > PLAUSIBLE_RATIO * abs(default):
+                raise VehicleParameterError(
+                    f"vehicle key {f.name!r} = {value!r} [{f.metadata['unit']}] is more than "
+                    f"{PLAUSIBLE_RATIO:g} times its typical value {default!r}: check the units"
                 )
             # store plain floats so the dataclass is hashable and JSON friendly
             object.__setattr__(self, f.name, float(value))
