@@ -28,7 +28,8 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from tireforce.contract import FORCE_COLUMNS, WHEELS
+from tireforce.baselines.frames import constant_mu_frame
+from tireforce.contract import WHEELS
 from tireforce.params import load_vehicle
 from tireforce.physics import load_transfer_ratio, vertical_loads
 from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT
@@ -246,20 +247,11 @@ class PhysicsFloor:
         cols = {c: df[c].to_numpy(float) for c in (*_REQUIRED, *_TORQUES) if c in df.columns}
         T, X, torque = self._arrays(cols, n)
         fx, fy, fz, ltr, flags = self._run(T, X, torque)
-        out = {"t": T, "mu": np.full(n, FLOOR_MU), "road_type": [FLOOR_ROAD] * n}
-        for d, vals in (("fx", fx), ("fy", fy), ("fz", fz)):
-            for i, c in enumerate(FORCE_COLUMNS[d]):
-                out[c] = vals[:, i]
-        out.update(
-            ltr=ltr,
-            mu_sigma=np.full(n, FLOOR_MU_SIGMA),
-            mu_observable=np.zeros(n, dtype=bool),
-            rollover=(flags & FLAG_BITS["rollover_risk"]) != 0,
-            valid=(flags & FLAG_BITS["missing_input"]) == 0,
-            flags=flags,
-        )
         self.reset()
-        return pd.DataFrame(out, index=df.index)
+        return constant_mu_frame(
+            T, fx, fy, fz, ltr, flags, mu=FLOOR_MU, mu_sigma=FLOOR_MU_SIGMA, road=FLOOR_ROAD,
+            index=df.index,
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return f"PhysicsFloor(time_constant={self.time_constant})"

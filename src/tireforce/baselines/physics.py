@@ -31,8 +31,9 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
+from tireforce.baselines.frames import constant_mu_frame
 from tireforce.conditioning import Conditioner
-from tireforce.contract import FORCE_COLUMNS, sensor_view
+from tireforce.contract import sensor_view
 from tireforce.observers.axle_lateral import planar_axle_forces_rows
 from tireforce.observers.wheel_spin import SPIN_TIME_CONSTANT, WheelSpinObserver
 from tireforce.params import load_vehicle
@@ -284,21 +285,10 @@ class _ConditionedBaseline(ABC):
         fx, fy, fz = self._forces(arrays)
         ltr = load_transfer_ratio(fz)
         flags = self._flags(arrays["flags"], ltr)
-        n = len(cond)
-        out = {"t": arrays["t"], "mu": np.full(n, NOMINAL_MU), "road_type": [NOMINAL_ROAD] * n}
-        for d, vals in (("fx", fx), ("fy", fy), ("fz", fz)):
-            for i, col in enumerate(FORCE_COLUMNS[d]):
-                out[col] = vals[:, i]
-        bad = FLAG_BITS["missing_input"] | FLAG_BITS["stale_input"] | FLAG_BITS["implausible_input"]
-        out.update(
-            ltr=ltr,
-            mu_sigma=np.full(n, NOMINAL_MU_SIGMA),
-            mu_observable=np.zeros(n, dtype=bool),
-            rollover=(flags & FLAG_BITS["rollover_risk"]) != 0,
-            valid=(flags & bad) == 0,
-            flags=flags,
-        )
-        return pd.DataFrame(out)
+        return constant_mu_frame(
+            arrays["t"], fx, fy, fz, ltr, flags,
+            mu=NOMINAL_MU, mu_sigma=NOMINAL_MU_SIGMA, road=NOMINAL_ROAD,
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(conditioning={self.conditioning!r})"
