@@ -16,9 +16,8 @@ from tireforce.road.classifier import DEFAULT_ROAD_TYPES, RoadSettings
 
 #: Learner keyword defaults of the estimator (``EstimatorConfig.learner_params`` overrides
 #: them). For the SOFNN: at most 10 rules, an LM step every 40 samples in the sequential
-#: pass and 20 batch LM epochs after it. Measured on the train-mix: the sequential pass
-#: alone leaves the network tuned to its last window (in-sample NRMS of Fy 35-47 %);
-#: 20 batch epochs bring it to 1.6-2.7 % for about 10 s per module (docs/estimator.md).
+#: pass and 20 batch LM epochs after it: the sequential pass alone leaves the network tuned
+#: to its last window; the batch epochs fit it to all the data.
 LEARNER_DEFAULTS: dict[str, dict[str, Any]] = {
     "sofnn": {"max_rules": 10, "lm_every": 40, "batch_epochs": 20},
 }
@@ -38,7 +37,7 @@ class EstimatorConfig:
     ----------
     feature_set : {"extended", "paper"}
         Module inputs (see :mod:`tireforce.forces.features`). ``extended`` is the default:
-        it is measured against ``paper`` in ``docs/estimator.md``.
+        with ``paper`` the torque split is not an input, so Fx is not determined.
     conditioning : {"default", "paper"}
         Moving-average window 10 or 100 samples.
     road_types : tuple of (str, float)
@@ -68,8 +67,7 @@ class EstimatorConfig:
         What the classifier (hysteresis, dwell, hold) decides on: the friction estimate
         (the paper's nearest prototype, I1) or the prototype of the road whose force
         modules best satisfy the planar equations (I3, needs ``physics_check``). ``physics``
-        is the default: measured road-type accuracy 0.48 against 0.17 on the test-mix
-        (docs/estimator.md).
+        is the default.
     mu_output : {"road", "network"}
         ``road``: the reported mu is the network's estimate when it lies inside the decision
         interval of the classified road (between the midpoints to its neighbours), else
@@ -108,9 +106,9 @@ class EstimatorConfig:
     residual : bool
         ``physics`` mode: learn the bounded residuals over the observers. Off by default:
         on the validation plants of ``benchmarks/bench_integrate.py`` the observers alone
-        scored a mean NRMS over the 12 forces of 3.64 % against 3.69 % with per-road
-        residuals and 4.73 % with a single set (both workflows, ``results/integrate.json``,
-        ``validation_mean12``); per-road sets are the choice when it is on.
+        scored the lowest mean NRMS over the 12 forces, per-road residuals next, a single
+        set last (both workflows: ``results/integrate.json``, ``validation_mean12``);
+        per-road sets are the choice when it is on.
     residual_clip : float
         Largest residual correction [static wheel loads] (0.05: chosen on validation
         runs of drawn plants, ``results/observers.json``).

@@ -369,8 +369,8 @@ class PhysObs(_ConditionedBaseline):
 
     def _forces(self, st):
         ay = roll_corrected_ay(st["ay"], self.vehicle)
-        # S29 with the measured a_y: on the training mix it fits the loads better than a
-        # roll-stiffness split (1.0-1.8 % vs 1.8-2.8 % NRMS), the roll-gravity part of the
+        # S29 with the measured a_y: on the training mix it fitted the loads better than a
+        # roll-stiffness split, the roll-gravity part of the
         # reading standing in for the roll-induced CG shift
         fz = vertical_loads(st["ax"], st["ay"], self.vehicle)
         if st["torque"] is not None:

@@ -17,8 +17,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
-# arrow's default mimalloc pool keeps the pages of every Parquet chunk it decoded (peak
-# memory of `estimate` ~20 MB higher at 30 min); the C allocator gives them back. Read
+# arrow's default mimalloc pool keeps the pages of every Parquet chunk it decoded (the peak
+# memory of `estimate` grows with the log); the C allocator gives them back. Read
 # when pyarrow is first imported, so set here (tireforce.io.stream measures it).
 os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
 

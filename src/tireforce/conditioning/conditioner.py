@@ -13,8 +13,7 @@ Modes
 ``"default"``
     causal MA of 10 samples (0.045 s at 10 ms): the low-lag choice of design note A19.
 
-Latency of the filtered accelerations = MA group delay + EKF lag; both are measured in
-``docs/estimator.md`` and by ``benchmarks/bench_estimator.py``.
+Latency of the filtered accelerations = MA group delay + EKF lag.
 """
 
 from __future__ import annotations

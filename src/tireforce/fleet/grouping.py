@@ -1,7 +1,8 @@
 """Several short logs per task: a size-balanced grouping of the logs of a batch.
 
-The one driver (client + scheduler) spends ~10 ms of CPU per task whatever the task holds,
-so with one log per task it caps a cluster at ~100 logs/s. Logs are therefore packed into
+The one driver (client + scheduler) spends CPU time per task whatever the task holds
+(``results/bench.json``, fleet: ``driver + scheduler CPU per task``), so with one log per
+task it caps the logs/s of a cluster. Logs are therefore packed into
 tasks: as many tasks as the bytes to read need (``task_bytes`` each), at least a few per
 worker so the last tasks do not leave workers idle, and at most ``max_logs`` logs in one.
 The logs are assigned largest first to the task with the fewest bytes so far (the LPT rule
@@ -16,7 +17,7 @@ import heapq
 import math
 from collections.abc import Sequence
 
-#: bytes of log files per task (a task then runs for seconds, the driver's ~10 ms is noise)
+#: bytes of log files per task (a task then runs for seconds, the driver's cost per task is noise)
 TASK_BYTES = 64 * 2**20
 #: at most this many logs in one task
 MAX_LOGS_PER_TASK = 256

@@ -13,12 +13,10 @@ The network is a normalised fuzzy system: far from the training data its output 
 residual of the nearest rules (bounded by the training residuals), not zero. The prior
 uses only module inputs (the filtered a_x, a_y), never truth.
 
-Measured (6 train-mix runs for training, 4 held-out test-mix runs; NRMS mean over wheels):
-Fz 6.65 % without the prior, 5.05 % with it, Fx and Fy unchanged. Priors for Fy (steady-state
-axle forces split by load) and Fx (m a_x split by load) were tried and are not used: the Fy
-prior made the road types look alike to the planar-equation road check, which then picked
-worse modules (Fx 12.2 % against 7.4 %), and the Fx prior adds the accelerometer's noise and
-pitch tilt (about 140 N) to forces of about 100-200 N in steady driving.
+Priors for Fy (steady-state axle forces split by load) and Fx (m a_x split by load) were
+tried and are not used: the Fy prior made the road types look alike to the planar-equation
+road check, which then picked worse modules, and the Fx prior adds the accelerometer's noise
+and pitch tilt to the small longitudinal forces of steady driving.
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ Friction-circle lower bound (design note §2; the brief of issue 5): the tires c
 transmit more than mu F_z in total, so m |a| <= mu m g, i.e. mu >= |a|/g. While observable,
 the raw estimate and the filtered state are raised to ``|a|/g - bound_margin``, so the
 estimate never contradicts the measured excitation (``utilisation_bound``). The margin
-(0.05) is measured: at the limit the IMU's |a|/g exceeds the true mu by up to 0.05 (roll
-tilt of the sensor, tire peak factor; paper-mu-jump run, docs/estimator.md).
+(0.05) covers what lifts the IMU's |a|/g above the true mu at the limit (roll tilt of the
+sensor, tire peak factor).
 
 While observable, the raw network output is low-pass filtered (first order, time constant
 ``time_constant``); otherwise the last good value is **held** and its uncertainty grows

@@ -15,11 +15,10 @@ Pure, vectorised functions on the conditioned state:
   gives that ratio (informative only when rho is clearly below 1),
 * :func:`utilisation` -- |a|/g, the friction-circle lower bound of mu.
 
-Measured on the train-mix (24 runs; EKF slip angles, learned front stiffness): the Dugoff
-friction of the front axle has MAE 0.11 (bias -0.11) where rho < 0.3 and 0.12-0.22 for
-0.3 <= rho < 0.9, against a spread of the true mu of 0.2 in those bins; the rear slip angle
-is tied to a linear rear tire by the EKF's pseudo-measurement, so the rear ratio carries no
-friction information (docs/estimator.md). The estimator uses the friction-circle bound
+On the legacy train-mix the Dugoff friction of the front axle was biased low in the linear
+region and no better than the spread of the true mu near the limit (measured once, no results
+file); the rear slip angle is tied to a linear rear tire by the EKF's pseudo-measurement, so
+the rear ratio carries no friction information (docs/estimator.md). The estimator uses the friction-circle bound
 (:mod:`tireforce.friction.gate`) and, by default, the front-axle saturation observation
 (:func:`saturation_kernel`, :class:`SaturationSettings`); Dugoff is not used.
 """
@@ -230,7 +229,7 @@ class SaturationSettings:
         Growth of that sigma [1/s].
     bound_margin : float
         While held, the value is raised to |a|/g minus this margin [-] (the measured
-        |a|/g exceeds mu by up to 0.05 at the limit: roll tilt of the IMU, tire peak).
+        |a|/g exceeds mu at the limit: roll tilt of the IMU, tire peak).
     """
 
     enabled: bool = True

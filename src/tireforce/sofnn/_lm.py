@@ -104,7 +104,7 @@ def quasi_hessian(X, D, centres, widths, weights, normalized, chunk=1024, with_w
 
     ``with_weights=False`` restricts Q and g to the premise parameters [C, Σ]. (A factored
     premise form, Q = Σ_t (A_tᵀA_t) ∘ B_tB_tᵀ with T·(2ln)² flops instead of T·m·(2ln)², was
-    tried for the linear consequents too: l small BLAS calls per chunk, 1.6× slower.)
+    tried for the linear consequents too: l small BLAS calls per chunk, slower.)
 
     Returns
     -------

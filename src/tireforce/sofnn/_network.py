@@ -137,7 +137,7 @@ def outputs_from_rules(H: np.ndarray, X: np.ndarray, weights: np.ndarray) -> np.
         return H @ weights
     l, n1, m = weights.shape
     # y_k = Σ_j h_j w_jk0 + Σ_i x̃_i (Σ_j h_j w_jki): two BLAS products and one batched
-    # (1×n)(n×m) product; the same sum as G·W without building G (T × l(n+1)), ~6× faster
+    # (1×n)(n×m) product; the same sum as G·W without building G (T × l(n+1)), faster
     Z = (H @ weights[:, 1:, :].reshape(l, (n1 - 1) * m)).reshape(-1, n1 - 1, m)
     return H @ weights[:, 0, :] + np.matmul(X[:, None, :], Z)[:, 0, :]
 

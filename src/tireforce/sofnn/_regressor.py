@@ -8,7 +8,7 @@ Design note §3–7 (S1–S16). One class with two faces:
   buffer of ``window`` samples; the history is capped at ``history_size`` entries).
 
 Threads: the window matrices are small (P ≤ 500), where multi-threaded BLAS only costs (two
-OpenBLAS pools oversubscribe 2 cores, design note §12: 300 ms instead of 2 ms per step). So
+OpenBLAS pools oversubscribe 2 cores, design note §12). So
 ``fit``/``partial_fit`` run under ``threadpool_limits(blas_threads)`` (1 by default), and
 ``learn_one`` enters the limit only around its LM steps; ``predict_one`` is a numba kernel that
 calls no BLAS at all.
