@@ -43,8 +43,11 @@ reproduce: $(STAMP)
 docs-tables: $(STAMP)
 	$(PY) -m tireforce.report.results_tables
 
+# the speed benchmarks into results/bench.json (one module: python -m benchmarks.run MODULE),
+# then the speed tables of docs/ regenerated from it
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+	$(PY) -m tireforce.report.results_tables
 
 faults: $(STAMP)
 	$(PY) -m benchmarks.fault_matrix --out results/faults.json

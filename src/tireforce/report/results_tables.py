@@ -10,6 +10,11 @@ where ``cross-plant.json`` names a file in ``results/`` and ``nrms:validation`` 
 (:data:`VIEWS`). ``python -m tireforce.report.results_tables`` rewrites every block of
 README.md and docs/*.md from the results files; ``--check`` only reports the blocks that
 differ (the test suite runs the check, so a number that differs from its results file fails).
+
+The results files and the one command that writes each: ``cross-plant.json`` (``make
+reproduce``), ``bench.json`` (``make bench``: the speed benchmarks, view ``bench:<module>``),
+``faults.json`` (``make faults``), ``observers.json``, ``sideslip.json``, ``friction.json`` and
+``integrate.json`` (``python -m benchmarks.bench_<name>``).
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[3]
 RESULTS = ROOT / "results"
-DOCUMENTS = ("README.md", "docs/evaluation.md")
+DOCUMENTS = ("README.md", *sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")))
 BLOCK = re.compile(r"<!-- results: (\S+) (\S+) -->\n(.*?)<!-- /results -->", re.DOTALL)
 WHEELS = ("fl", "fr", "rl", "rr")
 DIRS = (("fx", "Fx"), ("fy", "Fy"), ("fz", "Fz"))
@@ -142,12 +147,82 @@ def view_meta(doc: dict[str, Any], _arg: str = "") -> str:
     )
 
 
+def _num(v) -> str:
+    """A benchmark value: 4 significant digits, integers as they are."""
+    if isinstance(v, bool) or not isinstance(v, float):
+        return str(v)
+    if v != 0 and (abs(v) >= 1e6 or abs(v) < 1e-3):
+        return f"{v:.3g}"
+    return f"{v:.4g}"
+
+
+def view_bench(doc: dict[str, Any], arg: str) -> str:
+    """Rows of one benchmark module (``bench:<module>``, or ``bench:<module>:<text>`` for the
+    rows whose name contains ``<text>``), with the provenance of the measurement."""
+    module, _, part = arg.partition(":")
+    entry = doc["modules"][module]
+    rows = [r for r in entry["rows"] if part in r["name"]]
+    if not rows:
+        raise KeyError(f"bench.json: no row of {module!r} contains {part!r}")
+    git, mach = entry.get("git") or {}, entry["machine"]
+    load = "/".join(
+        f"{x:.1f}" for x in entry["load_average_before"][:1] + entry["load_average_after"][:1]
+    )
+    lines = []
+    lines += [
+        f"`python -m benchmarks.run {module}`: commit `{(git.get('commit') or 'unknown')[:10]}`"
+        f"{' (uncommitted changes)' if git.get('dirty') else ''}, {entry['created_utc']}, "
+        f"{mach['cpu']} ({mach['cpus']} CPUs, shared; 1-min load average {load} before/after), "
+        f"Python {mach['python']}, numba {mach['numba']}; {entry['wall_s']:.0f} s wall.",
+        "",
+    ]
+    lines += ["| figure | value | unit | beside it |", "|---|---|---|---|"]
+    for r in rows:
+        extra = ", ".join(
+            f"{k} {_num(v)}"
+            for k, v in r.items()
+            if k not in {"benchmark", "name", "value", "unit"}
+        )
+        lines.append(f"| {r['name']} | {_num(r['value'])} | {r.get('unit', '')} | {extra} |")
+    return "\n".join(lines) + "\n"
+
+
+def view_benchgrid(doc: dict[str, Any], arg: str) -> str:
+    """Rows named ``<model>.<metric>`` of one benchmark module as a grid, metrics by models;
+    a cell with a goal is marked ✓ (met) or ✗ (missed), the goal in the last column."""
+    text = view_bench(doc, arg)
+    head, _, _ = text.partition("| figure |")
+    entry = doc["modules"][arg.partition(":")[0]]
+    models: list[str] = []
+    metrics: dict[str, dict[str, Any]] = {}
+    for r in entry["rows"]:
+        model, _, metric = r["name"].partition(".")
+        if model not in models:
+            models.append(model)
+        m = metrics.setdefault(metric, {"unit": r.get("unit", ""), "goal": "", "cells": {}})
+        mark = ""
+        if "meets_goal" in r:
+            mark = " ✓" if r["meets_goal"] else " ✗"
+            m["goal"] = m["goal"] or r.get("goal", "")
+        m["cells"][model] = _num(r["value"]) + mark
+    lines = [
+        "| figure | unit | " + " | ".join(models) + " | goal |",
+        "|---|---|" + "---|" * len(models) + "---|",
+    ]
+    for metric, m in metrics.items():
+        cells = " | ".join(m["cells"].get(model, "—") for model in models)
+        lines.append(f"| {metric} | {m['unit']} | {cells} | {m['goal']} |")
+    return head + "\n".join(lines) + "\n"
+
+
 VIEWS: dict[str, Callable[[dict[str, Any], str], str]] = {
     "nrms": view_nrms,
     "pooled": view_pooled,
     "scalars": view_scalars,
     "decisions": view_decisions,
     "meta": view_meta,
+    "bench": view_bench,
+    "benchgrid": view_benchgrid,
 }
 
 
