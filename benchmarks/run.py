@@ -11,11 +11,12 @@ modules and keeps the other entries of the file. The tables of ``docs/`` are gen
 that file (``make docs-tables``).
 
 The accuracy studies write results files of their own, each by one command, and are not run
-here unless named (:data:`STUDIES`): ``python -m benchmarks.bench_observers``
-(``results/observers.json``), ``bench_sideslip`` (``results/sideslip.json``),
-``bench_friction`` (``results/friction.json``), ``bench_integrate``
-(``results/integrate.json``), ``benchmarks.fault_matrix`` (``make faults``,
-``results/faults.json``) and ``bench_reproduction`` (prints its tables; no committed file).
+here unless named (:data:`STUDIES`; naming one here also rewrites its own file):
+``python -m benchmarks.bench_observers`` (``results/observers.json``), ``bench_sideslip``
+(``results/sideslip.json``), ``bench_friction`` (``results/friction.json``),
+``bench_integrate`` (``results/integrate.json``; no ``run()``, so only by its own command),
+``benchmarks.fault_matrix`` (``make faults``, ``results/faults.json``) and
+``bench_reproduction`` (prints its tables; no committed file).
 
 Speed goals are reported here as ratios, never asserted in unit tests. Timings depend on the
 machine and its load: the load average is in the file beside every module.
@@ -108,6 +109,8 @@ def run_module(name: str) -> dict:
     }
     t0, c0 = time.perf_counter(), _cpu_s()
     mod = importlib.import_module(f"benchmarks.{mod_name}")
+    if not hasattr(mod, "run"):
+        raise AttributeError(f"{mod_name} has no run(): use `python -m benchmarks.{mod_name}`")
     rows = mod.run()
     entry["wall_s"] = round(time.perf_counter() - t0, 2)
     entry["cpu_s"] = round(_cpu_s() - c0, 2)  # this process and its finished children
