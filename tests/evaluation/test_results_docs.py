@@ -103,3 +103,11 @@ def test_bench_file_records_its_provenance():
         for key in ("cpu", "cpus", "python", "numba"):
             assert entry["machine"][key], (name, key)
         assert "env" in entry["config"], name
+
+
+def test_a_missing_benchmark_is_named(tmp_path):
+    doc = json.loads((RESULTS / "bench.json").read_text())
+    doc["modules"].pop("fleet", None)
+    (tmp_path / "bench.json").write_text(json.dumps(doc))
+    with pytest.raises(KeyError, match="benchmarks.run fleet"):
+        render("bench.json", "bench:fleet", tmp_path)

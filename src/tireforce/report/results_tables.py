@@ -160,6 +160,8 @@ def view_bench(doc: dict[str, Any], arg: str) -> str:
     """Rows of one benchmark module (``bench:<module>``, or ``bench:<module>:<text>`` for the
     rows whose name contains ``<text>``), with the provenance of the measurement."""
     module, _, part = arg.partition(":")
+    if module not in doc["modules"]:
+        raise KeyError(f"bench.json has no {module!r}: run `python -m benchmarks.run {module}`")
     entry = doc["modules"][module]
     rows = [r for r in entry["rows"] if part in r["name"]]
     if not rows:
@@ -261,12 +263,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args(argv)
     bad = []
+    new = {}
     for rel in DOCUMENTS:
         path = ROOT / rel
-        if args.check:
-            bad += stale_blocks(path)
-        else:
-            path.write_text(rewrite(path.read_text()))
+        try:
+            if args.check:
+                bad += stale_blocks(path)
+            else:
+                new[path] = rewrite(path.read_text())
+        except (
+            KeyError,
+            FileNotFoundError,
+            json.JSONDecodeError,
+        ) as exc:  # one line, no file touched
+            msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+            print(f"error: {rel}: a results block cannot be rendered: {msg}", file=sys.stderr)
+            return 2
+    for path, text in new.items():
+        path.write_text(text)
     for b in bad:
         print(f"stale: {b}")
     return 1 if bad else 0
