@@ -432,7 +432,7 @@ class Trainer:
         """The force observers over a recording, as the estimator runs them: the friction
         estimate one sample late (``friction`` None: no feedback, the fusion), hub torques
         when the recording has all four."""
-        S = {k: front[k] for k in ("z", "ok", "t", "slips")}
+        S = {k: front[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
         S["friction"] = np.zeros((len(df), 4)) if friction is None else friction
         S["observed"] = np.zeros((len(df), N_OBSERVED))
         stage = ObserverStage(self.vehicle, friction_feedback=friction is not None)

@@ -48,39 +48,17 @@ def _score(model, test_run, name):
 
 
 GUARD_FAULTS = [
-    pytest.param(
-        "nan_burst",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged at once, no NaN out, but the ride-model Fz observer holds a_y "
-            "through the 2 s dropout and rings after it: fz_rl 3.2x its clean NRMS (0.2 %) "
-            "in the 5 s after (a kinematic u*r bridge of a_y is not built)",
-        ),
-    ),
+    "nan_burst",
     "stuck",
     "spikes",
     "wheel_zero",
     "time_jump",
-    pytest.param(
-        "ax_bias",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged within 1 s and a_x excluded, but the observers then hold a_x: "
-            "fz_rl 2.3x its clean NRMS (a wheel-speed bridge of a_x is not built)",
-        ),
-    ),
+    "ax_bias",
     "reversing",
     "no_u",
     "rate_50hz",
     "rate_200hz",
-    pytest.param(
-        "time_gap",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged at once and the EKF restarts, but the friction/road stages do "
-            "not yet read `reinitialise`: recovery 1.8x on the mu-jump run",
-        ),
-    ),
+    "time_gap",
     "ay_in_g",
 ]
 
@@ -117,11 +95,6 @@ def test_standstill_is_flagged(model, test_run):
     assert s.extra["rest_rows_flagged"] > 0.95
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="estimator side (lead's merge): at rest Fz is not the static load and Fy is "
-    "not ~0; the standstill flag is there to wire it",
-)
 def test_standstill_forces_are_static(model, test_run):
     s = _score(model, test_run, "standstill")
     # static loads m g b / (2 l), m g a / (2 l): the injector writes them as truth

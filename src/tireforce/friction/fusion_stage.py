@@ -37,12 +37,18 @@ from tireforce.friction.fusion import (
     I_SKAP,
     I_SPEED,
     N_INPUTS,
+    N_LP,
     N_OUTPUTS,
     N_STATE,
     O_MU,
     O_MUW,
     O_OBS,
     O_SIG,
+    S_JMP,
+    S_LP,
+    S_LPT,
+    S_PERS,
+    S_STARTED,
     FusionSettings,
     fault_mask,
     fusion_kernel,
@@ -51,6 +57,9 @@ from tireforce.friction.fusion import (
 from tireforce.observers.stage import B_FX, B_FY, B_FZ, S_U
 from tireforce.road.posterior import N_POSTERIOR_STATE, PosteriorSettings, road_posterior_kernel
 from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_REINIT = FLAG_BITS["reinitialise"]
 
 #: One-sigma errors of the honest inputs and the sigma calibration factor, measured on
 #: validation runs by benchmarks/bench_friction.py (results/friction.json, "calibration").
@@ -79,9 +88,30 @@ def fusion_inputs(obs, slips, ss, flags, sig, z):
 
 
 @njit(cache=True)
+def restart_fusion_inputs(st):
+    """The guard's ``reinitialise``: the inputs' low-pass and the bends' persistence restart.
+
+    mu, its covariance and the slip stiffnesses are kept: they belong to the road and the
+    tires, not to the stream, and the random walk has grown mu's sigma over the gap. The
+    row itself is a fault row (the stage's mask holds ``reinitialise``): no update on it,
+    and none while the restarted observers settle.
+    """
+    if st[S_STARTED] == 0.0:
+        return
+    for i in range(N_LP):
+        st[S_LP + i] = math.nan
+        st[S_LPT + i] = -math.inf
+        st[S_JMP + i] = 0.0
+    for i in range(6):
+        st[S_PERS + i] = math.nan
+
+
+@njit(cache=True)
 def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, prm, c_prior, mask, z, o,
                         fr, wheels):  # fmt: skip
     """One sample: inputs, the fusion kernel, the ``friction`` and ``friction_wheels`` rows."""
+    if flags & _REINIT:
+        restart_fusion_inputs(st)
     fusion_inputs(obs, slips, ss, flags, sig, z)
     fusion_kernel(z, t, st, prm, c_prior, mask, o)
     fr[0] = o[O_MU]
@@ -125,7 +155,7 @@ class FusionStage(Stage):
         self.scale = SIGMA_SCALE
         self.prm = self.settings.to_array()
         self.c_prior = stiffness_priors(vehicle)
-        self.mask = fault_mask()
+        self.mask = fault_mask() | _REINIT
         self.reset()
 
     def reset(self) -> None:
@@ -148,8 +178,15 @@ class FusionStage(Stage):
 
 
 @njit(cache=True)
-def posterior_stage_kernel(fr, t, protos, prm, st, out, road, decided):
-    """One sample of the road posterior; ``road`` for the force modules, ``decided``."""
+def posterior_stage_kernel(fr, flags, t, protos, prm, st, out, road, decided):
+    """One sample of the road posterior; ``road`` for the force modules, ``decided``.
+
+    On the guard's ``reinitialise`` a candidate class must dwell again from this sample
+    (the time of a gap is not dwell time); the decided class is kept (mu held, its sigma
+    grown: the posterior turns "unknown" by itself if it has grown too much).
+    """
+    if flags & _REINIT:
+        st[1] = -1.0  # no candidate (road_posterior_kernel's state layout)
     road_posterior_kernel(fr[0], fr[1], t, protos, prm, st, out)
     k = int(out[0])
     if k < 0:
@@ -164,11 +201,12 @@ def posterior_stage_kernel(fr, t, protos, prm, st, out, road, decided):
 
 
 @njit(cache=True)
-def posterior_stage_run_kernel(FR, T, protos, prm, st, ROAD, DECIDED):
+def posterior_stage_run_kernel(FR, FLAGS, T, protos, prm, st, ROAD, DECIDED):
     """:func:`posterior_stage_kernel` over every row."""
     out = np.empty(1 + protos.shape[0])
     for i in range(FR.shape[0]):
-        posterior_stage_kernel(FR[i], T[i, 0], protos, prm, st, out, ROAD[i], DECIDED[i])
+        posterior_stage_kernel(FR[i], FLAGS[i, 0], T[i, 0], protos, prm, st, out, ROAD[i],
+                               DECIDED[i])  # fmt: skip
 
 
 class PosteriorRoadStage(Stage):
@@ -182,7 +220,7 @@ class PosteriorRoadStage(Stage):
     """
 
     name = "road"
-    reads = ("friction", "t")
+    reads = ("friction", "flags", "t")
     writes = {"road": (3, float), "road_decided": (1, float)}
 
     def __init__(self, prototypes, settings: PosteriorSettings | None = None) -> None:
@@ -198,13 +236,13 @@ class PosteriorRoadStage(Stage):
 
     def step(self, s) -> None:
         """One sample."""
-        posterior_stage_kernel(s["friction"], s["t"][0], self.protos, self.prm, self.st,
-                               self._out, s["road"], s["road_decided"])  # fmt: skip
+        posterior_stage_kernel(s["friction"], s["flags"][0], s["t"][0], self.protos, self.prm,
+                               self.st, self._out, s["road"], s["road_decided"])  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""
-        posterior_stage_run_kernel(S["friction"], S["t"], self.protos, self.prm, self.st,
-                                   S["road"], S["road_decided"])  # fmt: skip
+        posterior_stage_run_kernel(S["friction"], S["flags"], S["t"], self.protos, self.prm,
+                                   self.st, S["road"], S["road_decided"])  # fmt: skip
 
 
 __all__ = ["FusionStage", "INPUT_SIGMAS", "PosteriorRoadStage", "SIGMA_SCALE"]

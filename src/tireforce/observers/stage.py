@@ -25,9 +25,11 @@ import numpy as np
 from numba import njit
 
 from tireforce.observers import axle_lateral as al
+from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
 from tireforce.observers import wheel_spin as ws
 from tireforce.observers.sideslip import (
+    F_ST,
     N_FLOAT,
     N_OUT,
     O_BETA,
@@ -41,7 +43,12 @@ from tireforce.observers.sideslip import (
     sideslip_kernel,
 )
 from tireforce.sensors.guard import AX, AY, DELTA_FL, N_CHANNELS, OMEGA, TORQUE, U_GPS, YAW_RATE
+from tireforce.params.vehicle import GRAVITY
 from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_REINIT = FLAG_BITS["reinitialise"]
+_STAND = FLAG_BITS["standstill"]
 
 #: Layout of the ``sideslip`` field.
 SIDESLIP_FIELDS = ("u", "v", "yaw_rate", "beta", "beta_sigma", "flags")
@@ -68,10 +75,16 @@ N_OBSERVED = len(OBSERVED_FIELDS)
 
 
 @njit(cache=True)
-def sideslip_stage_kernel(z, ok, t, has_u, prm, fs, zbuf, row, out):
-    """One guarded sample through the sideslip observer; fills ``out`` (``SIDESLIP_FIELDS``)."""
+def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out):
+    """One guarded sample through the sideslip observer; fills ``out`` (``SIDESLIP_FIELDS``).
+
+    On the guard's ``reinitialise`` (a time gap, the drive-off after a standstill) the
+    observer starts again from this sample (u from GPS or the wheels, v = 0).
+    """
     for c in range(z.shape[0]):
         zbuf[c] = z[c] if ok[c] else math.nan
+    if flags & _REINIT:
+        fs[F_ST + 1] = 0.0  # not started: initialised from this sample
     sideslip_kernel(zbuf, t, math.nan, math.nan, has_u, prm, fs, row)
     out[S_U] = row[O_U]
     out[S_V] = row[O_V]
@@ -82,12 +95,13 @@ def sideslip_stage_kernel(z, ok, t, has_u, prm, fs, zbuf, row, out):
 
 
 @njit(cache=True)
-def sideslip_stage_run_kernel(Z, OK, T, has_u, prm, fs, OUT):
+def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT):
     """:func:`sideslip_stage_kernel` over every row."""
     zbuf = np.empty(Z.shape[1])
     row = np.empty(N_OUT)
     for i in range(Z.shape[0]):
-        sideslip_stage_kernel(Z[i], OK[i], T[i, 0], has_u, prm, fs, zbuf, row, OUT[i])
+        sideslip_stage_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], has_u, prm, fs, zbuf, row,
+                              OUT[i])  # fmt: skip
 
 
 class SideslipStage(Stage):
@@ -104,7 +118,7 @@ class SideslipStage(Stage):
     """
 
     name = "sideslip"
-    reads = ("z", "ok", "t")
+    reads = ("z", "ok", "t", "flags")
     writes = {"sideslip": (N_SIDESLIP, float)}
 
     def __init__(self, vehicle, model, settings: SideslipSettings | None = None, dt=0.01):
@@ -123,21 +137,157 @@ class SideslipStage(Stage):
 
     def step(self, s) -> None:
         """One sample."""
-        sideslip_stage_kernel(s["z"], s["ok"], s["t"][0], self.has_u, self.prm, self.fs,
-                              self._zbuf, self._row, s["sideslip"])  # fmt: skip
+        sideslip_stage_kernel(s["z"], s["ok"], s["t"][0], s["flags"][0], self.has_u, self.prm,
+                              self.fs, self._zbuf, self._row, s["sideslip"])  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""
-        sideslip_stage_run_kernel(S["z"], S["ok"], S["t"], self.has_u, self.prm, self.fs,
-                                  S["sideslip"])  # fmt: skip
+        sideslip_stage_run_kernel(S["z"], S["ok"], S["t"], S["flags"], self.has_u, self.prm,
+                                  self.fs, S["sideslip"])  # fmt: skip
 
 
 # ---------------------------------------------------------------------- force observers
 N_OBS_WORK = 64
 
+#: Time constants of the rate filters that differentiate the sideslip observer's u and v for
+#: the kinematic bridge of the accelerometer [s] (chosen on validation runs: simulator runs
+#: of other seeds than the fault matrix's, against the ride model's planar accelerations).
+BRIDGE_TIME_CONSTANT_U = 0.1
+BRIDGE_TIME_CONSTANT_V = 0.03
+#: Noise density the bridge's rate filters assume for u and v, (0.02 m/s)^2 x 0.01 s
+#: [m^2/s]: the observer's speed is already a filtered estimate.
+BRIDGE_NOISE_DENSITY = 0.02**2 * 0.01
+#: Time constant over which a bridged axis moves from its last good reading to the
+#: kinematic acceleration [s]: a short dropout is bridged by the change of the kinematics
+#: from the last good reading, a long one by the kinematics alone.
+BRIDGE_ANCHOR_TIME = 0.2
+# bridge state: rate filters of u and v, offsets reading - kinematics of a_x, a_y, last time
+B_RF_U, B_RF_V = 0, rf.N_STATE
+B_OFF = 2 * rf.N_STATE
+B_T = B_OFF + 2
+N_BRIDGE = B_T + 1
+
 
 @njit(cache=True)
-def observer_kernel(z, ok, t, alpha, mu, has_u, has_torque, pv, pw, pl, sv, sw, sl, work, out):
+def accelerometer_reading(a_x, a_y, roll, pitch):
+    """What the body-fixed accelerometer reads for planar accelerations a_x, a_y [m/s^2].
+
+    The inverse of the ride model's gravity correction
+    (:func:`tireforce.observers.vertical_load.vertical_load_step`): a_x,m = a_x cos(theta) -
+    g sin(theta), a_y,m = a_y cos(phi) + g sin(phi) cos(theta), with its roll phi and
+    pitch theta [rad].
+    """
+    ax_m = a_x * math.cos(pitch) - GRAVITY * math.sin(pitch)
+    ay_m = a_y * math.cos(roll) + GRAVITY * math.sin(roll) * math.cos(pitch)
+    return ax_m, ay_m
+
+
+@njit(cache=True)
+def _ride_accelerations(sv, pv, x, ax_m, ay_m, tmp, fs, acc):
+    """Heave, roll and pitch accelerations of the ride model at rest in the pose ``x``.
+
+    ``x`` = (z, phi, theta); the rates are 0 and the accelerometer reads ``ax_m``,
+    ``ay_m``. One :func:`~tireforce.observers.vertical_load.ride_substep` of the model's
+    own equations on a copy of its state (``tmp``); ``acc`` = (z'', phi'', theta'').
+    """
+    for j in range(vl.N_STATE):
+        tmp[j] = sv[j]
+    tmp[vl.S_Z], tmp[vl.S_PHI], tmp[vl.S_TH] = x[0], x[1], x[2]
+    tmp[vl.S_ZD] = tmp[vl.S_PHID] = tmp[vl.S_THD] = 0.0
+    g = pv[vl.P_G]
+    cphi, sphi = math.cos(x[1]), math.sin(x[1])
+    cth, sth = math.cos(x[2]), math.sin(x[2])
+    ax = (ax_m + g * sth) / cth
+    ay = (ay_m - g * sphi * cth) / cphi
+    h = 1e-3
+    vl.ride_substep(tmp, pv, ax, ay, h, fs)
+    acc[0] = tmp[vl.S_ZD] / h
+    acc[1] = tmp[vl.S_PHID] / h
+    acc[2] = tmp[vl.S_THD] / h
+
+
+@njit(cache=True)
+def ride_equilibrium(sv, pv, ax_m, ay_m, fs):
+    """Put the ride model at rest in the pose its inputs hold it in (a restart, in place).
+
+    Solves for the heave, roll and pitch (rates 0) at which the ride model's accelerations
+    vanish with the accelerometer reading ``ax_m``, ``ay_m`` held [m/s^2] (Newton, the
+    Jacobian by differences: the model is linear but for the gravity terms), so a filter
+    that restarts mid-corner does not ring. NaN inputs: the body at rest on its springs.
+    """
+    sv[vl.S_Z] = sv[vl.S_PHI] = sv[vl.S_TH] = 0.0
+    sv[vl.S_ZD] = sv[vl.S_PHID] = sv[vl.S_THD] = 0.0
+    if not (math.isfinite(ax_m) and math.isfinite(ay_m)):
+        return
+    x = np.zeros(3)
+    xp = np.empty(3)
+    acc = np.empty(3)
+    accp = np.empty(3)
+    tmp = np.empty(vl.N_STATE)
+    J = np.empty((3, 3))
+    eps = 1e-6
+    for _ in range(4):
+        _ride_accelerations(sv, pv, x, ax_m, ay_m, tmp, fs, acc)
+        for j in range(3):
+            for k in range(3):
+                xp[k] = x[k]
+            xp[j] += eps
+            _ride_accelerations(sv, pv, xp, ax_m, ay_m, tmp, fs, accp)
+            for k in range(3):
+                J[k, j] = (accp[k] - acc[k]) / eps
+        x -= np.linalg.solve(J, acc)
+    sv[vl.S_Z], sv[vl.S_PHI], sv[vl.S_TH] = x[0], x[1], x[2]
+
+
+@njit(cache=True)
+def restart_observers(sv, sw, sl, sb):
+    """The guard's ``reinitialise``: the observers' filters start again from this sample.
+
+    The ride model restarts (its pose is set by :func:`ride_equilibrium` once the inputs are
+    known), the spin-acceleration and yaw-acceleration rate filters, the hub torque's lag
+    and the bridge's rate filters restart from their next sample; the rolling-radius
+    calibration is kept (a property of the tires, not of the stream).
+    """
+    sv[vl.S_STARTED] = 0.0
+    for i in range(4):
+        sw[ws.S_RF + i * rf.N_STATE + rf.STARTED] = 0.0
+    sw[ws.S_TQ_OK] = 0.0
+    sl[al.S_RF + rf.STARTED] = 0.0
+    sb[B_RF_U + rf.STARTED] = 0.0
+    sb[B_RF_V + rf.STARTED] = 0.0
+    sb[B_OFF] = sb[B_OFF + 1] = 0.0
+
+
+@njit(cache=True)
+def kinematic_accelerations(ss, r, t, sb, pb):
+    """Planar a_x = u' - v r and a_y = v' + u r from the sideslip state [m/s^2].
+
+    u' and v' come from rate filters on the sideslip observer's u and v (state ``sb``,
+    parameters ``pb`` = q_u, s, q_v, anchor time); ``r`` is the yaw rate [rad/s]. The filters run on
+    every sample, so they are settled when the accelerometer is lost.
+    """
+    rf.rate_kf_step(sb[B_RF_U : B_RF_U + rf.N_STATE], ss[S_U], t, pb[0], pb[1])
+    rf.rate_kf_step(sb[B_RF_V : B_RF_V + rf.N_STATE], ss[S_V], t, pb[2], pb[1])
+    if not math.isfinite(r):
+        r = ss[S_R]
+    u_dot = sb[B_RF_U + rf.XDOT] if sb[B_RF_U + rf.STARTED] > 0.5 else 0.0
+    v_dot = sb[B_RF_V + rf.XDOT] if sb[B_RF_V + rf.STARTED] > 0.5 else 0.0
+    return u_dot - ss[S_V] * r, v_dot + ss[S_U] * r
+
+
+@njit(cache=True)
+def _bridged(reading, usable, kinematic, sb, j, fade):
+    """One accelerometer axis: the reading, or its bridge (offset ``sb[j]`` faded)."""
+    if usable:
+        sb[j] = reading - kinematic
+        return reading
+    sb[j] *= fade
+    return kinematic + sb[j]
+
+
+@njit(cache=True)
+def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, pl, pb, sv, sw,
+                    sl, sb, work, out):  # fmt: skip
     """One sample through the vertical, longitudinal and lateral observers (in that order).
 
     Parameters
@@ -146,22 +296,55 @@ def observer_kernel(z, ok, t, alpha, mu, has_u, has_torque, pv, pw, pl, sv, sw, 
         Sensor sample and the guard's usable-channel mask.
     t : float
         Time stamp [s].
+    flags : int
+        The guard's flag bits: ``reinitialise`` restarts the filters
+        (:func:`restart_observers`); at ``standstill`` the car does not move, so the
+        observers read planar accelerations and a yaw rate of 0 (the sensors' noise and
+        offsets are not forces): Fz static, Fx from the hub torques alone, Fy 0.
+    ss : ndarray, shape (N_SIDESLIP,)
+        The sideslip state: u, v and r for the kinematic bridge.
     alpha : ndarray, shape (4,)
         Slip angles of the sideslip state [rad].
     mu : float
         Friction estimate of the previous sample [-] (<= 0: the observers' nominal).
     has_u, has_torque : bool
         Whether the stream carries the GPS/INS speed and the four hub torques.
-    pv, pw, pl : ndarray
-        Parameters of the three observers; ``sv``, ``sw``, ``sl`` their states.
+    pv, pw, pl, pb : ndarray
+        Parameters of the three observers and of the bridge; ``sv``, ``sw``, ``sl``, ``sb``
+        their states.
     work : ndarray, shape (N_OBS_WORK,)
     out : ndarray, shape (N_OBSERVED,)
+
+    Notes
+    -----
+    The kinematic bridge: an accelerometer axis the guard rejects (missing, a spike, a
+    bias step, a unit change) is replaced by the kinematic acceleration of the sideslip
+    state (:func:`kinematic_accelerations`), read as the accelerometer would
+    (:func:`accelerometer_reading`), so the ride model neither holds a stale value nor
+    rings when the channel comes back. Bridged rows are ``missing`` in ``observed``.
     """
-    ax_m = z[AX] if ok[AX] else math.nan
-    ay_m = z[AY] if ok[AY] else math.nan
+    if flags & _REINIT:
+        restart_observers(sv, sw, sl, sb)
+    at_rest = (flags & _STAND) != 0
     r = z[YAW_RATE] if ok[YAW_RATE] else math.nan
+    ax_k, ay_k = kinematic_accelerations(ss, r, t, sb, pb)
+    if at_rest:
+        ax_k = ay_k = 0.0
+        r = 0.0
+    ax_b, ay_b = accelerometer_reading(ax_k, ay_k, sv[vl.S_PHI], sv[vl.S_TH])
+    dt = t - sb[B_T] if (math.isfinite(t) and math.isfinite(sb[B_T])) else 0.0
+    if math.isfinite(t):
+        sb[B_T] = t
+    fade = math.exp(-max(dt, 0.0) / pb[3])
+    ax_m = _bridged(z[AX], ok[AX] and not at_rest, ax_b, sb, B_OFF, fade)
+    ay_m = _bridged(z[AY], ok[AY] and not at_rest, ay_b, sb, B_OFF + 1, fade)
+    if at_rest:
+        sb[B_OFF] = sb[B_OFF + 1] = 0.0
+    bridged = not (ok[AX] and ok[AY]) and not at_rest
     d_fl = z[DELTA_FL] if ok[DELTA_FL] else math.nan
     d_fr = z[DELTA_FL + 1] if ok[DELTA_FL + 1] else math.nan
+    if sv[vl.S_STARTED] < 0.5 and flags & _REINIT:
+        ride_equilibrium(sv, pv, ax_m, ay_m, work[16:20])
     ov = work[0 : vl.N_OUT]
     vl.vertical_load_step(sv, pv, t, ax_m, ay_m, ov, work[16:20])
     fz = ov[vl.O_FZ : vl.O_FZ + 4]
@@ -188,18 +371,36 @@ def observer_kernel(z, ok, t, alpha, mu, has_u, has_torque, pv, pw, pl, sv, sw, 
     out[B_RDOT] = ol[al.O_RDOT]
     out[B_ROLL] = ov[vl.O_ROLL]
     out[B_PITCH] = ov[vl.O_PITCH]
-    missing = ov[vl.O_MISSING] > 0.5 or ow[ws.O_MISSING] > 0.5 or ol[al.O_MISSING] > 0.5
+    missing = (
+        bridged or ov[vl.O_MISSING] > 0.5 or ow[ws.O_MISSING] > 0.5 or ol[al.O_MISSING] > 0.5
+    )
     out[B_MISSING] = 1.0 if missing else 0.0
     out[B_TORQUE] = 1.0 if has_torque else 0.0
 
 
 @njit(cache=True)
-def observer_run_kernel(Z, OK, T, SLIPS, MU, has_u, has_torque, pv, pw, pl, sv, sw, sl, OUT):
+def observer_run_kernel(Z, OK, T, FLAGS, SS, SLIPS, MU, has_u, has_torque, pv, pw, pl, pb, sv,
+                        sw, sl, sb, OUT):  # fmt: skip
     """:func:`observer_kernel` over every row (``MU`` already the previous sample's)."""
     work = np.empty(N_OBS_WORK)
     for i in range(Z.shape[0]):
-        observer_kernel(Z[i], OK[i], T[i, 0], SLIPS[i, 4:8], MU[i], has_u, has_torque, pv, pw,
-                        pl, sv, sw, sl, work, OUT[i])  # fmt: skip
+        observer_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i], SLIPS[i, 4:8], MU[i], has_u,
+                        has_torque, pv, pw, pl, pb, sv, sw, sl, sb, work, OUT[i])  # fmt: skip
+
+
+def bridge_params(
+    time_constant_u: float = BRIDGE_TIME_CONSTANT_U,
+    time_constant_v: float = BRIDGE_TIME_CONSTANT_V,
+    anchor_time: float = BRIDGE_ANCHOR_TIME,
+) -> np.ndarray:
+    """Parameters of the kinematic bridge: q of u's and v's rate filters, s, anchor time."""
+    if not anchor_time > 0:
+        raise ValueError(f"anchor_time must be positive [s], got {anchor_time!r}")
+    s = BRIDGE_NOISE_DENSITY
+    return np.array(
+        [rf.intensity_for(time_constant_u, s), s, rf.intensity_for(time_constant_v, s),
+         float(anchor_time)]
+    )  # fmt: skip
 
 
 class ObserverStage(Stage):
@@ -218,7 +419,7 @@ class ObserverStage(Stage):
     """
 
     name = "observer"
-    reads = ("z", "ok", "t", "slips")
+    reads = ("z", "ok", "t", "flags", "sideslip", "slips")
     delayed_reads = ("friction",)
     writes = {"observed": (N_OBSERVED, float)}
 
@@ -230,6 +431,7 @@ class ObserverStage(Stage):
         self.pv = vl.pack_params(vehicle)
         self.pw = ws.pack_params(vehicle)
         self.pl = al.pack_params(vehicle)
+        self.pb = bridge_params()
         self.has_u = False
         self.has_torque = False
         self.reset()
@@ -240,14 +442,17 @@ class ObserverStage(Stage):
         self.sw = ws.new_state(self.pw)
         self.sl = np.zeros(al.N_STATE)
         self.sl[al.S_FZ : al.S_FZ + 4] = 1.0
+        self.sb = np.zeros(N_BRIDGE)
+        self.sb[B_T] = math.nan
         self._work = np.empty(N_OBS_WORK)
 
     def step(self, s) -> None:
         """One sample (``s["friction"]`` still holds the previous sample's estimate)."""
         mu = s["friction"][0] if self.friction_feedback else 0.0
-        observer_kernel(s["z"], s["ok"], s["t"][0], s["slips"][4:8], mu,
-                        self.has_u, self.has_torque, self.pv, self.pw, self.pl, self.sv,
-                        self.sw, self.sl, self._work, s["observed"])  # fmt: skip
+        observer_kernel(s["z"], s["ok"], s["t"][0], s["flags"][0], s["sideslip"],
+                        s["slips"][4:8], mu, self.has_u, self.has_torque, self.pv, self.pw,
+                        self.pl, self.pb, self.sv, self.sw, self.sl, self.sb, self._work,
+                        s["observed"])  # fmt: skip
 
     def run(self, S, mu_first: float = 0.0) -> None:
         """A recording; the friction column shifted by one row (``mu_first`` before row 0)."""
@@ -255,9 +460,11 @@ class ObserverStage(Stage):
         if len(mu) and self.friction_feedback:
             mu[0] = mu_first
             mu[1:] = S["friction"][:-1, 0]
-        observer_run_kernel(S["z"], S["ok"], S["t"], np.ascontiguousarray(S["slips"]), mu,
-                            self.has_u, self.has_torque, self.pv, self.pw, self.pl, self.sv,
-                            self.sw, self.sl, S["observed"])  # fmt: skip
+        observer_run_kernel(S["z"], S["ok"], S["t"], S["flags"],
+                            np.ascontiguousarray(S["sideslip"]),
+                            np.ascontiguousarray(S["slips"]), mu, self.has_u, self.has_torque,
+                            self.pv, self.pw, self.pl, self.pb, self.sv, self.sw, self.sl,
+                            self.sb, S["observed"])  # fmt: skip
 
 
 def observed_features(obs: np.ndarray, vehicle) -> np.ndarray:
@@ -290,6 +497,10 @@ __all__ = [
     "SIDESLIP_FIELDS",
     "SideslipStage",
     "observed_features",
+    "accelerometer_reading",
+    "kinematic_accelerations",
     "observer_kernel",
+    "restart_observers",
+    "ride_equilibrium",
     "sideslip_stage_kernel",
 ]

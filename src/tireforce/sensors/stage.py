@@ -25,11 +25,14 @@ from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
 
 _MISSING = FLAG_BITS["missing_input"]
+_STAND = FLAG_BITS["standstill"]
+_REINIT = FLAG_BITS["reinitialise"]
 C = N_CHANNELS
-# float state: last value (C), run start (C), lo (C), hi (C), t_prev, stale_time, dt_nominal
+# float state: last value (C), run start (C), lo (C), hi (C), t_prev, stale_time, dt_nominal,
+# at rest (1: the previous row was a standstill)
 G_LAST, G_RUN, G_LO, G_HI = 0, C, 2 * C, 3 * C
-G_TPREV, G_STALE, G_DT = 4 * C, 4 * C + 1, 4 * C + 2
-N_GUARD_FLOAT = 4 * C + 3
+G_TPREV, G_STALE, G_DT, G_REST = 4 * C, 4 * C + 1, 4 * C + 2, 4 * C + 3
+N_GUARD_FLOAT = 4 * C + 4
 # bool state: present (C), check_stale (C)
 N_GUARD_BOOL = 2 * C
 
@@ -56,6 +59,14 @@ def input_guard_kernel(z, t, gf, gb, gd, gw, ok, t_out, dt_out, flags):
     # the fault detectors: time gaps, spikes, stuck channels, dead wheel-speed sensors,
     # bias steps, unit changes, standstill, reversing (may rescale z, clears ok[k])
     f |= detector_kernel(z, t, ok, gb[0:C], gd, gw)
+    # the drive-off: the first row after a standstill re-initialises the downstream filters
+    # (their rest state says nothing about the motion; a recording may also start to move
+    # with a jump)
+    if f & _STAND:
+        gf[G_REST] = 1.0
+    elif gf[G_REST] > 0.5:
+        f |= _REINIT
+        gf[G_REST] = 0.0
     if not math.isfinite(t):
         t = gf[G_TPREV] + gf[G_DT]
         f |= _MISSING
