@@ -143,9 +143,10 @@ def test_drive_off_and_gap_reinitialise(faulted, vehicles):
     # after either restart the loads follow the truth at once (no ringing of a stale body)
     for k0 in (n_rest, k):
         rows = slice(k0, k0 + 100)
-        err = S["observed"][rows, B_FZ : B_FZ + 4] - df.loc[
-            k0 : k0 + 99, [f"fz_{w}" for w in WHEELS]
-        ].to_numpy()
+        err = (
+            S["observed"][rows, B_FZ : B_FZ + 4]
+            - df.loc[k0 : k0 + 99, [f"fz_{w}" for w in WHEELS]].to_numpy()
+        )
         assert np.sqrt(np.mean(err**2)) < 150.0, k0  # [N], clean runs: ~20-60 N
 
 

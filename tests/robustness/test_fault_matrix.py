@@ -116,3 +116,53 @@ def test_reversing_rows_are_flagged_invalid(model, test_run):
     rows = (t >= inj.onset) & (t < inj.end)
     assert np.all(est["flags"].to_numpy()[rows] & FLAG_BITS["reversing"])
     assert not est["valid"].to_numpy()[rows].any()
+
+
+def _mu_and_road_after(model, test_run, name):
+    """Largest |mu - mu clean| and the share of rows whose road type differs from the clean
+    run's, over the rows from 1 s after the fault's end (rows matched on the drive's time)."""
+    clean, clean_est = test_run
+    inj = FAULTS[name].inject(clean, np.random.default_rng(12))
+    est = model.predict(inj.data)
+    t = inj.data["t"].to_numpy()
+    base_t = t.copy()
+    if name == "standstill":
+        base_t = t - 5.0
+    elif name == "time_jump":
+        base_t = np.where(t >= inj.onset, t - 5.0, t)
+    end = inj.end if math.isfinite(inj.end) else inj.onset + inj.latency
+    if name == "standstill":
+        end = float(clean["t"].iloc[0]) + 5.0  # the drive's start, in clean time, + 5 s
+    rows = base_t >= end + 1.0
+    ref = clean_est.set_index(clean["t"].to_numpy()).reindex(
+        base_t[rows], method="nearest", tolerance=1e-6
+    )
+    dmu = np.abs(est["mu"].to_numpy()[rows] - ref["mu"].to_numpy())
+    road = est["road_type"].to_numpy()[rows] != ref["road_type"].to_numpy()
+    return float(np.nanmax(dmu)), float(np.mean(road))
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "standstill",
+        "time_gap",
+        "nan_burst",
+        "spikes",
+        "wheel_zero",
+        "stuck",
+        "time_jump",
+        pytest.param(
+            "ax_bias",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="mu held (not moved) while a_x stays excluded to the end of the file, "
+                "so it misses the run's real mu drop that the clean run learns: |dmu| 0.47",
+            ),
+        ),
+    ],
+)
+def test_faults_do_not_move_mu_or_the_road_type(model, test_run, name):
+    dmu, road_differs = _mu_and_road_after(model, test_run, name)
+    assert dmu <= 0.05, dmu
+    assert road_differs <= 0.01, road_differs

@@ -14,6 +14,13 @@ the sideslip slip angles and the friction estimate) - and writes ``observed`` (l
 :data:`OBSERVED_FIELDS`). It reads the friction estimate one sample late
 (``delayed_reads``), so a friction fusion may later use the observed forces.
 
+Both read the input guard's flags (:data:`tireforce.types.FLAG_BITS`): on ``reinitialise``
+(a time gap, the drive-off after a standstill) their filters start again from that sample
+(the ride model in the pose its inputs hold it in, :func:`ride_equilibrium`); at
+``standstill`` the force observers read no motion (static loads, Fx from the hub torques
+alone, Fy 0); an accelerometer axis the guard rejects is bridged by the kinematics of the
+sideslip state, a_x = u' - v r, a_y = v' + u r (:func:`kinematic_accelerations`).
+
 Both call one compiled per-sample kernel in ``step`` and ``run`` (batch == step).
 """
 
@@ -42,8 +49,8 @@ from tireforce.observers.sideslip import (
     parameter_array,
     sideslip_kernel,
 )
-from tireforce.sensors.guard import AX, AY, DELTA_FL, N_CHANNELS, OMEGA, TORQUE, U_GPS, YAW_RATE
 from tireforce.params.vehicle import GRAVITY
+from tireforce.sensors.guard import AX, AY, DELTA_FL, N_CHANNELS, OMEGA, TORQUE, U_GPS, YAW_RATE
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
 
@@ -371,9 +378,7 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
     out[B_RDOT] = ol[al.O_RDOT]
     out[B_ROLL] = ov[vl.O_ROLL]
     out[B_PITCH] = ov[vl.O_PITCH]
-    missing = (
-        bridged or ov[vl.O_MISSING] > 0.5 or ow[ws.O_MISSING] > 0.5 or ol[al.O_MISSING] > 0.5
-    )
+    missing = bridged or ov[vl.O_MISSING] > 0.5 or ow[ws.O_MISSING] > 0.5 or ol[al.O_MISSING] > 0.5
     out[B_MISSING] = 1.0 if missing else 0.0
     out[B_TORQUE] = 1.0 if has_torque else 0.0
 
