@@ -189,6 +189,8 @@ class Trainer:
             "mu_raw": np.zeros((len(BASE), 1)),
             "friction": np.zeros((len(BASE), 4)),
             "road": np.zeros((len(BASE), 3)),
+            # training recordings are continuous (the data contract): no guard restarts
+            "flags": np.zeros((len(BASE), 1), np.int64),
         }
         friction.reset()
         friction.run(S)

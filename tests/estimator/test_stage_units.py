@@ -63,7 +63,12 @@ def test_kinematics_stage_hand_values(vehicle):
 def test_road_stage_reads_the_check_of_the_previous_sample():
     protos = np.array([0.85, 0.25])
     road = RoadStage(protos, np.array([0.05, 0.2, 0.0]), physics_decides=True)
-    fields = {"friction": (4, float), "conditioned": (N_OUT, float), "road_physics": (1, np.int64)}
+    fields = {
+        "friction": (4, float),
+        "flags": (1, np.int64),
+        "conditioned": (N_OUT, float),
+        "road_physics": (1, np.int64),
+    }
     s = allocate([road], None, fields)
     s["friction"][:] = [0.85, 0.05, 1.0, 0.0]  # mu_hat says dry
     chosen = []

@@ -161,3 +161,35 @@ def test_a_y_dropout_is_bridged_by_the_kinematics(faulted, vehicles):
     err_bridge = np.sqrt(np.mean((fz - truth) ** 2))
     err_hold = np.sqrt(np.mean((held - truth) ** 2))
     assert err_bridge < 0.5 * err_hold, (err_bridge, err_hold)
+
+
+@pytest.mark.parametrize("kind", ["posterior", "classifier"])
+def test_a_restart_makes_a_road_candidate_dwell_again(kind):
+    from tireforce.conditioning.conditioner import N_OUT, O_T
+    from tireforce.road.stage import RoadStage
+
+    protos = np.array([0.85, 0.25])
+    if kind == "posterior":  # dwell 0.2 s (PosteriorSettings)
+        road = PosteriorRoadStage(protos)
+    else:
+        road = RoadStage(protos, np.array([0.05, 0.2, 0.0]), physics_decides=False)
+    fields = {"friction": (4, float), "flags": (1, np.int64), "t": (1, float)}  # fmt: skip
+    fields["conditioned"] = (N_OUT, float)
+    chosen = {}
+    for restart in (False, True):
+        road.reset()
+        s = allocate([road], None, fields)
+        out = []
+        for i in range(60):
+            t = i * 0.01
+            s["t"][0] = s["conditioned"][O_T] = t
+            mu = 0.85 if i < 10 else 0.25  # the road turns to ice at sample 10
+            s["friction"][:] = [mu, 0.02, 1.0, 0.0]
+            s["flags"][0] = FLAG_BITS["reinitialise"] if (restart and i == 20) else 0
+            road.step(s)
+            out.append(int(s["road_decided"][0] if kind == "posterior" else s["road"][0]))
+        chosen[restart] = out
+    first = {k: v.index(1) for k, v in chosen.items()}
+    # the candidate of sample 10 switches after its 0.2 s dwell; a restart at sample 20
+    # starts its dwell again there (one sample of slack: the dwell compares float times)
+    assert first[False] in (30, 31) and first[True] in (40, 41), first

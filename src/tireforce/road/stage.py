@@ -29,23 +29,33 @@ from tireforce.conditioning.conditioner import O_AX, O_AY, O_RDOT, O_STEER, O_T
 from tireforce.road.classifier import N_ROAD_STATE, road_kernel
 from tireforce.road.crosscheck import ACCEL_SCALE, YAW_ACCEL_SCALE, planar_cost_kernel
 from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_REINIT = FLAG_BITS["reinitialise"]
 
 
 @njit(cache=True)
-def road_stage_kernel(mu_hat, observable, t, best_prev, physics, protos, prm, st, out):
-    """One decision on mu_hat, or on the checked road's prototype (``physics``)."""
+def road_stage_kernel(mu_hat, observable, flags, t, best_prev, physics, protos, prm, st, out):
+    """One decision on mu_hat, or on the checked road's prototype (``physics``).
+
+    On the guard's ``reinitialise`` a candidate road must dwell again from this sample (the
+    time of a gap is not dwell time); the current road is kept.
+    """
+    if flags & _REINIT:
+        st[1] = -1.0  # no candidate (road_kernel's state layout)
     m = protos[best_prev] if physics and best_prev >= 0 else mu_hat
     road_kernel(m, observable, t, protos, prm, st, out)
 
 
 @njit(cache=True)
-def road_run_kernel(FRICTION, COND, BEST, physics, protos, prm, st, OUT):
+def road_run_kernel(FRICTION, FLAGS, COND, BEST, physics, protos, prm, st, OUT):
     """:func:`road_stage_kernel` over every row (row i sees the check of row i-1)."""
     for i in range(FRICTION.shape[0]):
         best_prev = BEST[i - 1, 0] if i > 0 else -1
         road_stage_kernel(
             FRICTION[i, 0],
             FRICTION[i, 2] > 0.5,
+            FLAGS[i, 0],
             COND[i, O_T],
             best_prev,
             physics,
@@ -70,7 +80,7 @@ class RoadStage(Stage):
     """
 
     name = "road"
-    reads = ("friction", "conditioned")
+    reads = ("friction", "flags", "conditioned")
     writes = {"road": (3, float)}
 
     def __init__(self, prototypes, settings, physics_decides: bool) -> None:
@@ -91,6 +101,7 @@ class RoadStage(Stage):
         road_stage_kernel(
             fr[0],
             fr[2] > 0.5,
+            s["flags"][0],
             s["conditioned"][O_T],
             best,
             self.physics_decides,
@@ -105,6 +116,7 @@ class RoadStage(Stage):
         best = S["road_physics"] if self.physics_decides else np.full((len(S["road"]), 1), -1)
         road_run_kernel(
             S["friction"],
+            S["flags"],
             S["conditioned"],
             best,
             self.physics_decides,
