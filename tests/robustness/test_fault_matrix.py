@@ -48,39 +48,17 @@ def _score(model, test_run, name):
 
 
 GUARD_FAULTS = [
-    pytest.param(
-        "nan_burst",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged at once, no NaN out, but the ride-model Fz observer holds a_y "
-            "through the 2 s dropout and rings after it: fz_rl 3.2x its clean NRMS (0.2 %) "
-            "in the 5 s after (a kinematic u*r bridge of a_y is not built)",
-        ),
-    ),
+    "nan_burst",
     "stuck",
     "spikes",
     "wheel_zero",
     "time_jump",
-    pytest.param(
-        "ax_bias",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged within 1 s and a_x excluded, but the observers then hold a_x: "
-            "fz_rl 2.3x its clean NRMS (a wheel-speed bridge of a_x is not built)",
-        ),
-    ),
+    "ax_bias",
     "reversing",
     "no_u",
     "rate_50hz",
     "rate_200hz",
-    pytest.param(
-        "time_gap",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="flagged at once and the EKF restarts, but the friction/road stages do "
-            "not yet read `reinitialise`: recovery 1.8x on the mu-jump run",
-        ),
-    ),
+    "time_gap",
     "ay_in_g",
 ]
 
@@ -117,11 +95,6 @@ def test_standstill_is_flagged(model, test_run):
     assert s.extra["rest_rows_flagged"] > 0.95
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="estimator side (lead's merge): at rest Fz is not the static load and Fy is "
-    "not ~0; the standstill flag is there to wire it",
-)
 def test_standstill_forces_are_static(model, test_run):
     s = _score(model, test_run, "standstill")
     # static loads m g b / (2 l), m g a / (2 l): the injector writes them as truth
@@ -143,3 +116,53 @@ def test_reversing_rows_are_flagged_invalid(model, test_run):
     rows = (t >= inj.onset) & (t < inj.end)
     assert np.all(est["flags"].to_numpy()[rows] & FLAG_BITS["reversing"])
     assert not est["valid"].to_numpy()[rows].any()
+
+
+def _mu_and_road_after(model, test_run, name):
+    """Largest |mu - mu clean| and the share of rows whose road type differs from the clean
+    run's, over the rows from 1 s after the fault's end (rows matched on the drive's time)."""
+    clean, clean_est = test_run
+    inj = FAULTS[name].inject(clean, np.random.default_rng(12))
+    est = model.predict(inj.data)
+    t = inj.data["t"].to_numpy()
+    base_t = t.copy()
+    if name == "standstill":
+        base_t = t - 5.0
+    elif name == "time_jump":
+        base_t = np.where(t >= inj.onset, t - 5.0, t)
+    end = inj.end if math.isfinite(inj.end) else inj.onset + inj.latency
+    if name == "standstill":
+        end = float(clean["t"].iloc[0]) + 5.0  # the drive's start, in clean time, + 5 s
+    rows = base_t >= end + 1.0
+    ref = clean_est.set_index(clean["t"].to_numpy()).reindex(
+        base_t[rows], method="nearest", tolerance=1e-6
+    )
+    dmu = np.abs(est["mu"].to_numpy()[rows] - ref["mu"].to_numpy())
+    road = est["road_type"].to_numpy()[rows] != ref["road_type"].to_numpy()
+    return float(np.nanmax(dmu)), float(np.mean(road))
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "standstill",
+        "time_gap",
+        "nan_burst",
+        "spikes",
+        "wheel_zero",
+        "stuck",
+        "time_jump",
+        pytest.param(
+            "ax_bias",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="mu held (not moved) while a_x stays excluded to the end of the file, "
+                "so it misses the run's real mu drop that the clean run learns: |dmu| 0.47",
+            ),
+        ),
+    ],
+)
+def test_faults_do_not_move_mu_or_the_road_type(model, test_run, name):
+    dmu, road_differs = _mu_and_road_after(model, test_run, name)
+    assert dmu <= 0.05, dmu
+    assert road_differs <= 0.01, road_differs
