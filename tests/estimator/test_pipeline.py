@@ -222,11 +222,17 @@ def test_errors_for_untrained_and_bad_inputs(trained, toy):
 
 def test_reported_mu_agrees_with_road_type(trained_networks, toy):
     est, _ = trained_networks  # mu_output="road" of the SOFNN gate
-    p = est.predict(toy(900, seed=23, mu=np.r_[np.full(450, 0.85), np.full(450, 0.25)]))
+    run = toy(900, seed=23, mu=np.r_[np.full(450, 0.85), np.full(450, 0.25)])
+    p = est.predict(run)
     protos = dict(est.config.road_types)
-    for mu, road in zip(p["mu"], p["road_type"], strict=True):
+    # the documented exception: a prototype below the friction-circle bound |a|/g - margin
+    # is not reported (the measured acceleration proves more friction than it)
+    accel_g = np.hypot(run["ax"], run["ay"]).to_numpy() / 9.80665
+    margin = est.config.friction.bound_margin
+    for mu, road, a_g in zip(p["mu"], p["road_type"], accel_g, strict=True):
         nearest = min(protos, key=lambda r: abs(protos[r] - mu))
-        assert nearest == road or mu == protos[road]
+        bound = protos[road] < a_g - margin + 0.05  # 0.05: raw against filtered |a|/g
+        assert nearest == road or mu == protos[road] or bound
 
 
 def test_single_module_set_ablation(trained_networks, toy):
