@@ -1,19 +1,27 @@
-"""Speed (and, on request, accuracy) of the LM-MMSOFNN online estimator.
+"""Speed (and, on request, accuracy) of the online estimator, against the tree before issue 10.
 
-``run()`` (used by ``make bench``) measures, in one process on one core:
+``run()`` (used by ``make bench``) measures the same things in two trees, each in its own
+subprocess on one core (``threadpool_limits(1)``), one after the other on the same data:
+the working tree and :data:`BASELINE_COMMIT` (``git archive`` into
+``bench-output/baseline-<commit>/``, kept so its numba cache survives). Rows give the
+working tree's value, the baseline's (``before``) and their ratio:
 
-* the full ``OnlineEstimator.step`` (guard, EKF, MA, slips, mu module, gate, classifier,
-  3 force modules = 12 forces, LTR, flags), median and p99 per sample, with and without
-  the physics cross-check; goal <= 50 us median, i.e. >= 200x faster than the 10 ms CAN
-  cycle;
-* the parts: ``Conditioner.step`` and one module's ``predict_one``;
-* batch ``predict`` throughput (goal >= 100,000 samples/s);
-* training time of the benchmark model;
-* the same step with the K-means-RBF learner when it is registered (a peer in the same
-  process).
+* ``step`` on a dict sample (the default physics-first estimator and the paper's structure,
+  networks mode): median and p99 per sample [us], goal <= 20 us median, <= 50 us p99;
+* ``predict`` on a whole recording [samples/s], goal >= 1e6;
+* the fit of the benchmark models [s] (after a warm-up fit that compiles the kernels);
+* in the working tree only, the per-stage profile: each stage's ``run`` [us/sample] and
+  ``step`` [us] (the ``stage_profile`` rows).
 
-The benchmark model uses ``structure="fixed"`` with 10 rules per module, the worst case
-of the default ``max_rules=10``, so the timing does not depend on how far growth went.
+Timing and noise: the CPU is shared, so throughput and fit times are CPU time
+(``time.process_time``) and repeated (``REPEATS``, best and spread reported); step
+latencies are wall time per call (``perf_counter``) over several passes of the recording,
+the spread of the per-pass medians reported as ``noise``. Numba compile time is excluded
+(everything runs once before it is timed).
+
+The networks-mode benchmark model uses ``structure="fixed"`` with 10 rules per module, the
+worst case of the default ``max_rules=10``, so the timing does not depend on how far growth
+went.
 
 ``python -m benchmarks.bench_estimator --accuracy`` additionally simulates the paper's runs
 and a train/test mix, trains with the defaults and prints the per-wheel NRMS/RMSE/MAE
@@ -24,8 +32,11 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -35,6 +46,11 @@ import pandas as pd  # noqa: E402
 
 CAN_CYCLE_S = 0.01
 WHEELS = ("fl", "fr", "rl", "rr")
+#: The tree before issue 10's speed work (the reference of every ratio).
+BASELINE_COMMIT = "2b6398b"
+#: Passes of the step timing and repeats of predict.
+REPEATS = 3
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _data(n_runs: int = 3, duration: float = 20.0):
@@ -47,152 +63,235 @@ def _data(n_runs: int = 3, duration: float = 20.0):
     return runs
 
 
-def _bench_model(runs, learner="sofnn"):
-    """The paper's structure (networks mode) with fixed-size modules."""
-    from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+def _bench_config(mode: str, learner: str = "sofnn"):
+    from tireforce.pipeline import EstimatorConfig
 
+    if mode == "physics":
+        return EstimatorConfig()
     params = (
         {"structure": "fixed", "n_rules_init": 10, "batch_epochs": 2}
         if learner == "sofnn"
         else {"n_centers": 10}
     )
-    cfg = EstimatorConfig(mode="networks", learner=learner, learner_params=params, train_stride=4)
+    return EstimatorConfig(mode="networks", learner=learner, learner_params=params, train_stride=4)
+
+
+def _bench_model(runs, learner="sofnn"):
+    """The paper's structure (networks mode) with fixed-size modules; (estimator, fit wall s)."""
+    from tireforce.pipeline import OnlineEstimator
+
     t0 = time.perf_counter()
-    est = OnlineEstimator(config=cfg).fit(runs)
+    est = OnlineEstimator(config=_bench_config("networks", learner)).fit(runs)
     return est, time.perf_counter() - t0
 
 
-def _time_steps(est, records, repeat=1):
-    times = []
-    for _ in range(repeat):
+def _fit_timed(cfg, runs):
+    """Fit after a warm-up fit on short recordings (compiles the kernels); CPU and wall [s]."""
+    from tireforce.pipeline import OnlineEstimator
+
+    OnlineEstimator(config=cfg).fit([r.iloc[:600] for r in runs])
+    c0, w0 = time.process_time(), time.perf_counter()
+    est = OnlineEstimator(config=cfg).fit(runs)
+    return est, time.process_time() - c0, time.perf_counter() - w0
+
+
+def _time_steps(est, records, passes=REPEATS):
+    """Per-call step times [us] of every pass (the first 200 samples of a pass dropped)."""
+    out = []
+    for _ in range(passes):
         est.reset()
-        for s in records:
+        times = np.empty(len(records))
+        for i, s in enumerate(records):
             t0 = time.perf_counter()
             est.step(s)
-            times.append(time.perf_counter() - t0)
-    return np.array(times[200:])
+            times[i] = time.perf_counter() - t0
+        out.append(times[200:] * 1e6)
+    return out
+
+
+def _time_predict(est, df, repeats=REPEATS):
+    """predict throughput [samples/s] of each repeat (CPU time)."""
+    rates = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        est.predict(df)
+        rates.append(len(df) / (time.process_time() - t0))
+    return rates
+
+
+def stage_profile(est, df, records) -> dict:
+    """Per-stage cost: each stage's ``run`` over ``df`` [us/sample, CPU] and ``step`` [us]."""
+    from tireforce.assembly import set_present
+    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner, sample_time
+    from tireforce.sensors.guard import CHANNELS
+    from tireforce.stage import allocate, run_order
+
+    stages = est.stages_
+    prof: dict[str, dict[str, float]] = {}
+    best: dict[str, float] = {}
+    for _ in range(REPEATS):
+        for st in stages:
+            st.reset()
+        t0 = time.process_time()
+        Z, T, present = Conditioner.sensor_arrays(df)
+        set_present(stages, present)
+        S = allocate(stages, len(df), INPUT_FIELDS)
+        S["z"], S["t_in"] = Z, T.reshape(-1, 1)
+        best["input arrays"] = min(best.get("input arrays", np.inf), time.process_time() - t0)
+        for st in run_order(stages):
+            t0 = time.process_time()
+            st.run(S)
+            best[st.name] = min(best.get(st.name, np.inf), time.process_time() - t0)
+        t0 = time.process_time()
+        stages[-1].frame(S, df.index)
+        best["frame"] = min(best.get("frame", np.inf), time.process_time() - t0)
+    for k, v in best.items():
+        prof[k] = {"run_us_per_sample": v / len(df) * 1e6}
+    est.reset()
+    for r in records[:300]:
+        est.step(r)
+    est.reset()
+    s = est._s
+    acc: dict[str, list] = {"dict to vector": [], **{st.name: [] for st in stages}, "Estimate": []}
+    for r in records:
+        t0 = time.perf_counter()
+        s["z"][:] = [r.get(n, np.nan) for n in CHANNELS]
+        s["t_in"][0] = sample_time(r)
+        acc["dict to vector"].append(time.perf_counter() - t0)
+        for st in stages:
+            t0 = time.perf_counter()
+            st.step(s)
+            acc[st.name].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        stages[-1].estimate(s)
+        acc["Estimate"].append(time.perf_counter() - t0)
+    for k, v in acc.items():
+        prof.setdefault(k, {})["step_us_median"] = float(np.median(v[200:])) * 1e6
+    est.reset()
+    return prof
+
+
+def measure(data_dir: str, profile: bool = False) -> dict:
+    """The speed figures of the ``tireforce`` on the path (one core), as a dict."""
+    from threadpoolctl import threadpool_limits
+
+    from tireforce.contract import ESTIMATOR_INPUTS
+
+    paths = sorted(Path(data_dir).glob("run*.parquet"))
+    runs = [pd.read_parquet(p) for p in paths]
+    test = runs[0]
+    records = test[[c for c in ESTIMATOR_INPUTS if c in test.columns]].to_dict("records")
+    big = pd.concat([test] * 10, ignore_index=True)
+    big["t"] = np.arange(len(big)) * 0.01
+    res: dict = {}
+    with threadpool_limits(1):
+        for mode in ("physics", "networks"):
+            est, fit_cpu, fit_wall = _fit_timed(_bench_config(mode), runs)
+            est.predict(test.iloc[:500])  # compile the batch kernels
+            _time_steps(est, records[:300], passes=1)  # and the step path
+            steps = _time_steps(est, records)
+            rates = _time_predict(est, big)
+            allt = np.concatenate(steps)
+            meds = [float(np.median(p)) for p in steps]
+            res[mode] = {
+                "step_median_us": float(np.median(allt)),
+                "step_p99_us": float(np.percentile(allt, 99)),
+                "step_median_noise_us": [min(meds), max(meds)],
+                "step_p99_noise_us": [float(np.percentile(p, 99)) for p in steps],
+                "predict_samples_per_s": max(rates),
+                "predict_noise": [min(rates), max(rates)],
+                "fit_cpu_s": fit_cpu,
+                "fit_wall_s": fit_wall,
+            }
+            if profile:
+                res[mode]["stage_profile"] = stage_profile(est, big, records)
+    return res
+
+
+def baseline_tree(commit: str = BASELINE_COMMIT) -> Path:
+    """The source tree of ``commit`` (``git archive``), under ``bench-output/`` (kept)."""
+    dest = ROOT / "bench-output" / f"baseline-{commit}"
+    if not (dest / "src" / "tireforce" / "__init__.py").exists():
+        dest.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", commit, "src"], check=True, capture_output=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest
+
+
+def _measure_in(src: Path, data_dir: str, profile: bool) -> dict:
+    """:func:`measure` in a subprocess running the ``tireforce`` of ``src``."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(src), str(ROOT)]))
+    env["OPENBLAS_NUM_THREADS"] = env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = "1"
+    args = [sys.executable, "-m", "benchmarks.bench_estimator", "--measure", data_dir]
+    if profile:
+        args.append("--profile")
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, cwd=str(ROOT))
+    if proc.returncode != 0:
+        raise RuntimeError(f"measuring {src} failed:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def compare(commit: str = BASELINE_COMMIT) -> dict:
+    """Both trees measured on the same data: {"after": ..., "before": ...}."""
+    with tempfile.TemporaryDirectory(prefix="tf-bench-") as tmp:
+        for k, df in enumerate(_data()):
+            df.to_parquet(Path(tmp) / f"run{k}.parquet")
+        before = _measure_in(baseline_tree(commit) / "src", tmp, profile=False)
+        after = _measure_in(ROOT / "src", tmp, profile=True)
+    return {"after": after, "before": before, "baseline_commit": commit}
+
+
+def rows_of(result: dict) -> list[dict]:
+    """The ``make bench`` rows of :func:`compare` (after, before, ratio, goal)."""
+    after, before = result["after"], result["before"]
+    label = {"physics": "physics-first (default)", "networks": "networks (paper structure)"}
+    specs = (
+        ("step_median_us", "step median", "us", "<= 20 us", False),
+        ("step_p99_us", "step p99", "us", "<= 50 us", False),
+        ("predict_samples_per_s", "predict", "samples/s", ">= 1e6 samples/s", True),
+        ("fit_cpu_s", "fit, CPU", "s", "<= 60 s (demo model)", False),
+        ("fit_wall_s", "fit, wall", "s", None, False),
+    )
+    rows = []
+    for mode in ("physics", "networks"):
+        for key, name, unit, goal, higher in specs:
+            a, b = after[mode][key], before[mode][key]
+            row = {
+                "name": f"{label[mode]} {name}",
+                "value": a,
+                "unit": unit,
+                "before": b,
+                "speedup": (a / b) if higher else (b / a),
+            }
+            if goal:
+                row["goal"] = goal
+            noise = after[mode].get(key.replace("_us", "_noise_us").replace("_per_s", "_noise"))
+            if key == "predict_samples_per_s":
+                noise = after[mode]["predict_noise"]
+            if noise is not None:
+                row["noise"] = f"{min(noise):.4g}..{max(noise):.4g}"
+            rows.append(row)
+        for stage, p in after[mode].get("stage_profile", {}).items():
+            rows.append(
+                {
+                    "name": f"stage_profile {mode} {stage}",
+                    "value": p.get("run_us_per_sample", float("nan")),
+                    "unit": "us/sample (run)",
+                    "step_us": p.get("step_us_median", float("nan")),
+                }
+            )
+    return rows
 
 
 def run() -> list[dict]:
-    """Speed rows: name, value, unit, plus ratios to the CAN cycle and to peers."""
-    from threadpoolctl import threadpool_limits
-
-    from tireforce.conditioning import Conditioner
-    from tireforce.contract import ESTIMATOR_INPUTS
-
-    rows: list[dict] = []
-    with threadpool_limits(1):
-        runs = _data()
-        est, fit_s = _bench_model(runs)
-        test = runs[0]
-        sensors = test[[c for c in ESTIMATOR_INPUTS if c in test.columns]]
-        records = sensors.to_dict("records")
-        est.predict(test.iloc[:500])  # warm the kernels
-        _time_steps(est, records[:300])
-        t_full = _time_steps(est, records)
-        t_nc = _time_steps(est.with_settings(physics_check=False, road_decision="mu"), records)
-        cond = Conditioner(est.vehicle)
-        cond.reset()
-        tc = []
-        for s in records:
-            t0 = time.perf_counter()
-            cond.step(s)
-            tc.append(time.perf_counter() - t0)
-        tc = np.array(tc[200:])
-        mod = est.modules_["dry_asphalt/fy"]
-        x = np.zeros(len(mod.inputs))
-        mod.predict_one(x)
-        tm = []
-        for _ in range(3000):
-            t0 = time.perf_counter()
-            mod.predict_one(x)
-            tm.append(time.perf_counter() - t0)
-        big = pd.concat([test] * 10, ignore_index=True)
-        big["t"] = np.arange(len(big)) * 0.01
-        t0 = time.perf_counter()
-        est.predict(big)
-        batch_s = time.perf_counter() - t0
-        # the package default: the physics-first estimator (observers, fusion, posterior)
-        from tireforce.pipeline import EstimatorConfig, OnlineEstimator
-
-        t0 = time.perf_counter()
-        phys = OnlineEstimator(config=EstimatorConfig()).fit(runs)
-        fit_phys = time.perf_counter() - t0
-        phys.predict(test.iloc[:500])
-        _time_steps(phys, records[:300])
-        t_phys = _time_steps(phys, records)
-        t0 = time.perf_counter()
-        phys.predict(big)
-        batch_phys = time.perf_counter() - t0
-    med = float(np.median(t_full)) * 1e6
-    med_nc = float(np.median(t_nc)) * 1e6
-    rows += [
-        {
-            "name": "step median (all stages, 12 forces, physics road decision)",
-            "value": med,
-            "unit": "us",
-            "ratio_can_cycle": CAN_CYCLE_S * 1e6 / med,
-            "goal": "<= 50 us",
-        },
-        {"name": "step p99", "value": float(np.percentile(t_full, 99)) * 1e6, "unit": "us"},
-        {
-            "name": "step median without physics check (road from mu, I1)",
-            "value": med_nc,
-            "unit": "us",
-            "ratio_can_cycle": CAN_CYCLE_S * 1e6 / med_nc,
-        },
-        {
-            "name": "Conditioner.step median (guard+EKF+MA)",
-            "value": float(np.median(tc)) * 1e6,
-            "unit": "us",
-            "share_of_step": float(np.median(tc)) * 1e6 / med,
-        },
-        {
-            "name": "module predict_one median (10 rules, 4 outputs)",
-            "value": float(np.median(tm)) * 1e6,
-            "unit": "us",
-        },
-        {
-            "name": "batch predict",
-            "value": len(big) / batch_s,
-            "unit": "samples/s",
-            "ratio_vs_step": (len(big) / batch_s) / (1e6 / med),
-            "goal": ">= 100000",
-        },
-        {"name": "fit (3 runs x 20 s, 10 modules, fixed 10 rules)", "value": fit_s, "unit": "s"},
-        {
-            "name": "physics-first (default) step median",
-            "value": float(np.median(t_phys)) * 1e6,
-            "unit": "us",
-            "ratio_vs_networks_step": float(np.median(t_phys)) * 1e6 / med,
-        },
-        {
-            "name": "physics-first (default) step p99",
-            "value": float(np.percentile(t_phys, 99)) * 1e6,
-            "unit": "us",
-        },
-        {
-            "name": "physics-first (default) batch predict",
-            "value": len(big) / batch_phys,
-            "unit": "samples/s",
-            "ratio_vs_networks_batch": batch_s / batch_phys,
-        },
-        {"name": "physics-first (default) fit (3 runs x 20 s)", "value": fit_phys, "unit": "s"},
-    ]
-    if True:  # the paper's K-means-RBF as the learner: a peer in the same process
-        with threadpool_limits(1):
-            est_k, fit_k = _bench_model(runs, learner="kmeans-rbf")
-            est_k.predict(test.iloc[:500])
-            tk = _time_steps(est_k, records)
-        rows.append(
-            {
-                "name": "step median, K-means-RBF learner (peer)",
-                "value": float(np.median(tk)) * 1e6,
-                "unit": "us",
-                "ratio_sofnn_over_peer": med / (float(np.median(tk)) * 1e6),
-            }
-        )
-    return rows
+    """Speed rows of the working tree against :data:`BASELINE_COMMIT` (module docstring)."""
+    result = compare()
+    out = ROOT / "bench-output" / "estimator-speed.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1, default=float))
+    return rows_of(result)
 
 
 # ------------------------------------------------------------------ accuracy (optional)
@@ -302,7 +401,10 @@ def _print(rows: list[dict]) -> None:
 
 
 if __name__ == "__main__":
-    if "--accuracy" in sys.argv:
+    if "--measure" in sys.argv:  # one tree's figures, as the last line of stdout (JSON)
+        print(json.dumps(measure(sys.argv[sys.argv.index("--measure") + 1],
+                                 profile="--profile" in sys.argv), default=float))  # fmt: skip
+    elif "--accuracy" in sys.argv:
         out = accuracy()
         if "--json" in sys.argv:
             path = sys.argv[sys.argv.index("--json") + 1]

@@ -39,6 +39,8 @@ _BAD = (
     | FLAG_BITS["reversing"]
 )
 
+_ALPHA_KEYS = tuple(f"alpha_{w}" for w in WHEELS)
+
 #: Columns of :meth:`OnlineEstimator.predict` (the contract's estimate columns, then
 #: confidences and flags).
 PREDICT_COLUMNS: tuple[str, ...] = (
@@ -236,24 +238,24 @@ class OutputStage(Stage):
         """The :class:`Estimate` of the sample in ``s``."""
         mu, ltr, conf = s["report"].tolist()
         flags, best = s["status"].tolist()
-        fr = s["friction"]
+        _, sigma, observable, _ = s["friction"].tolist()
         names = self.road_names
-        road = names[int(s["road"][0])]
         if self.road_decided:
             road = (*names, UNKNOWN_ROAD)[int(s["road_decided"][0])]
+        else:
+            road = names[int(s["road"][0])]
         extra = {"mu_confidence": conf, "road_physics": names[best]}
         if self.sideslip:
-            ss = s["sideslip"]
-            extra["beta"] = ss[S_BETA].item()
-            extra["beta_sigma"] = ss[S_SBETA].item()
-            extra["v"] = ss[S_V].item()
-            for k, w in enumerate(WHEELS):
-                extra[f"alpha_{w}"] = s["slips"][4 + k].item()
+            ss = s["sideslip"].tolist()
+            extra["beta"] = ss[S_BETA]
+            extra["beta_sigma"] = ss[S_SBETA]
+            extra["v"] = ss[S_V]
+            extra.update(zip(_ALPHA_KEYS, s["slips"][4:8].tolist(), strict=True))
         return Estimate(
             s["conditioned"][O_T].item(),
             mu,
-            fr[1].item(),
-            bool(fr[2] > 0.5),
+            sigma,
+            observable > 0.5,
             road,
             s["fx"].copy(),
             s["fy"].copy(),

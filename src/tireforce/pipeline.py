@@ -41,6 +41,7 @@ from tireforce.training import (
 )
 
 _NAN = float("nan")
+_NANS = (_NAN,) * len(CHANNELS)  # the value of an absent channel, per channel
 
 
 class OnlineEstimator:
@@ -174,6 +175,9 @@ class OnlineEstimator:
         for st in self.stages_:
             st.reset()
         self._s = allocate(self.stages_, None, INPUT_FIELDS)
+        self._z, self._t_in = self._s["z"], self._s["t_in"]
+        self._steps = [st.step for st in self.stages_]  # bound once: no lookups per sample
+        self._estimate = self.stages_[-1].estimate
         self._detected = False
 
     def step(self, sample: Mapping[str, float], truth: Mapping[str, float] | None = None):
@@ -199,15 +203,14 @@ class OnlineEstimator:
             set_present(self.stages_, sample.keys())
             self._detected = True
         s = self._s
-        get = sample.get
         try:  # the fast path; non-numeric values go through the guard's reader
-            s["z"][:] = [get(name, _NAN) for name in CHANNELS]
+            self._z[:] = list(map(sample.get, CHANNELS, _NANS))
         except (TypeError, ValueError):
-            sample_to_array(sample, s["z"])
-        s["t_in"][0] = sample_time(sample)
-        for st in self.stages_:
-            st.step(s)
-        est = self.stages_[-1].estimate(s)
+            sample_to_array(sample, self._z)
+        self._t_in[0] = sample_time(sample)
+        for step in self._steps:
+            step(s)
+        est = self._estimate(s)
         if truth is not None and self.model_.config.online_learning:
             learn_sample(self.model_, self.stages_, s, truth)
         return est

@@ -116,6 +116,8 @@ class PhysicsForceStage(Stage):
         self.bank = bank
         self.low_speed = float(low_speed)
         self.trained_with_torque = bool(trained_with_torque)
+        # no learner in any set: every correction is 0, the forces are the observers'
+        self._corrects = any(bank.residuals[k] for k in bank.set_of)
 
     def _flags(self, u, torque_path):
         f = np.where(u < -REVERSE_SPEED, _REVERSING, 0)
@@ -130,7 +132,7 @@ class PhysicsForceStage(Stage):
         cur, prev = int(cur_f), int(prev_f)
         u = float(s["sideslip"][S_U])
         mu_hat = float(s["friction"][0])
-        on = u >= self.low_speed
+        on = u >= self.low_speed and self._corrects
         if on:
             c = self.bank.one(cur, obs[None, :], mu_hat)
             if w < 1.0 and prev != cur:
@@ -139,8 +141,11 @@ class PhysicsForceStage(Stage):
         fz0 = self.bank.fz0
         for d in DIRECTIONS:
             k = _OBS[d]
-            s[d][:] = obs[k : k + 4] + (fz0 * c[d] if on else 0.0)
-        s["force_flags"][0] = int(self._flags(u, obs[B_TORQUE]))
+            s[d][:] = obs[k : k + 4] + fz0 * c[d] if on else obs[k : k + 4]
+        f = _REVERSING if u < -REVERSE_SPEED else 0  # _flags of one sample
+        if self.trained_with_torque and obs[B_TORQUE] < 0.5:
+            f |= _NO_TORQUE
+        s["force_flags"][0] = f
 
     def run(self, S) -> None:
         """A recording: each road's residuals over the rows where it is needed."""
@@ -156,6 +161,8 @@ class PhysicsForceStage(Stage):
         corr = {d: np.zeros((len(OBS), 4)) for d in DIRECTIONS}
         previous = {d: np.zeros((len(OBS), 4)) for d in DIRECTIONS}
         roads = set(np.unique(cur[on]).tolist()) | set(np.unique(prev[fading]).tolist())
+        if not self._corrects:
+            roads = set()
         for r in sorted(roads):
             m_cur = on & (cur == r)
             m_prev = fading & (prev == r)
