@@ -39,8 +39,6 @@ _BAD = (
     | FLAG_BITS["reversing"]
 )
 
-_ALPHA_KEYS = tuple(f"alpha_{w}" for w in WHEELS)
-
 #: Columns of :meth:`OnlineEstimator.predict` (the contract's estimate columns, then
 #: confidences and flags).
 PREDICT_COLUMNS: tuple[str, ...] = (
@@ -129,6 +127,39 @@ def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, used, REP, STATUS):
         )
 
 
+#: Layout of the per-sample row :meth:`OutputStage.estimate` reads (one ``tolist``): time,
+#: mu, sigma, observable, ltr, confidence, flags, checked road, road, decided road, then
+#: the sideslip state (beta, its sigma, v) and the four slip angles.
+E_T, E_MU, E_SIG, E_OBS, E_LTR, E_CONF, E_FLAGS, E_BEST, E_ROAD, E_DECIDED = range(10)
+E_BETA, E_SBETA, E_V, E_ALPHA = 10, 11, 12, 13
+N_ESTIMATE_ROW = 17
+
+
+@njit(cache=True)
+def outputs_step_kernel(cond, base, fr, road, fz, best, prm, used, rep, status, force_flags,
+                        decided, ss, slips, row):  # fmt: skip
+    """:func:`outputs_kernel` of one sample, the force flags OR-ed into the flags (pass a
+    zero ``force_flags``, ``decided``, ``ss`` and ``slips`` where the stages have none), and
+    the :data:`N_ESTIMATE_ROW` row of the ``Estimate``."""
+    outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status)
+    status[0] |= force_flags[0]
+    row[E_T] = cond[O_T]
+    row[E_MU] = rep[0]
+    row[E_SIG] = fr[1]
+    row[E_OBS] = fr[2]
+    row[E_LTR] = rep[1]
+    row[E_CONF] = rep[2]
+    row[E_FLAGS] = status[0]
+    row[E_BEST] = status[1]
+    row[E_ROAD] = road[0]
+    row[E_DECIDED] = decided[0]
+    row[E_BETA] = ss[S_BETA]
+    row[E_SBETA] = ss[S_SBETA]
+    row[E_V] = ss[S_V]
+    for k in range(4):
+        row[E_ALPHA + k] = slips[4 + k]
+
+
 class OutputStage(Stage):
     """Flags, LTR, confidence and the reported mu; builds the ``Estimate`` and the frame.
 
@@ -171,6 +202,7 @@ class OutputStage(Stage):
         road_decided: bool = False,
     ) -> None:
         self.road_names = tuple(road_names)
+        self._decided_names = (*self.road_names, UNKNOWN_ROAD)
         self.used = np.asarray(used, np.int64)
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.prm = np.concatenate(
@@ -192,6 +224,9 @@ class OutputStage(Stage):
         if sideslip:  # the physics-first stages: their flags and the sideslip state
             self.reads = (*self.reads, "force_flags", "sideslip", "slips")
         self._unchecked = np.full(1, -1, np.int64)
+        self._no_flags = np.zeros(1, np.int64)  # the stand-ins of fields a stage list lacks
+        self._zero = np.zeros(12)
+        self._row = np.zeros(N_ESTIMATE_ROW)
 
     def _best(self, s):
         return s["road_physics"] if "road_physics" in self.reads else None
@@ -199,7 +234,8 @@ class OutputStage(Stage):
     def step(self, s) -> None:
         """One sample."""
         best = self._best(s)
-        outputs_kernel(
+        zero = self._zero
+        outputs_step_kernel(
             s["conditioned"],
             s["base"],
             s["friction"],
@@ -210,9 +246,12 @@ class OutputStage(Stage):
             self.used,
             s["report"],
             s["status"],
+            s["force_flags"] if self.sideslip else self._no_flags,
+            s["road_decided"] if self.road_decided else zero,
+            s["sideslip"] if self.sideslip else zero,
+            s["slips"] if self.sideslip else zero,
+            self._row,
         )
-        if self.sideslip:
-            s["status"][0] |= s["force_flags"][0]
 
     def run(self, S) -> None:
         """A recording."""
@@ -235,33 +274,32 @@ class OutputStage(Stage):
             S["status"][:, 0] |= S["force_flags"][:, 0]
 
     def estimate(self, s) -> Estimate:
-        """The :class:`Estimate` of the sample in ``s``."""
-        mu, ltr, conf = s["report"].tolist()
-        flags, best = s["status"].tolist()
-        _, sigma, observable, _ = s["friction"].tolist()
+        """The :class:`Estimate` of the sample in ``s`` (after :meth:`step`)."""
+        row = self._row.tolist()
         names = self.road_names
-        if self.road_decided:
-            road = (*names, UNKNOWN_ROAD)[int(s["road_decided"][0])]
+        if self.road_decided:  # -1: the last name, "unknown"
+            road = self._decided_names[int(row[E_DECIDED])]
         else:
-            road = names[int(s["road"][0])]
-        extra = {"mu_confidence": conf, "road_physics": names[best]}
+            road = names[int(row[E_ROAD])]
+        extra = {"mu_confidence": row[E_CONF], "road_physics": names[int(row[E_BEST])]}
         if self.sideslip:
-            ss = s["sideslip"].tolist()
-            extra["beta"] = ss[S_BETA]
-            extra["beta_sigma"] = ss[S_SBETA]
-            extra["v"] = ss[S_V]
-            extra.update(zip(_ALPHA_KEYS, s["slips"][4:8].tolist(), strict=True))
+            extra["beta"] = row[E_BETA]
+            extra["beta_sigma"] = row[E_SBETA]
+            extra["v"] = row[E_V]
+            extra["alpha_fl"], extra["alpha_fr"], extra["alpha_rl"], extra["alpha_rr"] = row[
+                E_ALPHA : E_ALPHA + 4
+            ]
         return Estimate(
-            s["conditioned"][O_T].item(),
-            mu,
-            sigma,
-            observable > 0.5,
+            row[E_T],
+            row[E_MU],
+            row[E_SIG],
+            row[E_OBS] > 0.5,
             road,
             s["fx"].copy(),
             s["fy"].copy(),
             s["fz"].copy(),
-            ltr,
-            flags,
+            row[E_LTR],
+            int(row[E_FLAGS]),
             extra,
         )
 
@@ -276,7 +314,7 @@ class OutputStage(Stage):
             "road_type": names[S["road"][:, 0].astype(np.int64)],
         }
         if self.road_decided:
-            cols["road_type"] = np.array([*self.road_names, UNKNOWN_ROAD], dtype=object)[
+            cols["road_type"] = np.array(self._decided_names, dtype=object)[
                 S["road_decided"][:, 0].astype(np.int64)
             ]
         for d in ("fx", "fy", "fz"):

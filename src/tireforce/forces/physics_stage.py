@@ -22,6 +22,7 @@ estimated speed is below -``reverse_speed`` (not estimated: the rows are invalid
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from tireforce.forces.stage import DIRECTIONS
 from tireforce.observers.stage import (
@@ -42,6 +43,19 @@ _OBS = {"fx": B_FX, "fy": B_FY, "fz": B_FZ}
 
 #: Speed below which a negative estimate counts as reversing [m/s].
 REVERSE_SPEED = 0.5
+
+
+@njit(cache=True)
+def observer_forces_kernel(obs, ss, trained_with_torque, fx, fy, fz, flags):
+    """One sample without residuals: the observers' Fx, Fy, Fz and the force flags."""
+    for k in range(4):
+        fx[k] = obs[B_FX + k]
+        fy[k] = obs[B_FY + k]
+        fz[k] = obs[B_FZ + k]
+    f = _REVERSING if ss[S_U] < -REVERSE_SPEED else 0
+    if trained_with_torque and obs[B_TORQUE] < 0.5:
+        f |= _NO_TORQUE
+    flags[0] = f
 
 
 class ResidualBank:
@@ -127,12 +141,16 @@ class PhysicsForceStage(Stage):
 
     def step(self, s) -> None:
         """One sample."""
+        if not self._corrects:  # the observers' forces and the flags, one compiled call
+            observer_forces_kernel(s["observed"], s["sideslip"], self.trained_with_torque,
+                                   s["fx"], s["fy"], s["fz"], s["force_flags"])  # fmt: skip
+            return
         obs = s["observed"]
         cur_f, prev_f, w = s["road"].tolist()
         cur, prev = int(cur_f), int(prev_f)
         u = float(s["sideslip"][S_U])
         mu_hat = float(s["friction"][0])
-        on = u >= self.low_speed and self._corrects
+        on = u >= self.low_speed
         if on:
             c = self.bank.one(cur, obs[None, :], mu_hat)
             if w < 1.0 and prev != cur:
@@ -141,11 +159,8 @@ class PhysicsForceStage(Stage):
         fz0 = self.bank.fz0
         for d in DIRECTIONS:
             k = _OBS[d]
-            s[d][:] = obs[k : k + 4] + fz0 * c[d] if on else obs[k : k + 4]
-        f = _REVERSING if u < -REVERSE_SPEED else 0  # _flags of one sample
-        if self.trained_with_torque and obs[B_TORQUE] < 0.5:
-            f |= _NO_TORQUE
-        s["force_flags"][0] = f
+            s[d][:] = obs[k : k + 4] + (fz0 * c[d] if on else 0.0)
+        s["force_flags"][0] = int(self._flags(u, obs[B_TORQUE]))
 
     def run(self, S) -> None:
         """A recording: each road's residuals over the rows where it is needed."""
