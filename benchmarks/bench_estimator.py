@@ -1,23 +1,26 @@
 """Speed (and, on request, accuracy) of the online estimator, against the tree before issue 10.
 
 ``run()`` (used by ``make bench``) measures the same things in two trees, each in its own
-subprocess on one core (``threadpool_limits(1)``), one after the other on the same data:
-the working tree and :data:`BASELINE_COMMIT` (``git archive`` into
-``bench-output/baseline-<commit>/``, kept so its numba cache survives). Rows give the
-working tree's value, the baseline's (``before``) and their ratio:
+subprocess on one core (``threadpool_limits(1)``), on the same data, alternately (two
+rounds: before, after, before, after): the working tree and :data:`BASELINE_COMMIT`
+(``git archive`` into ``bench-output/baseline-<commit>/``, kept so that its numba cache
+survives). Rows give the working tree's value, the baseline's (``before``) and their ratio:
 
 * ``step`` on a dict sample (the default physics-first estimator and the paper's structure,
-  networks mode): median and p99 per sample [us], goal <= 20 us median, <= 50 us p99;
-* ``predict`` on a whole recording [samples/s], goal >= 1e6;
+  networks mode), on the paper-sim recording: median and p99 per call [us], goal <= 20 us
+  median, <= 50 us p99;
+* ``predict`` on a whole recording (10 x 20 s) [samples/s], goal >= 1e6;
 * the fit of the benchmark models [s] (after a warm-up fit that compiles the kernels);
 * in the working tree only, the per-stage profile: each stage's ``run`` [us/sample] and
   ``step`` [us] (the ``stage_profile`` rows).
 
 Timing and noise: the CPU is shared, so throughput and fit times are CPU time
-(``time.process_time``) and repeated (``REPEATS``, best and spread reported); step
-latencies are wall time per call (``perf_counter``) over several passes of the recording,
-the spread of the per-pass medians reported as ``noise``. Numba compile time is excluded
-(everything runs once before it is timed).
+(``time.process_time``); step latencies are wall time per call (``perf_counter``; a CPU
+clock per call costs more than a step here), medians and p99 per pass of the recording.
+Each tree runs ``REPEATS`` passes per round; a row's value is its best pass (the least
+disturbed by other load), ``spread`` the range over all passes. Numba compile time is
+excluded (everything runs once before it is timed). The raw figures are written to
+``bench-output/estimator-speed.json``.
 
 The networks-mode benchmark model uses ``structure="fixed"`` with 10 rules per module, the
 worst case of the default ``max_rules=10``, so the timing does not depend on how far growth
@@ -48,7 +51,7 @@ CAN_CYCLE_S = 0.01
 WHEELS = ("fl", "fr", "rl", "rr")
 #: The tree before issue 10's speed work (the reference of every ratio).
 BASELINE_COMMIT = "2b6398b"
-#: Passes of the step timing and repeats of predict.
+#: Passes of the step timing and repeats of predict, per round.
 REPEATS = 3
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -191,17 +194,12 @@ def measure(data_dir: str, profile: bool = False) -> dict:
             _time_steps(est, records[:300], passes=1)  # and the step path
             steps = _time_steps(est, records)
             rates = _time_predict(est, big)
-            allt = np.concatenate(steps)
-            meds = [float(np.median(p)) for p in steps]
             res[mode] = {
-                "step_median_us": float(np.median(allt)),
-                "step_p99_us": float(np.percentile(allt, 99)),
-                "step_median_noise_us": [min(meds), max(meds)],
-                "step_p99_noise_us": [float(np.percentile(p, 99)) for p in steps],
-                "predict_samples_per_s": max(rates),
-                "predict_noise": [min(rates), max(rates)],
-                "fit_cpu_s": fit_cpu,
-                "fit_wall_s": fit_wall,
+                "step_median_us": [float(np.median(p)) for p in steps],
+                "step_p99_us": [float(np.percentile(p, 99)) for p in steps],
+                "predict_samples_per_s": rates,
+                "fit_cpu_s": [fit_cpu],
+                "fit_wall_s": [fit_wall],
             }
             if profile:
                 res[mode]["stage_profile"] = stage_profile(est, big, records)
@@ -233,45 +231,62 @@ def _measure_in(src: Path, data_dir: str, profile: bool) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def compare(commit: str = BASELINE_COMMIT) -> dict:
-    """Both trees measured on the same data: {"after": ..., "before": ...}."""
+#: Metrics of :func:`measure`: key, row name, unit, goal, whether higher is better.
+METRICS = (
+    ("step_median_us", "step median", "us", "<= 20 us", False),
+    ("step_p99_us", "step p99", "us", "<= 50 us", False),
+    ("predict_samples_per_s", "predict", "samples/s", ">= 1e6 samples/s", True),
+    ("fit_cpu_s", "fit of the benchmark model, CPU", "s", None, False),
+    ("fit_wall_s", "fit of the benchmark model, wall", "s", None, False),
+)
+
+
+def compare(commit: str = BASELINE_COMMIT, rounds: int = 2) -> dict:
+    """Both trees measured on the same data, alternately ``rounds`` times.
+
+    Returns ``{"after": ..., "before": ...}``: per mode and metric the values of every pass
+    of every round (lists), and the working tree's ``stage_profile`` (last round).
+    """
+    result: dict = {"baseline_commit": commit, "rounds": rounds}
+    trees = {"before": baseline_tree(commit) / "src", "after": ROOT / "src"}
     with tempfile.TemporaryDirectory(prefix="tf-bench-") as tmp:
         for k, df in enumerate(_data()):
             df.to_parquet(Path(tmp) / f"run{k}.parquet")
-        before = _measure_in(baseline_tree(commit) / "src", tmp, profile=False)
-        after = _measure_in(ROOT / "src", tmp, profile=True)
-    return {"after": after, "before": before, "baseline_commit": commit}
+        for r in range(rounds):
+            for name, src in trees.items():
+                res = _measure_in(src, tmp, profile=name == "after" and r == rounds - 1)
+                acc = result.setdefault(name, {})
+                for mode, figures in res.items():
+                    for key, values in figures.items():
+                        if key == "stage_profile":
+                            acc.setdefault(mode, {})[key] = values
+                        else:
+                            acc.setdefault(mode, {}).setdefault(key, []).extend(values)
+    return result
 
 
 def rows_of(result: dict) -> list[dict]:
-    """The ``make bench`` rows of :func:`compare` (after, before, ratio, goal)."""
+    """The ``make bench`` rows of :func:`compare`: the best pass of each tree (the least
+    disturbed by other load on the CPU), the spread of all passes, and their ratio."""
     after, before = result["after"], result["before"]
     label = {"physics": "physics-first (default)", "networks": "networks (paper structure)"}
-    specs = (
-        ("step_median_us", "step median", "us", "<= 20 us", False),
-        ("step_p99_us", "step p99", "us", "<= 50 us", False),
-        ("predict_samples_per_s", "predict", "samples/s", ">= 1e6 samples/s", True),
-        ("fit_cpu_s", "fit, CPU", "s", "<= 60 s (demo model)", False),
-        ("fit_wall_s", "fit, wall", "s", None, False),
-    )
     rows = []
     for mode in ("physics", "networks"):
-        for key, name, unit, goal, higher in specs:
-            a, b = after[mode][key], before[mode][key]
+        for key, name, unit, goal, higher in METRICS:
+            va, vb = after[mode][key], before[mode][key]
+            best = max if higher else min
+            a, b = best(va), best(vb)
             row = {
                 "name": f"{label[mode]} {name}",
                 "value": a,
                 "unit": unit,
                 "before": b,
                 "speedup": (a / b) if higher else (b / a),
+                "spread": f"{min(va):.4g}..{max(va):.4g}",
+                "spread_before": f"{min(vb):.4g}..{max(vb):.4g}",
             }
             if goal:
                 row["goal"] = goal
-            noise = after[mode].get(key.replace("_us", "_noise_us").replace("_per_s", "_noise"))
-            if key == "predict_samples_per_s":
-                noise = after[mode]["predict_noise"]
-            if noise is not None:
-                row["noise"] = f"{min(noise):.4g}..{max(noise):.4g}"
             rows.append(row)
         for stage, p in after[mode].get("stage_profile", {}).items():
             rows.append(
