@@ -16,7 +16,8 @@ survives). Rows give the working tree's value, the baseline's (``before``) and t
 
 Timing and noise: the CPU is shared, so throughput and fit times are CPU time
 (``time.process_time``); step latencies are wall time per call (``perf_counter``; a CPU
-clock per call costs more than a step here), medians and p99 per pass of the recording.
+clock per call costs more than a step here), medians and p99 per pass of the recording,
+and the mean CPU time of a step over a pass (no clock per call: the least noisy figure).
 Each tree runs ``REPEATS`` passes per round; a row's value is its best pass (the least
 disturbed by other load), ``spread`` the range over all passes. Numba compile time is
 excluded (everything runs once before it is timed). The raw figures are written to
@@ -112,6 +113,18 @@ def _time_steps(est, records, passes=REPEATS):
     return out
 
 
+def _cpu_steps(est, records, passes=REPEATS):
+    """Mean CPU time of a step over each pass [us] (no clock per call: less noise)."""
+    out = []
+    for _ in range(passes):
+        est.reset()
+        t0 = time.process_time()
+        for s in records:
+            est.step(s)
+        out.append((time.process_time() - t0) / len(records) * 1e6)
+    return out
+
+
 def _time_predict(est, df, repeats=REPEATS):
     """predict throughput [samples/s] of each repeat (CPU time)."""
     rates = []
@@ -193,10 +206,12 @@ def measure(data_dir: str, profile: bool = False) -> dict:
             est.predict(test.iloc[:500])  # compile the batch kernels
             _time_steps(est, records[:300], passes=1)  # and the step path
             steps = _time_steps(est, records)
+            cpu = _cpu_steps(est, records)
             rates = _time_predict(est, big)
             res[mode] = {
                 "step_median_us": [float(np.median(p)) for p in steps],
                 "step_p99_us": [float(np.percentile(p, 99)) for p in steps],
+                "step_cpu_mean_us": cpu,
                 "predict_samples_per_s": rates,
                 "fit_cpu_s": [fit_cpu],
                 "fit_wall_s": [fit_wall],
@@ -235,6 +250,7 @@ def _measure_in(src: Path, data_dir: str, profile: bool) -> dict:
 METRICS = (
     ("step_median_us", "step median", "us", "<= 20 us", False),
     ("step_p99_us", "step p99", "us", "<= 50 us", False),
+    ("step_cpu_mean_us", "step mean CPU time", "us", None, False),
     ("predict_samples_per_s", "predict", "samples/s", ">= 1e6 samples/s", True),
     ("fit_cpu_s", "fit of the benchmark model, CPU", "s", None, False),
     ("fit_wall_s", "fit of the benchmark model, wall", "s", None, False),
