@@ -46,16 +46,29 @@ REVERSE_SPEED = 0.5
 
 
 @njit(cache=True)
+def force_flags_one(u, torque_path, trained_with_torque):
+    """The force flags of one sample: ``reversing`` below -REVERSE_SPEED, ``no_torque``."""
+    f = _REVERSING if u < -REVERSE_SPEED else 0
+    if trained_with_torque and torque_path < 0.5:
+        f |= _NO_TORQUE
+    return f
+
+
+@njit(cache=True)
+def force_flags_rows(U, TP, trained_with_torque, out):
+    """:func:`force_flags_one` over every row."""
+    for i in range(U.shape[0]):
+        out[i] = force_flags_one(U[i], TP[i], trained_with_torque)
+
+
+@njit(cache=True)
 def observer_forces_kernel(obs, ss, trained_with_torque, fx, fy, fz, flags):
     """One sample without residuals: the observers' Fx, Fy, Fz and the force flags."""
     for k in range(4):
         fx[k] = obs[B_FX + k]
         fy[k] = obs[B_FY + k]
         fz[k] = obs[B_FZ + k]
-    f = _REVERSING if ss[S_U] < -REVERSE_SPEED else 0
-    if trained_with_torque and obs[B_TORQUE] < 0.5:
-        f |= _NO_TORQUE
-    flags[0] = f
+    flags[0] = force_flags_one(ss[S_U], obs[B_TORQUE], trained_with_torque)
 
 
 class ResidualBank:
@@ -133,12 +146,6 @@ class PhysicsForceStage(Stage):
         # no learner in any set: every correction is 0, the forces are the observers'
         self._corrects = any(bank.residuals[k] for k in bank.set_of)
 
-    def _flags(self, u, torque_path):
-        f = np.where(u < -REVERSE_SPEED, _REVERSING, 0)
-        if self.trained_with_torque:
-            f = f | np.where(torque_path < 0.5, _NO_TORQUE, 0)
-        return f
-
     def step(self, s) -> None:
         """One sample."""
         if not self._corrects:  # the observers' forces and the flags, one compiled call
@@ -160,7 +167,7 @@ class PhysicsForceStage(Stage):
         for d in DIRECTIONS:
             k = _OBS[d]
             s[d][:] = obs[k : k + 4] + (fz0 * c[d] if on else 0.0)
-        s["force_flags"][0] = int(self._flags(u, obs[B_TORQUE]))
+        s["force_flags"][0] = force_flags_one(u, obs[B_TORQUE], self.trained_with_torque)
 
     def run(self, S) -> None:
         """A recording: each road's residuals over the rows where it is needed."""
@@ -193,7 +200,10 @@ class PhysicsForceStage(Stage):
             corr[d][fading] = wf * corr[d][fading] + (1.0 - wf) * previous[d][fading]
             k = _OBS[d]
             S[d][:] = OBS[:, k : k + 4] + fz0 * corr[d]
-        S["force_flags"][:, 0] = self._flags(u, OBS[:, B_TORQUE])
+        flags = np.empty(len(OBS), np.int64)
+        force_flags_rows(np.ascontiguousarray(u), np.ascontiguousarray(OBS[:, B_TORQUE]),
+                         self.trained_with_torque, flags)  # fmt: skip
+        S["force_flags"][:, 0] = flags
 
 
 __all__ = ["REVERSE_SPEED", "PhysicsForceStage", "ResidualBank"]
