@@ -30,6 +30,12 @@ MODES_OF_ESTIMATOR = ("physics", "networks")
 RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 
+#: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
+#: (:func:`tireforce.observers.axle_lateral.pack_params`) and the tire's longitudinal relaxation
+#: length of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
+OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length")
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Configuration of :class:`OnlineEstimator` (JSON-serialisable, stored with a model).
@@ -126,6 +132,10 @@ class EstimatorConfig:
     residual_learner_params : dict
         SOFNN keywords of the residual modules (defaults: 8 rules, 3 batch epochs, as
         validated in ``benchmarks/bench_observers.py``).
+    observer_settings : dict
+        ``physics`` mode: settings of the force observers
+        (:class:`tireforce.observers.stage.ObserverStage`, keys
+        :data:`OBSERVER_SETTING_KEYS`); empty: the observers' module defaults.
     """
 
     feature_set: str = "extended"
@@ -158,6 +168,7 @@ class EstimatorConfig:
     residual_stride: int = 4
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
     friction_source: str | None = None
+    observer_settings: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -214,6 +225,10 @@ class EstimatorConfig:
         if int(self.residual_stride) < 1:
             raise ValueError("residual_stride must be >= 1")
         object.__setattr__(self, "residual_learner_params", dict(self.residual_learner_params))
+        unknown = sorted(set(self.observer_settings) - set(OBSERVER_SETTING_KEYS))
+        if unknown:
+            raise ValueError(f"unknown observer setting(s) {unknown}: {OBSERVER_SETTING_KEYS}")
+        object.__setattr__(self, "observer_settings", dict(self.observer_settings))
         if self.force_prior not in (None, *PRIOR_KINDS):
             raise ValueError(f"force_prior must be one of {PRIOR_KINDS} or None")
 

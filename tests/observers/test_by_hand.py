@@ -202,3 +202,62 @@ def test_steady_cornering_moment_balance_and_roll_stiffness_split(vehicles):
     elastic_f = 0.5 * (fz[1] - fz[0]) * veh.track_front - geo_f
     assert elastic_f == pytest.approx(k_f * phi, rel=1e-3)
     assert k_f / (k_f + k_r) != pytest.approx(veh.b / l, abs=0.05)  # a split Eq. 16 lacks
+
+
+def _relaxation_free_wheel(veh, torque_step=300.0, u=20.0, fz=4000.0):
+    """A wheel of the vehicle file's inertia, radius and slip stiffness at a constant 20 m/s on
+    a tire without relaxation length, Fx = C_x (omega R - u) / u, integrated by hand at 1 kHz
+    (I_w omega' = T - c_rr Fz R - R Fx); the hub torque steps from 0 to 300 N m at 1 s.
+    Returns the 100 Hz samples t, omega, torque and the true Fx."""
+    iw, r, cx, crr = veh.wheel_inertia, veh.wheel_radius, veh.longitudinal_stiffness, 0.012
+    h, n = 0.001, 3000
+    omega = u / r * (1.0 - crr * fz / cx)  # free rolling: R Fx = -c_rr Fz R
+    rows = []
+    for k in range(n):
+        t = k * h
+        torque = torque_step if t >= 1.0 else 0.0
+        fx = cx * (omega * r - u) / u
+        if k % 10 == 0:
+            rows.append((t, omega, torque, fx))
+        omega += h * (torque - crr * fz * r - r * fx) / iw
+    t, w, tq, fx = map(np.array, zip(*rows, strict=True))
+    return t, w, tq, fx
+
+
+def test_spin_observer_without_relaxation_follows_a_relaxation_free_tire(vehicles):
+    """On a tire without relaxation length the torque step reaches the road through the wheel
+    mode alone (tau = I_w u / (R^2 C_x), 2.4 ms for Table 4): with ``relaxation_length=0`` the
+    observer follows the true Fx within 3 % of the step force (300 / 0.353 = 850 N) RMS over
+    the samples of the 0.3 s after the step (measured 9.4 N); assuming 0.15 m of relaxation it
+    lags (7.5 ms at 20 m/s), then overshoots, and misses by more (22.6 N)."""
+    veh = vehicles["table4"]
+    t, w, tq, fx = _relaxation_free_wheel(veh)
+    n = len(t)
+    errs = {}
+    for sigma in (0.0, 0.15):
+        out = WheelSpinObserver(veh, relaxation_length=sigma).run(
+            t, np.repeat(w[:, None], 4, 1), np.full((n, 4), 4000.0),
+            torque=np.repeat(tq[:, None], 4, 1),
+        )  # fmt: skip
+        win = (t > 1.0) & (t < 1.3)  # the samples after the step (at 1 s Fx has not moved)
+        errs[sigma] = float(np.sqrt(np.mean((out["fx"][win, 0] - fx[win]) ** 2)))
+    assert errs[0.0] < 0.03 * 300 / 0.353, errs
+    assert errs[0.0] < errs[0.15], errs
+
+
+def test_observer_settings_reach_the_observers(vehicles):
+    """``EstimatorConfig.observer_settings`` are the observers' parameters; unknown keys fail."""
+    from tireforce.config import EstimatorConfig
+    from tireforce.observers import axle_lateral as al
+    from tireforce.observers import wheel_spin as ws
+    from tireforce.observers.stage import ObserverStage
+
+    cfg = EstimatorConfig(observer_settings={"load_exponent": 1.0, "relaxation_length": 0.0})
+    stage = ObserverStage(vehicles["table4"], True, cfg.observer_settings)
+    assert stage.pl[al.P_LOADEXP] == 1.0
+    assert stage.pw[ws.P_SIGMA] == 0.0
+    default = ObserverStage(vehicles["table4"])
+    assert default.pl[al.P_LOADEXP] == pytest.approx(0.2086, abs=1e-3)
+    assert default.pw[ws.P_SIGMA] == 0.15
+    with pytest.raises(ValueError, match="unknown observer setting"):
+        EstimatorConfig(observer_settings={"springs": 1.0})

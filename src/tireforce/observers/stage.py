@@ -215,6 +215,10 @@ class ObserverStage(Stage):
         utilisation). False when the friction stage itself reads the observed forces (the
         fusion): the loop would then have no one-sample delay in ``run``; the split uses
         the nominal friction.
+    settings : dict, optional
+        ``load_exponent`` (the lateral split, :func:`~tireforce.observers.axle_lateral.
+        pack_params`) and ``relaxation_length`` [m] (the wheel-spin observer); absent: the
+        module defaults.
     """
 
     name = "observer"
@@ -222,14 +226,17 @@ class ObserverStage(Stage):
     delayed_reads = ("friction",)
     writes = {"observed": (N_OBSERVED, float)}
 
-    def __init__(self, vehicle, friction_feedback: bool = True) -> None:
+    def __init__(self, vehicle, friction_feedback: bool = True, settings=None) -> None:
         self.vehicle = vehicle
         self.friction_feedback = bool(friction_feedback)
         if not self.friction_feedback:  # a friction stage that reads the observed forces
             self.delayed_reads = ()
+        settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
-        self.pw = ws.pack_params(vehicle)
-        self.pl = al.pack_params(vehicle)
+        spin = {k: settings[k] for k in ("relaxation_length",) if k in settings}
+        lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
+        self.pw = ws.pack_params(vehicle, **spin)
+        self.pl = al.pack_params(vehicle, **lateral)
         self.has_u = False
         self.has_torque = False
         self.reset()

@@ -80,6 +80,27 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "mu_mae",
         "lower_is_better": True,
     },
+    "lateral_split": {
+        "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
+        "file's front/rear cornering stiffness (Table 4: 0.21), or by load (p = 1, S38)",
+        "candidates": {
+            "implied": {"observer_settings": {}},
+            "load": {"observer_settings": {"load_exponent": 1.0}},
+        },
+        "criterion": "nrms:fy",
+        "lower_is_better": True,
+    },
+    "spin_relaxation": {
+        "what": "Fx (hub torques): the tire takes a torque change through the wheel-tire mode "
+        "and a longitudinal relaxation length of 0.15 m, or through the wheel-tire mode alone "
+        "(no relaxation length: it is not in the vehicle file)",
+        "candidates": {
+            "0.15 m": {"observer_settings": {}},
+            "none": {"observer_settings": {"relaxation_length": 0.0}},
+        },
+        "criterion": "nrms:fx",
+        "lower_is_better": True,
+    },
 }
 
 
