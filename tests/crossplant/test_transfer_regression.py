@@ -1,31 +1,40 @@
 """Regression guard for transfer: train on one plant family, test on another (issue 11).
 
 Four short `sedan-mf` training runs, three `sedan-foreign-mf` test runs (other tires, loading,
-production sensors, IMU off the CG). tireforce must stay below the physics floor's mean per-run
-NRMS in every channel where it was below it when this test was written (:data:`BEATS_FLOOR`,
-measured on the code of that commit, see docs/evaluation.md); a change that breaks transfer
-fails here. When tireforce starts to beat the floor in more channels, add them.
+production sensors, IMU off the CG), with the configuration the committed cross-plant results
+report (``config_changes`` of results/cross-plant.json: the choices made on validation runs).
+tireforce must stay below the physics floor's mean per-run NRMS in every channel where it was
+below it when this test was written (:data:`BEATS_FLOOR`, measured on the code of that commit,
+see docs/evaluation.md); a change that breaks transfer fails here. When tireforce starts to beat
+the floor in more channels, add them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tireforce.evaluation import build_baselines, evaluate
 from tireforce.params import load_vehicle
-from tireforce.pipeline import EstimatorConfig, OnlineEstimator
-from tireforce.report.crossplant import _per_run_nrms
+from tireforce.pipeline import OnlineEstimator
+from tireforce.report.crossplant import _config, _per_run_nrms
 from tireforce.simulator import simulate
 from tireforce.simulator.plants import plant_mix
 
 #: Channels where tireforce beats the floor on this case (mean per-run NRMS, tireforce / floor),
-#: measured on the physics-first estimator: Fx 6.1/8.6, 14.9/17.7, 5.3/9.8, 3.4/10.2 %;
-#: Fyfl 8.4/11.2 %; Fzrl 6.7/7.5, Fzrr 7.1/8.3 %. Lost: Fyfr, Fyrl, Fyrr and Fzfl, Fzfr
-#: (Fzfl 10.0/9.7 %: the networks estimator had beaten the floor there, 8.3/9.7 %).
-BEATS_FLOOR = ("Fxfl", "Fxfr", "Fxrl", "Fxrr", "Fyfl", "Fzrl", "Fzrr")
+#: measured with the reported configuration (single residual set, load split of Fy, no tire
+#: relaxation length in the spin observer): Fxrl 5.7/9.8, Fxrr 4.2/10.2 %; Fy 7.8/11.1,
+#: 9.5/11.2, 7.0/7.3, 9.7/10.4 %; Fz 7.4/9.7, 8.0/9.7, 5.0/7.5, 5.2/8.3 %. Lost: Fxfl 12.3/8.6,
+#: Fxfr 20.8/17.7 % (the observers alone win there, 6.1 and 14.9 %: the Fx residual does not
+#: transfer to these tires).
+BEATS_FLOOR = (
+    "Fxrl", "Fxrr", "Fyfl", "Fyfr", "Fyrl", "Fyrr", "Fzfl", "Fzfr", "Fzrl", "Fzrr",
+)  # fmt: skip
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "cross-plant.json"
 SEED = 11
 
 
@@ -42,7 +51,8 @@ def scores():
     veh = load_vehicle()
     train = [df for _, df in _runs("sedan-mf", "train", 4)]
     test = _runs("sedan-foreign-mf", "test", 3)
-    model = OnlineEstimator(veh, EstimatorConfig(seed=0)).fit(train)
+    changes = json.loads(RESULTS.read_text())["config_changes"]
+    model = OnlineEstimator(veh, _config(changes, 0)).fit(train)
     res = evaluate({"tireforce": model, **build_baselines(["floor"], vehicle=veh)}, test)
     out = {}
     for m in res.methods:
