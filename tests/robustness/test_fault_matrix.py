@@ -82,6 +82,7 @@ GUARD_FAULTS = [
         ),
     ),
     "ay_in_g",
+    "steer_degrees_mid",
 ]
 
 

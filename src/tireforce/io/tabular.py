@@ -236,6 +236,48 @@ def _slope(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(np.dot(x, y) / np.dot(x, x)), sx
 
 
+def _unit_evidence(x, y, use, *, sx_min, first, other, rho_min=0.5, n_min=50):
+    """Where a file's start first shows each of two units, from the slope of y on x.
+
+    Over the growing prefix of the rows ``use`` (least squares through the origin, as
+    :func:`_slope`), the first row at which the slope lies in ``first`` (the contract's
+    unit) and the first at which it lies in ``other`` (the unit mistake), each with the
+    prefix's std of x above ``sx_min``, correlation above ``rho_min`` and at least
+    ``n_min`` rows. A prefix holds only the rows before a mid-file change as long as the
+    change has not come, so a file that shows its contract unit first and the other one
+    later switched units mid-file.
+
+    Returns
+    -------
+    first_row, other_row : float
+        Row indices (inf where never shown).
+    k_other : float
+        The slope where the other unit was first shown (nan if never).
+    """
+    m = use & np.isfinite(x) & np.isfinite(y)
+    rows = np.flatnonzero(m)
+    if rows.size < n_min:
+        return math.inf, math.inf, math.nan
+    xx, yy = x[rows], y[rows]
+    n = np.arange(1, rows.size + 1, dtype=float)
+    sxx, syy, sxy = np.cumsum(xx * xx), np.cumsum(yy * yy), np.cumsum(xx * yy)
+    mx, my = np.cumsum(xx) / n, np.cumsum(yy) / n
+    var_x = np.maximum(sxx / n - mx * mx, 0.0)
+    var_y = np.maximum(syy / n - my * my, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = sxy / sxx
+        rho = (sxy / n - mx * my) / np.sqrt(var_x * var_y)
+    shown = (n >= n_min) & (np.sqrt(var_x) > sx_min) & (rho > rho_min)
+
+    def at(band):
+        hit = np.flatnonzero(shown & (k > band[0]) & (k < band[1]))
+        return (float(rows[hit[0]]), float(k[hit[0]])) if hit.size else (math.inf, math.nan)
+
+    first_row, _ = at(first)
+    other_row, k_other = at(other)
+    return first_row, other_row, k_other
+
+
 def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset") -> None:
     """Catch unit mistakes (km/h as m/s, degrees as radians, g as m/s^2, rpm as rad/s).
 
@@ -280,35 +322,35 @@ def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset
         fail(
             "u", f"reaches {_robust_max(col['u']):.0f} m/s: looks like km/h, the contract needs m/s"
         )
+    # degrees, judged from the file's start: the gyro yaw rate against the steady-state yaw
+    # rate of the steer angle, r = u delta / (l + K_us u^2), slope ~1 in rad and ~1/57 in
+    # degrees (only where the two are correlated: not in a split-mu stop), and angles above
+    # 1.2 rad. A file whose steer angles turn the car as rad first and read degrees later
+    # switched unit mid-file: not refused, the input guard flags those rows per sample
+    # (tireforce.sensors.detectors, unit_change) and converts them.
+    u_ws = vehicle.wheel_radius * (col["omega_rl"] + col["omega_rr"]) / 2
+    delta = (col["delta_fl"] + col["delta_fr"]) / 2
+    r_kin = steady_state_yaw_rate(u_ws, delta, vehicle.wheelbase, understeer_gradient(vehicle))
+    moving = np.isfinite(r_kin) & np.isfinite(col["yaw_rate"]) & (u_ws > 3.0)
+    rad_from, deg_from, k_deg = _unit_evidence(
+        r_kin, col["yaw_rate"], moving, sx_min=0.01, first=(0.15, 5.0), other=(0.005, 0.05)
+    )
     for c in ("delta_fl", "delta_fr"):
-        if _robust_max(col[c]) > 1.2:
+        big = np.flatnonzero(np.abs(np.nan_to_num(col[c])) > 1.2)
+        if _robust_max(col[c]) > 1.2 and not rad_from < big[0]:
             fail(
                 c,
                 f"reaches {_robust_max(col[c]):.1f}: road-wheel angles above 1.2 rad are not "
                 "plausible; looks like degrees (or a steering-wheel angle), the contract needs "
                 "road-wheel rad",
             )
-    # kinematic degree check, robust to gentle steering: the gyro yaw rate against the
-    # steady-state yaw rate of the steer angle, r = u delta / (l + K_us u^2): slope ~1 in
-    # rad, ~1/57 in degrees (only where the two are correlated: not in a split-mu stop)
-    u_ws = vehicle.wheel_radius * (col["omega_rl"] + col["omega_rr"]) / 2
-    r_kin = steady_state_yaw_rate(
-        u_ws,
-        (col["delta_fl"] + col["delta_fr"]) / 2,
-        vehicle.wheelbase,
-        understeer_gradient(vehicle),
-    )
-    moving = np.isfinite(r_kin) & np.isfinite(col["yaw_rate"]) & (u_ws > 3.0)
-    k, sx = _slope(r_kin[moving], col["yaw_rate"][moving])
-    if sx > 0.01 and np.isfinite(k) and 0.005 < k < 0.05:
-        rho = np.corrcoef(r_kin[moving], col["yaw_rate"][moving])[0, 1]
-        if rho > 0.5:
-            fail(
-                "delta_fl",
-                f"turns the car {1 / k:.0f} times less than the steer angle says (yaw rate "
-                "against u delta / (l + K u^2)): looks like degrees, the contract needs "
-                "road-wheel rad",
-            )
+    if deg_from < rad_from:
+        fail(
+            "delta_fl",
+            f"turns the car {1 / k_deg:.0f} times less than the steer angle says (yaw rate "
+            "against u delta / (l + K u^2)): looks like degrees, the contract needs "
+            "road-wheel rad",
+        )
     if _robust_max(col["yaw_rate"]) > 3.0:
         fail(
             "yaw_rate",

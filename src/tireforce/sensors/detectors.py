@@ -18,8 +18,11 @@ Detectors (all windows and time constants in seconds; flag bits of
 ``spike``
     Innovation gating: an alpha-beta (level + trend) predictor per channel (a_x, a_y,
     yaw rate, wheel speeds); a sample whose innovation exceeds ``gate`` times the
-    running innovation std is rejected. A rejection that lasts longer than
-    ``spike_max`` is taken as a genuine step and the predictor re-locks.
+    running innovation std is rejected, unless the channels that see the same motion
+    jump with it in the same sample (:func:`_corroborated`: a braking onset moves a_x
+    and the wheel speeds together, a steer input the yaw rate and a_y; a spike is one
+    channel's). A rejection that lasts longer than ``spike_max`` is taken as a genuine
+    step and the predictor re-locks.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -51,8 +54,12 @@ Detectors (all windows and time constants in seconds; flag bits of
     A reading that would make the car overshoot its kinematics (more yaw or lateral
     acceleration than the steer or u r allow) is never named. Named degrees are
     converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
-    converted. Both flagged. While the car runs straight neither unit can be told (the
-    kinematic relation reads 0 = 0 in both), and the error of a wrong unit is ~0 there.
+    converted. Both flagged; a confirmed unit is latched. While the car runs straight
+    the kinematic relation reads 0 = 0 in both units; there a_y's own noise, which drops
+    by the factor g against a_x's, names a suspected g (:func:`_ay_noise_scale`: a_y
+    excluded and flagged until a cornering confirms it and it is converted, or the
+    noise comes back). A steer angle in degrees on a straight stays unnamed until the
+    first steer input (its error there is ~0).
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
@@ -156,8 +163,14 @@ C = N_CHANNELS
     P_SPIN_DOWN,
     P_TAU_UNIT,
     P_UNIT_LR,
-) = range(45)
-P_FLOOR = 45  # innovation-std floor per channel (C)
+    P_CORROB,
+    P_SCALE_H,
+    P_SCALE_DT,
+    P_SCALE_QUIET,
+    P_SCALE_JERK,
+    P_TRANSIENT,
+) = range(51)
+P_FLOOR = 51  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -211,9 +224,27 @@ S_CUSUM_ST = S_AY_MS_AY + 1
 S_UNIT_ST = S_CUSUM_ST + 1
 S_CUSUM_AY = S_UNIT_ST + 2
 S_UNIT_AY = S_CUSUM_AY + 1
-N_DETECTOR = S_UNIT_AY + 2
-#: Length of the work array of :func:`detector_kernel`.
-N_DETECTOR_WORK = 8
+# the a_y noise-scale test (:func:`_ay_noise_scale`): previous a_y and a_x, reference
+# mean squares of their first differences, a_x's short-term one, the CUSUM, suspected
+(
+    S_NS_AY_PREV,
+    S_NS_AX_PREV,
+    S_NS_AY_REF,
+    S_NS_AX_REF,
+    S_NS_AX_SHORT,
+    S_NS_CUSUM,
+    S_NS_SUSPECT,
+    S_NS_T,
+    S_NS_LOUD,
+    S_NS_URLP,
+    S_TRANS_X,
+    S_TRANS_Y,
+) = range(S_UNIT_AY + 2, S_UNIT_AY + 2 + 12)
+N_DETECTOR = S_TRANS_Y + 1
+#: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
+#: innovation of every channel (C) for the spike gate's corroboration.
+W_NU = 8
+N_DETECTOR_WORK = W_NU + C
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -303,6 +334,27 @@ class DetectorSettings:
         Likelihood ratio of the steer residuals, read as rad over read as degrees, that
         a sample must beat to count for degrees [-] (in rad it stays below ~16 even at
         limit understeer 5, in degrees it is ~57^2).
+    corroborate : float
+        A jump beyond the spike gate is motion, not a spike, when channels that measure
+        the same motion jump the same way in the same sample by more than this many of
+        their own innovation stds [-] (:func:`_corroborated`).
+    transient : float
+        After a corroborated jump the linked channels ring (the wheels' spin dynamics
+        after a brake step, the yaw and lateral response to a steer step) for about a
+        tire relaxation time: this long they are not spike-gated [s].
+    scale_threshold : float
+        Log-likelihood ratio (nats) at which the a_y noise-scale test names a drop of
+        a_y's sample-to-sample noise by the factor g against a_x's (:func:`_ay_noise_scale`)
+        [-].
+    scale_dt : float
+        Correlation time of a sensor's noise: samples closer than this carry no
+        independent evidence of its scale (a sample counts dt / scale_dt, at most 1) [s].
+    scale_quiet : float
+        The noise scale is learnt and tested only this long after the rate of u r was
+        last above ``scale_jerk`` (a manoeuvre's own a_y changes are not noise) [s].
+    scale_jerk : float
+        Rate of the low-passed u r (``tau_residual``) above which a_y changes by more
+        than its noise [m/s^3].
     """
 
     dt_nominal: float = 0.01
@@ -344,6 +396,12 @@ class DetectorSettings:
     spin_margin: float = 1.25
     tau_unit: float = 0.03
     unit_evidence: float = 100.0
+    corroborate: float = 2.5
+    scale_threshold: float = 15.0
+    scale_dt: float = 0.01
+    scale_quiet: float = 0.3
+    scale_jerk: float = 2.0
+    transient: float = 0.05
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -397,6 +455,12 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_SPIN_UP] = (vehicle.motor_torque_max + tire_torque) / vehicle.wheel_inertia
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
+    ds[P_CORROB] = s.corroborate
+    ds[P_SCALE_H] = s.scale_threshold
+    ds[P_SCALE_DT] = s.scale_dt
+    ds[P_SCALE_QUIET] = s.scale_quiet
+    ds[P_SCALE_JERK] = s.scale_jerk
+    ds[P_TRANSIENT] = s.transient
     ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
@@ -443,6 +507,12 @@ def reset_state(ds):
         ds[S_WPREV + k] = math.nan
         ds[S_WPREV_T + k] = math.nan
     ds[S_TPREV] = math.nan
+    ds[S_NS_AY_PREV] = math.nan
+    ds[S_NS_AX_PREV] = math.nan
+    ds[S_NS_LOUD] = -math.inf
+    ds[S_NS_URLP] = math.nan
+    ds[S_TRANS_X] = -math.inf
+    ds[S_TRANS_Y] = -math.inf
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -478,8 +548,68 @@ def _sample_time(t, ds):
 
 
 @njit(cache=True)
-def _gate_channel(i, v, usable, t, dt, ds):
-    """Stuck check and innovation gate of channel i; return its flag bits."""
+def _innovation(i, v, usable, dt, ds):
+    """Innovation of channel i against its alpha-beta prediction, in innovation stds
+    (0 where there is none: unusable, first sample)."""
+    if not usable or ds[S_N] < 1.0 or not math.isfinite(v):
+        return 0.0
+    e = v - (ds[S_LEVEL + i] + ds[S_TREND + i] * dt)
+    return e / max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
+
+
+@njit(cache=True)
+def _shared(nu, j, c):
+    """+1/-1 where the normalised innovation nu[j] passes c with that sign, else 0."""
+    if nu[j] > c:
+        return 1
+    if nu[j] < -c:
+        return -1
+    return 0
+
+
+@njit(cache=True)
+def _corroborated(i, nu, ds):
+    """Whether a jump of channel i is shared by the channels that see the same motion.
+
+    ``nu`` holds this sample's normalised innovations (:func:`_innovation`). A spike is
+    one channel's: a braking onset moves a_x and the wheel speeds together (the brake
+    torque decelerates the wheels as the tire force decelerates the body), a steer
+    input the yaw rate and a_y = u r + v_dot together. Corroborated: a_x by two wheel
+    speeds, a wheel speed by two of a_x and the other wheels, each by more than
+    ``corroborate`` of its own stds with the same sign; the yaw rate by a_y and a_y by
+    the yaw rate beyond the gate itself (forward driving: a_y and r share their sign).
+    """
+    c = ds[P_CORROB]
+    sgn = 1 if nu[i] > 0.0 else -1
+    if i == AX:
+        n = 0
+        for k in range(4):
+            if _shared(nu, OMEGA + k, c) == sgn:
+                n += 1
+        return n >= 2
+    if i >= OMEGA and i < OMEGA + 4:
+        n = 1 if _shared(nu, AX, c) == sgn else 0
+        for k in range(4):
+            if OMEGA + k != i and _shared(nu, OMEGA + k, c) == sgn:
+                n += 1
+        return n >= 2
+    # one corroborating channel alone must pass the gate itself (a clean a_y passes
+    # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
+    if i == YAW_RATE:
+        return _shared(nu, AY, ds[P_GATE]) == sgn
+    if i == AY:
+        return _shared(nu, YAW_RATE, ds[P_GATE]) == sgn
+    return False
+
+
+@njit(cache=True)
+def _gate_channel(i, v, usable, t, dt, ds, corroborated):
+    """Stuck check and innovation gate of channel i; return its flag bits.
+
+    ``corroborated``: the jump is shared by the channels that see the same motion
+    (:func:`_corroborated`), so it is accepted however large and the predictor re-locks
+    on it.
+    """
     flags = 0
     if not usable:
         # predict only; after a long outage the predictor re-locks on the next sample
@@ -520,6 +650,13 @@ def _gate_channel(i, v, usable, t, dt, ds):
     bound = ds[P_GATE] * sigma
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
+    if abs(e) > bound and warm and corroborated:
+        # motion the linked channels share (a braking onset, a steer step): accepted and
+        # re-locked on it, not extrapolated (a trend learnt from a step overshoots)
+        ds[S_LEVEL + i] = v
+        ds[S_TREND + i] = 0.0
+        ds[S_REJECT + i] = math.nan
+        return flags
     if abs(e) > bound and warm:
         if not rejecting:
             ds[S_REJECT + i] = t
@@ -691,7 +828,8 @@ def _unit_test(
     eps)) less ln(``evidence``), per ``tau_unit`` seconds (``ds[st]``); the other unit is
     suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
     reading is physically plausible (``plausible_other``, the caller's check), confirmed
-    (2) once it has stayed so ``confirm`` seconds, and cleared the same way round. Per
+    (2) once it has stayed so ``confirm`` seconds, and a suspicion is cleared the same way
+    round. A confirmed unit is latched: a signal's unit does not switch back by itself. Per
     sample, unfiltered, and a CUSUM holds no memory of the old unit beyond its clip at 0:
     the decision comes a few samples after the evidence does. Returns the state (0, 1, 2).
     """
@@ -701,7 +839,8 @@ def _unit_test(
         if named:
             llr = -llr
         ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
-    if ds[st] > 1.0 and (plausible_as if named else plausible_other):
+    confirmed = ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
+    if ds[st] > 1.0 and not confirmed and (plausible_as if named else plausible_other):
         ds[st + 1] = 0.0 if named else 1.0
         ds[st + 2] = t
         ds[st] = 0.0
@@ -789,6 +928,85 @@ def _ay_unit(ay, ur, t, dt, ds):
 
 
 @njit(cache=True)
+def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
+    """a_y read in g, from its noise: the sample-to-sample noise drops by the factor g.
+
+    On a straight a_y and u r are both near 0 and no kinematic relation tells g from
+    m/s^2 (:func:`_ay_unit`); what changes is the scale of the sensor's own noise. The
+    first difference d of a_y is compared, sample by sample, with the reference mean
+    square s^2 of the differences (an EMA over ``tau_sigma``, learnt while no change is
+    suspected): the log-likelihood ratio of d ~ N(0, s^2 / g^2) against N(0, s^2),
+    ln g - (g^2 - 1) d^2 / (2 s^2), is summed by a CUSUM (Page 1954); g is suspected
+    when it passes ``scale_threshold`` and a_x's noise, over ``tau_residual``, has not
+    dropped with it (a smoother road quiets both accelerometers, a unit change one).
+    While suspected the test runs the other way round and clears when the noise comes
+    back. Exact repeats (d = 0, a held CAN frame) are the stuck check's and carry no
+    evidence. Learnt and tested only while u r holds still (its low-passed rate below
+    ``scale_jerk`` for ``scale_quiet`` seconds; ``ur`` NaN counts as moving): a
+    manoeuvre's own a_y changes are no noise; there the kinematic test
+    (:func:`_ay_unit`) decides. Each sample's evidence counts dt / ``scale_dt`` (at
+    most 1: noise samples closer than the sensor's bandwidth are not independent).
+    Needs a_y's noise resolved: a signal quantised or filtered below its noise shows
+    no scale. Returns whether g is suspected.
+    """
+    g2 = GRAVITY * GRAVITY
+    if math.isfinite(ur) and math.isfinite(ds[S_NS_URLP]):
+        step = _gain(dt, ds[P_TAU_RES]) * (ur - ds[S_NS_URLP])
+        ds[S_NS_URLP] += step
+        if abs(step) > ds[P_SCALE_JERK] * dt:
+            ds[S_NS_LOUD] = t
+    else:
+        ds[S_NS_URLP] = ur
+        ds[S_NS_LOUD] = t
+    if t - ds[S_NS_LOUD] < ds[P_SCALE_QUIET]:
+        ds[S_NS_AY_PREV] = ay if ay_ok else math.nan
+        ds[S_NS_AX_PREV] = ax if ax_ok else math.nan
+        ds[S_NS_CUSUM] = 0.0
+        return ds[S_NS_SUSPECT] > 0.0
+    warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
+    weight = min(1.0, dt / ds[P_SCALE_DT])
+    if ax_ok and math.isfinite(ds[S_NS_AX_PREV]):
+        dx = ax - ds[S_NS_AX_PREV]
+        dx2 = dx * dx
+        if ds[S_NS_SUSPECT] == 0.0:
+            tau = min(ds[P_TAU_SIGMA], (ds[S_N] + 1.0) * ds[S_DTNOM])
+            ref_x = ds[S_NS_AX_REF]
+            ds[S_NS_AX_REF] += _gain(dt, tau) * (
+                (min(dx2, 25.0 * ref_x) if warm else dx2) - ref_x
+            )
+        ds[S_NS_AX_SHORT] += _gain(dt, ds[P_TAU_RES]) * (dx2 - ds[S_NS_AX_SHORT])
+    ds[S_NS_AX_PREV] = ax if ax_ok else math.nan
+    if not ay_ok:
+        ds[S_NS_AY_PREV] = math.nan
+        return ds[S_NS_SUSPECT] > 0.0
+    prev = ds[S_NS_AY_PREV]
+    ds[S_NS_AY_PREV] = ay
+    if not math.isfinite(prev):
+        return ds[S_NS_SUSPECT] > 0.0
+    d = ay - prev
+    d2 = d * d
+    suspect = ds[S_NS_SUSPECT] > 0.0
+    ref = ds[S_NS_AY_REF]
+    if warm and ref > 0.0 and d2 > 0.0:
+        r = d2 / ref
+        if suspect:  # the reference is in m/s^2; the reading now in g (r ~ 1 / g^2)
+            llr = -math.log(GRAVITY) + 0.5 * (g2 - 1.0) * r
+        else:
+            llr = math.log(GRAVITY) - 0.5 * (g2 - 1.0) * r
+        ds[S_NS_CUSUM] = max(0.0, ds[S_NS_CUSUM] + weight * llr)
+        if ds[S_NS_CUSUM] > ds[P_SCALE_H]:
+            quiet_x = ax_ok and ds[S_NS_AX_SHORT] < ds[S_NS_AX_REF] / GRAVITY
+            if suspect or not quiet_x:
+                ds[S_NS_SUSPECT] = 0.0 if suspect else 1.0
+                ds[S_NS_T] = t
+            ds[S_NS_CUSUM] = 0.0
+    if ds[S_NS_SUSPECT] == 0.0 and ds[S_NS_CUSUM] == 0.0 and d2 > 0.0:
+        tau = min(ds[P_TAU_SIGMA], (ds[S_N] + 1.0) * ds[S_DTNOM])
+        ds[S_NS_AY_REF] += _gain(dt, tau) * ((min(d2, 25.0 * ref) if warm else d2) - ref)
+    return ds[S_NS_SUSPECT] > 0.0
+
+
+@njit(cache=True)
 def detector_kernel(z, t, ok, present, ds, work):
     """Run every detector on one sample; clear ``ok`` of what they exclude.
 
@@ -804,7 +1022,7 @@ def detector_kernel(z, t, ok, present, ds, work):
         Channels the stream carries.
     ds : ndarray, shape (N_DETECTOR,)
         Parameters and state (:func:`detector_array`); the state is updated in place.
-    work : ndarray, shape (8,)
+    work : ndarray, shape (N_DETECTOR_WORK,)
         Scratch space.
 
     Returns
@@ -826,10 +1044,20 @@ def detector_kernel(z, t, ok, present, ds, work):
         flags |= _MISSING
     tt = t if math.isfinite(t) else ds[S_TPREV]
     # ---- spikes and stuck channels
+    nu = work[W_NU : W_NU + C]
+    for i in range(C):
+        gated = ds[P_GATED + i] != 0.0 and present[i]
+        nu[i] = _innovation(i, z[i], ok[i], dt, ds) if gated else 0.0
     for i in range(C):
         if ds[P_GATED + i] == 0.0 or not present[i]:
             continue
-        f = _gate_channel(i, z[i], ok[i], tt, dt, ds)
+        # a_x + wheels and yaw rate + a_y: a corroborated jump starts a transient
+        trans = S_TRANS_Y if i == YAW_RATE or i == AY else S_TRANS_X
+        linked = _corroborated(i, nu, ds) and abs(nu[i]) > ds[P_GATE]
+        if linked:
+            ds[trans] = tt
+        ringing = tt - ds[trans] < ds[P_TRANSIENT]
+        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing)
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
@@ -840,6 +1068,9 @@ def detector_kernel(z, t, ok, present, ds, work):
         else:
             ds[S_AXLP] += _gain(dt, ds[P_TAU_RES]) * (z[AX] - ds[S_AXLP])
     wf, v_ref, n_ok = _wheels(z, ok, present, tt, dt, ds[S_AXLP], ds, work)
+    # ---- a_y read in g, from its noise scale (what a straight can tell)
+    ur_now = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
+    ay_scale = _ay_noise_scale(z[AY], z[AX], ok[AY], ok[AX], ur_now, tt, dt, ds)
     flags |= wf
     # ---- standstill and reversing
     at_rest = n_ok >= 2 and abs(ds[S_AXLP]) < ds[P_STAND_AX]
@@ -922,7 +1153,7 @@ def detector_kernel(z, t, ok, present, ds, work):
             flags |= _BIAS | _IMPLAUSIBLE
         # a_y - u r = v_dot, zero only in straight running: compare a_y there alone
         straight = abs(ds[S_URLP]) < 0.5 and abs(ds[S_AYR]) < 1.0
-        unit_ay = ds[S_UNIT_AY] > 0.0  # a unit change is the unit check's to handle
+        unit_ay = ds[S_UNIT_AY] > 0.0 or ay_scale  # a unit change is the unit check's
         ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY] and not unit_ay
         if ay_eligible and _cusum(
             ds[S_AYR] - ds[S_URLP], S_BASE_Y, S_CPY, S_CNY, S_ALARM_Y, S_MEAN_Y, True, dt, ds
@@ -946,6 +1177,9 @@ def detector_kernel(z, t, ok, present, ds, work):
             z[AY] = z[AY] * GRAVITY
         else:  # suspected: excluded (a car sliding out on ice reads like g for a moment)
             ok[AY] = False
+    elif ay_scale and ok[AY]:  # its noise says g, no cornering has confirmed it yet
+        flags |= _UNIT | _IMPLAUSIBLE
+        ok[AY] = False
     if ds[S_UNIT_ST] >= 2.0:  # degrees: converted, flagged (a degraded estimate)
         flags |= _UNIT | _IMPLAUSIBLE
         for i in (DELTA_FL, DELTA_FR):
@@ -958,7 +1192,7 @@ def detector_kernel(z, t, ok, present, ds, work):
 @njit(cache=True)
 def detector_run_kernel(Z, T, OK, present, ds, FLAGS):
     """:func:`detector_kernel` over every row of ``Z`` (n, C); ``OK`` updated in place."""
-    work = np.zeros(8)
+    work = np.zeros(N_DETECTOR_WORK)
     for i in range(Z.shape[0]):
         FLAGS[i] = detector_kernel(Z[i], T[i], OK[i], present, ds, work)
 
@@ -983,7 +1217,7 @@ class FaultDetector:
 
         vehicle = self.vehicle if self.vehicle is not None else load_vehicle()
         self.ds_ = detector_array(vehicle, self.settings)
-        self._work = np.zeros(8)
+        self._work = np.zeros(N_DETECTOR_WORK)
 
     def step(self, z: np.ndarray, t: float, ok: np.ndarray, present: np.ndarray) -> int:
         """One sample (``ok`` updated in place); returns the flag bits."""
