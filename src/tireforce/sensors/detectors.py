@@ -169,8 +169,9 @@ C = N_CHANNELS
     P_SCALE_QUIET,
     P_SCALE_JERK,
     P_TRANSIENT,
-) = range(51)
-P_FLOOR = 51  # innovation-std floor per channel (C)
+    P_STEER_LIM,
+) = range(52)
+P_FLOOR = 52  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -338,6 +339,9 @@ class DetectorSettings:
         A jump beyond the spike gate is motion, not a spike, when channels that measure
         the same motion jump the same way in the same sample by more than this many of
         their own innovation stds [-] (:func:`_corroborated`).
+    steer_limit : float
+        The guard's plausible |road-wheel angle| (``GuardSettings.steer_limit``): a
+        steer angle converted from degrees within it is usable again [rad].
     transient : float
         After a corroborated jump the linked channels ring (the wheels' spin dynamics
         after a brake step, the yaw and lateral response to a steer step) for about a
@@ -402,6 +406,7 @@ class DetectorSettings:
     scale_quiet: float = 0.3
     scale_jerk: float = 2.0
     transient: float = 0.05
+    steer_limit: float = 1.2
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -461,6 +466,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_SCALE_QUIET] = s.scale_quiet
     ds[P_SCALE_JERK] = s.scale_jerk
     ds[P_TRANSIENT] = s.transient
+    ds[P_STEER_LIM] = s.steer_limit
     ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
@@ -1166,7 +1172,10 @@ def detector_kernel(z, t, ok, present, ds, work):
         # ---- unit changes: a_y on u r, yaw rate on the steady-state yaw rate of delta
         if math.isfinite(ur) and ok[AY] and not first and v_ref > ds[P_BIAS_SPEED]:
             _ay_unit(z[AY], ur, tt, dt, ds)
-        if ok[YAW_RATE] and ok[DELTA_FL] and ok[DELTA_FR] and v_ref > ds[P_BIAS_SPEED]:
+        # the steer unit is judged on the raw angles, those the guard rejects as above
+        # its rad limit included: such a reading is the evidence for degrees
+        steer_seen = math.isfinite(z[DELTA_FL]) and math.isfinite(z[DELTA_FR])
+        if ok[YAW_RATE] and steer_seen and v_ref > ds[P_BIAS_SPEED]:
             delta = 0.5 * (z[DELTA_FL] + z[DELTA_FR])
             r_kin = steady_state_yaw_rate(v_ref, delta, ds[P_WHEELBASE], ds[P_KUS])
             ay = z[AY] if ok[AY] else 0.0
@@ -1185,6 +1194,9 @@ def detector_kernel(z, t, ok, present, ds, work):
         for i in (DELTA_FL, DELTA_FR):
             if math.isfinite(z[i]):
                 z[i] = z[i] * _RAD
+                # converted, back inside the guard's range: usable again (the guard's
+                # only other reason to reject a steer angle is NaN)
+                ok[i] = present[i] and abs(z[i]) <= ds[P_STEER_LIM]
     ds[S_N] += 1.0
     return flags
 

@@ -19,7 +19,12 @@ import math
 import numpy as np
 from numba import njit
 
-from tireforce.sensors.detectors import N_DETECTOR_WORK, detector_array, detector_kernel
+from tireforce.sensors.detectors import (
+    N_DETECTOR_WORK,
+    DetectorSettings,
+    detector_array,
+    detector_kernel,
+)
 from tireforce.sensors.guard import CHANNELS, N_CHANNELS, U_GPS, GuardSettings, guard_kernel
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
@@ -116,7 +121,9 @@ class InputGuardStage(Stage):
             from tireforce.params import load_vehicle
 
             self.vehicle = load_vehicle()
-        self.gd = detector_array(self.vehicle)
+        self.gd = detector_array(
+            self.vehicle, DetectorSettings(steer_limit=self.settings.steer_limit)
+        )
         self.gw = np.zeros(N_DETECTOR_WORK)
 
     def set_present(self, names) -> None:
