@@ -404,7 +404,7 @@ class DetectorSettings:
     scale_threshold: float = 15.0
     scale_dt: float = 0.01
     scale_quiet: float = 0.3
-    scale_jerk: float = 2.0
+    scale_jerk: float = 3.0
     transient: float = 0.05
     steer_limit: float = 1.2
 
@@ -977,9 +977,7 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
         if ds[S_NS_SUSPECT] == 0.0:
             tau = min(ds[P_TAU_SIGMA], (ds[S_N] + 1.0) * ds[S_DTNOM])
             ref_x = ds[S_NS_AX_REF]
-            ds[S_NS_AX_REF] += _gain(dt, tau) * (
-                (min(dx2, 25.0 * ref_x) if warm else dx2) - ref_x
-            )
+            ds[S_NS_AX_REF] += _gain(dt, tau) * ((min(dx2, 25.0 * ref_x) if warm else dx2) - ref_x)
         ds[S_NS_AX_SHORT] += _gain(dt, ds[P_TAU_RES]) * (dx2 - ds[S_NS_AX_SHORT])
     ds[S_NS_AX_PREV] = ax if ax_ok else math.nan
     if not ay_ok:
