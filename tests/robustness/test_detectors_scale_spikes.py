@@ -64,16 +64,20 @@ def _in_g_from(df, t0):
 @pytest.mark.parametrize("rate", [100, 50])
 def test_ay_in_g_on_a_straight_is_named_from_its_noise(runs, rate):
     """A straight stop: u r ~ 0, no kinematic relation tells g from m/s^2; a_y's noise
-    drops by g and names it within 0.2 s; a_y is excluded (rows invalid) to the end."""
+    drops by g and names it within 0.2 s; to the end a_y is flagged (rows invalid) and
+    converted back to the clean m/s^2 reading."""
     df = _rate(runs["split-mu-brake"], rate)
     t0 = float(df["t"].iloc[0] + 0.4 * (df["t"].iloc[-1] - df["t"].iloc[0]))
     bad, after = _in_g_from(df, t0)
-    t, flags, ok, _ = _detect(bad)
+    t, flags, ok, Z = _detect(bad)
     named = np.flatnonzero(after & ((flags & UNIT) != 0))
     assert named.size and t[named[0]] - t0 <= 0.2, t[named[0]] - t0 if named.size else None
     later = after & (t >= t0 + 0.2)
-    assert np.all(flags[later] & UNIT) and not ok[later, AY].any()
+    assert np.all(flags[later] & UNIT)
     assert np.all(flags[later] & FLAG_BITS["implausible_input"])  # valid false
+    use = later & ok[:, AY]
+    assert use.sum() > 0.95 * later.sum()
+    np.testing.assert_allclose(Z[use, AY], df["ay"].to_numpy()[use], rtol=1e-12, atol=1e-12)
     # the clean run has none of it
     _, flags_c, _, _ = _detect(df)
     assert not np.any(flags_c & UNIT)

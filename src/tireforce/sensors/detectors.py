@@ -56,9 +56,10 @@ Detectors (all windows and time constants in seconds; flag bits of
     converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
     converted. Both flagged; a confirmed unit is latched. While the car runs straight
     the kinematic relation reads 0 = 0 in both units; there a_y's own noise, which drops
-    by the factor g against a_x's, names a suspected g (:func:`_ay_noise_scale`: a_y
-    excluded and flagged until a cornering confirms it and it is converted, or the
-    noise comes back). A steer angle in degrees on a straight stays unnamed until the
+    by the factor g against a_x's, names g (:func:`_ay_noise_scale`: a_y converted and
+    flagged until a cornering confirms it, which latches it, or the noise comes back;
+    the noise itself measured the factor, and on a straight the converted a_y is near
+    0 either way). A steer angle in degrees on a straight stays unnamed until the
     first steer input (its error there is ~0).
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
@@ -1184,9 +1185,9 @@ def detector_kernel(z, t, ok, present, ds, work):
             z[AY] = z[AY] * GRAVITY
         else:  # suspected: excluded (a car sliding out on ice reads like g for a moment)
             ok[AY] = False
-    elif ay_scale and ok[AY]:  # its noise says g, no cornering has confirmed it yet
+    elif ay_scale and ok[AY]:  # its noise dropped by the factor g: converted, flagged
         flags |= _UNIT | _IMPLAUSIBLE
-        ok[AY] = False
+        z[AY] = z[AY] * GRAVITY
     if ds[S_UNIT_ST] >= 2.0:  # degrees: converted, flagged (a degraded estimate)
         flags |= _UNIT | _IMPLAUSIBLE
         for i in (DELTA_FL, DELTA_FR):
