@@ -60,6 +60,7 @@ GUARD_FAULTS = [
     "rate_200hz",
     "time_gap",
     "ay_in_g",
+    "steer_degrees_mid",
 ]
 
 
