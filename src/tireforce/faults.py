@@ -446,14 +446,19 @@ def score_fault(
             for d in ("fx", "fy", "fz")
             for c in FORCE_COLUMNS[d]
         }
-        win_f = (t >= end) & (t < end + RECOVERY_WINDOW)
+        # window edges half a sample early: time stamps shifted by the injection (a
+        # standstill prepended, a jump) carry float rounding that must not move a row
+        # across the edge in one run and not in the other
+        half = 0.5 * float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        win_f = (t >= end - half) & (t < end + RECOVERY_WINDOW - half)
         tc = clean_estimate["t"].to_numpy()
         t_clean_end = end
         if fault.name == "standstill":
             t_clean_end = float(clean["t"].iloc[0])
         if fault.name == "time_jump":
             t_clean_end = end - 5.0
-        win_c = (tc >= t_clean_end) & (tc < t_clean_end + RECOVERY_WINDOW)
+        half_c = 0.5 * float(np.median(np.diff(tc))) if len(tc) > 1 else 0.0
+        win_c = (tc >= t_clean_end - half_c) & (tc < t_clean_end + RECOVERY_WINDOW - half_c)
         if fault.name in ("rate_50hz", "rate_200hz", "no_u", "no_torque"):
             win_f = np.ones(len(t), bool)
             win_c = np.ones(len(tc), bool)
