@@ -232,3 +232,21 @@ def test_steer_degrees_mid_file_through_the_guard_stage(runs):
     np.testing.assert_allclose(
         S["z"][rest, CHANNELS.index("delta_fl")], df["delta_fl"].to_numpy()[rest], atol=1e-12
     )
+
+
+def test_an_ice_spin_is_not_read_as_a_in_g():
+    """A car spinning out on ice reads a_y << u r for a while, as a g signal would; its
+    a_y then holds about 2.2 m/s^2 with r near 0, which in g would be a car cornering
+    above 2 g. The clean run (simulator truth: mu 0.25, no fault injected) must not be
+    converted to g; a genuine switch to g in the same run still is."""
+    from tireforce.simulator.plants import plant_mix
+
+    run = plant_mix("randomised", "validation", 4, seed=0)[3]  # sine at 82 km/h on ice
+    df = run.simulate().data
+    assert df["mu"].max() < 0.3 and np.abs(df["ay"]).max() > 2.0  # the spin is there
+    _, flags, _, z = _detect(df)
+    converted = np.abs(z[:, AY] - df["ay"].to_numpy()) > 1e-12
+    assert converted.sum() == 0
+    assert ((flags & UNIT) != 0).sum() < 0.01 * len(df)
+    t, flags_g, _, _ = _detect(_in_g_from(df, 4.0)[0])
+    assert ((flags_g & UNIT) != 0)[(t >= 5.0) & (t < 12.0)].mean() > 0.9

@@ -112,6 +112,8 @@ _STAND = FLAG_BITS["standstill"]
 _REVERSE = FLAG_BITS["reversing"]
 
 _RAD = math.pi / 180.0
+#: No road car corners at 1.5 g: a lateral reading above 1.5 cannot be in g [-].
+AY_G_MAX = 1.5
 
 #: Channels gated for spikes and checked for stuck runs (CHANNELS indices).
 GATED = (AX, AY, YAW_RATE, OMEGA, OMEGA + 1, OMEGA + 2, OMEGA + 3)
@@ -917,7 +919,9 @@ def _ay_unit(ay, ur, t, dt, ds):
         _ema(ds, S_AY_MS_UR, ur * ur, a)
         _ema(ds, S_AY_MS_AY, ay * ay, a)
     plausible_ms = ds[S_AY_MS_AY] < 4.0 * ds[S_AY_MS_UR]
-    plausible_g = ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR]
+    plausible_g = (
+        ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR] and abs(ay) <= AY_G_MAX
+    )
     return _unit_test(
         ay - ur,
         GRAVITY * ay - ur,
@@ -1179,6 +1183,14 @@ def detector_kernel(z, t, ok, present, ds, work):
             r_kin = steady_state_yaw_rate(v_ref, delta, ds[P_WHEELBASE], ds[P_KUS])
             ay = z[AY] if ok[AY] else 0.0
             _steer_unit(r_kin, z[YAW_RATE], v_ref, ay, ds[S_AXLP], tt, dt, ds)
+    if ok[AY] and abs(z[AY]) > AY_G_MAX and (ds[S_UNIT_AY] >= 1.0 or ay_scale):
+        # read as g this would be a car cornering above 1.5 g: the signal is in m/s^2
+        # after all (an ice car spinning out reads a_y << u r, like g, for a while)
+        ds[S_UNIT_AY] = 0.0
+        ds[S_CUSUM_AY] = 0.0
+        ds[S_NS_SUSPECT] = 0.0
+        ds[S_NS_CUSUM] = 0.0
+        ay_scale = False
     if ds[S_UNIT_AY] >= 1.0 and ok[AY]:
         flags |= _UNIT | _IMPLAUSIBLE
         if ds[S_UNIT_AY] >= 2.0:  # g, confirmed: converted (a flagged, degraded estimate)
