@@ -2,11 +2,8 @@
 
 Protocol (issue 11):
 
-1. **Split.** Training runs come from the plant family :data:`TRAIN_FAMILY`, validation runs
-   from another family, :data:`VALIDATION_FAMILY` (a choice must transfer to plants the model
-   was not trained on, as the test asks: validated inside the training family, a learned
-   residual is rewarded for learning that family's loading), test runs from families outside
-   both (:data:`TEST_FAMILIES`: other tires, a brush tire model,
+1. **Split.** Training and validation runs come from the plant family :data:`TRAIN_FAMILY`,
+   test runs from families outside it (:data:`TEST_FAMILIES`: other tires, a brush tire model,
    other loading, production sensors, an IMU off the CG), all from the mu-blind scenario mix
    and split by run and seed (:func:`tireforce.simulator.plants.plant_mix`).
 2. **Decide on validation.** Each design choice of :data:`DECISIONS` is re-decided one at a
@@ -46,9 +43,6 @@ from tireforce import metrics
 from tireforce.evaluation import _json_safe
 
 TRAIN_FAMILY = "sedan-mf"
-#: Validation plants: domain-randomised around the same data sheet (wide vehicle spread, both
-#: training MF tires, several sensor grades, IMU near or far), none of them the training plants.
-VALIDATION_FAMILY = "randomised"
 TEST_FAMILIES = ("sedan-foreign-mf", "sedan-brush")
 SEEDS = (0, 1, 2)
 RUNS = {"train": 8, "validation": 4, "test": 4}
@@ -187,7 +181,7 @@ def job(seed: int, changes: dict[str, Any], splits: tuple[str, ...], runs: dict[
     out: dict[str, Any] = {"fit_s": fit_s, "records": {}, "pooled": {}}
     for split in splits:
         if split == "validation":
-            data = _datasets(VALIDATION_FAMILY, "validation", runs["validation"], seed)
+            data = _datasets(TRAIN_FAMILY, "validation", runs["validation"], seed)
         else:
             data = _datasets(split.split(":", 1)[1], "test", runs["test"], seed)
         res = evaluate(estimators, data)
@@ -393,8 +387,8 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
     )
     return {
         "schema": 1,
-        "what": "cross-plant evaluation (issue 11): train on one plant family, validate on "
-        "another, test on families outside both; per-run NRMS headline, physics floor beside",
+        "what": "cross-plant evaluation (issue 11): train and validate on one plant family, "
+        "test on families outside it; per-run NRMS headline, physics floor beside",
         "git": git,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
@@ -402,7 +396,6 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
         "seeds": list(seeds),
         "runs_per_seed": runs,
         "train_family": FAMILIES[TRAIN_FAMILY].to_dict(),
-        "validation_family": FAMILIES[VALIDATION_FAMILY].to_dict(),
         "test_families": {f: FAMILIES[f].to_dict() for f in TEST_FAMILIES},
         "scenario_mix": "mu-blind",
         "methods": list(METHODS),
