@@ -33,6 +33,11 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: (:func:`tireforce.observers.axle_lateral.pack_params`) and the tire's longitudinal relaxation
 #: length of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length")
+#: The default observer settings, as decided on validation runs by the cross-plant protocol
+#: (``results/cross-plant.json``, decisions ``lateral_split`` and ``spin_relaxation``): the
+#: lateral split by load (p = 1) and no longitudinal relaxation length (the vehicle file has
+#: none). ``load_exponent`` None: the exponent implied by the vehicle file's stiffnesses.
+OBSERVER_DEFAULTS = {"load_exponent": 1.0, "relaxation_length": 0.0}
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,8 @@ class EstimatorConfig:
     observer_settings : dict
         ``physics`` mode: settings of the force observers
         (:class:`tireforce.observers.stage.ObserverStage`, keys
-        :data:`OBSERVER_SETTING_KEYS`); empty: the observers' module defaults.
+        :data:`OBSERVER_SETTING_KEYS`); default :data:`OBSERVER_DEFAULTS` (decided on
+        validation); a key left out takes the observer module's own default.
     """
 
     feature_set: str = "extended"
@@ -166,7 +172,7 @@ class EstimatorConfig:
     residual_stride: int = 4
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
     friction_source: str | None = None
-    observer_settings: Mapping[str, Any] = field(default_factory=dict)
+    observer_settings: Mapping[str, Any] = field(default_factory=lambda: dict(OBSERVER_DEFAULTS))
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:

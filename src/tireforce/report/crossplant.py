@@ -84,7 +84,7 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
         "file's front/rear cornering stiffness (Table 4: 0.21), or by load (p = 1, S38)",
         "candidates": {
-            "implied": {"observer_settings": {}},
+            "implied": {"observer_settings": {"load_exponent": None}},
             "load": {"observer_settings": {"load_exponent": 1.0}},
         },
         "criterion": "nrms:fy",
@@ -95,7 +95,7 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "and a longitudinal relaxation length of 0.15 m, or through the wheel-tire mode alone "
         "(no relaxation length: it is not in the vehicle file)",
         "candidates": {
-            "0.15 m": {"observer_settings": {}},
+            "0.15 m": {"observer_settings": {"relaxation_length": 0.15}},
             "none": {"observer_settings": {"relaxation_length": 0.0}},
         },
         "criterion": "nrms:fx",
