@@ -171,8 +171,10 @@ C = N_CHANNELS
     P_SCALE_JERK,
     P_TRANSIENT,
     P_STEER_LIM,
-) = range(52)
-P_FLOOR = 52  # innovation-std floor per channel (C)
+    P_TAU_BIAS,
+    P_STRAIGHT,
+) = range(54)
+P_FLOOR = 54  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -242,7 +244,11 @@ S_UNIT_AY = S_CUSUM_AY + 1
     S_TRANS_X,
     S_TRANS_Y,
 ) = range(S_UNIT_AY + 2, S_UNIT_AY + 2 + 12)
-N_DETECTOR = S_TRANS_Y + 1
+# the a_x bias residual's second low-pass stage (:func:`_bias_residual_x`): a_x and the
+# reference speed through it (``S_VLP_PREV``: the latter's previous value)
+S_AXR2, S_VLP2 = S_TRANS_Y + 1, S_TRANS_Y + 2
+S_STRAIGHT_T = S_VLP2 + 1  # time the car began running straight (a_y's bias test), NaN if not
+N_DETECTOR = S_STRAIGHT_T + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -290,6 +296,13 @@ class DetectorSettings:
         An excluded wheel must agree this long before it is used again [s].
     tau_residual : float
         Low-pass time constant of the bias residuals [s].
+    tau_bias : float
+        Time constant of each of the two low-pass stages of a_x and of the reference
+        speed in the a_x bias residual (:func:`_bias_reference_rate`) [s].
+    straight_settle : float
+        a_y is compared with u r for a bias only after the car has run straight this
+        long: a_y - u r = v_dot, and the sideslip of a manoeuvre decays for a few tenths
+        of a second after u r has returned to 0 [s].
     cusum_drift, cusum_threshold, cusum_clip : float
         CUSUM drift k [m/s^2], threshold h [m/s^2 s] and innovation clip [m/s^2].
     tau_baseline : float
@@ -380,6 +393,8 @@ class DetectorSettings:
     brake_ax: float = -2.0
     wheel_hold: float = 0.1
     tau_residual: float = 0.1
+    tau_bias: float = 0.1
+    straight_settle: float = 0.5
     cusum_drift: float = 0.22
     cusum_threshold: float = 0.18
     cusum_clip: float = 1.0
@@ -472,6 +487,8 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
     ds[P_TAU_RES] = s.tau_residual
+    ds[P_TAU_BIAS] = s.tau_bias
+    ds[P_STRAIGHT] = s.straight_settle
     ds[P_CUSUM_K] = s.cusum_drift
     ds[P_CUSUM_H] = s.cusum_threshold
     ds[P_CUSUM_CLIP] = s.cusum_clip
@@ -520,6 +537,7 @@ def reset_state(ds):
     ds[S_NS_URLP] = math.nan
     ds[S_TRANS_X] = -math.inf
     ds[S_TRANS_Y] = -math.inf
+    ds[S_STRAIGHT_T] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -818,6 +836,33 @@ def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds)
 
 
 @njit(cache=True)
+def _bias_lowpass(x, first, g, s1, s2, ds):
+    """Two first-order low-pass stages of gain g in series (``ds[s1]``, ``ds[s2]``)."""
+    if first:
+        ds[s1] = x
+        ds[s2] = x
+    else:
+        ds[s1] += g * (x - ds[s1])
+        ds[s2] += g * (ds[s1] - ds[s2])
+
+
+@njit(cache=True)
+def _bias_reference_rate(v_ref, first, g, dt, ds):
+    """d/dt of the reference speed through the two low-pass stages of a_x's residual.
+
+    The rate of one first-order stage, g (v - v_lp) / dt ~ (v - v_lp) / tau, passes the
+    speed's white noise (GPS, wheel-speed quantisation) at full bandwidth: sigma_v / tau,
+    ~1 m/s^2 for a GPS speed, twice a bias step. Through two stages the rate's noise
+    variance is sigma_v^2 dt / (4 tau^3) (the transfer s / (1 + s tau)^2 rolls off):
+    a few cm/s^2, while a_x goes through the same two stages (one transfer on both sides:
+    a true acceleration cancels, a sensor bias stays). [m/s^2]
+    """
+    ds[S_VLP_PREV] = v_ref if first else ds[S_VLP2]
+    _bias_lowpass(v_ref, first, g, S_VLP, S_VLP2, ds)
+    return (ds[S_VLP2] - ds[S_VLP_PREV]) / dt
+
+
+@njit(cache=True)
 def _ema(ds, idx, value, a):
     """One EMA step of ds[idx] towards value with gain a."""
     ds[idx] += a * (value - ds[idx])
@@ -825,7 +870,8 @@ def _ema(ds, idx, value, a):
 
 @njit(cache=True)
 def _unit_test(
-    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, t, dt, ds
+    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, latch, t,
+    dt, ds,
 ):
     """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
@@ -836,7 +882,8 @@ def _unit_test(
     suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
     reading is physically plausible (``plausible_other``, the caller's check), confirmed
     (2) once it has stayed so ``confirm`` seconds, and a suspicion is cleared the same way
-    round. A confirmed unit is latched: a signal's unit does not switch back by itself. Per
+    round. With ``latch`` a confirmed unit is latched (a signal's unit does not switch back
+    by itself); without, the same evidence the other way round clears it. Per
     sample, unfiltered, and a CUSUM holds no memory of the old unit beyond its clip at 0:
     the decision comes a few samples after the evidence does. Returns the state (0, 1, 2).
     """
@@ -846,7 +893,7 @@ def _unit_test(
         if named:
             llr = -llr
         ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
-    confirmed = ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
+    confirmed = latch and ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
     if ds[st] > 1.0 and not confirmed and (plausible_as if named else plausible_other):
         ds[st + 1] = 0.0 if named else 1.0
         ds[st + 2] = t
@@ -892,6 +939,7 @@ def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
         ds[P_YAW_EXC] ** 2,
         ds[P_UNIT_LR],
         0.0,
+        True,
         t,
         dt,
         ds,
@@ -928,6 +976,7 @@ def _ay_unit(ay, ur, t, dt, ds):
         (0.2 * ds[P_AY_EXC]) ** 2,
         ds[P_AY_LR],
         ds[P_AY_CONFIRM],
+        False,
         t,
         dt,
         ds,
@@ -1118,9 +1167,8 @@ def detector_kernel(z, t, ok, present, ds, work):
     if math.isfinite(v_ref):
         g = _gain(dt, ds[P_TAU_RES])
         first = ds[S_N] < 1.0 or ds[S_VLP] == 0.0
-        ds[S_VLP_PREV] = v_ref if first else ds[S_VLP]
-        ds[S_VLP] = v_ref if first else ds[S_VLP] + g * (v_ref - ds[S_VLP])
-        dv = (ds[S_VLP] - ds[S_VLP_PREV]) / dt
+        gx = _gain(dt, ds[P_TAU_BIAS])
+        dv = _bias_reference_rate(v_ref, first, gx, dt, ds)
         ur = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
         lo, hi = math.inf, -math.inf
         for k in range(4):
@@ -1140,7 +1188,7 @@ def detector_kernel(z, t, ok, present, ds, work):
             and not reversing
         )
         if ok[AX]:
-            ds[S_AXR] = z[AX] if first else ds[S_AXR] + g * (z[AX] - ds[S_AXR])
+            _bias_lowpass(z[AX], first, gx, S_AXR, S_AXR2, ds)
         if math.isfinite(ur) and ok[AY]:
             ds[S_AYR] += g * (z[AY] - ds[S_AYR])
             ds[S_URLP] += g * (ur - ds[S_URLP])
@@ -1149,7 +1197,7 @@ def detector_kernel(z, t, ok, present, ds, work):
         if (
             eligible
             and ok[AX]
-            and _cusum(ds[S_AXR] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds)
+            and _cusum(ds[S_AXR2] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds)
         ):
             ok[AX] = False
             flags |= _BIAS | _IMPLAUSIBLE
@@ -1158,6 +1206,11 @@ def detector_kernel(z, t, ok, present, ds, work):
             flags |= _BIAS | _IMPLAUSIBLE
         # a_y - u r = v_dot, zero only in straight running: compare a_y there alone
         straight = abs(ds[S_URLP]) < 0.5 and abs(ds[S_AYR]) < 1.0
+        if not straight:
+            ds[S_STRAIGHT_T] = math.nan
+        elif not math.isfinite(ds[S_STRAIGHT_T]):
+            ds[S_STRAIGHT_T] = tt
+        straight = straight and tt - ds[S_STRAIGHT_T] >= ds[P_STRAIGHT]
         unit_ay = ds[S_UNIT_AY] > 0.0 or ay_scale  # a unit change is the unit check's
         ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY] and not unit_ay
         if ay_eligible and _cusum(
