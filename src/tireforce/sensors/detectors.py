@@ -173,8 +173,9 @@ C = N_CHANNELS
     P_STEER_LIM,
     P_TAU_BIAS,
     P_STRAIGHT,
-) = range(54)
-P_FLOOR = 54  # innovation-std floor per channel (C)
+    P_AY_TAU,
+) = range(55)
+P_FLOOR = 55  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -312,8 +313,9 @@ class DetectorSettings:
     bias_speed : float
         Below this reference speed the bias residuals are not used [m/s].
     bias_accel_max : float
-        Above this filtered |a_x| (hard braking, launch) the residuals are not used
-        [m/s^2].
+        Above this |rate of the low-passed reference speed| (hard braking, launch) the
+        bias residuals are not used; also the braking limit of the steer-unit test
+        (filtered |a_x|) [m/s^2].
     tau_scale : float
         Time constant of the running mean squares of the unit checks [s].
     ay_excitation : float
@@ -323,6 +325,11 @@ class DetectorSettings:
     ay_evidence : float
         Ratio of the mean squared residuals of a_y = u r + v_dot, a_y read in m/s^2 over
         read in g, that names g [-] (see :func:`_ay_unit`).
+    ay_unit_tau : float
+        Time scale of the a_y unit test's CUSUM (:func:`_ay_unit`): g is named after about
+        this much cornering that reads as g, longer than the moments where a_y crosses
+        zero while u r does not yet (the sideslip rate of a fast transient at the limit
+        is a g-like residual for a few samples) [s].
     ay_confirm : float
         A suspected g reading of a_y is excluded this long before it is taken as g and
         converted (a car sliding out at the limit reads like g for a moment) [s].
@@ -395,8 +402,9 @@ class DetectorSettings:
     tau_residual: float = 0.1
     tau_bias: float = 0.1
     straight_settle: float = 0.5
+    ay_unit_tau: float = 0.03
     cusum_drift: float = 0.22
-    cusum_threshold: float = 0.18
+    cusum_threshold: float = 0.12
     cusum_clip: float = 1.0
     tau_baseline: float = 30.0
     baseline_min: float = 2.0
@@ -489,6 +497,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TAU_RES] = s.tau_residual
     ds[P_TAU_BIAS] = s.tau_bias
     ds[P_STRAIGHT] = s.straight_settle
+    ds[P_AY_TAU] = s.ay_unit_tau
     ds[P_CUSUM_K] = s.cusum_drift
     ds[P_CUSUM_H] = s.cusum_threshold
     ds[P_CUSUM_CLIP] = s.cusum_clip
@@ -870,15 +879,15 @@ def _ema(ds, idx, value, a):
 
 @njit(cache=True)
 def _unit_test(
-    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, latch, t,
-    dt, ds,
+    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, latch,
+    tau, t, dt, ds,
 ):
     """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
     ``e_as`` and ``e_other`` are this sample's residuals of the kinematic relation with
     the channel read as given and read in the other unit. Over the ``excited`` samples a
     CUSUM (Page 1954) sums the log-likelihood ratio ln((e_as^2 + eps) / (e_other^2 +
-    eps)) less ln(``evidence``), per ``tau_unit`` seconds (``ds[st]``); the other unit is
+    eps)) less ln(``evidence``), per ``tau`` seconds (``ds[st]``); the other unit is
     suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
     reading is physically plausible (``plausible_other``, the caller's check), confirmed
     (2) once it has stayed so ``confirm`` seconds, and a suspicion is cleared the same way
@@ -892,7 +901,7 @@ def _unit_test(
         llr = math.log((e_as * e_as + eps) / (e_other * e_other + eps))
         if named:
             llr = -llr
-        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
+        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / tau)
     confirmed = latch and ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
     if ds[st] > 1.0 and not confirmed and (plausible_as if named else plausible_other):
         ds[st + 1] = 0.0 if named else 1.0
@@ -940,6 +949,7 @@ def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
         ds[P_UNIT_LR],
         0.0,
         True,
+        ds[P_TAU_UNIT],
         t,
         dt,
         ds,
@@ -977,6 +987,7 @@ def _ay_unit(ay, ur, t, dt, ds):
         ds[P_AY_LR],
         ds[P_AY_CONFIRM],
         False,
+        ds[P_AY_TAU],
         t,
         dt,
         ds,
@@ -1181,8 +1192,9 @@ def detector_kernel(z, t, ok, present, ds, work):
             and v_ref > ds[P_BIAS_SPEED]
             and n_ok >= 3
             and ds[S_SPREAD] < ds[P_SPREAD] * v_ref
-            and abs(ds[S_AXLP]) < ds[P_BIAS_AMAX]
-            and abs(dv) < ds[P_BIAS_AMAX]  # wheel speeds as plausible as the accelerometer
+            # hard braking or a launch, judged on the reference speed's rate alone: a_x is
+            # the channel under test (a bias that lifts it over the limit would hide itself)
+            and abs(dv) < ds[P_BIAS_AMAX]
             and abs(ds[S_AYR]) < ds[P_BIAS_AYMAX]
             and not (wf & _WHEEL)
             and not reversing
