@@ -40,11 +40,17 @@ Detectors (all windows and time constants in seconds; flag bits of
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
 ``bias_step``
-    Two-sided CUSUM (Page 1954) on the innovation of a_x against the derivative of the
-    wheel speed and of a_y against u r (both through the same first-order low-pass),
-    relative to a slowly learnt baseline (``tau_baseline``); clipped to ``cusum_clip``
-    so that wheel-slip transients do not accumulate. The channel is excluded until its
-    residual mean returns to the baseline.
+    Two-sided CUSUM (Page 1954) on the innovation of a_x against the rate of the
+    reference speed (GPS ``u``, else the median CG-corrected wheel speed), both through
+    the same two first-order low-pass stages (:func:`_bias_reference_rate`: the rate of
+    one stage would pass the speed's noise at full bandwidth, ~1 m/s^2 for a GPS speed),
+    and of a_y against u r (one stage; compared only after the car has run straight for
+    ``straight_settle``, a_y - u r being the decaying sideslip rate before), relative to
+    a slowly learnt baseline (``tau_baseline``: the IMU's mounting offset and pitch);
+    clipped to ``cusum_clip`` so that wheel-slip transients do not accumulate. Hard
+    braking and launches are left out on the reference speed's rate alone (a_x is the
+    channel under test: a bias that lifts it over the limit would hide itself). The
+    channel is excluded until its residual mean returns to the baseline.
 ``unit_change``
     Two hypotheses per channel, tested sample by sample on a kinematic relation by a
     CUSUM of log-likelihood ratios (:func:`_unit_test`): a_y in m/s^2 or g on
@@ -54,10 +60,14 @@ Detectors (all windows and time constants in seconds; flag bits of
     A reading that would make the car overshoot its kinematics (more yaw or lateral
     acceleration than the steer or u r allow) is never named. Named degrees are
     converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
-    converted. Both flagged; a confirmed unit is latched. While the car runs straight
+    converted. Both flagged; a confirmed degree unit is latched, a confirmed g is
+    un-named by the same evidence the other way round (a car spinning at the limit,
+    a_y far below u r, reads like g for longer than ``ay_confirm``); the a_y test weighs
+    its evidence over ``ay_unit_tau``, longer than a fast transient's moments of a_y
+    crossing zero ahead of u r. While the car runs straight
     the kinematic relation reads 0 = 0 in both units; there a_y's own noise, which drops
     by the factor g against a_x's, names g (:func:`_ay_noise_scale`: a_y converted and
-    flagged until a cornering confirms it, which latches it, or the noise comes back;
+    flagged until a cornering names it on the kinematics, or the noise comes back;
     the noise itself measured the factor, and on a straight the converted a_y is near
     0 either way). A steer angle in degrees on a straight stays unnamed until the
     first steer input (its error there is ~0).
@@ -402,7 +412,7 @@ class DetectorSettings:
     tau_residual: float = 0.1
     tau_bias: float = 0.1
     straight_settle: float = 0.5
-    ay_unit_tau: float = 0.03
+    ay_unit_tau: float = 0.2
     cusum_drift: float = 0.22
     cusum_threshold: float = 0.12
     cusum_clip: float = 1.0
