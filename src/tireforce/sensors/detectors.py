@@ -40,11 +40,17 @@ Detectors (all windows and time constants in seconds; flag bits of
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
 ``bias_step``
-    Two-sided CUSUM (Page 1954) on the innovation of a_x against the derivative of the
-    wheel speed and of a_y against u r (both through the same first-order low-pass),
-    relative to a slowly learnt baseline (``tau_baseline``); clipped to ``cusum_clip``
-    so that wheel-slip transients do not accumulate. The channel is excluded until its
-    residual mean returns to the baseline.
+    Two-sided CUSUM (Page 1954) on the innovation of a_x against the rate of the
+    reference speed (GPS ``u``, else the median CG-corrected wheel speed), both through
+    the same two first-order low-pass stages (:func:`_bias_reference_rate`: the rate of
+    one stage would pass the speed's noise at full bandwidth, ~1 m/s^2 for a GPS speed),
+    and of a_y against u r (one stage; compared only after the car has run straight for
+    ``straight_settle``, a_y - u r being the decaying sideslip rate before), relative to
+    a slowly learnt baseline (``tau_baseline``: the IMU's mounting offset and pitch);
+    clipped to ``cusum_clip`` so that wheel-slip transients do not accumulate. Hard
+    braking and launches are left out on the reference speed's rate alone (a_x is the
+    channel under test: a bias that lifts it over the limit would hide itself). The
+    channel is excluded until its residual mean returns to the baseline.
 ``unit_change``
     Two hypotheses per channel, tested sample by sample on a kinematic relation by a
     CUSUM of log-likelihood ratios (:func:`_unit_test`): a_y in m/s^2 or g on
@@ -54,10 +60,14 @@ Detectors (all windows and time constants in seconds; flag bits of
     A reading that would make the car overshoot its kinematics (more yaw or lateral
     acceleration than the steer or u r allow) is never named. Named degrees are
     converted at once; a suspected g is excluded for ``ay_confirm`` seconds, then
-    converted. Both flagged; a confirmed unit is latched. While the car runs straight
+    converted. Both flagged; a confirmed degree unit is latched, a confirmed g is
+    un-named by the same evidence the other way round (a car spinning at the limit,
+    a_y far below u r, reads like g for longer than ``ay_confirm``); the a_y test weighs
+    its evidence over ``ay_unit_tau``, longer than a fast transient's moments of a_y
+    crossing zero ahead of u r. While the car runs straight
     the kinematic relation reads 0 = 0 in both units; there a_y's own noise, which drops
     by the factor g against a_x's, names g (:func:`_ay_noise_scale`: a_y converted and
-    flagged until a cornering confirms it, which latches it, or the noise comes back;
+    flagged until a cornering names it on the kinematics, or the noise comes back;
     the noise itself measured the factor, and on a straight the converted a_y is near
     0 either way). A steer angle in degrees on a straight stays unnamed until the
     first steer input (its error there is ~0).
@@ -173,8 +183,11 @@ C = N_CHANNELS
     P_SCALE_JERK,
     P_TRANSIENT,
     P_STEER_LIM,
-) = range(52)
-P_FLOOR = 52  # innovation-std floor per channel (C)
+    P_TAU_BIAS,
+    P_STRAIGHT,
+    P_AY_TAU,
+) = range(55)
+P_FLOOR = 55  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -244,7 +257,11 @@ S_UNIT_AY = S_CUSUM_AY + 1
     S_TRANS_X,
     S_TRANS_Y,
 ) = range(S_UNIT_AY + 2, S_UNIT_AY + 2 + 12)
-N_DETECTOR = S_TRANS_Y + 1
+# the a_x bias residual's second low-pass stage (:func:`_bias_residual_x`): a_x and the
+# reference speed through it (``S_VLP_PREV``: the latter's previous value)
+S_AXR2, S_VLP2 = S_TRANS_Y + 1, S_TRANS_Y + 2
+S_STRAIGHT_T = S_VLP2 + 1  # time the car began running straight (a_y's bias test), NaN if not
+N_DETECTOR = S_STRAIGHT_T + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -292,6 +309,13 @@ class DetectorSettings:
         An excluded wheel must agree this long before it is used again [s].
     tau_residual : float
         Low-pass time constant of the bias residuals [s].
+    tau_bias : float
+        Time constant of each of the two low-pass stages of a_x and of the reference
+        speed in the a_x bias residual (:func:`_bias_reference_rate`) [s].
+    straight_settle : float
+        a_y is compared with u r for a bias only after the car has run straight this
+        long: a_y - u r = v_dot, and the sideslip of a manoeuvre decays for a few tenths
+        of a second after u r has returned to 0 [s].
     cusum_drift, cusum_threshold, cusum_clip : float
         CUSUM drift k [m/s^2], threshold h [m/s^2 s] and innovation clip [m/s^2].
     tau_baseline : float
@@ -301,8 +325,9 @@ class DetectorSettings:
     bias_speed : float
         Below this reference speed the bias residuals are not used [m/s].
     bias_accel_max : float
-        Above this filtered |a_x| (hard braking, launch) the residuals are not used
-        [m/s^2].
+        Above this |rate of the low-passed reference speed| (hard braking, launch) the
+        bias residuals are not used; also the braking limit of the steer-unit test
+        (filtered |a_x|) [m/s^2].
     tau_scale : float
         Time constant of the running mean squares of the unit checks [s].
     ay_excitation : float
@@ -312,6 +337,11 @@ class DetectorSettings:
     ay_evidence : float
         Ratio of the mean squared residuals of a_y = u r + v_dot, a_y read in m/s^2 over
         read in g, that names g [-] (see :func:`_ay_unit`).
+    ay_unit_tau : float
+        Time scale of the a_y unit test's CUSUM (:func:`_ay_unit`): g is named after about
+        this much cornering that reads as g, longer than the moments where a_y crosses
+        zero while u r does not yet (the sideslip rate of a fast transient at the limit
+        is a g-like residual for a few samples) [s].
     ay_confirm : float
         A suspected g reading of a_y is excluded this long before it is taken as g and
         converted (a car sliding out at the limit reads like g for a moment) [s].
@@ -382,8 +412,11 @@ class DetectorSettings:
     brake_ax: float = -2.0
     wheel_hold: float = 0.1
     tau_residual: float = 0.1
+    tau_bias: float = 0.1
+    straight_settle: float = 0.5
+    ay_unit_tau: float = 0.2
     cusum_drift: float = 0.22
-    cusum_threshold: float = 0.18
+    cusum_threshold: float = 0.12
     cusum_clip: float = 1.0
     tau_baseline: float = 30.0
     baseline_min: float = 2.0
@@ -474,6 +507,9 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_BRAKE_AX] = s.brake_ax
     ds[P_WHEEL_HOLD] = s.wheel_hold
     ds[P_TAU_RES] = s.tau_residual
+    ds[P_TAU_BIAS] = s.tau_bias
+    ds[P_STRAIGHT] = s.straight_settle
+    ds[P_AY_TAU] = s.ay_unit_tau
     ds[P_CUSUM_K] = s.cusum_drift
     ds[P_CUSUM_H] = s.cusum_threshold
     ds[P_CUSUM_CLIP] = s.cusum_clip
@@ -522,6 +558,7 @@ def reset_state(ds):
     ds[S_NS_URLP] = math.nan
     ds[S_TRANS_X] = -math.inf
     ds[S_TRANS_Y] = -math.inf
+    ds[S_STRAIGHT_T] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -820,6 +857,33 @@ def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds)
 
 
 @njit(cache=True)
+def _bias_lowpass(x, first, g, s1, s2, ds):
+    """Two first-order low-pass stages of gain g in series (``ds[s1]``, ``ds[s2]``)."""
+    if first:
+        ds[s1] = x
+        ds[s2] = x
+    else:
+        ds[s1] += g * (x - ds[s1])
+        ds[s2] += g * (ds[s1] - ds[s2])
+
+
+@njit(cache=True)
+def _bias_reference_rate(v_ref, first, g, dt, ds):
+    """d/dt of the reference speed through the two low-pass stages of a_x's residual.
+
+    The rate of one first-order stage, g (v - v_lp) / dt ~ (v - v_lp) / tau, passes the
+    speed's white noise (GPS, wheel-speed quantisation) at full bandwidth: sigma_v / tau,
+    ~1 m/s^2 for a GPS speed, twice a bias step. Through two stages the rate's noise
+    variance is sigma_v^2 dt / (4 tau^3) (the transfer s / (1 + s tau)^2 rolls off):
+    a few cm/s^2, while a_x goes through the same two stages (one transfer on both sides:
+    a true acceleration cancels, a sensor bias stays). [m/s^2]
+    """
+    ds[S_VLP_PREV] = v_ref if first else ds[S_VLP2]
+    _bias_lowpass(v_ref, first, g, S_VLP, S_VLP2, ds)
+    return (ds[S_VLP2] - ds[S_VLP_PREV]) / dt
+
+
+@njit(cache=True)
 def _ema(ds, idx, value, a):
     """One EMA step of ds[idx] towards value with gain a."""
     ds[idx] += a * (value - ds[idx])
@@ -827,18 +891,20 @@ def _ema(ds, idx, value, a):
 
 @njit(cache=True)
 def _unit_test(
-    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, t, dt, ds
+    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, latch,
+    tau, t, dt, ds,
 ):
     """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
     ``e_as`` and ``e_other`` are this sample's residuals of the kinematic relation with
     the channel read as given and read in the other unit. Over the ``excited`` samples a
     CUSUM (Page 1954) sums the log-likelihood ratio ln((e_as^2 + eps) / (e_other^2 +
-    eps)) less ln(``evidence``), per ``tau_unit`` seconds (``ds[st]``); the other unit is
+    eps)) less ln(``evidence``), per ``tau`` seconds (``ds[st]``); the other unit is
     suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
     reading is physically plausible (``plausible_other``, the caller's check), confirmed
     (2) once it has stayed so ``confirm`` seconds, and a suspicion is cleared the same way
-    round. A confirmed unit is latched: a signal's unit does not switch back by itself. Per
+    round. With ``latch`` a confirmed unit is latched (a signal's unit does not switch back
+    by itself); without, the same evidence the other way round clears it. Per
     sample, unfiltered, and a CUSUM holds no memory of the old unit beyond its clip at 0:
     the decision comes a few samples after the evidence does. Returns the state (0, 1, 2).
     """
@@ -847,8 +913,8 @@ def _unit_test(
         llr = math.log((e_as * e_as + eps) / (e_other * e_other + eps))
         if named:
             llr = -llr
-        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / ds[P_TAU_UNIT])
-    confirmed = ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
+        ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / tau)
+    confirmed = latch and ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
     if ds[st] > 1.0 and not confirmed and (plausible_as if named else plausible_other):
         ds[st + 1] = 0.0 if named else 1.0
         ds[st + 2] = t
@@ -894,6 +960,8 @@ def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
         ds[P_YAW_EXC] ** 2,
         ds[P_UNIT_LR],
         0.0,
+        True,
+        ds[P_TAU_UNIT],
         t,
         dt,
         ds,
@@ -932,6 +1000,8 @@ def _ay_unit(ay, ur, t, dt, ds):
         (0.2 * ds[P_AY_EXC]) ** 2,
         ds[P_AY_LR],
         ds[P_AY_CONFIRM],
+        False,
+        ds[P_AY_TAU],
         t,
         dt,
         ds,
@@ -1122,9 +1192,8 @@ def detector_kernel(z, t, ok, present, ds, work):
     if math.isfinite(v_ref):
         g = _gain(dt, ds[P_TAU_RES])
         first = ds[S_N] < 1.0 or ds[S_VLP] == 0.0
-        ds[S_VLP_PREV] = v_ref if first else ds[S_VLP]
-        ds[S_VLP] = v_ref if first else ds[S_VLP] + g * (v_ref - ds[S_VLP])
-        dv = (ds[S_VLP] - ds[S_VLP_PREV]) / dt
+        gx = _gain(dt, ds[P_TAU_BIAS])
+        dv = _bias_reference_rate(v_ref, first, gx, dt, ds)
         ur = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
         lo, hi = math.inf, -math.inf
         for k in range(4):
@@ -1137,14 +1206,15 @@ def detector_kernel(z, t, ok, present, ds, work):
             and v_ref > ds[P_BIAS_SPEED]
             and n_ok >= 3
             and ds[S_SPREAD] < ds[P_SPREAD] * v_ref
-            and abs(ds[S_AXLP]) < ds[P_BIAS_AMAX]
-            and abs(dv) < ds[P_BIAS_AMAX]  # wheel speeds as plausible as the accelerometer
+            # hard braking or a launch, judged on the reference speed's rate alone: a_x is
+            # the channel under test (a bias that lifts it over the limit would hide itself)
+            and abs(dv) < ds[P_BIAS_AMAX]
             and abs(ds[S_AYR]) < ds[P_BIAS_AYMAX]
             and not (wf & _WHEEL)
             and not reversing
         )
         if ok[AX]:
-            ds[S_AXR] = z[AX] if first else ds[S_AXR] + g * (z[AX] - ds[S_AXR])
+            _bias_lowpass(z[AX], first, gx, S_AXR, S_AXR2, ds)
         if math.isfinite(ur) and ok[AY]:
             ds[S_AYR] += g * (z[AY] - ds[S_AYR])
             ds[S_URLP] += g * (ur - ds[S_URLP])
@@ -1153,7 +1223,7 @@ def detector_kernel(z, t, ok, present, ds, work):
         if (
             eligible
             and ok[AX]
-            and _cusum(ds[S_AXR] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds)
+            and _cusum(ds[S_AXR2] - dv, S_BASE_X, S_CPX, S_CNX, S_ALARM_X, S_MEAN_X, True, dt, ds)
         ):
             ok[AX] = False
             flags |= _BIAS | _IMPLAUSIBLE
@@ -1162,6 +1232,11 @@ def detector_kernel(z, t, ok, present, ds, work):
             flags |= _BIAS | _IMPLAUSIBLE
         # a_y - u r = v_dot, zero only in straight running: compare a_y there alone
         straight = abs(ds[S_URLP]) < 0.5 and abs(ds[S_AYR]) < 1.0
+        if not straight:
+            ds[S_STRAIGHT_T] = math.nan
+        elif not math.isfinite(ds[S_STRAIGHT_T]):
+            ds[S_STRAIGHT_T] = tt
+        straight = straight and tt - ds[S_STRAIGHT_T] >= ds[P_STRAIGHT]
         unit_ay = ds[S_UNIT_AY] > 0.0 or ay_scale  # a unit change is the unit check's
         ay_eligible = eligible and straight and math.isfinite(ur) and ok[AY] and not unit_ay
         if ay_eligible and _cusum(
