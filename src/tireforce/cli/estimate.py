@@ -43,7 +43,9 @@ def register(app: typer.Typer) -> None:
         read and written in chunks: memory does not grow with its length.
         """
         from tireforce.errors import OutputExistsError
-        from tireforce.io.stream import estimate_file
+        from tireforce.io.stream import estimate_file, fix_mmap_threshold
+
+        fix_mmap_threshold()  # before the model's and the chunks' arrays are allocated
         from tireforce.pipeline import OnlineEstimator
 
         if out.exists() and not force:

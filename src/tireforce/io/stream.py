@@ -43,10 +43,43 @@ from tireforce.io.tabular import (
 
 #: Rows read per input chunk (about 11 minutes at 100 Hz; ~8 MB of sensor columns).
 CHUNK_ROWS = 1 << 16
-#: Rows per output row group / CSV block (the estimate rows are Python objects until then).
+#: Rows stepped per block, then written (CSV) or kept as arrow columns (Parquet): the
+#: estimate rows are Python objects until then.
 WRITE_ROWS = 1 << 12
+#: Rows per Parquet row group of the estimate (at most the chunk size). The writer keeps the
+#: metadata of every row group for the footer (~24 kB each): with 4096-row groups that was
+#: 2 MB per hour of log, with these 0.5 MB.
+ROW_GROUP_ROWS = 1 << 14
 #: Rows per block of the training-range report (its conditioning restarts per block).
 RANGE_ROWS = 1 << 13
+#: Read buffer of a Parquet input [bytes]: column chunks are read in pieces of this size.
+READ_BUFFER = 1 << 16
+
+
+def fix_mmap_threshold(nbytes: int = 1 << 17) -> bool:
+    """Keep glibc's mmap threshold at ``nbytes``: memory of `estimate` flat in the log's length.
+
+    glibc serves blocks of at least its mmap threshold (128 KiB) with their own mapping,
+    given back when freed; but after each such free it raises the threshold to that size
+    (up to 32 MiB), so the chunk-sized arrays of the next chunks come from the heap, whose
+    freed pieces fragment it and stay resident: `estimate`'s resident memory grew by some
+    MB per chunk. Setting the threshold (``mallopt(M_MMAP_THRESHOLD)``) turns that off. A
+    process-wide setting, so the command line calls it, not :func:`estimate_file`.
+
+    Returns
+    -------
+    bool
+        Whether it was set: False where the C library has no ``mallopt`` (macOS, Windows:
+        their allocators do not move the threshold).
+    """
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(-3, int(nbytes)))  # -3: M_MMAP_THRESHOLD (malloc.h)
 
 
 @dataclass
@@ -68,17 +101,33 @@ class StreamSummary:
     range_report: dict[str, float] = field(default_factory=dict)
 
 
-def _table_chunks(path: Path, columns, chunk_rows: int) -> Iterator[pd.DataFrame]:
+def _table_chunks(
+    path: Path, columns, chunk_rows: int, *, arrow: bool = False
+) -> Iterator[pd.DataFrame | Any]:
+    """Chunks of ``chunk_rows`` rows of a table (Parquet: arrow record batches if ``arrow``)."""
     fmt = SUFFIXES.get(path.suffix.lower())
     if fmt == "parquet":
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         try:
-            pf = pq.ParquetFile(path)
+            # no pre-buffering: its read cache keeps the column chunks of every row group
+            # read until the file is closed (~3 MB per 65,536 rows: memory grew with the log)
+            pf = pq.ParquetFile(path, pre_buffer=False, buffer_size=READ_BUFFER)
             names = set(pf.schema_arrow.names)
             cols = [c for c in columns if c in names] if columns is not None else None
-            for batch in pf.iter_batches(batch_size=chunk_rows, columns=cols):
-                yield batch.to_pandas()
+            for batch in pf.iter_batches(batch_size=chunk_rows, columns=cols, use_threads=False):
+                if arrow:
+                    yield batch
+                else:
+                    # each column's arrow buffer is freed once copied: not the chunk twice
+                    table = pa.Table.from_batches([batch])
+                    del batch
+                    chunk = table.to_pandas(self_destruct=True)
+                    del table
+                    yield chunk
+                    del chunk
+                batch = None  # not held while the consumer works on the next chunk
         except DataContractError:
             raise
         except Exception as exc:  # pyarrow raises several types for corrupt files
@@ -92,6 +141,23 @@ def _table_chunks(path: Path, columns, chunk_rows: int) -> Iterator[pd.DataFrame
         raise
     except Exception as exc:
         raise DataContractError(f"{path}: not a readable CSV file ({exc})") from None
+
+
+def _blocks(chunk, rows: int) -> Iterator[pd.DataFrame]:
+    """Consecutive blocks of ``rows`` rows of a chunk (DataFrame or arrow record batch) as
+    DataFrames: an arrow batch is sliced (no copy) and converted one block at a time."""
+    if isinstance(chunk, pd.DataFrame):
+        for start in range(0, len(chunk), rows):
+            yield chunk.iloc[start : start + rows]
+        return
+    for start in range(0, chunk.num_rows, rows):
+        yield chunk.slice(start, rows).to_pandas()
+
+
+def _sensor_columns(chunk: pd.DataFrame) -> pd.DataFrame:
+    """The contract's estimator inputs of ``chunk`` (the chunk itself when it holds no more)."""
+    cols = [c for c in ESTIMATOR_INPUTS if c in chunk.columns]
+    return chunk if list(chunk.columns) == cols else chunk[cols]
 
 
 def _parquet_units(path: Path) -> dict[str, Any]:
@@ -130,7 +196,7 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
             )
         for c in SENSOR_COLUMNS:
             finite[c] = finite.get(c, 0) + int(np.isfinite(chunk[c].to_numpy(float)).sum())
-        sensors = chunk[[c for c in ESTIMATOR_INPUTS if c in chunk.columns]]
+        sensors = _sensor_columns(chunk)
         if n == 0 or len(sensors) >= 1000:  # a short tail chunk says little about units
             check_plausibility(sensors, vehicle=est.vehicle, source=source)
         # the range report runs the front stages: in blocks, so that their field arrays
@@ -149,16 +215,20 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
     return {k: v / n for k, v in outside.items()}, n
 
 
-def _input_chunks(
-    path: Path, *, channels, dbc, vehicle, chunk_rows, raster=None
-) -> Iterator[pd.DataFrame]:
+def _input_chunks(path: Path, *, channels, dbc, vehicle, chunk_rows, raster=None) -> Iterator:
+    """Chunks of the estimator inputs: arrow record batches or DataFrames (see _blocks)."""
     from tireforce.io import INPUT_KINDS, load_input
 
     if INPUT_KINDS.get(path.suffix.lower()) == "table" and channels is None and dbc is None:
-        yield from _table_chunks(path, ESTIMATOR_INPUTS, chunk_rows)
+        # Parquet is read a block at a time (the values do not depend on the chunking);
+        # CSV in chunks, as the first pass saw them (its column types are inferred per chunk)
+        parquet = SUFFIXES.get(path.suffix.lower()) == "parquet"
+        rows = min(chunk_rows, WRITE_ROWS) if parquet else chunk_rows
+        yield from _table_chunks(path, ESTIMATOR_INPUTS, rows, arrow=True)
         return
     df, _meta = load_input(path, channels=channels, dbc=dbc, vehicle=vehicle, raster=raster)
     sensors = df[[c for c in ESTIMATOR_INPUTS if c in df.columns]]
+    del df
     for start in range(0, len(sensors), chunk_rows):
         yield sensors.iloc[start : start + chunk_rows]
 
@@ -166,16 +236,20 @@ def _input_chunks(
 class _EstimateWriter:
     """Parquet row groups (units in the schema, as write_dataset) or CSV blocks."""
 
-    def __init__(self, path: Path, metadata: dict[str, Any]) -> None:
+    def __init__(self, path: Path, metadata: dict[str, Any], group_rows: int) -> None:
         self.path = path
+        self.group_rows = group_rows
         self.fmt = SUFFIXES[path.suffix.lower()]
         self.tmp = path.with_name(path.name + ".partial")
         self.metadata = metadata
         self._writer = None
         self._schema = None
         self._header = True
+        self._pending: list = []  # arrow tables of the row group being gathered
+        self._pending_rows = 0
 
     def write(self, rows: list[dict]) -> None:
+        """Append a block of estimate rows (Parquet: to the row group being gathered)."""
         if not rows:
             return
         df = pd.DataFrame(rows)
@@ -190,7 +264,8 @@ class _EstimateWriter:
 
         from tireforce import __version__
 
-        table = pa.Table.from_pandas(df, preserve_index=False)
+        table = pa.Table.from_pandas(df, preserve_index=False, nthreads=1)
+        del df
         if self._schema is None:
             fields = []
             for f in table.schema:
@@ -201,10 +276,25 @@ class _EstimateWriter:
                 fields, metadata={SCHEMA_KEY: json.dumps(info, default=str).encode()}
             )
             self._writer = pq.ParquetWriter(self.tmp, self._schema, compression="zstd")
-        self._writer.write_table(table.cast(self._schema))
+        self._pending.append(table.cast(self._schema))
+        self._pending_rows += table.num_rows
+        if self._pending_rows >= self.group_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the gathered blocks as one row group."""
+        if not self._pending:
+            return
+        import pyarrow as pa
+
+        table = pa.concat_tables(self._pending)
+        self._pending, self._pending_rows = [], 0
+        self._writer.write_table(table, row_group_size=table.num_rows)
 
     def close(self, ok: bool) -> None:
         if self._writer is not None:
+            if ok:
+                self.flush()
             self._writer.close()
         if ok:
             os.replace(self.tmp, self.path)
@@ -286,11 +376,10 @@ def estimate_file(
         if summary.range_report and warn is not None:
             warn(summary.range_report)
     out.parent.mkdir(parents=True, exist_ok=True)
-    writer = _EstimateWriter(out, dict(metadata or {}))
+    writer = _EstimateWriter(out, dict(metadata or {}), min(ROW_GROUP_ROWS, chunk_rows))
     done = False
     est.reset()
     try:
-        rows: list[dict] = []
         for chunk in _input_chunks(
             input,
             channels=channels,
@@ -299,17 +388,18 @@ def estimate_file(
             chunk_rows=chunk_rows,
             raster=raster,
         ):
-            sensors = chunk[[c for c in ESTIMATOR_INPUTS if c in chunk.columns]]
-            for start in range(0, len(sensors), WRITE_ROWS):
-                for sample in sensors.iloc[start : start + WRITE_ROWS].to_dict("records"):
-                    row = est.step(sample).to_row()
-                    summary.invalid += not row["valid"]
-                    rows.append(row)
+            for block in _blocks(chunk, WRITE_ROWS):
+                rows = [
+                    est.step(sample).to_row()
+                    for sample in _sensor_columns(block).to_dict("records")
+                ]
+                summary.invalid += sum(not row["valid"] for row in rows)
                 summary.rows += len(rows)
                 writer.write(rows)
-                rows = []
+                del rows, block
                 if progress is not None:
                     progress(summary.rows, max(total, summary.rows))
+            del chunk
         done = True
     finally:
         writer.close(done)

@@ -36,8 +36,6 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy.optimize import least_squares
-from scipy.signal import savgol_filter
 
 from tireforce.errors import TireforceError
 from tireforce.params.vehicle import GRAVITY
@@ -351,6 +349,8 @@ class AxleTireModel:
 
 def _savgol(y: np.ndarray, dt: float, window: float, deriv: int = 0) -> np.ndarray:
     """Savitzky-Golay smoothing (quadratic) over ``window`` seconds (offline, non-causal)."""
+    from scipy.signal import savgol_filter  # identification only: `estimate` never loads it
+
     n = max(5, int(round(window / dt)) | 1)
     return savgol_filter(y, n, 2, deriv=deriv, delta=dt, mode="interp")
 
@@ -481,6 +481,8 @@ def identify_axle_tire(
         def residual(p):
             c, e = (p[3], p[4]) if code == 1 else (1.3, 0.0)
             return axle_forces(t_all, fz_all, mu_all, p[0], p[1] / fz_ref, p[2], code, c, e) - f_all
+
+        from scipy.optimize import least_squares  # identification only
 
         lo, hi = [0.5, -20.0, 0.3], [100.0, 50.0, 2.0]
         if code == 1:
