@@ -1,26 +1,26 @@
-"""Soak: one hour at 100 Hz through the streaming ``estimate``, memory and accuracy over time.
+"""Soak: one hour at 100 Hz through ``tireforce estimate``, memory and accuracy over time.
 
 ``run()`` (used by ``make bench``):
 
-* builds a log of ``TIREFORCE_SOAK_MINUTES`` (60) minutes from 2-minute simulator runs of
-  several manoeuvres and seeds, time stamps continuous (the seams are abrupt state changes,
-  which the guard may flag), written once as Parquet;
+* builds a log of ``TIREFORCE_SOAK_MINUTES`` (60) minutes at 100 Hz from 150-s simulator
+  runs of four manoeuvres (new seeds each), time stamps continuous, so that every
+  10-minute block holds the same mix (the seams are abrupt state changes, which the
+  guard may flag); written once as Parquet, its first 10 and 30 minutes too;
 * trains a small model on other runs (other seeds);
-* runs :func:`tireforce.io.stream.estimate_file` in a fresh subprocess on the first 10
-  minutes and on the whole log and reports each one's peak resident memory
-  (``VmHWM`` of ``/proc/self/status``; ``resource.getrusage`` max RSS elsewhere), its
-  resident memory after the imports and after loading the model, and the real-time
-  factor; prints the memory-vs-length table; flat memory means the two peaks match (goal
-  <= 300 MB for a 10-hour log, which does not fit a bench run: extrapolated from the
-  slope);
-* reads the estimate back and reports the per-10-minute NRMS of Fx, Fy, Fz (mean of the
-  four wheels, RMSE over max |truth| of the whole log) and the mu MAE: no drift means
-  the blocks stay level.
+* runs the command line itself (``python -m tireforce estimate``) in a fresh subprocess on
+  each length and reports its peak resident memory (``VmHWM`` of ``/proc/self/status``,
+  read at exit: ``RUSAGE_CHILDREN`` would count this process's resident set, carried
+  across the fork) and the real-time factor (log duration over the command's wall time,
+  imports and model load included); the slope of the peak against the log length (MB per
+  hour of log, least squares over the lengths) and the 10-hour peak it extrapolates to
+  (goal <= 300 MB, flat);
+* reads the hour's estimate back and reports the NRMS per 10-minute block of Fx, Fy, Fz
+  (mean of the four wheels, RMSE over max |truth| of the whole log) and the mu MAE, and
+  the drift: last block over first (no drift means ~1).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -31,32 +31,24 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-SEGMENT_S = 120.0
+SEGMENT_S = 150.0
 SCENARIOS = ("paper-real-serpentine", "paper-mu-jump", "iso7401-sine", "sine-sweep")
 FAST = {"n_rules_init": 3, "max_rules": 4, "batch_epochs": 2}
 WHEELS = ("fl", "fr", "rl", "rr")
+LENGTHS_MIN = (10.0, 30.0)
 
+# the command line in this process, its peak resident memory printed at exit
 _CHILD = """
-import json, resource, sys, time
+import atexit, resource, runpy, sys
 def mem(key):
-    # VmHWM / VmRSS: this process's own memory (ru_maxrss would also count the parent's
-    # resident set, which Linux carries across the fork + exec that started this process)
     try:
         with open("/proc/self/status") as f:
             return next(int(l.split()[1]) for l in f if l.startswith(key + ":")) / 1024.0
     except (OSError, StopIteration):
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-base = mem("VmRSS")
-from tireforce.io.stream import estimate_file
-from tireforce.pipeline import OnlineEstimator
-imported = mem("VmRSS")
-est = OnlineEstimator.load(sys.argv[1])
-loaded = mem("VmRSS")
-t0 = time.perf_counter()
-s = estimate_file(est, sys.argv[2], sys.argv[3], force=True)
-wall = time.perf_counter() - t0
-print(json.dumps({"rows": s.rows, "wall_s": wall, "peak_rss_mb": mem("VmHWM"),
-                  "rss_python_mb": base, "rss_import_mb": imported, "rss_load_mb": loaded}))
+atexit.register(lambda: print("PEAK_RSS_MB", mem("VmHWM"), file=sys.stderr))
+sys.argv = ["tireforce", *sys.argv[1:]]
+runpy.run_module("tireforce", run_name="__main__")
 """
 
 
@@ -76,29 +68,42 @@ def build_log(minutes: float, seed0: int = 100) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def memory_table(res: dict) -> str:
-    """Memory against log length (Markdown): python, after imports, after loading, peak."""
-    lines = [
-        "| log | rows | python MB | + imports MB | + model MB | peak MB | real time |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, r in res.items():
-        lines.append(
-            f"| {name} | {r['rows']} | {r['rss_python_mb']:.0f} | {r['rss_import_mb']:.0f} "
-            f"| {r['rss_load_mb']:.0f} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} s |"
-        )
-    return "\n".join(lines)
-
-
 def _estimate(model: Path, inp: Path, out: Path) -> dict:
+    """``tireforce estimate`` in a fresh process: its wall time and peak resident memory."""
+    t0 = time.perf_counter()
     res = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(model), str(inp), str(out)],
-        env={**os.environ, "ARROW_DEFAULT_MEMORY_POOL": "system"},  # as `tireforce` sets it
+        [
+            sys.executable,
+            "-c",
+            _CHILD,
+            "estimate",
+            "--model",
+            str(model),
+            "--input",
+            str(inp),
+            "--out",
+            str(out),
+            "--force",
+        ],
         capture_output=True,
         text=True,
         check=True,
     )
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    wall = time.perf_counter() - t0
+    peak = [float(l.split()[1]) for l in res.stderr.splitlines() if l.startswith("PEAK_RSS_MB")]
+    rows = int(res.stdout.split("(")[-1].split()[0])  # "wrote OUT (N samples; ...)"
+    return {"rows": rows, "wall_s": wall, "peak_rss_mb": peak[-1]}
+
+
+def memory_table(res: dict) -> str:
+    """Peak memory against log length (Markdown)."""
+    lines = ["| log | rows | peak MB | wall | real time |", "|---|---|---|---|---|"]
+    for name, r in res.items():
+        lines.append(
+            f"| {name} | {r['rows']} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} s "
+            f"| {r['duration_s'] / r['wall_s']:.0f}x |"
+        )
+    return "\n".join(lines)
 
 
 def run() -> list[dict]:
@@ -114,63 +119,84 @@ def run() -> list[dict]:
         train = [simulate(s, seed=k, duration=20.0).data for k, s in enumerate(SCENARIOS)]
         est = OnlineEstimator(config=EstimatorConfig(learner_params=FAST)).fit(train)
         est.save(tmp / "model")
+        del est, train
         t0 = time.perf_counter()
-        log = build_log(minutes)
+        truth = build_log(minutes)
         rows.append({"name": "build_log", "value": time.perf_counter() - t0, "unit": "s"})
-        short = log[log["t"] < 600.0]
-        write_dataset(short, tmp / "short.parquet")
-        write_dataset(log, tmp / "long.parquet")
-        truth = log
-        del log
+        lengths = [m for m in LENGTHS_MIN if m < minutes] + [minutes]
         res = {}
-        for name, path, dur in (
-            ("10min", tmp / "short.parquet", float(short["t"].iloc[-1])),
-            (f"{minutes:.0f}min", tmp / "long.parquet", float(truth["t"].iloc[-1])),
-        ):
-            r = _estimate(tmp / "model", path, tmp / f"est_{name}.parquet")
+        for m in lengths:
+            part = truth[truth["t"] < m * 60.0 - 1e-9] if m < minutes else truth
+            write_dataset(part, tmp / f"log_{m:.0f}min.parquet")
+            dur = float(part["t"].iloc[-1] - part["t"].iloc[0])
+            del part
+            name = f"{m:.0f}min"
+            r = _estimate(
+                tmp / "model", tmp / f"log_{m:.0f}min.parquet", tmp / f"est_{name}.parquet"
+            )
+            r["duration_s"] = dur
             res[name] = r
             rows.append({"name": f"peak_rss_{name}", "value": r["peak_rss_mb"], "unit": "MB"})
             rows.append(
-                {"name": f"real_time_factor_{name}", "value": dur / r["wall_s"], "unit": "x"}
+                {
+                    "name": f"real_time_factor_{name}",
+                    "value": dur / r["wall_s"],
+                    "unit": "x",
+                    "note": "command wall time, imports and model load included",
+                }
             )
-        long_name = f"{minutes:.0f}min"
-        r10, rl = res["10min"], res[long_name]
-        for key in ("rss_python_mb", "rss_import_mb", "rss_load_mb"):
-            rows.append({"name": key[:-3], "value": r10[key], "unit": "MB"})
-        growth = rl["peak_rss_mb"] - r10["peak_rss_mb"]
+        peaks = np.array([res[f"{m:.0f}min"]["peak_rss_mb"] for m in lengths])
+        hours = np.array(lengths) / 60.0
+        slope = float(np.polyfit(hours, peaks, 1)[0]) if len(lengths) > 1 else float("nan")
         rows.append(
             {
-                "name": "peak_rss_growth",
-                "value": growth,
-                "unit": "MB",
-                "goal": "~0 (flat); <= 300 MB total for a 10-hour log",
+                "name": "peak_rss_slope",
+                "value": slope,
+                "unit": "MB/h of log",
+                "goal": "~0 (flat)",
+                "note": f"least squares over {len(lengths)} lengths",
             }
         )
-        # a 10-hour log does not fit a bench run: extrapolated from the slope 10 min -> long
-        slope = growth / max(minutes - 10.0, 1e-9)
         rows.append(
             {
                 "name": "peak_rss_10h_extrapolated",
-                "value": rl["peak_rss_mb"] + slope * (600.0 - minutes),
+                "value": peaks[-1] + slope * (10.0 - hours[-1]),
                 "unit": "MB",
-                "note": f"linear from 10 and {minutes:.0f} min ({slope:.2f} MB/min)",
+                "goal": "<= 300 MB",
             }
         )
         print(memory_table(res), flush=True)
+        long_name = f"{minutes:.0f}min"
         est_df = pd.read_parquet(tmp / f"est_{long_name}.parquet")
         t = est_df["t"].to_numpy()
+        blocks = np.arange(0.0, t[-1], 600.0)
         for d in ("fx", "fy", "fz"):
             cols = [f"{d}_{w}" for w in WHEELS]
             err = est_df[cols].to_numpy() - truth[cols].to_numpy()
             scale = np.max(np.abs(truth[cols].to_numpy()), axis=0)
-            for b0 in np.arange(0.0, t[-1], 600.0):
+            per_block = []
+            for b0 in blocks:
                 m = (t >= b0) & (t < b0 + 600.0)
-                nrms = float(np.mean(np.sqrt(np.mean(err[m] ** 2, axis=0)) / scale))
-                rows.append(
-                    {"name": f"nrms_{d}_{int(b0 // 60):03d}min", "value": 100 * nrms, "unit": "%"}
+                per_block.append(
+                    100 * float(np.mean(np.sqrt(np.mean(err[m] ** 2, axis=0)) / scale))
                 )
+                rows.append(
+                    {
+                        "name": f"nrms_{d}_{int(b0 // 60):03d}min",
+                        "value": per_block[-1],
+                        "unit": "%",
+                    }
+                )
+            rows.append(
+                {
+                    "name": f"nrms_{d}_drift",
+                    "value": per_block[-1] / per_block[0],
+                    "unit": "x",
+                    "goal": "~1 (last 10-min block over the first)",
+                }
+            )
         mae = np.abs(est_df["mu"].to_numpy() - truth["mu"].to_numpy())
-        for b0 in np.arange(0.0, t[-1], 600.0):
+        for b0 in blocks:
             m = (t >= b0) & (t < b0 + 600.0)
             rows.append(
                 {
