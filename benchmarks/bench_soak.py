@@ -12,7 +12,7 @@
   read at exit: ``RUSAGE_CHILDREN`` would count this process's resident set, carried
   across the fork) and the real-time factor (log duration over the command's wall time,
   imports and model load included); the slope of the peak against the log length (MB per
-  hour of log, least squares over the lengths) and the 10-hour peak it extrapolates to
+  hour of log, between the two longest logs) and the 10-hour peak it extrapolates to
   (goal <= 300 MB, flat);
 * reads the hour's estimate back and reports the NRMS per 10-minute block of Fx, Fy, Fz
   (mean of the four wheels, RMSE over max |truth| of the whole log) and the mu MAE, and
@@ -122,6 +122,7 @@ def run() -> list[dict]:
         del est, train
         t0 = time.perf_counter()
         truth = build_log(minutes)
+        truth = truth[truth["t"] < minutes * 60.0 - 1e-9].reset_index(drop=True)
         rows.append({"name": "build_log", "value": time.perf_counter() - t0, "unit": "s"})
         lengths = [m for m in LENGTHS_MIN if m < minutes] + [minutes]
         res = {}
@@ -147,20 +148,24 @@ def run() -> list[dict]:
             )
         peaks = np.array([res[f"{m:.0f}min"]["peak_rss_mb"] for m in lengths])
         hours = np.array(lengths) / 60.0
-        slope = float(np.polyfit(hours, peaks, 1)[0]) if len(lengths) > 1 else float("nan")
+        # the slope between the two longest logs: a 10-minute log fits in one 65,536-row
+        # chunk and misses the transients of the chunks after the first
+        slope = float(np.diff(peaks[-2:])[0] / np.diff(hours[-2:])[0]) if len(lengths) > 1 else 0.0
         rows.append(
             {
                 "name": "peak_rss_slope",
                 "value": slope,
                 "unit": "MB/h of log",
                 "goal": "~0 (flat)",
-                "note": f"least squares over {len(lengths)} lengths",
+                "note": f"between {lengths[-2]:.0f} and {lengths[-1]:.0f} min"
+                if len(lengths) > 1
+                else "one length",
             }
         )
         rows.append(
             {
                 "name": "peak_rss_10h_extrapolated",
-                "value": peaks[-1] + slope * (10.0 - hours[-1]),
+                "value": float(peaks[-1] + slope * (10.0 - hours[-1])),
                 "unit": "MB",
                 "goal": "<= 300 MB",
             }
