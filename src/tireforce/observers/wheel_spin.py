@@ -26,8 +26,33 @@ from the GPS/INS speed u. Without u the nominal radius stays. The spin inertia I
 come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
 ``rolling_resistance``, 0.012).
 
-Without hub torques: the body equation sum Fx = m a_x + rho c_d A u|u|/2 (S17 at small steer,
-a_x the planar acceleration) with each wheel's rolling resistance -c_rr Fz_i and the rest,
+Without hub torques the body equation sum Fx = m a_x + rho c_d A u|u|/2 =: X (S17 at small
+steer, a_x the planar acceleration) gives the sum; two splits over the wheels (observer
+setting ``torque_free_split``):
+
+``"torque-share"`` (the default, chosen on validation runs): the spin equation still holds per
+wheel, T_i = R_i (Fx_i + rho_i c_rr Fz_i) + I_w dω_i/dt, and the unknown torques follow the
+powertrain's fixed shares, T_i = s_i T: an open differential (or equal hub motors) gives both
+wheels of an axle the same torque, friction brakes a fixed front/rear balance, so
+s = (f/2, f/2, (1-f)/2, (1-f)/2) with f the front share of the drive (X + inertia > 0) or of
+the brakes. Summing the spin equations over the wheels,
+
+    T = (X + sum_i (I_w dω_i/dt / R_i + rho_i c_rr Fz_i)) / sum_i (s_i / R_i),
+    Fx_i = s_i T / R_i - I_w dω_i/dt / R_i - rho_i c_rr Fz_i,
+
+so a wheel that spins up or locks takes its inertia term (the slip controller's wheel) and no
+slip ratio enters the force itself (no wheel-speed quantisation through kappa). The shares f
+are learned online from the slip (with GPS/INS speed u, above :data:`FREE_ROLL_SPEED`, while
+|X| > :data:`SHARE_FORCE_MIN` m g and every |kappa_i| < :data:`SHARE_SLIP_MAX`): the front
+part of the force read from a tire of load-proportional slip stiffness, sum_front Fz_i kappa_i
+/ sum Fz_i kappa_i, averaged over the drive (or braking) samples with weight
+sum Fz_i kappa_i / (:data:`SHARE_SLIP_REF` sum Fz_i) per second, exponential forgetting
+``share_time_constant`` and a prior of ``share_prior`` seconds at the documented defaults
+:data:`DRIVE_FRONT_SHARE` (0.5: the layout unknown, between front and rear drive) and
+:data:`BRAKE_FRONT_SHARE`. A driven axle is told from an undriven one by its slip under
+traction (an undriven wheel rolls at kappa about 0). Without u the defaults stay.
+
+``"load-slip"`` (the earlier rule): each wheel's rolling resistance -c_rr Fz_i and the rest,
 the drive or brake force F, shared in proportion to Fz_i (max(sgn(F) kappa_i, 0) + kappa_0):
 a tire of load-proportional slip stiffness, kappa_i = (ω_i R_i - u_w) / u_w the slip ratio
 from the filtered spin speed and the calibrated radius (with GPS/INS speed u; without it, or
@@ -53,6 +78,28 @@ SPIN_NOISE_DENSITY = 0.05**2 * 0.01
 RELAXATION_LENGTH = 0.15
 #: Slip ratio below which the torque-free split tends to the load split [-]; 0: load only.
 SPLIT_SLIP_RATIO = 0.005
+#: Torque-free splits (observer setting ``torque_free_split``) and their kernel codes.
+TORQUE_FREE_SPLITS = {"torque-share": 1, "load-slip": 0}
+#: Default torque-free split (chosen on validation runs; see the module docstring).
+TORQUE_FREE_SPLIT = "torque-share"
+#: Prior front share of the drive torque [-]: 0.5, the layout unknown (front-driven 1,
+#: rear-driven 0); learned from the slip under traction.
+DRIVE_FRONT_SHARE = 0.5
+#: Prior front share of the brake torque [-]: passenger-car brake balances lie near 0.6-0.75
+#: (the front axle takes the load transfer); learned from the slip under braking.
+BRAKE_FRONT_SHARE = 0.65
+#: Forgetting time constant of the learned shares [s] and the prior's weight [s] (chosen on
+#: validation runs: 3 s / 0.5 s against 10 s / 1 s and 30 s / 2 s; the regenerative and
+#: friction brakes blend with the deceleration, so the brake share moves).
+SHARE_TIME_CONSTANT = 3.0
+SHARE_PRIOR = 0.5
+#: Share learning only while |X| exceeds this fraction of m g [-] (the slip then stands well
+#: above the radius calibration's error, ~1e-3) and every |kappa| is below SHARE_SLIP_MAX [-]
+#: (no slip controller or ESC acting on a single wheel).
+SHARE_FORCE_MIN = 0.1
+SHARE_SLIP_MAX = 0.05
+#: Slip ratio normalising the share evidence's weight [-].
+SHARE_SLIP_REF = 0.01
 #: Wheel-centre speed over which the rolling resistance builds up, c_rr Fz tanh(ω R / v) [m/s]:
 #: it opposes rolling and vanishes at rest (a car standing still feels no rolling resistance).
 ROLLING_SPEED = 0.3
@@ -71,9 +118,10 @@ FREE_ROLL_STEER = 0.02
 
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
-    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0, P_Y,
-) = range(19)  # fmt: skip
-N_PARAM = 23  # P_Y .. P_Y + 3: lateral wheel positions
+    P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
+    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_Y,
+) = range(27)  # fmt: skip
+N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
 S_TQ = 4 * rf.N_STATE
@@ -83,7 +131,8 @@ S_FZ = S_SWW + 4
 S_LAG = S_FZ + 4  # lagged T/R per wheel [N]
 S_H = S_LAG + 4  # untaken torque force h per wheel [N]
 S_TQ_OK = S_H + 4  # 1 once the torque lag started
-N_STATE = S_TQ_OK + 1
+S_SHARE = S_TQ_OK + 1  # share evidence: drive front, drive weight, brake front, brake weight
+N_STATE = S_SHARE + 4
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -96,11 +145,30 @@ def pack_params(
     radius_prior=RADIUS_PRIOR,
     relaxation_length=RELAXATION_LENGTH,
     split_slip_ratio=SPLIT_SLIP_RATIO,
+    torque_free_split=TORQUE_FREE_SPLIT,
+    drive_front_share=DRIVE_FRONT_SHARE,
+    brake_front_share=BRAKE_FRONT_SHARE,
+    share_time_constant=SHARE_TIME_CONSTANT,
+    share_prior=SHARE_PRIOR,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
-    ``split_slip_ratio`` 0: the m a_x split by load alone.
+    ``split_slip_ratio`` 0: the load-slip split by load alone. ``torque_free_split``: one of
+    :data:`TORQUE_FREE_SPLITS`; ``drive_front_share``, ``brake_front_share`` [-] the priors of
+    the torque-share split, ``share_time_constant`` [s] its forgetting (``inf``: none) and
+    ``share_prior`` [s] the priors' weight (module docstring).
     """
+    if torque_free_split not in TORQUE_FREE_SPLITS:
+        raise ValueError(
+            f"torque_free_split must be one of {', '.join(TORQUE_FREE_SPLITS)}, "
+            f"got {torque_free_split!r}"
+        )
+    for name, v in (("drive_front_share", drive_front_share),
+                    ("brake_front_share", brake_front_share)):  # fmt: skip
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
+    if not share_time_constant > 0 or not share_prior > 0:
+        raise ValueError("share_time_constant and share_prior must be positive [s]")
     if not relaxation_length >= 0:
         raise ValueError("relaxation_length must be >= 0 [m]")
     if not radius_time_constant > 0 or not radius_prior > 0:
@@ -122,6 +190,10 @@ def pack_params(
     p[P_CX] = vehicle.longitudinal_stiffness
     p[P_SIGMA] = relaxation_length
     p[P_KAPPA0] = split_slip_ratio
+    p[P_SPLIT] = TORQUE_FREE_SPLITS[torque_free_split]
+    p[P_DF0], p[P_BF0] = drive_front_share, brake_front_share
+    p[P_SH_TAU], p[P_SH_PRIOR] = share_time_constant, share_prior
+    p[P_SH_FMIN], p[P_SH_KMAX], p[P_SH_KREF] = SHARE_FORCE_MIN, SHARE_SLIP_MAX, SHARE_SLIP_REF
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -134,6 +206,100 @@ def new_state(p) -> np.ndarray:
     st[S_SWW : S_SWW + 4] = w
     st[S_FZ : S_FZ + 4] = 0.25 * p[P_M] * 9.80665
     return st
+
+
+@njit(cache=True)
+def slip_ratio(st, p, i, u, r):
+    """Slip ratio of wheel i from the filtered spin speed and calibrated radius [-] (u > 0)."""
+    r_i = st[S_SUW + i] / st[S_SWW + i]
+    vx = u - (r if math.isfinite(r) else 0.0) * p[P_Y + i]
+    return (st[S_RF + i * rf.N_STATE + rf.X] * r_i - vx) / vx
+
+
+@njit(cache=True)
+def load_slip_split(st, p, drive, u, r, out):
+    """The load-slip split of the drive force ``drive`` [N] into ``out[O_FX:]`` (docstring)."""
+    crr = p[P_CRR]
+    # weights: load, times the slip ratio in the direction of the force when u is known
+    sgn = 1.0 if drive >= 0.0 else -1.0
+    use_slip = math.isfinite(u) and u > p[P_U_FREE] and p[P_KAPPA0] > 0.0
+    w_sum = 0.0
+    w = np.empty(4)
+    for i in range(4):
+        w[i] = max(st[S_FZ + i], 0.0)
+        if use_slip:
+            w[i] *= max(sgn * slip_ratio(st, p, i, u, r), 0.0) + p[P_KAPPA0]
+        w_sum += w[i]
+    for i in range(4):
+        share = w[i] / w_sum if w_sum > 0.0 else 0.25
+        out[O_FX + i] = share * drive - crr * max(st[S_FZ + i], 0.0)
+
+
+@njit(cache=True)
+def learn_shares(st, p, total, u, r, dt):
+    """Update the front-share evidence from the slip (module docstring); 0 or 1 = phase."""
+    fz_sum = 0.0
+    for i in range(4):
+        fz_sum += max(st[S_FZ + i], 0.0)
+    if not (math.isfinite(u) and u > p[P_U_FREE] and dt > 0.0 and fz_sum > 0.0):
+        return
+    if abs(total) < p[P_SH_FMIN] * p[P_M] * 9.80665:
+        return
+    sgn = 1.0 if total >= 0.0 else -1.0
+    front = 0.0
+    both = 0.0
+    for i in range(4):
+        kappa = slip_ratio(st, p, i, u, r)
+        if not math.isfinite(kappa) or abs(kappa) > p[P_SH_KMAX]:
+            return
+        f = sgn * max(st[S_FZ + i], 0.0) * kappa
+        both += f
+        if i < 2:
+            front += f
+    if both <= 0.0:  # the slip contradicts the force's direction: no evidence
+        return
+    scale = dt / (p[P_SH_KREF] * fz_sum)
+    lam = math.exp(-dt / p[P_SH_TAU])
+    k = S_SHARE if sgn > 0.0 else S_SHARE + 2
+    st[k] = lam * st[k] + scale * min(max(front, 0.0), both)
+    st[k + 1] = lam * st[k + 1] + scale * both
+
+
+@njit(cache=True)
+def front_share(st, p, braking):
+    """The learned front share of the drive (or brake) torque [-]: evidence plus prior."""
+    k = S_SHARE + 2 if braking else S_SHARE
+    f0 = p[P_BF0] if braking else p[P_DF0]
+    return (st[k] + f0 * p[P_SH_PRIOR]) / (st[k + 1] + p[P_SH_PRIOR])
+
+
+@njit(cache=True)
+def torque_share_split(st, p, total, u, r, dt, out):
+    """The torque-share split of the body force ``total`` [N] into ``out[O_FX:]``.
+
+    The spin equations summed with the torque shares (module docstring); ``total`` is
+    m a_x plus drag.
+    """
+    crr, iw = p[P_CRR], p[P_IW]
+    learn_shares(st, p, total, u, r, dt)
+    spin = np.empty(4)  # I_w dω/dt / R + rho c_rr Fz per wheel [N]
+    radius = np.empty(4)
+    need = total
+    for i in range(4):
+        o = S_RF + i * rf.N_STATE
+        radius[i] = st[S_SUW + i] / st[S_SWW + i]
+        rolling = math.tanh(st[o + rf.X] * radius[i] / ROLLING_SPEED)
+        spin[i] = iw * st[o + rf.XDOT] / radius[i] + rolling * crr * max(st[S_FZ + i], 0.0)
+        need += spin[i]
+    f = front_share(st, p, need < 0.0)
+    denom = 0.0
+    shares = np.empty(4)
+    for i in range(4):
+        shares[i] = 0.5 * f if i < 2 else 0.5 * (1.0 - f)
+        denom += shares[i] / radius[i]
+    torque = need / denom
+    for i in range(4):
+        out[O_FX + i] = shares[i] * torque / radius[i] - spin[i]
 
 
 @njit(cache=True)
@@ -238,23 +404,10 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         fz_sum = 0.0
         for i in range(4):
             fz_sum += max(st[S_FZ + i], 0.0)
-        drive = total + crr * fz_sum
-        # weights: load, times the slip ratio in the direction of the force when u is known
-        sgn = 1.0 if drive >= 0.0 else -1.0
-        use_slip = math.isfinite(u) and u > p[P_U_FREE] and p[P_KAPPA0] > 0.0
-        w_sum = 0.0
-        w = np.empty(4)
-        for i in range(4):
-            w[i] = max(st[S_FZ + i], 0.0)
-            if use_slip:
-                r_i = st[S_SUW + i] / st[S_SWW + i]
-                vx = u - (r if math.isfinite(r) else 0.0) * p[P_Y + i]
-                kappa = (st[S_RF + i * rf.N_STATE + rf.X] * r_i - vx) / vx
-                w[i] *= max(sgn * kappa, 0.0) + p[P_KAPPA0]
-            w_sum += w[i]
-        for i in range(4):
-            share = w[i] / w_sum if w_sum > 0.0 else 0.25
-            out[O_FX + i] = share * drive - crr * max(st[S_FZ + i], 0.0)
+        if p[P_SPLIT] > 0.5:
+            torque_share_split(st, p, total, u, r, dt, out)
+        else:
+            load_slip_split(st, p, total + crr * fz_sum, u, r, out)
     for i in range(4):
         out[O_R + i] = st[S_SUW + i] / st[S_SWW + i]
         out[O_WDOT + i] = st[S_RF + i * rf.N_STATE + rf.XDOT]
@@ -292,6 +445,13 @@ class WheelSpinObserver:
         once).
     split_slip_ratio : float, optional
         kappa_0 of the torque-free load-and-slip split [-] (0: by load alone).
+    torque_free_split : {"torque-share", "load-slip"}, optional
+        The split of m a_x without hub torques (module docstring).
+    drive_front_share, brake_front_share : float, optional
+        Priors of the front share of the drive and brake torque [-] (torque-share split;
+        learned online from the slip when the GPS/INS speed is given).
+    share_time_constant, share_prior : float, optional
+        Forgetting time constant of the learned shares and the priors' weight [s].
     """
 
     def __init__(
@@ -303,8 +463,18 @@ class WheelSpinObserver:
         radius_prior: float = RADIUS_PRIOR,
         relaxation_length: float = RELAXATION_LENGTH,
         split_slip_ratio: float = SPLIT_SLIP_RATIO,
+        torque_free_split: str = TORQUE_FREE_SPLIT,
+        drive_front_share: float = DRIVE_FRONT_SHARE,
+        brake_front_share: float = BRAKE_FRONT_SHARE,
+        share_time_constant: float = SHARE_TIME_CONSTANT,
+        share_prior: float = SHARE_PRIOR,
     ):
         self.vehicle = vehicle
+        self.torque_free_split = torque_free_split
+        self.drive_front_share = drive_front_share
+        self.brake_front_share = brake_front_share
+        self.share_time_constant = share_time_constant
+        self.share_prior = share_prior
         self.relaxation_length = relaxation_length
         self.split_slip_ratio = split_slip_ratio
         self.spin_time_constant = spin_time_constant
@@ -321,8 +491,20 @@ class WheelSpinObserver:
             self.radius_prior,
             self.relaxation_length,
             self.split_slip_ratio,
+            self.torque_free_split,
+            self.drive_front_share,
+            self.brake_front_share,
+            self.share_time_constant,
+            self.share_prior,
         )
         self._st = new_state(self._p)
+
+    @property
+    def front_shares(self) -> tuple[float, float]:
+        """The front shares of the drive and brake torque in use now [-] (torque-share split)."""
+        if not hasattr(self, "_st"):
+            self.reset()
+        return front_share(self._st, self._p, False), front_share(self._st, self._p, True)
 
     def run(self, t, omega, fz, *, torque=None, u=None, ax=None, ay=None, yaw_rate=None,
             delta_fl=None, delta_fr=None):  # fmt: skip
@@ -394,4 +576,12 @@ class WheelSpinObserver:
         return f"WheelSpinObserver(spin_time_constant={self.spin_time_constant})"
 
 
-__all__ = ["SPIN_TIME_CONSTANT", "WheelSpinObserver", "pack_params", "wheel_spin_step"]
+__all__ = [
+    "SPIN_TIME_CONSTANT",
+    "TORQUE_FREE_SPLIT",
+    "TORQUE_FREE_SPLITS",
+    "WheelSpinObserver",
+    "front_share",
+    "pack_params",
+    "wheel_spin_step",
+]
