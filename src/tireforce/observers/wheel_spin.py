@@ -43,7 +43,8 @@ the brakes. Summing the spin equations over the wheels,
 so a wheel that spins up or locks takes its inertia term (the slip controller's wheel) and no
 slip ratio enters the force itself (no wheel-speed quantisation through kappa). The shares f
 are learned online from the slip (with GPS/INS speed u, above :data:`FREE_ROLL_SPEED`, while
-|X| > :data:`SHARE_FORCE_MIN` m g and every |kappa_i| < :data:`SHARE_SLIP_MAX`): the front
+|X| > :data:`SHARE_FORCE_MIN` m g, each |kappa_i| clipped at :data:`SHARE_SLIP_MAX`: past the
+peak of the force-slip curve the force grows no more with the slip): the front
 part of the force read from a tire of load-proportional slip stiffness, sum_front Fz_i kappa_i
 / sum Fz_i kappa_i, averaged over the drive (or braking) samples with weight
 sum Fz_i kappa_i / (:data:`SHARE_SLIP_REF` sum Fz_i) per second, exponential forgetting
@@ -94,10 +95,14 @@ BRAKE_FRONT_SHARE = 0.65
 SHARE_TIME_CONSTANT = 3.0
 SHARE_PRIOR = 0.5
 #: Share learning only while |X| exceeds this fraction of m g [-] (the slip then stands well
-#: above the radius calibration's error, ~1e-3) and every |kappa| is below SHARE_SLIP_MAX [-]
-#: (no slip controller or ESC acting on a single wheel).
+#: above the radius calibration's error, ~1e-3); each |kappa| clipped at SHARE_SLIP_MAX [-]
+#: (about the peak slip of a passenger tire: a wheel the slip controller holds past it still
+#: carries about its peak force), or with SHARE_SLIP_CLIP False no learning while any
+#: |kappa| exceeds it (the two alike on validation runs: 23.25 / 20.99 % against
+#: 23.32 / 20.88 % mean Fx NRMS on sedan-mf / randomised).
 SHARE_FORCE_MIN = 0.1
 SHARE_SLIP_MAX = 0.05
+SHARE_SLIP_CLIP = True
 #: Slip ratio normalising the share evidence's weight [-].
 SHARE_SLIP_REF = 0.01
 #: Wheel-centre speed over which the rolling resistance builds up, c_rr Fz tanh(ω R / v) [m/s]:
@@ -119,8 +124,8 @@ FREE_ROLL_STEER = 0.02
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
-    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_Y,
-) = range(27)  # fmt: skip
+    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_Y,
+) = range(28)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -194,6 +199,7 @@ def pack_params(
     p[P_DF0], p[P_BF0] = drive_front_share, brake_front_share
     p[P_SH_TAU], p[P_SH_PRIOR] = share_time_constant, share_prior
     p[P_SH_FMIN], p[P_SH_KMAX], p[P_SH_KREF] = SHARE_FORCE_MIN, SHARE_SLIP_MAX, SHARE_SLIP_REF
+    p[P_SH_CLIP] = 1.0 if SHARE_SLIP_CLIP else 0.0
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -250,7 +256,11 @@ def learn_shares(st, p, total, u, r, dt):
     both = 0.0
     for i in range(4):
         kappa = slip_ratio(st, p, i, u, r)
-        if not math.isfinite(kappa) or abs(kappa) > p[P_SH_KMAX]:
+        if not math.isfinite(kappa):
+            return
+        if p[P_SH_CLIP] > 0.5:  # past the peak the force grows no more with the slip
+            kappa = min(max(kappa, -p[P_SH_KMAX]), p[P_SH_KMAX])
+        elif abs(kappa) > p[P_SH_KMAX]:
             return
         f = sgn * max(st[S_FZ + i], 0.0) * kappa
         both += f
