@@ -73,7 +73,7 @@ def run(out="results/torque_free_fx.json", seed=0):
     for group, name, df, veh in _runs(seed):
         truth = df[[f"fx_{w}" for w in WHEELS]].to_numpy()
 
-        def score(est):
+        def score(est, truth=truth):
             return [round(nrms(truth[:, i], est[:, i]), 3) for i in range(4)]
 
         row = {"with-torque": score(_fx(df, veh, {}, True)[0])}

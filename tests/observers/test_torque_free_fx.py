@@ -34,15 +34,21 @@ def _rmse(est, truth, rows=slice(None)):
     return np.sqrt(np.mean((est[rows] - truth[rows]) ** 2, axis=0))
 
 
-def test_braking_in_a_turn_on_gravel_within_bound(runs, vehicles):
-    # measured 2026-12-19: RMSE 0.13-0.16 of the run's peak |Fx| (the load-slip split 0.06-0.12
-    # on this run: the slip controller holds single wheels here, which the shares do not see)
+def test_braking_in_a_turn_on_gravel_learns_the_brake_share(runs, vehicles):
+    # measured 2026-12-19: RMSE 0.042-0.084 of the run's peak |Fx| (the load-slip split
+    # 0.063-0.12); the brake share learned 0.51 (the car brakes by its four motors alone here)
     df = runs[("table4", "brake-in-turn", 100.0)]
     truth = forces_of(df, "fx")
-    share, _ = _torque_free_fx(df, vehicles["table4"])
-    e_share = _rmse(share, truth)
+    share, obs = _torque_free_fx(df, vehicles["table4"])
+    old, _ = _torque_free_fx(df, vehicles["table4"], torque_free_split="load-slip")
+    e_share, e_old = _rmse(share, truth), _rmse(old, truth)
     peak = np.abs(truth).max()
-    assert np.all(e_share < 0.2 * peak), (e_share, peak)
+    assert np.all(e_share < 0.12 * peak), (e_share, peak)
+    assert e_share.mean() < e_old.mean(), (e_share, e_old)
+    hub = df[list(TORQUES)].to_numpy() - df[[f"true_brake_torque_{w}" for w in WHEELS]].to_numpy()
+    braking = df["ax"].to_numpy() < -2.0
+    share_true = np.abs(hub[braking, :2]).sum() / np.abs(hub[braking]).sum()
+    assert obs.front_shares[1] == pytest.approx(share_true, abs=0.08)
 
 
 def test_equal_hub_motors_learn_half_front_drive(runs, vehicles):
@@ -99,3 +105,20 @@ def test_step_equals_run_without_torque(runs, vehicles):
 def test_bad_torque_free_settings_refused(kw, vehicles):
     with pytest.raises(ValueError):
         WheelSpinObserver(vehicles["table4"], **kw).reset()
+
+
+def test_torque_free_split_is_an_observer_setting(vehicles):
+    from tireforce.config import EstimatorConfig
+    from tireforce.observers.stage import ObserverStage
+
+    cfg = EstimatorConfig(observer_settings={"torque_free_split": "load-slip"})
+    stage = ObserverStage(vehicles["table4"], settings=cfg.observer_settings)
+    from tireforce.observers import wheel_spin as ws
+
+    assert stage.pw[ws.P_SPLIT] == ws.TORQUE_FREE_SPLITS["load-slip"]
+    assert (
+        ObserverStage(vehicles["table4"]).pw[ws.P_SPLIT]
+        == ws.TORQUE_FREE_SPLITS[ws.TORQUE_FREE_SPLIT]
+    )
+    with pytest.raises(ValueError, match="torque_free_split"):
+        ObserverStage(vehicles["table4"], settings={"torque_free_split": "by-guess"})
