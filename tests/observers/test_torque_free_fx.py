@@ -35,7 +35,7 @@ def _rmse(est, truth, rows=slice(None)):
 
 
 def test_braking_in_a_turn_on_gravel_learns_the_brake_share(runs, vehicles):
-    # measured 2026-12-19: RMSE 0.042-0.084 of the run's peak |Fx| (the load-slip split
+    # measured 2026-12-19: RMSE 0.042-0.088 of the run's peak |Fx| (the load-slip split
     # 0.063-0.12); the brake share learned 0.51 (the car brakes by its four motors alone here)
     df = runs[("table4", "brake-in-turn", 100.0)]
     truth = forces_of(df, "fx")

@@ -40,6 +40,10 @@ the brakes. Summing the spin equations over the wheels,
     T = (X + sum_i (I_w dω_i/dt / R_i + rho_i c_rr Fz_i)) / sum_i (s_i / R_i),
     Fx_i = s_i T / R_i - I_w dω_i/dt / R_i - rho_i c_rr Fz_i,
 
+(with the steer angle d the front wheels enter the sum by cos d and the front axle's lateral
+force, m b / l a_y, adds sin d m b / l a_y to X: :data:`STEER_DRAG`, chosen on validation runs,
+mean Fx NRMS 23.25 / 20.99 % -> 18.81 / 24.17 % on sedan-mf / randomised, 10 of 12 runs better)
+
 so a wheel that spins up or locks takes its inertia term (the slip controller's wheel) and no
 slip ratio enters the force itself (no wheel-speed quantisation through kappa). The shares f
 are learned online from the slip (with GPS/INS speed u, above :data:`FREE_ROLL_SPEED`, while
@@ -103,6 +107,10 @@ SHARE_PRIOR = 0.5
 SHARE_FORCE_MIN = 0.1
 SHARE_SLIP_MAX = 0.05
 SHARE_SLIP_CLIP = True
+#: The steered wheels' lateral forces in the body's x balance: sum cos(d_i) Fx_i = X +
+#: sin(d_f) Fy_front, Fy_front = m b / l a_y the front axle's steady lateral force (S17 with
+#: the steer angle kept); False: the small-steer balance sum Fx_i = X.
+STEER_DRAG = True
 #: Slip ratio normalising the share evidence's weight [-].
 SHARE_SLIP_REF = 0.01
 #: Wheel-centre speed over which the rolling resistance builds up, c_rr Fz tanh(ω R / v) [m/s]:
@@ -124,8 +132,8 @@ FREE_ROLL_STEER = 0.02
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
-    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_Y,
-) = range(28)  # fmt: skip
+    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS, P_Y,
+) = range(29)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -200,6 +208,7 @@ def pack_params(
     p[P_SH_TAU], p[P_SH_PRIOR] = share_time_constant, share_prior
     p[P_SH_FMIN], p[P_SH_KMAX], p[P_SH_KREF] = SHARE_FORCE_MIN, SHARE_SLIP_MAX, SHARE_SLIP_REF
     p[P_SH_CLIP] = 1.0 if SHARE_SLIP_CLIP else 0.0
+    p[P_FRONT_MASS] = vehicle.mass * vehicle.b / (vehicle.a + vehicle.b) if STEER_DRAG else 0.0
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -284,29 +293,37 @@ def front_share(st, p, braking):
 
 
 @njit(cache=True)
-def torque_share_split(st, p, total, u, r, dt, out):
+def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
     """The torque-share split of the body force ``total`` [N] into ``out[O_FX:]``.
 
     The spin equations summed with the torque shares (module docstring); ``total`` is
-    m a_x plus drag.
+    m a_x plus drag; with the steer angles the front wheels' forces enter the x balance by
+    cos(d), and the front axle's lateral force m b / l a_y by sin(d) (:data:`STEER_DRAG`).
     """
     crr, iw = p[P_CRR], p[P_IW]
     learn_shares(st, p, total, u, r, dt)
+    d_f = 0.0
+    if math.isfinite(d_fl) and math.isfinite(d_fr):
+        d_f = 0.5 * (d_fl + d_fr)
+    if p[P_FRONT_MASS] > 0.0 and math.isfinite(ay):
+        total += math.sin(d_f) * p[P_FRONT_MASS] * ay
     spin = np.empty(4)  # I_w dω/dt / R + rho c_rr Fz per wheel [N]
     radius = np.empty(4)
+    proj = np.empty(4)  # cos of the steer angle
     need = total
     for i in range(4):
         o = S_RF + i * rf.N_STATE
         radius[i] = st[S_SUW + i] / st[S_SWW + i]
         rolling = math.tanh(st[o + rf.X] * radius[i] / ROLLING_SPEED)
         spin[i] = iw * st[o + rf.XDOT] / radius[i] + rolling * crr * max(st[S_FZ + i], 0.0)
-        need += spin[i]
+        proj[i] = math.cos(d_f) if (i < 2 and p[P_FRONT_MASS] > 0.0) else 1.0
+        need += proj[i] * spin[i]
     f = front_share(st, p, need < 0.0)
     denom = 0.0
     shares = np.empty(4)
     for i in range(4):
         shares[i] = 0.5 * f if i < 2 else 0.5 * (1.0 - f)
-        denom += shares[i] / radius[i]
+        denom += proj[i] * shares[i] / radius[i]
     torque = need / denom
     for i in range(4):
         out[O_FX + i] = shares[i] * torque / radius[i] - spin[i]
@@ -415,7 +432,7 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         for i in range(4):
             fz_sum += max(st[S_FZ + i], 0.0)
         if p[P_SPLIT] > 0.5:
-            torque_share_split(st, p, total, u, r, dt, out)
+            torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out)
         else:
             load_slip_split(st, p, total + crr * fz_sum, u, r, out)
     for i in range(4):
