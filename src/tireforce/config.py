@@ -30,8 +30,9 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
-#: (:func:`tireforce.observers.axle_lateral.pack_params`) and the tire's longitudinal relaxation
-#: length of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
+#: (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
+#: length and the torque-free split of the wheel-spin observer
+#: (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length", "torque_free_split")
 
 
