@@ -30,13 +30,16 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
-#: (:func:`tireforce.observers.axle_lateral.pack_params`) and the tire's longitudinal relaxation
-#: length of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
-OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length")
+#: (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
+#: length and the torque-free split of the wheel-spin observer
+#: (:func:`tireforce.observers.wheel_spin.pack_params`).
+OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length", "torque_free_split")
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split`` and ``spin_relaxation``): the
 #: lateral split by load (p = 1) and no longitudinal relaxation length (the vehicle file has
-#: none). ``load_exponent`` None: the exponent implied by the vehicle file's stiffnesses.
+#: none). ``load_exponent`` None: the exponent implied by the vehicle file's stiffnesses. The
+#: torque-free split takes the wheel-spin module's default (decided on validation runs by
+#: ``benchmarks/torque_free_fx.py``).
 OBSERVER_DEFAULTS = {"load_exponent": 1.0, "relaxation_length": 0.0}
 
 
