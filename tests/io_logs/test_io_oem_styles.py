@@ -276,16 +276,7 @@ def agreement(est_log: pd.DataFrame, est_ref: pd.DataFrame, static_fz) -> dict[s
     return out
 
 
-_FY_HOLD = pytest.mark.xfail(
-    strict=True,
-    reason="the physics-first Fy differentiates the yaw rate with a 15 ms filter, which sees "
-    "the multiplexed frame's hold: worst-wheel Fy 2.1 % NRMS against the 2 % goal",
-)
-
-
-@pytest.mark.parametrize(
-    "style", [pytest.param(s, marks=_FY_HOLD) if s == "fd_mux" else s for s in ALL]
-)
+@pytest.mark.parametrize("style", ALL)
 def test_estimates_from_the_log_agree_with_the_si_original(
     style_logs, style, run_df, vehicle, estimator
 ):
