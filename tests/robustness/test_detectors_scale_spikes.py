@@ -15,27 +15,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _detect import assert_batch_equals_step, detect
 
 from tireforce.conditioning.conditioner import Conditioner
 from tireforce.errors import DataContractError
 from tireforce.faults import FAULTS
 from tireforce.io.tabular import check_plausibility
 from tireforce.params.vehicle import GRAVITY
-from tireforce.sensors.detectors import FaultDetector
 from tireforce.sensors.guard import AX, AY, CHANNELS, YAW_RATE
 from tireforce.simulator import simulate
 from tireforce.types import FLAG_BITS
 
 UNIT = FLAG_BITS["unit_change"]
 SPIKE = FLAG_BITS["spike"]
-
-
-def _detect(df):
-    Z, T, present = Conditioner.sensor_arrays(df)
-    pres = np.array([c in present for c in CHANNELS])
-    ok = np.isfinite(Z) & pres
-    flags = FaultDetector().run(Z, T, ok, pres)
-    return T, flags, ok, Z
 
 
 def _rate(df, rate):
@@ -69,7 +61,7 @@ def test_ay_in_g_on_a_straight_is_named_from_its_noise(runs, rate):
     df = _rate(runs["split-mu-brake"], rate)
     t0 = float(df["t"].iloc[0] + 0.4 * (df["t"].iloc[-1] - df["t"].iloc[0]))
     bad, after = _in_g_from(df, t0)
-    t, flags, ok, Z = _detect(bad)
+    t, flags, ok, Z = detect(bad)
     named = np.flatnonzero(after & ((flags & UNIT) != 0))
     assert named.size and t[named[0]] - t0 <= 0.2, t[named[0]] - t0 if named.size else None
     later = after & (t >= t0 + 0.2)
@@ -79,7 +71,7 @@ def test_ay_in_g_on_a_straight_is_named_from_its_noise(runs, rate):
     assert use.sum() > 0.95 * later.sum()
     np.testing.assert_allclose(Z[use, AY], df["ay"].to_numpy()[use], rtol=1e-12, atol=1e-12)
     # the clean run has none of it
-    _, flags_c, _, _ = _detect(df)
+    _, flags_c, _, _ = detect(df)
     assert not np.any(flags_c & UNIT)
 
 
@@ -91,7 +83,7 @@ def test_ay_in_g_is_latched_once_a_cornering_confirms_it(runs):
     ur = df["u"].to_numpy() * df["yaw_rate"].to_numpy()
     t_turn = t[np.flatnonzero(np.abs(ur) > 3.0)[0]]
     bad, after = _in_g_from(df, t_turn - 0.5)
-    tt, flags, ok, Z = _detect(bad)
+    tt, flags, ok, Z = detect(bad)
     conv = np.flatnonzero(after & ok[:, AY] & ((flags & UNIT) != 0))
     assert conv.size, "never converted"
     rest = np.arange(conv[0], len(tt))
@@ -106,7 +98,7 @@ def test_ay_in_g_is_latched_once_a_cornering_confirms_it(runs):
 @pytest.mark.parametrize("rate", [50, 200])
 def test_clean_runs_raise_no_unit_change_at_other_rates(runs, rate):
     for name, df in runs.items():
-        _, flags, _, _ = _detect(_rate(df, rate))
+        _, flags, _, _ = detect(_rate(df, rate))
         assert not np.any(flags & UNIT), name
 
 
@@ -139,7 +131,7 @@ def test_ten_sigma_spikes_are_all_excluded(runs, name):
     excused = np.zeros(len(t), bool)
     for i in _brake_onsets(df):
         excused |= (t >= t[i]) & (t < t[i] + 0.1)
-    _, flags, ok, _ = _detect(inj.data)
+    _, flags, ok, _ = detect(inj.data)
     assert not ok[spiked, YAW_RATE].any(), name
     assert not ok[spiked & ~excused, AX].any(), name
     assert np.all(flags[spiked & ~excused] & SPIKE), name
@@ -166,7 +158,7 @@ def test_braking_onset_is_not_a_spike(runs):
         t = df["t"].to_numpy()
         onsets = _brake_onsets(df)
         assert onsets.size, name
-        _, flags, _, _ = _detect(df)
+        _, flags, _, _ = detect(df)
         for i in onsets:
             near = (t >= t[i] - 0.05) & (t < t[i] + 0.1)
             assert not np.any(flags[near] & SPIKE), (name, t[i])
@@ -183,18 +175,7 @@ def test_steer_degrees_mid_file_is_accepted_whole_file_refused(runs):
 def test_scale_and_spike_detectors_batch_equals_step(runs):
     df, _ = _in_g_from(runs["split-mu-brake"], 5.0)
     df = FAULTS["spikes"].inject(df, np.random.default_rng(3)).data
-    Z, T, present = Conditioner.sensor_arrays(df)
-    pres = np.array([c in present for c in CHANNELS])
-    ok_b = np.isfinite(Z) & pres
-    Zb = Z.copy()
-    flags_b = FaultDetector().run(Zb, T, ok_b, pres)
-    det = FaultDetector()
-    for i in range(len(T)):
-        ok = np.isfinite(Z[i]) & pres
-        z = Z[i].copy()
-        assert det.step(z, T[i], ok, pres) == flags_b[i]
-        np.testing.assert_array_equal(ok, ok_b[i])
-        np.testing.assert_allclose(z, Zb[i], rtol=0, atol=1e-9)
+    assert_batch_equals_step(df)
 
 
 def test_steer_degrees_mid_file_through_the_guard_stage(runs):
@@ -244,9 +225,9 @@ def test_an_ice_spin_is_not_read_as_a_in_g():
     run = plant_mix("randomised", "validation", 4, seed=0)[3]  # sine at 82 km/h on ice
     df = run.simulate().data
     assert df["mu"].max() < 0.3 and np.abs(df["ay"]).max() > 2.0  # the spin is there
-    _, flags, _, z = _detect(df)
+    _, flags, _, z = detect(df)
     converted = np.abs(z[:, AY] - df["ay"].to_numpy()) > 1e-12
     assert converted.sum() == 0
     assert ((flags & UNIT) != 0).sum() < 0.01 * len(df)
-    t, flags_g, _, _ = _detect(_in_g_from(df, 4.0)[0])
+    t, flags_g, _, _ = detect(_in_g_from(df, 4.0)[0])
     assert ((flags_g & UNIT) != 0)[(t >= 5.0) & (t < 12.0)].mean() > 0.9

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _detect import detect
 
 from tireforce.conditioning.conditioner import Conditioner
 from tireforce.faults import rate_200hz
@@ -22,14 +23,6 @@ from tireforce.types import FLAG_BITS
 UNIT = FLAG_BITS["unit_change"]
 WHEEL = FLAG_BITS["wheel_speed_fault"]
 BAD = FLAG_BITS["implausible_input"]
-
-
-def _detect(df):
-    Z, T, present = Conditioner.sensor_arrays(df)
-    pres = np.array([c in present for c in CHANNELS])
-    ok = np.isfinite(Z) & pres
-    flags = FaultDetector().run(Z, T, ok, pres)
-    return T, flags, ok, Z
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +40,7 @@ def test_clean_plant_runs_keep_their_steer_unit(plant_runs):
     for name, df in plant_runs.items():
         for step in (1, 2):  # 100 and 50 Hz
             d = df.iloc[::step].reset_index(drop=True)
-            _, _, ok, Z = _detect(d)
+            _, _, ok, Z = detect(d)
             steer = d[["delta_fl", "delta_fr"]].to_numpy()
             assert ok[:, [DELTA_FL, DELTA_FR]].all(), name
             np.testing.assert_array_equal(Z[:, [DELTA_FL, DELTA_FR]], steer)
@@ -66,7 +59,7 @@ def test_steer_in_degrees_mid_file_is_named_within_0_1_s_and_converted(plant_run
         after = t >= t0
         for c in ("delta_fl", "delta_fr"):
             d.loc[after, c] = np.degrees(d.loc[after, c])
-        T, flags, ok, Z = _detect(d)
+        T, flags, ok, Z = detect(d)
         # the steer angles as the detectors pass them on: converted from degrees
         converted = np.all(np.abs(Z[:, [DELTA_FL, DELTA_FR]] - rad) < 1e-9, axis=1) & after
         converted &= np.abs(rad).max(axis=1) > 1e-4  # (0 reads 0 in both units)
@@ -100,7 +93,7 @@ def test_wheel_reading_zero_at_high_speed_is_flagged_at_once(step):
     rows = np.flatnonzero((t >= 4.0) & (t < 5.0))
     assert v[rows].min() > 23.0
     df.loc[rows, "omega_fr"] = 0.0
-    T, flags, ok, _ = _detect(df)
+    T, flags, ok, _ = detect(df)
     assert np.all(flags[rows] & BAD)
     assert not ok[rows, OMEGA + 1].any()
     assert np.all(flags[rows[3:]] & WHEEL)
@@ -115,7 +108,7 @@ def test_dead_wheel_sensor_while_braking_at_50_hz_is_no_lock():
     brake = brake[t[brake] > t[brake[0]] + 0.3][:15]
     assert brake.size == 15 and df["omega_rl"].to_numpy()[brake[0]] * 0.353 > 15.0
     df.loc[brake, "omega_rl"] = 0.0
-    T, flags, ok, _ = _detect(df)
+    T, flags, ok, _ = detect(df)
     assert not ok[brake, OMEGA + 2].any()
     assert np.all(flags[brake[2:]] & WHEEL)
 
@@ -133,7 +126,7 @@ def test_ay_in_g_mid_file_is_named_at_the_first_lateral_manoeuvre(plant_runs, st
         ay = d["ay"].to_numpy().copy()
         after = t >= t0
         d.loc[after, "ay"] = ay[after] / 9.80665
-        T, flags, ok, Z = _detect(d)
+        T, flags, ok, Z = detect(d)
         ur = d["u"].to_numpy() * d["yaw_rate"].to_numpy()
         manoeuvre = after & (np.abs(ay) > 1.5) & (np.abs(ur) > 1.5)  # a turn
         if not manoeuvre.any():

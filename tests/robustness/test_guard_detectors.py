@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from _detect import assert_batch_equals_step
 
 from tireforce.conditioning.conditioner import Conditioner
 from tireforce.errors import DataContractError
@@ -64,22 +65,12 @@ def test_batch_equals_sample_by_sample(runs):
     df.loc[800, "ax"] += 3.0
     df.loc[1000:1100, "yaw_rate"] = df.loc[1000, "yaw_rate"]
     df = df.drop(index=range(1200, 1300)).reset_index(drop=True)
-    Z, T, present = Conditioner.sensor_arrays(df)
-    pres = np.array([c in present for c in CHANNELS])
-    ok_b = np.isfinite(Z) & pres
-    Zb = Z.copy()
-    flags_b = FaultDetector().run(Zb, T, ok_b, pres)
-    det = FaultDetector()
-    for i in range(len(T)):
-        ok = np.isfinite(Z[i]) & pres
-        z = Z[i].copy()
-        assert det.step(z, T[i], ok, pres) == flags_b[i]
-        np.testing.assert_array_equal(ok, ok_b[i])
-        np.testing.assert_allclose(z, Zb[i], rtol=0, atol=1e-9)
+    assert_batch_equals_step(df)
     # and through the conditioner (guard + detectors + EKF)
     cond = Conditioner()
     batch = cond.run(df)
     cond.reset()
+    Z, T, present = Conditioner.sensor_arrays(df)
     cond._set_present(present)
     steps = np.array([cond.step_array(Z[i].copy(), T[i]).copy() for i in range(len(T))])
     np.testing.assert_allclose(batch.to_numpy(float), steps[:, : batch.shape[1]], atol=1e-9)
