@@ -437,9 +437,7 @@ class Trainer:
         S = {k: front[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
         S["friction"] = np.zeros((len(df), 4)) if friction is None else friction
         S["observed"] = np.zeros((len(df), N_OBSERVED))
-        stage = ObserverStage(
-            self.vehicle, friction is not None, self.config.observer_settings
-        )
+        stage = ObserverStage(self.vehicle, friction is not None, self.config.observer_settings)
         stage.has_u = "u" in df.columns
         stage.has_torque = all(f"torque_{w}" in df.columns for w in WHEELS)
         stage.run(S)

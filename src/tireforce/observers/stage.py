@@ -439,9 +439,7 @@ class ObserverStage(Stage):
             self.delayed_reads = ()
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
-        spin = {
-            k: settings[k] for k in ("relaxation_length", "torque_free_split") if k in settings
-        }
+        spin = {k: settings[k] for k in ("relaxation_length", "torque_free_split") if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)
         self.pl = al.pack_params(vehicle, **lateral)

@@ -891,8 +891,20 @@ def _ema(ds, idx, value, a):
 
 @njit(cache=True)
 def _unit_test(
-    e_as, e_other, excited, plausible_as, plausible_other, st, eps, evidence, confirm, latch,
-    tau, t, dt, ds,
+    e_as,
+    e_other,
+    excited,
+    plausible_as,
+    plausible_other,
+    st,
+    eps,
+    evidence,
+    confirm,
+    latch,
+    tau,
+    t,
+    dt,
+    ds,
 ):
     """Two hypotheses for the unit of a channel, tested on a kinematic relation.
 
@@ -987,9 +999,7 @@ def _ay_unit(ay, ur, t, dt, ds):
         _ema(ds, S_AY_MS_UR, ur * ur, a)
         _ema(ds, S_AY_MS_AY, ay * ay, a)
     plausible_ms = ds[S_AY_MS_AY] < 4.0 * ds[S_AY_MS_UR]
-    plausible_g = (
-        ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR] and abs(ay) <= AY_G_MAX
-    )
+    plausible_g = ds[S_AY_MS_AY] * GRAVITY * GRAVITY < 4.0 * ds[S_AY_MS_UR] and abs(ay) <= AY_G_MAX
     return _unit_test(
         ay - ur,
         GRAVITY * ay - ur,
