@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tireforce.observers.axle_tire import AxleTireModel
+
 WHEELS = ("fl", "fr", "rl", "rr")
 DIRS = ("fx", "fy", "fz")
 
@@ -18,6 +20,18 @@ OTHER_CAR = dict(
     anti_roll_rear=4000.0,
     roll_centre_height_front=0.08,
     cornering_stiffness_rear=36000.0,
+)
+
+
+#: A hand-made axle tire family, not identified: for the tests of arithmetic, plumbing, flags.
+HAND_TIRE = AxleTireModel(
+    k1=15.0,
+    k2=1e-3,
+    peak_factor=1.0,
+    roll_gradient=0.007,
+    pitch_gradient=0.004,
+    sigma_force_abs=80.0,
+    sigma_force_rel=0.03,
 )
 
 

@@ -17,7 +17,6 @@ from tireforce.conditioning.conditioner import INPUT_FIELDS, MODES, Conditioner,
 from tireforce.config import EstimatorConfig
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.kinematics.stage import KinematicsStage
-from tireforce.observers.axle_tire import AxleTireModel
 from tireforce.observers.stage import B_FY, B_FZ, ObserverStage, SideslipStage
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import CHANNELS
@@ -25,18 +24,9 @@ from tireforce.sensors.stage import InputGuardStage
 from tireforce.stage import allocate
 from tireforce.types import FLAG_BITS
 
-from ._helpers import WHEELS
+from ._helpers import HAND_TIRE, WHEELS
 
-# a hand-made tire family (not identified: these tests check plumbing and the flags)
-MODEL = AxleTireModel(
-    k1=15.0,
-    k2=1e-3,
-    peak_factor=1.0,
-    roll_gradient=0.007,
-    pitch_gradient=0.004,
-    sigma_force_abs=80.0,
-    sigma_force_rel=0.03,
-)
+MODEL = HAND_TIRE  # not identified: these tests check plumbing and the flags
 
 
 def _stages(veh):

@@ -32,16 +32,9 @@ from tireforce.observers.sideslip import (
 from tireforce.params import load_vehicle
 from tireforce.physics.kinematics import steer_per_wheel, wheel_centre_velocity
 
-# a hand-made tire family (not identified: these tests check arithmetic and plumbing)
-MODEL = AxleTireModel(
-    k1=15.0,
-    k2=1e-3,
-    peak_factor=1.0,
-    roll_gradient=0.007,
-    pitch_gradient=0.004,
-    sigma_force_abs=80.0,
-    sigma_force_rel=0.03,
-)
+from ._helpers import HAND_TIRE
+
+MODEL = HAND_TIRE  # not identified: these tests check arithmetic and plumbing
 
 
 def test_brush_force_hand_values():

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _detect import detect
+from _detect import assert_batch_equals_step, detect
 
-from tireforce.conditioning.conditioner import Conditioner
 from tireforce.faults import rate_200hz
-from tireforce.sensors.detectors import FaultDetector
-from tireforce.sensors.guard import CHANNELS, DELTA_FL, DELTA_FR, OMEGA
+from tireforce.sensors.guard import DELTA_FL, DELTA_FR, OMEGA
 from tireforce.simulator import simulate
 from tireforce.simulator.plants import plant_mix
 from tireforce.types import FLAG_BITS
@@ -151,16 +149,6 @@ def test_unit_and_wheel_detectors_batch_equals_step(plant_runs):
         df.loc[later, c] = np.degrees(df.loc[later, c])
     df.loc[later, "ay"] = df.loc[later, "ay"] / 9.80665
     df.loc[(t > 3.0) & (t < 3.5), "omega_rl"] = 0.0
-    Z, T, present = Conditioner.sensor_arrays(df)
-    pres = np.array([c in present for c in CHANNELS])
-    ok_b = np.isfinite(Z) & pres
-    Zb = Z.copy()
-    flags_b = FaultDetector().run(Zb, T, ok_b, pres)
+    _, flags_b, _, _ = detect(df)
     assert np.any(flags_b & UNIT) and np.any(flags_b & WHEEL)
-    det = FaultDetector()
-    for i in range(len(T)):
-        ok = np.isfinite(Z[i]) & pres
-        z = Z[i].copy()
-        assert det.step(z, T[i], ok, pres) == flags_b[i]
-        np.testing.assert_array_equal(ok, ok_b[i])
-        np.testing.assert_allclose(z, Zb[i], rtol=0, atol=1e-9)
+    assert_batch_equals_step(df)
