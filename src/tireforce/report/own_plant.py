@@ -8,9 +8,11 @@ Protocol:
 1. **Train on the target.** Per family of :data:`FAMILIES` and seed, the default estimator
    (the physics-first default configuration, :func:`tireforce.report.crossplant._config`
    with no changes) is trained on that family's own training runs
-   (``plant_mix(family, "train", ...)``), given the nominal vehicle file as always.
-2. **Choose nothing.** No setting is chosen at all (the default configuration as shipped),
-   so no validation runs are needed and none of the test runs is looked at before scoring.
+   (``plant_mix(family, "train", ...)``), given the nominal vehicle file as always; beside it
+   the same with the bounded per-road residuals on (:data:`VARIANTS`: the default leaves
+   them off, so it learns no force from the data).
+2. **Choose nothing.** No setting is chosen at all (both variants are reported), so no
+   validation runs are needed and none of the test runs is looked at before scoring.
 3. **Score test once.** The family's test runs, once, with the physics floor beside it;
    per-run NRMS per channel by the cross-plant rules (:func:`tireforce.report.crossplant.
    _run_record`, runs whose peak |truth| is below ``NRMS_MIN_PEAK`` left out of a channel's
@@ -45,6 +47,7 @@ from tireforce import metrics
 from tireforce.evaluation import _json_safe
 from tireforce.report.crossplant import (
     CHANNELS,
+    DECISIONS,
     NRMS_MIN_PEAK,
     QUICK_RUNS,
     RUNS,
@@ -59,7 +62,15 @@ from tireforce.report.crossplant import (
 )
 
 FAMILIES = TEST_FAMILIES
-METHODS = ("tireforce", "floor")
+#: The estimators trained on the family's data: the default configuration, and the default with
+#: the bounded per-road residuals on (the ``residual`` decision's candidate of the cross-plant
+#: protocol: the part of the estimator that learns from the plant's data). Both are reported,
+#: none is chosen.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "tireforce": {},
+    "tireforce-residual": DECISIONS["residual"]["candidates"]["per-road"],
+}
+METHODS = (*VARIANTS, "floor")
 #: The goal's bound on Fx and Fz per wheel [% NRMS].
 GOAL_NRMS_PCT = 1.0
 
@@ -77,12 +88,13 @@ def job(family: str, seed: int, runs: dict[str, int]) -> dict[str, Any]:
     from tireforce.pipeline import OnlineEstimator
 
     veh = load_vehicle()
-    cfg = _config({}, seed)
     train = [df for _, df in _datasets(family, "train", runs["train"], seed)]
-    t0 = time.perf_counter()
-    model = OnlineEstimator(veh, cfg).fit(train)
-    fit_s = time.perf_counter() - t0
-    estimators = {"tireforce": model, **build_baselines(["floor"], vehicle=veh, config=cfg)}
+    estimators, fit_s = {}, {}
+    for name, changes in VARIANTS.items():
+        t0 = time.perf_counter()
+        estimators[name] = OnlineEstimator(veh, _config(changes, seed)).fit(train)
+        fit_s[name] = time.perf_counter() - t0
+    estimators.update(build_baselines(["floor"], vehicle=veh, config=_config({}, seed)))
     data = _datasets(family, "test", runs["test"], seed)
     res = evaluate(estimators, data)
     return {
@@ -99,17 +111,19 @@ def job(family: str, seed: int, runs: dict[str, int]) -> dict[str, Any]:
     }
 
 
-def goal(table: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, Any]:
-    """The goal's verdict for one family: floor beaten per channel, Fx and Fz bounded per wheel.
+def goal(table: dict[str, Any], records: list[dict[str, Any]], method: str) -> dict[str, Any]:
+    """The goal's verdict for one family and method: floor beaten per channel, Fx and Fz bounded.
 
     Parameters
     ----------
     table : dict
         ``{method: summarise(...), "beats_floor": ...}`` of the family.
     records : list of dict
-        tireforce's per-run records (for the worst run per channel).
+        The method's per-run records (for the worst run per channel).
+    method : str
+        A key of :data:`VARIANTS`.
     """
-    tf = table["tireforce"]
+    tf = table[method]
     bounded = [c for c in CHANNELS if c[:2] in ("Fx", "Fz")]
     worst_run = {}
     for c in CHANNELS:
@@ -119,7 +133,7 @@ def goal(table: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, Any]
              "nrms": max(r["nrms"][c] for r in scored)}
             if scored else None
         )  # fmt: skip
-    beats = table["beats_floor"]["tireforce"]
+    beats = table["beats_floor"][method]
     mean_ok = {c: tf["nrms"][c]["mean"] is not None and tf["nrms"][c]["mean"] <= GOAL_NRMS_PCT
                for c in bounded}  # fmt: skip
     pooled_ok = {c: tf["pooled_nrms"][c] <= GOAL_NRMS_PCT for c in bounded}
@@ -159,7 +173,9 @@ def measure(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any]:
             for m in METHODS
         }
         tables[split]["beats_floor"] = beats_floor({m: tables[split][m] for m in METHODS})
-        goals[f] = goal(tables[split], [r for o in fo for r in o["records"]["tireforce"]])
+        goals[f] = {
+            m: goal(tables[split], [r for o in fo for r in o["records"][m]], m) for m in VARIANTS
+        }
     return {
         "schema": 1,
         "what": "issue 12 own-plant goal: the default estimator trained on each foreign "
@@ -177,10 +193,11 @@ def measure(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any]:
         "nrms_min_peak_n": NRMS_MIN_PEAK,
         "config": _config({}, 0).to_dict() | {"seed": "per seed"},
         "config_changes": {},
+        "variants": VARIANTS,
         "chosen_on": "nothing chosen (the default configuration)",
         "fit_seconds": [outs[(f, s)]["fit_s"] for f in families for s in seeds],
         "wall_seconds": time.perf_counter() - t_start,
-        "goal_met": bool(all(g["met"] for g in goals.values())),
+        "goal_met": {m: bool(all(g[m]["met"] for g in goals.values())) for m in VARIANTS},
         "goals": goals,
         "tables": tables,
     }
@@ -197,7 +214,11 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
-    verdict = ", ".join(f"{f}: {'met' if g['met'] else 'NOT met'}" for f, g in doc["goals"].items())
+    verdict = ", ".join(
+        f"{f} {m}: {'met' if g[m]['met'] else 'NOT met'}"
+        for f, g in doc["goals"].items()
+        for m in g
+    )
     print(f"wrote {out} in {doc['wall_seconds']:.0f} s; goal {verdict}")
     return 0
 

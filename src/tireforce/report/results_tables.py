@@ -14,7 +14,10 @@ differ (the test suite runs the check, so a number that differs from its results
 The results files and the one command that writes each: ``cross-plant.json`` (``make
 reproduce``), ``bench.json`` (``make bench``: the speed benchmarks, view ``bench:<module>``),
 ``faults.json`` (``make faults``), ``observers.json``, ``sideslip.json``, ``friction.json`` and
-``integrate.json`` (``python -m benchmarks.bench_<name>``).
+``integrate.json`` (``python -m benchmarks.bench_<name>``), ``quantisation.json`` and
+``own-plant.json`` (``make reproduce``: ``python -m tireforce.report.quantisation`` and
+``python -m tireforce.report.own_plant``; the own-plant file has the cross-plant layout, so the
+``nrms``, ``pooled`` and ``scalars`` views read it too).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ METHOD_NAMES = {
     "tireforce": "tireforce",
     "floor": "physics floor",
     "dugoff-mu": "Dugoff on tireforce's μ",
+    "tireforce-residual": "tireforce + per-road residual",
 }
 
 
@@ -217,6 +221,130 @@ def view_benchgrid(doc: dict[str, Any], arg: str) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def _provenance(doc: dict[str, Any], command: str) -> str:
+    git = doc.get("git") or {}
+    return (
+        f"`{command}`: commit `{(git.get('commit') or 'unknown')[:10]}`"
+        f"{' (uncommitted changes in src/)' if git.get('dirty') else ''}, created "
+        f"{doc['created_utc']}, seeds {doc['seeds']}, {doc['wall_seconds']:.0f} s wall on a "
+        f"{doc['machine']['cpus']}-CPU machine."
+    )
+
+
+def view_quantisation(doc: dict[str, Any], arg: str = "") -> str:
+    """The quantisation goal (``quantisation.json``): ``""`` the movement per channel (mean over
+    runs at the coarsest level, worst over runs and levels), ``alone`` each sensor group
+    quantised alone, ``runs`` the worst of every run."""
+    goal = doc["goal_pct"]
+    levels = list(doc["levels"])
+    head = _provenance(doc, "python -m tireforce.report.quantisation")
+    if arg == "":
+        coarse = levels[-1]
+        lines = [
+            head,
+            "",
+            f"RMS(estimate on quantised inputs − estimate on the same inputs) in % of the static "
+            f"wheel load: mean over runs at {coarse} / worst over runs and the levels "
+            f"({', '.join(levels)}); ✓ = worst below the goal's {goal:g} %, ✗ = not. "
+            f"Goal {'met' if doc['goal_met'] else 'not met'}: worst {doc['worst']['pct']:.2f} % "
+            f"({doc['worst']['channel']}, {doc['worst']['run']}).",
+            "",
+            "| test runs | method | force | fl | fr | rl | rr |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for split, tab in doc["tables"].items():
+            for m in doc["methods"]:
+                for _d, label in DIRS:
+                    cells = []
+                    for w in WHEELS:
+                        c = f"{label}{w}"
+                        worst = tab[m]["worst"][c]
+                        mark = " ✓" if worst < goal else " ✗"
+                        cells.append(
+                            f"{tab[m]['levels'][coarse][c]['mean']:.2f} / {worst:.2f}{mark}"
+                        )
+                    lines.append(
+                        f"| {split} ({tab['runs']} runs) | {METHOD_NAMES.get(m, m)} | {label} | "
+                        + " | ".join(cells)
+                        + " |"
+                    )
+        return "\n".join(lines) + "\n"
+    if arg == "alone":
+        lines = [
+            f"tireforce: each sensor group quantised alone at {levels[-1]}; worst over runs and "
+            "wheels, % of the static wheel load.",
+            "",
+            "| test runs | quantised alone | Fx | Fy | Fz |",
+            "|---|---|---|---|---|",
+        ]
+        for split, tab in doc["tables"].items():
+            for g, cells in tab["tireforce"]["alone_max"].items():
+                worst = [max(cells[f"{label}{w}"] for w in WHEELS) for _d, label in DIRS]
+                lines.append(f"| {split} | {g} | " + " | ".join(f"{v:.2f}" for v in worst) + " |")
+        return "\n".join(lines) + "\n"
+    if arg == "runs":
+        coarse = levels[-1]
+        lines = [
+            f"tireforce per run: worst over wheels and levels, % of the static wheel load "
+            f"(✗ = at or above {goal:g} %); rows whose validity flags differ at {coarse}.",
+            "",
+            "| run | Fx | Fy | Fz | flag rows changed |",
+            "|---|---|---|---|---|",
+        ]
+        for recs in doc["records"].values():
+            for r in recs:
+                tf = r["tireforce"]
+                worst = [max(tf["worst"][f"{label}{w}"] for w in WHEELS) for _d, label in DIRS]
+                cells = [f"{v:.2f}{' ✗' if v >= goal else ''}" for v in worst]
+                lines.append(
+                    f"| {r['run']} | "
+                    + " | ".join(cells)
+                    + f" | {tf['flag_rows_changed'][coarse]} |"
+                )
+        return "\n".join(lines) + "\n"
+    raise KeyError(f"unknown quantisation view {arg!r} (use '', 'alone' or 'runs')")
+
+
+def view_owngoal(doc: dict[str, Any], _arg: str = "") -> str:
+    """The own-plant goal (``own-plant.json``): floor beaten per channel, Fx and Fz bounded."""
+    first = next(iter(doc["goals"].values()))
+    bound = next(iter(first.values()))["fx_fz_bound_pct"]
+    runs = doc["runs_per_seed"]
+    lines = [
+        _provenance(doc, "python -m tireforce.report.own_plant")
+        + f" Per seed {runs['train']} training and {runs['test']} test runs of the family itself.",
+        "",
+        f"| family | method | every channel below the floor | Fx ≤ {bound:g} % per wheel (mean "
+        f"per run) | Fz ≤ {bound:g} % per wheel (mean per run) | worst run Fx / Fz (%) | goal |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for fam, per_method in doc["goals"].items():
+        for m, g in per_method.items():
+            tf = doc["tables"][f"test:{fam}"][m]
+            floor = (
+                "✓"
+                if g["beats_floor_every_channel"]
+                else "✗ " + ", ".join(g["channels_not_beating_floor"])
+            )
+            bounded = []
+            for label in ("Fx", "Fz"):
+                cells = []
+                for w in WHEELS:
+                    c = f"{label}{w}"
+                    mark = " ✓" if g["fx_fz_within_bound"][c] else " ✗"
+                    cells.append(f"{_f(tf['nrms'][c]['mean'])}{mark}")
+                bounded.append(" / ".join(cells))
+            worst = " / ".join(
+                _f(max((g["worst_run"][f"{label}{w}"] or {}).get("nrms") or 0.0 for w in WHEELS))
+                for label in ("Fx", "Fz")
+            )
+            lines.append(
+                f"| {fam} | {METHOD_NAMES.get(m, m)} | {floor} | {bounded[0]} | {bounded[1]} | "
+                f"{worst} | {'met' if g['met'] else 'not met'} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 VIEWS: dict[str, Callable[[dict[str, Any], str], str]] = {
     "nrms": view_nrms,
     "pooled": view_pooled,
@@ -225,6 +353,8 @@ VIEWS: dict[str, Callable[[dict[str, Any], str], str]] = {
     "meta": view_meta,
     "bench": view_bench,
     "benchgrid": view_benchgrid,
+    "quantisation": view_quantisation,
+    "owngoal": view_owngoal,
 }
 
 
