@@ -34,10 +34,13 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format src tests benchmarks
 	$(VENV)/bin/ruff check --fix src tests benchmarks
 
-# the cross-plant evaluation behind every published number: results/*.json, then the tables
+# the cross-plant evaluation behind every published number (and issue 12's quantisation and
+# own-plant measurements): results/*.json, then the tables
 # of README.md and docs/ regenerated from it (the wall time it took is in the results file)
 reproduce: $(STAMP)
 	$(PY) -m tireforce.report.crossplant --out results/cross-plant.json
+	$(PY) -m tireforce.report.quantisation --out results/quantisation.json
+	$(PY) -m tireforce.report.own_plant --out results/own-plant.json
 	$(PY) -m tireforce.report.results_tables
 
 docs-tables: $(STAMP)
