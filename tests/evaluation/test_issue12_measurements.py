@@ -169,3 +169,28 @@ def test_a_changed_quantisation_file_is_caught(tmp_path):
     assert any("quantisation.json quantisation" in s for s in stale)
     with pytest.raises(KeyError, match="quantisation view"):
         render("quantisation.json", "quantisation:nope")
+
+
+def _table(values, floor=5.0):
+    def summ(v):
+        return {
+            "nrms": {c: {"mean": v[c], "sd": 0.0, "n": 1} for c in CHANNELS},
+            "pooled_nrms": dict(v),
+        }
+
+    tab = {"tireforce": summ(values), "floor": summ({c: floor for c in CHANNELS})}
+    tab["beats_floor"] = {"tireforce": {c: values[c] < floor for c in CHANNELS}}
+    return tab
+
+
+def test_own_plant_goal_verdict():
+    values = {c: (0.9 if c[:2] in ("Fx", "Fz") else 3.0) for c in CHANNELS}
+    recs = [{"run": "a", "nrms": dict(values)}]
+    assert own_plant.goal(_table(values), recs, "tireforce")["met"]
+    over = {**values, "Fzrl": 1.1}
+    g = own_plant.goal(_table(over), [{"run": "a", "nrms": over}], "tireforce")
+    assert not g["met"] and not g["fx_fz_within_bound"]["Fzrl"] and g["beats_floor_every_channel"]
+    above = {**values, "Fyfr": 6.0}
+    g = own_plant.goal(_table(above), [{"run": "a", "nrms": above}], "tireforce")
+    assert not g["met"] and g["channels_not_beating_floor"] == ["Fyfr"]
+    assert g["worst_run"]["Fyfr"] == {"run": "a", "nrms": 6.0}
