@@ -227,13 +227,13 @@ def physics_model_stages(vehicle, config, model) -> list:
     fusion = config.friction_kind == "fusion"
     if fusion:  # mu from the tires, the road as a posterior
         friction = [
-            ObserverStage(vehicle, False, config.observer_settings),
+            ObserverStage(vehicle, False, config.observer_settings, model.tire_model),
             FusionStage(vehicle),
             PosteriorRoadStage(protos),
         ]
     else:  # the SOFNN mu module, its gate and the hysteresis classifier
         friction = [
-            ObserverStage(vehicle, True, config.observer_settings),
+            ObserverStage(vehicle, True, config.observer_settings, model.tire_model),
             friction_stage(
                 vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
             ),

@@ -430,14 +430,15 @@ class Trainer:
         FusionStage(self.vehicle).run(S)
         return S
 
-    def _observe(self, front, friction, df) -> np.ndarray:
+    def _observe(self, front, friction, df, tire_model=None) -> np.ndarray:
         """The force observers over a recording, as the estimator runs them: the friction
         estimate one sample late (``friction`` None: no feedback, the fusion), hub torques
-        when the recording has all four."""
+        when the recording has all four; ``tire_model`` the identified axle tire."""
         S = {k: front[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
         S["friction"] = np.zeros((len(df), 4)) if friction is None else friction
         S["observed"] = np.zeros((len(df), N_OBSERVED))
-        stage = ObserverStage(self.vehicle, friction is not None, self.config.observer_settings)
+        stage = ObserverStage(self.vehicle, friction is not None, self.config.observer_settings,
+                              tire_model)  # fmt: skip
         stage.has_u = "u" in df.columns
         stage.has_torque = all(f"torque_{w}" in df.columns for w in WHEELS)
         stage.run(S)
@@ -487,11 +488,14 @@ class Trainer:
         names = [n for n, _ in cfg.road_types]
         if cfg.friction_kind == "fusion":
             # the force observers (no friction feedback), then mu from the tires over them
-            observed = [self._observe(F, None, df) for F, df in zip(fronts, datasets, strict=True)]
+            observed = [
+                self._observe(F, None, df, tire_model)
+                for F, df in zip(fronts, datasets, strict=True)
+            ]
             streams = [self._fusion_stream(F, O) for F, O in zip(fronts, observed, strict=True)]
         else:
             observed = [
-                self._observe(F, S["friction"], df)
+                self._observe(F, S["friction"], df, tire_model)
                 for F, S, df in zip(fronts, streams, datasets, strict=True)
             ]
         groups = (
@@ -636,10 +640,10 @@ class Trainer:
             if missing:
                 raise DataContractError(f"add_road_type: a dataset lacks {missing}")
             if cfg.friction_kind == "fusion":
-                observed = self._observe(F, None, df)
+                observed = self._observe(F, None, df, model.tire_model)
                 FR = self._fusion_stream(F, observed)["friction"]
             else:
-                observed = self._observe(F, FR, df)
+                observed = self._observe(F, FR, df, model.tire_model)
             truth = {c: df[c].to_numpy(float) for c in TRUTH_COLUMNS[1:]}
             rows = np.flatnonzero(keep & (F["sideslip"][:, S_U] >= cfg.low_speed))
             parts.append(self._residual_rows(F, observed, FR, truth,

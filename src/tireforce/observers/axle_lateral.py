@@ -55,7 +55,11 @@ LOAD_EXPONENT_FALLBACK = 1.0
 P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0, P_COMBINED = (
     0, 1, 2, 6, 10, 11, 12, 13, 14, 15,
 )  # fmt: skip
-N_PARAM = 16
+# the rear axle's exponent (P_LOADEXP: the front's, or both), per-axle utilisation (0/1)
+P_LOADEXP_R, P_AXLE_UTIL = 16, 17
+N_PARAM = 18
+#: ``load_exponent`` value of the split by the identified tire (:func:`pack_params`).
+IDENTIFIED = "identified"
 # state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
 S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
 N_STATE = rf.N_STATE + 10
@@ -69,15 +73,28 @@ def pack_params(
     split_slip_angle=SPLIT_SLIP_ANGLE,
     load_exponent=None,
     combined_slip=True,
+    tire_model=None,
 ):
     """Parameter array of the lateral observer from a :class:`VehicleParams`.
 
-    ``load_exponent`` None: :func:`implied_load_exponent`.
+    ``load_exponent``: a number in [0, 1] for both axles; None: :func:`implied_load_exponent`;
+    :data:`IDENTIFIED`: each axle's exponent from ``tire_model``
+    (:func:`split_load_exponents`), blended to 1 by each axle's own utilisation.
     """
-    if load_exponent is None:
-        load_exponent = implied_load_exponent(vehicle)
-    if not 0.0 <= load_exponent <= 1.0:
-        raise ValueError(f"load_exponent must be in [0, 1], got {load_exponent!r}")
+    axle_util = False
+    if isinstance(load_exponent, str):
+        if load_exponent != IDENTIFIED:
+            raise ValueError(
+                f"load_exponent must be a number, None or {IDENTIFIED!r}, got {load_exponent!r}"
+            )
+        front, rear = split_load_exponents(vehicle, tire_model)
+        axle_util = True
+    else:
+        if load_exponent is None:
+            load_exponent = implied_load_exponent(vehicle)
+        if not 0.0 <= load_exponent <= 1.0:
+            raise ValueError(f"load_exponent must be in [0, 1], got {load_exponent!r}")
+        front = rear = float(load_exponent)
     p = np.zeros(N_PARAM)
     p[P_M], p[P_IZ] = vehicle.mass, vehicle.yaw_inertia
     p[P_X : P_X + 4] = vehicle.wheel_x
@@ -85,10 +102,31 @@ def pack_params(
     p[P_S] = YAW_NOISE_DENSITY
     p[P_Q] = rf.intensity_for(yaw_time_constant, YAW_NOISE_DENSITY)
     p[P_ALPHA0] = split_slip_angle
-    p[P_LOADEXP] = load_exponent
+    p[P_LOADEXP], p[P_LOADEXP_R] = front, rear
+    p[P_AXLE_UTIL] = 1.0 if axle_util else 0.0
     p[P_MU0] = NOMINAL_MU
     p[P_COMBINED] = 1.0 if combined_slip else 0.0
     return p
+
+
+def split_load_exponents(vehicle, tire_model) -> tuple[float, float]:
+    """Front and rear load exponents of the split by the identified tire.
+
+    The axle tire model's ``split_exponent_front`` / ``_rear``
+    (:func:`tireforce.observers.axle_tire.identify_split_exponents`: the load sensitivity of
+    the axle's own tires about its own load, from the training runs' per-wheel forces); an
+    axle without one (no tire model, or one from the vehicle file) takes
+    :func:`implied_load_exponent`.
+
+    Returns
+    -------
+    (float, float)
+        p of the front and the rear axle [-].
+    """
+    implied = implied_load_exponent(vehicle)
+    front = getattr(tire_model, "split_exponent_front", None)
+    rear = getattr(tire_model, "split_exponent_rear", None)
+    return (implied if front is None else float(front), implied if rear is None else float(rear))
 
 
 def implied_load_exponent(vehicle) -> float:
@@ -117,32 +155,50 @@ def implied_load_exponent(vehicle) -> float:
 
 
 @njit(cache=True)
+def split_axle(j, fz, alpha, alpha0, load_exponent, capacity, share):
+    """The shares of axle ``j``'s two wheels (0 front, 1 rear) in ``share``, in place.
+
+    The weight of a wheel: ``capacity`` Fz^``load_exponent`` (times the slip-angle factor
+    when both slip angles are finite; module docstring); 0.5 each where the weights vanish.
+    """
+    i0, i1 = 2 * j, 2 * j + 1
+    w0 = capacity[i0] * fz[i0] ** load_exponent if fz[i0] > 0.0 else 0.0
+    w1 = capacity[i1] * fz[i1] ** load_exponent if fz[i1] > 0.0 else 0.0
+    if math.isfinite(alpha[i0]) and math.isfinite(alpha[i1]):
+        sgn = 1.0 if alpha[i0] + alpha[i1] >= 0.0 else -1.0
+        a0 = sgn * alpha[i0]
+        a1 = sgn * alpha[i1]
+        w0 *= (a0 if a0 > 0.0 else 0.0) + alpha0
+        w1 *= (a1 if a1 > 0.0 else 0.0) + alpha0
+    tot = w0 + w1
+    if tot > 0.0:
+        share[i0] = w0 / tot
+        share[i1] = w1 / tot
+    else:
+        share[i0] = 0.5
+        share[i1] = 0.5
+
+
+@njit(cache=True)
 def axle_split(fz, alpha, alpha0, load_exponent, capacity, share):
     """Each wheel's share of its axle's lateral force (module docstring), in place.
 
-    ``load_exponent`` is the effective exponent (after the utilisation blend); ``capacity``
-    multiplies each wheel's weight (the lateral grip the longitudinal force leaves, 1: all).
+    ``load_exponent`` is the effective exponent of both axles (after the utilisation blend);
+    ``capacity`` multiplies each wheel's weight (the lateral grip the longitudinal force
+    leaves, 1: all).
 
     ``alpha`` NaN (any wheel of an axle): that axle splits by load alone. 0.5 each where the
     weights vanish.
     """
     for j in range(2):
-        i0, i1 = 2 * j, 2 * j + 1
-        w0 = capacity[i0] * fz[i0] ** load_exponent if fz[i0] > 0.0 else 0.0
-        w1 = capacity[i1] * fz[i1] ** load_exponent if fz[i1] > 0.0 else 0.0
-        if math.isfinite(alpha[i0]) and math.isfinite(alpha[i1]):
-            sgn = 1.0 if alpha[i0] + alpha[i1] >= 0.0 else -1.0
-            a0 = sgn * alpha[i0]
-            a1 = sgn * alpha[i1]
-            w0 *= (a0 if a0 > 0.0 else 0.0) + alpha0
-            w1 *= (a1 if a1 > 0.0 else 0.0) + alpha0
-        tot = w0 + w1
-        if tot > 0.0:
-            share[i0] = w0 / tot
-            share[i1] = w1 / tot
-        else:
-            share[i0] = 0.5
-            share[i1] = 0.5
+        split_axle(j, fz, alpha, alpha0, load_exponent, capacity, share)
+
+
+@njit(cache=True)
+def utilisation_exponent(load_exponent, eta):
+    """The split's exponent at grip utilisation ``eta``: p + (1 - p) min(eta, 1)^2 [-]."""
+    e = min(max(eta, 0.0), 1.0)
+    return load_exponent + (1.0 - load_exponent) * e * e
 
 
 @njit(cache=True)
@@ -241,8 +297,6 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
     steer[3] = 0.0
     share = work[4:8]
     mu = p[P_MU0] if not (math.isfinite(mu_est) and mu_est > 0.05) else mu_est
-    eta = min(abs(ay) / (mu * 9.80665), 1.0)
-    pexp = p[P_LOADEXP] + (1.0 - p[P_LOADEXP]) * eta * eta
     capacity = work[12:16]
     for i in range(4):
         capacity[i] = 1.0
@@ -251,9 +305,26 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
             # friction ellipse: the lateral grip a longitudinal force leaves
             u = st[S_FX + i] / (mu * fzi)
             capacity[i] = math.sqrt(max(1.0 - u * u, CAPACITY_MIN))
-    axle_split(st[S_FZ : S_FZ + 4], alpha, p[P_ALPHA0], pexp, capacity, share)
     rdot = st[S_RF + rf.XDOT]
     fy = work[8:12]
+    fz = st[S_FZ : S_FZ + 4]
+    if p[P_AXLE_UTIL] > 0.5:
+        # each axle's own utilisation |F_y,axle| / (mu F_z,axle), its force from a first
+        # solve with the load split (the axle sums hardly depend on the split)
+        axle_split(fz, alpha, p[P_ALPHA0], 1.0, capacity, share)
+        planar_axle_forces(
+            share, st[S_FX : S_FX + 4], steer, ay, rdot, p[P_M], p[P_IZ],
+            p[P_X : P_X + 4], p[P_Y : P_Y + 4], fy,
+        )  # fmt: skip
+        for j in range(2):
+            fz_axle = fz[2 * j] + fz[2 * j + 1]
+            eta = abs(fy[2 * j] + fy[2 * j + 1]) / (mu * fz_axle) if fz_axle > 0.0 else 1.0
+            pexp = utilisation_exponent(p[P_LOADEXP] if j == 0 else p[P_LOADEXP_R], eta)
+            split_axle(j, fz, alpha, p[P_ALPHA0], pexp, capacity, share)
+    else:
+        eta = abs(ay) / (mu * 9.80665)
+        axle_split(fz, alpha, p[P_ALPHA0], utilisation_exponent(p[P_LOADEXP], eta), capacity,
+                   share)  # fmt: skip
     planar_axle_forces(
         share, st[S_FX : S_FX + 4], steer, ay, rdot, p[P_M], p[P_IZ],
         p[P_X : P_X + 4], p[P_Y : P_Y + 4], fy,
@@ -288,11 +359,14 @@ class AxleLateralObserver:
         Time constant of the yaw-acceleration Kalman filter [s].
     split_slip_angle : float, optional
         alpha_0 of the load-and-slip split [rad].
-    load_exponent : float, optional
-        p of the split's load weight Fz^p [-]; ``None``: implied by the vehicle file.
+    load_exponent : float or str, optional
+        p of the split's load weight Fz^p [-]; ``None``: implied by the vehicle file;
+        ``"identified"``: per axle from ``tire_model`` (:func:`pack_params`).
     combined_slip : bool, optional
         Weigh each wheel also by the lateral grip its longitudinal force leaves,
         sqrt(1 - (Fx / (mu Fz))^2) (the friction ellipse).
+    tire_model : AxleTireModel, optional
+        The identified axle tire (its split exponents), for ``load_exponent="identified"``.
     """
 
     def __init__(
@@ -303,8 +377,10 @@ class AxleLateralObserver:
         split_slip_angle: float = SPLIT_SLIP_ANGLE,
         load_exponent: float | None = None,
         combined_slip: bool = True,
+        tire_model=None,
     ):
         self.vehicle = vehicle
+        self.tire_model = tire_model
         self.combined_slip = combined_slip
         self.yaw_time_constant = yaw_time_constant
         self.split_slip_angle = split_slip_angle
@@ -315,7 +391,7 @@ class AxleLateralObserver:
         veh = self.vehicle if self.vehicle is not None else load_vehicle()
         self._p = pack_params(
             veh, self.yaw_time_constant, self.split_slip_angle, self.load_exponent,
-            self.combined_slip,
+            self.combined_slip, self.tire_model,
         )  # fmt: skip
         self._st = np.zeros(N_STATE)
         self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
@@ -388,8 +464,12 @@ class AxleLateralObserver:
 __all__ = [
     "AxleLateralObserver",
     "YAW_TIME_CONSTANT",
+    "IDENTIFIED",
     "implied_load_exponent",
+    "split_load_exponents",
     "axle_split",
+    "split_axle",
+    "utilisation_exponent",
     "planar_axle_forces",
     "planar_axle_forces_rows",
 ]

@@ -50,6 +50,14 @@ IDENTIFY_COLUMNS = ("t", "ay", "ax", "yaw_rate", "delta_fl", "delta_fr", "mu", "
 #: Version of the JSON layout of :class:`AxleTireModel`.
 MODEL_VERSION = 1
 
+#: Range of the identified within-axle load exponents (:func:`identify_split_exponents`) [-].
+SPLIT_EXPONENT_RANGE = (-1.0, 2.0)
+#: Axle utilisation |F_y,axle| / (mu F_z,axle) below which a sample identifies the split
+#: exponent (the linear range, where the stiffness and not the peak sets the split) [-].
+SPLIT_MAX_UTILISATION = 0.5
+#: Smallest axle force, as a fraction of the axle load, that identifies the split [-].
+SPLIT_MIN_FORCE = 0.02
+
 #: Lower bound of the stiffness per unit load, as a fraction of k1 (keeps C > 0 far outside
 #: the identified load range).
 _MIN_STIFFNESS_FRACTION = 0.2
@@ -276,6 +284,10 @@ class AxleTireModel:
         Lateral relaxation length of the axle, lag tau = sigma / u (Pacejka 2012, sec. 7.2) [m].
     n_samples : int
         Samples the fit used.
+    split_exponent_front, split_exponent_rear : float or None
+        Local load exponent p of the cornering stiffness within the axle, C ~ Fz^p between
+        its left and right wheels (:func:`identify_split_exponents`) [-]; None: not
+        identified (the training runs had no per-wheel forces).
     """
 
     k1: float
@@ -290,6 +302,8 @@ class AxleTireModel:
     shape_e: float = 0.0
     relaxation_length: float = 0.0
     n_samples: int = 0
+    split_exponent_front: float | None = None
+    split_exponent_rear: float | None = None
     version: int = MODEL_VERSION
 
     def __post_init__(self) -> None:
@@ -298,13 +312,18 @@ class AxleTireModel:
         if not (1.0 < self.shape_c < 2.0 and self.shape_e <= 1.0):
             raise TireforceError("axle tire model: need 1 < shape_c < 2 and shape_e <= 1")
         for f in fields(self):
-            if f.name == "form":
-                continue
             v = getattr(self, f.name)
+            if f.name == "form" or (f.name.startswith("split_exponent") and v is None):
+                continue
             if not (isinstance(v, int | float) and math.isfinite(v)):
                 raise TireforceError(f"axle tire model: {f.name} must be a finite number")
         if self.k1 <= 0 or self.peak_factor <= 0:
             raise TireforceError("axle tire model: k1 and peak_factor must be positive")
+        for v in (self.split_exponent_front, self.split_exponent_rear):
+            if v is not None and not SPLIT_EXPONENT_RANGE[0] <= v <= SPLIT_EXPONENT_RANGE[1]:
+                raise TireforceError(
+                    f"axle tire model: split exponents must lie in {SPLIT_EXPONENT_RANGE}"
+                )
         if self.sigma_force_abs < 0 or self.sigma_force_rel < 0:
             raise TireforceError("axle tire model: the force sigmas must be >= 0")
         if self.version != MODEL_VERSION:
@@ -521,7 +540,77 @@ def identify_axle_tire(
         shape_e=shape_e,
         relaxation_length=relax,
         n_samples=int(f_all.size),
+        **split_exponents(recordings, min_speed=min_speed),
     )
+
+
+#: Per-wheel truth columns :func:`identify_split_exponents` needs (force hubs).
+SPLIT_COLUMNS = tuple(f"f{d}_{w}" for d in ("y", "z") for w in ("fl", "fr", "rl", "rr"))
+
+
+def identify_split_exponents(recordings, *, min_speed: float = 5.0, min_samples: int = 200):
+    """Within-axle load exponent of the cornering stiffness, per axle, from per-wheel forces.
+
+    In the linear range a tire's lateral force is C(F_z) alpha, and the two wheels of an
+    axle run at nearly the same slip angle, so the left wheel carries the share
+    s = C(F_z,l) / (C(F_z,l) + C(F_z,r)) of the axle force. With the local power law
+    C ~ F_z^p (Pacejka 2012, eq. 4.E25 is flat, p = 0, at F_z = p_Ky2 F_z0, and p = 1 far
+    below it) the exponent p of each axle minimises sum (F_y,l - s(p) F_y,axle)^2 over the
+    samples with u >= ``min_speed``, axle utilisation |F_y,axle| / (mu F_z,axle) below
+    :data:`SPLIT_MAX_UTILISATION` and |F_y,axle| above :data:`SPLIT_MIN_FORCE` F_z,axle
+    (a grid of 0.01 over :data:`SPLIT_EXPONENT_RANGE`). This is the load sensitivity the
+    axle's own tires show about the axle's own load; the vehicle file's front/rear
+    stiffness ratio (:func:`tireforce.observers.axle_lateral.implied_load_exponent`)
+    mixes two tires at two loads.
+
+    Parameters
+    ----------
+    recordings : sequence of DataFrame
+        Training runs with ``fy_*``, ``fz_*`` (per-wheel truth), ``mu`` and ``true_u``.
+    min_speed : float
+        Samples slower than this are not used [m/s].
+    min_samples : int
+        Fewer usable samples on an axle: its exponent is None.
+
+    Returns
+    -------
+    tuple of (float or None, float or None)
+        p of the front and the rear axle [-].
+    """
+    grid = np.arange(SPLIT_EXPONENT_RANGE[0], SPLIT_EXPONENT_RANGE[1] + 1e-9, 0.01)
+    out = []
+    for axle in (("fl", "fr"), ("rl", "rr")):
+        fy_l, fz, force = [], [], []
+        for df in recordings:
+            y = df[[f"fy_{w}" for w in axle]].to_numpy(float)
+            z = df[[f"fz_{w}" for w in axle]].to_numpy(float)
+            a, za = y.sum(axis=1), z.sum(axis=1)
+            mu, u = df["mu"].to_numpy(float), df["true_u"].to_numpy(float)
+            with np.errstate(invalid="ignore"):
+                ok = (u >= min_speed) & (z > 0).all(axis=1) & np.isfinite(y).all(axis=1)
+                ok &= np.abs(a) < SPLIT_MAX_UTILISATION * mu * za
+                ok &= np.abs(a) > SPLIT_MIN_FORCE * za
+            fy_l.append(y[ok, 0])
+            fz.append(z[ok])
+            force.append(a[ok])
+        fy_l, fz, force = np.concatenate(fy_l), np.concatenate(fz), np.concatenate(force)
+        if fy_l.size < min_samples:
+            out.append(None)
+            continue
+        ratio = np.log(fz[:, 1] / fz[:, 0])  # s(p) = 1 / (1 + (Fz_r / Fz_l)^p)
+        cost = [float(np.mean((fy_l - force / (1.0 + np.exp(p * ratio))) ** 2)) for p in grid]
+        out.append(float(round(grid[int(np.argmin(cost))], 2)))
+    return tuple(out)
+
+
+def split_exponents(recordings, *, min_speed: float = 5.0) -> dict:
+    """``split_exponent_front`` / ``_rear`` of :func:`identify_split_exponents`, None each
+    when the recordings lack the per-wheel truth (:data:`SPLIT_COLUMNS`)."""
+    recordings = list(recordings)
+    if not recordings or any(c not in df.columns for df in recordings for c in SPLIT_COLUMNS):
+        return {"split_exponent_front": None, "split_exponent_rear": None}
+    front, rear = identify_split_exponents(recordings, min_speed=min_speed)
+    return {"split_exponent_front": front, "split_exponent_rear": rear}
 
 
 def axle_tire_from_vehicle(vehicle) -> AxleTireModel:

@@ -425,6 +425,8 @@ class ObserverStage(Stage):
         ``load_exponent`` (the lateral split, :func:`~tireforce.observers.axle_lateral.
         pack_params`), ``relaxation_length`` [m] and ``torque_free_split`` (the wheel-spin
         observer); absent: the module defaults.
+    tire_model : AxleTireModel, optional
+        The identified axle tire; its split exponents serve ``load_exponent="identified"``.
     """
 
     name = "observer"
@@ -432,7 +434,8 @@ class ObserverStage(Stage):
     delayed_reads = ("friction",)
     writes = {"observed": (N_OBSERVED, float)}
 
-    def __init__(self, vehicle, friction_feedback: bool = True, settings=None) -> None:
+    def __init__(self, vehicle, friction_feedback: bool = True, settings=None,
+                 tire_model=None) -> None:  # fmt: skip
         self.vehicle = vehicle
         self.friction_feedback = bool(friction_feedback)
         if not self.friction_feedback:  # a friction stage that reads the observed forces
@@ -442,7 +445,7 @@ class ObserverStage(Stage):
         spin = {k: settings[k] for k in ("relaxation_length", "torque_free_split") if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)
-        self.pl = al.pack_params(vehicle, **lateral)
+        self.pl = al.pack_params(vehicle, **lateral, tire_model=tire_model)
         self.pb = bridge_params()
         self.has_u = False
         self.has_torque = False

@@ -82,10 +82,14 @@ DECISIONS: dict[str, dict[str, Any]] = {
     },
     "lateral_split": {
         "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
-        "file's front/rear cornering stiffness (Table 4: 0.21), or by load (p = 1, S38)",
+        "file's front/rear cornering stiffness (Table 4: 0.21), by load (p = 1, S38), or with "
+        "each axle's p identified from the training runs' per-wheel forces (the load "
+        "sensitivity of that axle's tires about its load), blended to 1 by the axle's own "
+        "grip utilisation",
         "candidates": {
             "implied": {"observer_settings": {"load_exponent": None}},
             "load": {"observer_settings": {"load_exponent": 1.0}},
+            "identified": {"observer_settings": {"load_exponent": "identified"}},
         },
         "criterion": "nrms:fy",
         "lower_is_better": True,
