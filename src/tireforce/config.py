@@ -36,11 +36,13 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length", "torque_free_split")
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split`` and ``spin_relaxation``): the
-#: lateral split by load (p = 1) and the wheel-spin module's relaxation length (0.15 m).
-#: ``load_exponent`` None: the exponent implied by the vehicle file's stiffnesses. The
+#: lateral split by each axle's load exponent identified from the training runs' per-wheel
+#: forces (``"identified"``, blended to 1 by the axle's utilisation from its slip) and the
+#: wheel-spin module's relaxation length (0.15 m). ``load_exponent`` None: the exponent
+#: implied by the vehicle file's stiffnesses; a number: that p for both axles. The
 #: torque-free split takes the wheel-spin module's default (decided on validation runs by
 #: ``benchmarks/torque_free_fx.py``).
-OBSERVER_DEFAULTS = {"load_exponent": 1.0, "relaxation_length": 0.15}
+OBSERVER_DEFAULTS = {"load_exponent": "identified", "relaxation_length": 0.15}
 
 
 @dataclass(frozen=True)

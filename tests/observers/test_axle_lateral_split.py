@@ -14,8 +14,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tireforce.observers.axle_lateral import IDENTIFIED, AxleLateralObserver, pack_params
-from tireforce.observers.axle_tire import identify_split_exponents
+from tireforce.observers.axle_lateral import (
+    IDENTIFIED,
+    AxleLateralObserver,
+    pack_params,
+    slip_utilisation,
+)
+from tireforce.observers.axle_tire import (
+    brush_force,
+    identify_axle_tire,
+    identify_split_exponents,
+)
 from tireforce.params.vehicle import GRAVITY
 from tireforce.simulator import get_scenario, simulate
 from tireforce.simulator.tire import load_tire, tune_to_vehicle
@@ -29,11 +38,20 @@ def mf_local_exponent(fz, tire) -> float:
     return (1.0 - x * x) / (1.0 + x * x)
 
 
+def _training(runs):
+    return [runs[("table4", n, 100.0)] for n in ("iso3888-2", "brake-in-turn", "iso7401-sine")]
+
+
 @pytest.fixture(scope="module")
 def exponents(runs):
     """Split exponents identified from three Table 4 runs of the shared fixture."""
-    recs = [runs[("table4", n, 100.0)] for n in ("iso3888-2", "brake-in-turn", "iso7401-sine")]
-    return identify_split_exponents(recs)
+    return identify_split_exponents(_training(runs))
+
+
+@pytest.fixture(scope="module")
+def tire_model(runs, vehicles):
+    """The axle tire identified from the same runs (stiffness and split exponents)."""
+    return identify_axle_tire(_training(runs), vehicles["table4"])
 
 
 @pytest.fixture(scope="module")
@@ -97,11 +115,10 @@ def _share_errors(df, veh, load_exponent, tire_model):
     return err, spread
 
 
-def test_identified_split_on_steady_cornering_against_truth(vehicles, exponents, circle):
+def test_identified_split_on_steady_cornering_against_truth(vehicles, tire_model, circle):
     veh = vehicles["table4"]
-    model = replace(HAND_TIRE, split_exponent_front=exponents[0],
-                    split_exponent_rear=exponents[1])  # fmt: skip
-    ident, spread = _share_errors(circle, veh, IDENTIFIED, model)
+    assert tire_model.split_exponent_front is not None
+    ident, spread = _share_errors(circle, veh, IDENTIFIED, tire_model)
     load, _ = _share_errors(circle, veh, 1.0, None)
     # hand bound: ds/dp = s (1 - s) ln(Fz_l / Fz_r) <= ln(.)/4; an exponent off by 0.15
     # (the MF test above) and the utilisation blend's (1 - p) eta^2 at eta ~ 0.5 give
@@ -124,6 +141,22 @@ def test_identified_without_model_takes_the_implied_exponent(vehicles):
     assert p_im[al.P_LOADEXP] == p_id[al.P_LOADEXP]
     with pytest.raises(ValueError, match="load_exponent"):
         pack_params(veh, load_exponent="by-guess")
+
+
+def test_slip_utilisation_inverts_the_brush_tire():
+    c, peak = 80000.0, 6000.0
+    for util in (0.0, 0.2, 0.5, 0.8, 0.99):
+        # z from 1 - (1 - z)^3 = util, the slip t = 3 F_peak z / C, the force by the brush law
+        z = 1.0 - (1.0 - util) ** (1.0 / 3.0)
+        t = 3.0 * peak * z / c
+        if t > 0:
+            assert slip_utilisation(brush_force(t, c, peak), t, c) == pytest.approx(util, abs=1e-9)
+            assert slip_utilisation(-brush_force(t, c, peak), -t, c) == pytest.approx(
+                util, abs=1e-9
+            )
+    assert slip_utilisation(peak, 0.3, c) == 1.0  # beyond the saturation slip 3 F_peak / C = 0.225
+    assert slip_utilisation(1000.0, -0.01, c) == 0.0  # force against the slip (a transient)
+    assert slip_utilisation(1000.0, math.nan, c) == 0.0
 
 
 def test_identified_split_batch_equals_step(vehicles, exponents, circle):

@@ -27,6 +27,19 @@ eta = |a_y| / (mu g) to p + (1 - p) min(eta, 1)^2 (mu from the friction stage wh
 else :data:`NOMINAL_MU`), and each wheel's weight is multiplied by the lateral grip its
 longitudinal force leaves, sqrt(1 - (Fx / (mu Fz))^2) (the friction ellipse, Pacejka 2012,
 sec. 4.3.2; ``combined_slip``).
+
+The vehicle file's exponent mixes two tires at two loads (the front tire at the front load
+against the rear tire at the rear load); within an axle the split follows the load
+sensitivity of that axle's own tires about its own load, which for a Magic Formula tire is
+d ln Ky / d ln Fz = (1 - x^2) / (1 + x^2), x = Fz / (p_Ky2 Fz0) (from Pacejka 2012, eq.
+4.E25): near 0 where the stiffness curve is flat. ``load_exponent="identified"`` takes each
+axle's exponent from the axle tire model identified on the training runs' per-wheel forces
+(:func:`tireforce.observers.axle_tire.identify_split_exponents`; the implied exponent for
+an axle without one) and blends it to 1 by that axle's own utilisation eta_j, the axle
+force from a first solve with the load split: from the axle's force and mean slip angle
+through the identified axle stiffness and the brush law (:func:`slip_utilisation`; it needs
+no friction estimate, which the force observers lack when the friction fusion reads them),
+or eta_j = |Fy_axle,j| / (mu Fz_axle,j) without slip angles or tire model.
 """
 
 from __future__ import annotations
@@ -37,6 +50,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.observers import rate_filter as rf
+from tireforce.observers.axle_tire import axle_cornering_stiffness
 from tireforce.params import load_vehicle
 
 #: Default time constant of the yaw-acceleration filter [s] (chosen on validation runs).
@@ -57,7 +71,9 @@ P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0, P_COMBINED = (
 )  # fmt: skip
 # the rear axle's exponent (P_LOADEXP: the front's, or both), per-axle utilisation (0/1)
 P_LOADEXP_R, P_AXLE_UTIL = 16, 17
-N_PARAM = 18
+# the identified axle tire's stiffness coefficients k1 [1/rad], k2 [1/(N rad)] (k1 0: none)
+P_K1, P_K2 = 18, 19
+N_PARAM = 20
 #: ``load_exponent`` value of the split by the identified tire (:func:`pack_params`).
 IDENTIFIED = "identified"
 # state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
@@ -104,6 +120,8 @@ def pack_params(
     p[P_ALPHA0] = split_slip_angle
     p[P_LOADEXP], p[P_LOADEXP_R] = front, rear
     p[P_AXLE_UTIL] = 1.0 if axle_util else 0.0
+    if axle_util and tire_model is not None:
+        p[P_K1], p[P_K2] = tire_model.k1, tire_model.k2
     p[P_MU0] = NOMINAL_MU
     p[P_COMBINED] = 1.0 if combined_slip else 0.0
     return p
@@ -199,6 +217,27 @@ def utilisation_exponent(load_exponent, eta):
     """The split's exponent at grip utilisation ``eta``: p + (1 - p) min(eta, 1)^2 [-]."""
     e = min(max(eta, 0.0), 1.0)
     return load_exponent + (1.0 - load_exponent) * e * e
+
+
+@njit(cache=True)
+def slip_utilisation(force, tan_alpha, stiffness):
+    """Grip utilisation |F| / F_peak of an axle from its force and slip, without mu [-].
+
+    The brush tire (:func:`tireforce.observers.axle_tire.brush_force`) gives
+    F / (C t) = 1 - z + z^2 / 3 with z = C |t| / (3 F_peak), so the ratio
+    r = F t / (C t^2) fixes z = (3 - sqrt(12 r - 3)) / 2 for 1/3 < r < 1 and the
+    utilisation 1 - (1 - z)^3; r >= 1 (or F against the slip, a transient): 0; r <= 1/3
+    (saturated): 1. ``tan_alpha`` NaN or below 1e-4: 0.
+    """
+    if not (math.isfinite(tan_alpha) and abs(tan_alpha) > 1e-4 and stiffness > 0.0):
+        return 0.0
+    r = force * tan_alpha / (stiffness * tan_alpha * tan_alpha)
+    if r <= 0.0 or r >= 1.0:
+        return 0.0
+    if r <= 1.0 / 3.0:
+        return 1.0
+    w = 1.0 - 0.5 * (3.0 - math.sqrt(12.0 * r - 3.0))
+    return 1.0 - w * w * w
 
 
 @njit(cache=True)
@@ -318,7 +357,14 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
         )  # fmt: skip
         for j in range(2):
             fz_axle = fz[2 * j] + fz[2 * j + 1]
-            eta = abs(fy[2 * j] + fy[2 * j + 1]) / (mu * fz_axle) if fz_axle > 0.0 else 1.0
+            f_axle = fy[2 * j] + fy[2 * j + 1]
+            if p[P_K1] > 0.0 and math.isfinite(alpha[2 * j] + alpha[2 * j + 1]):
+                # from the slip: the observers may run without a friction estimate
+                t_axle = math.tan(0.5 * (alpha[2 * j] + alpha[2 * j + 1]))
+                c_axle = axle_cornering_stiffness(fz_axle, p[P_K1], p[P_K2])
+                eta = slip_utilisation(f_axle, t_axle, c_axle)
+            else:
+                eta = abs(f_axle) / (mu * fz_axle) if fz_axle > 0.0 else 1.0
             pexp = utilisation_exponent(p[P_LOADEXP] if j == 0 else p[P_LOADEXP_R], eta)
             split_axle(j, fz, alpha, p[P_ALPHA0], pexp, capacity, share)
     else:
@@ -469,6 +515,7 @@ __all__ = [
     "split_load_exponents",
     "axle_split",
     "split_axle",
+    "slip_utilisation",
     "utilisation_exponent",
     "planar_axle_forces",
     "planar_axle_forces_rows",
