@@ -84,8 +84,8 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
         "file's front/rear cornering stiffness (Table 4: 0.21), by load (p = 1, S38), or with "
         "each axle's p identified from the training runs' per-wheel forces (the load "
-        "sensitivity of that axle's tires about its load), blended to 1 by the axle's own "
-        "grip utilisation",
+        "sensitivity of that axle's tires about its load), blended to 1 by the axle's "
+        "utilisation from its force and slip",
         "candidates": {
             "implied": {"observer_settings": {"load_exponent": None}},
             "load": {"observer_settings": {"load_exponent": 1.0}},
