@@ -173,3 +173,19 @@ def test_identified_split_batch_equals_step(vehicles, exponents, circle):
     rows = np.array([one.step(*(a[k] for a in args))["fy"][0] for k in range(len(df))])
     assert np.max(np.abs(rows - batch["fy"])) <= 1e-9 * max(1.0, np.abs(batch["fy"]).max())
     assert math.isfinite(float(batch["fy"].sum()))
+
+
+def test_identified_exponents_must_agree_with_the_vehicle_file(vehicles, exponents):
+    """Table 4's tuned MF tire: the mean of the identified exponents is the file's 0.21
+    (within the 0.15 of the MF test); exponents that contradict the file fall back to it."""
+    from tireforce.observers.axle_lateral import implied_load_exponent, split_load_exponents
+
+    veh = vehicles["table4"]
+    assert abs(0.5 * (exponents[0] + exponents[1]) - implied_load_exponent(veh)) < 0.15
+    model = replace(HAND_TIRE, split_exponent_front=exponents[0],
+                    split_exponent_rear=exponents[1])  # fmt: skip
+    assert split_load_exponents(veh, model) == exponents
+    # a car whose file says C ~ Fz across the axles (p = 1) but whose training tires are flat
+    linear = veh.replace(cornering_stiffness_rear=veh.cornering_stiffness_front * veh.a / veh.b)
+    assert implied_load_exponent(linear) == pytest.approx(1.0)
+    assert split_load_exponents(linear, model) == pytest.approx((1.0, 1.0))

@@ -63,6 +63,11 @@ SPLIT_SLIP_ANGLE = 0.01
 NOMINAL_MU = 1.0
 #: Smallest lateral capacity the friction ellipse leaves a wheel (squared) [-].
 CAPACITY_MIN = 0.01
+#: Largest difference between the mean of the identified front and rear split exponents and
+#: the vehicle file's implied exponent for the identified ones to be used [-]
+#: (:func:`split_load_exponents`; the tolerance of the identification against the MF law,
+#: tests/observers/test_axle_lateral_split.py).
+SPLIT_CONSISTENCY = 0.15
 #: Load exponent when the vehicle file's stiffnesses do not imply one (equal static loads) [-].
 LOAD_EXPONENT_FALLBACK = 1.0
 
@@ -136,6 +141,15 @@ def split_load_exponents(vehicle, tire_model) -> tuple[float, float]:
     axle without one (no tire model, or one from the vehicle file) takes
     :func:`implied_load_exponent`.
 
+    The two must describe the car's tires: one smooth stiffness curve C(Fz) whose local
+    exponent is p_r at the rear load and p_f at the front load has the chord exponent
+    ln(C_f / C_r) / ln(Fz_f / Fz_r) of about (p_f + p_r) / 2 between them (the trapezoid
+    rule on d ln C / d ln Fz; Table 4's MF tire: (-0.09 + 0.49) / 2 = 0.20 against the
+    file's 0.21). When the mean lies more than :data:`SPLIT_CONSISTENCY` from the vehicle
+    file's implied exponent, the training tires are not the car's (a training mix simulated
+    from a data sheet whose stiffnesses our tires do not reproduce) and both axles take the
+    implied exponent.
+
     Returns
     -------
     (float, float)
@@ -144,6 +158,10 @@ def split_load_exponents(vehicle, tire_model) -> tuple[float, float]:
     implied = implied_load_exponent(vehicle)
     front = getattr(tire_model, "split_exponent_front", None)
     rear = getattr(tire_model, "split_exponent_rear", None)
+    if front is not None and rear is not None:
+        if abs(0.5 * (front + rear) - implied) > SPLIT_CONSISTENCY:
+            return implied, implied
+        return float(front), float(rear)
     return (implied if front is None else float(front), implied if rear is None else float(rear))
 
 
