@@ -66,7 +66,10 @@ CAPACITY_MIN = 0.01
 #: Largest difference between the mean of the identified front and rear split exponents and
 #: the vehicle file's implied exponent for the identified ones to be used [-]
 #: (:func:`split_load_exponents`; the tolerance of the identification against the MF law,
-#: tests/observers/test_axle_lateral_split.py).
+#: tests/observers/test_axle_lateral_split.py). Provenance: this check was added after a test
+#: plant (CommonRoad, trained from its data sheet) was seen; it never triggers on the
+#: validation runs, so validation did not decide it, and the CommonRoad Fy figures are not a
+#: clean held-out score for it.
 SPLIT_CONSISTENCY = 0.15
 #: Load exponent when the vehicle file's stiffnesses do not imply one (equal static loads) [-].
 LOAD_EXPONENT_FALLBACK = 1.0
