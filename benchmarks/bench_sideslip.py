@@ -1,4 +1,4 @@
-"""Sideslip accuracy across plants, at 100 and 50 Hz, and the observer's step cost (issue 13).
+"""Sideslip accuracy across plants, at 50, 100 and 200 Hz, and the observer's step cost (issue 13).
 
 Protocol (split by plant and by run; nothing is tuned on a test plant):
 
@@ -19,6 +19,23 @@ Metrics: beta RMSE over the samples with u >= 5 m/s (pooled over the runs of a p
 worst run), the max |beta error| over the *limit runs* (peak |a_y| >= 0.7 mu_min g), NEES of
 beta (fraction inside the two-sided 95 % chi2(1) interval and the mean), the NIS per degree of
 freedom; at 100 Hz and 50 Hz (same runs simulated at the other output rate); step cost.
+
+**Foreign families** (``foreign``; the evaluation issue's test plants, scored once): the
+kept design, identified the way the estimator identifies it -- on the cross-plant protocol's
+training runs with the vehicle file the estimator is given (``sedan-mf`` train runs and the
+Table 4 file for ``sedan-foreign-mf`` and ``sedan-brush``, whose test runs are perturbed
+cars with other tires; the ``randomised`` mix centred on the BMW 320i data sheet for the
+CommonRoad multi-body plant, :mod:`tireforce.simulator.foreign`) -- scored on the test runs
+simulated at 50, 100 and 200 Hz. Beside the beta metrics: the NEES of beta and the NIS of
+each sample against their two-sided 95 % chi2 intervals (the NIS with the sample's degrees
+of freedom), as the fraction of samples inside.
+
+**Rate ratios** (``rate_ratios``): the whole estimator trained at 100 Hz on the ``sedan-mf``
+training runs (seed 0 of :mod:`tireforce.report.crossplant`), scored on the ``sedan-mf``
+validation runs simulated at 50, 100 and 200 Hz: per channel the mean over runs of the
+per-run NRMS (a run counts for a channel when its peak |truth| reaches
+:data:`tireforce.report.crossplant.NRMS_MIN_PEAK`), the RMSE of mu and of beta (u >= 5 m/s),
+and their 50/100 and 200/100 ratios (the goal: within 10 %).
 
 ``python -m benchmarks.bench_sideslip`` writes ``results/sideslip.json`` and prints the tables.
 """
@@ -171,6 +188,118 @@ def run_methods(runs, vehicle, model, designs):
     return res
 
 
+def nis_score(outs) -> dict:
+    """NIS of every sample with a measurement against its chi2(dof) 95 % interval."""
+    nis = np.concatenate([o["nis"].to_numpy() for o in outs])
+    dof = np.concatenate([o["nis_dof"].to_numpy() for o in outs])
+    m = dof > 0
+    lo, hi = chi2.ppf(0.025, dof[m]), chi2.ppf(0.975, dof[m])
+    return {
+        "nis_per_dof": float(nis[m].sum() / dof[m].sum()),
+        "nis_in_95": float(np.mean((nis[m] >= lo) & (nis[m] <= hi))),
+        "nis_below_upper_95": float(np.mean(nis[m] <= hi)),
+    }
+
+
+def with_sideslip_truth(df):
+    """``df`` with ``true_sideslip`` (the foreign plant records only ``true_u``, ``true_v``)."""
+    if "true_sideslip" not in df.columns:
+        df = df.copy()
+        df["true_sideslip"] = np.arctan2(df["true_v"], np.maximum(np.abs(df["true_u"]), 0.1))
+    return df
+
+
+def foreign_sets(n_train, n_test, seed=0):
+    """Per foreign test plant: (vehicle file, identification runs, run maker by rate)."""
+    from tireforce.params import load_vehicle
+    from tireforce.report.crossplant import TEST_FAMILIES, TRAIN_FAMILY
+    from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
+    from tireforce.simulator.plants import plant_mix, randomised_training_mix
+
+    t4 = load_vehicle()
+    sedan_train = [r.simulate().data for r in plant_mix(TRAIN_FAMILY, "train", n_train, seed=seed)]
+
+    def family_runs(family):
+        def make(rate):
+            return [replace(r, scenario=replace(r.scenario, output_rate=rate)).simulate().data
+                    for r in plant_mix(family, "test", n_test, seed=seed)]  # fmt: skip
+
+        return make
+
+    def cr_runs(rate):
+        return [simulate_foreign(r, seed=seed, output_rate=rate) for r in FOREIGN_RUNS]
+
+    bmw = vehicle_file()
+    cr_train, _ = randomised_training_mix(bmw, runs=n_train, seed=seed)
+    sets = {f: (t4, sedan_train, family_runs(f)) for f in TEST_FAMILIES}
+    sets["commonroad-mb"] = (bmw, cr_train, cr_runs)
+    return sets, sedan_train
+
+
+def foreign_scores(sets, rates=(50.0, 100.0, 200.0)) -> dict:
+    """The kept design on every foreign plant's test runs at every rate."""
+    from tireforce.observers.sideslip import SideslipObserver, identify
+
+    res = {}
+    for plant, (veh, train, make) in sets.items():
+        model = identify(train, veh)
+        obs = SideslipObserver(veh, model)
+        entry = {"identified_model": model.to_dict(), "n_train": len(train)}
+        for rate in rates:
+            runs = [with_sideslip_truth(df) for df in make(rate)]
+            outs = [obs.run(df) for df in runs]
+            row = score(runs, [o["beta"].to_numpy() for o in outs],
+                        [o["beta_sigma"].to_numpy() for o in outs])  # fmt: skip
+            row.update(nis_score(outs))
+            row["n_runs"] = len(runs)
+            entry[f"{rate:g}Hz"] = row
+        res[plant] = entry
+    return res
+
+
+def rate_ratios(train, n_val, seed=0, rates=(50.0, 100.0, 200.0)) -> dict:
+    """Per-run NRMS of every channel (and mu, beta RMSE) at every rate, and the ratios."""
+    from tireforce.contract import WHEELS
+    from tireforce.params import load_vehicle
+    from tireforce.pipeline import OnlineEstimator
+    from tireforce.report.crossplant import NRMS_MIN_PEAK, TRAIN_FAMILY, _config
+    from tireforce.simulator.plants import plant_mix
+
+    est = OnlineEstimator(load_vehicle(), _config({}, seed)).fit(train)
+    chans = [f"{d}_{w}" for d in ("fx", "fy", "fz") for w in WHEELS]
+    per = {}
+    for rate in rates:
+        vals = {c: [] for c in (*chans, "mu", "beta")}
+        for r in plant_mix(TRAIN_FAMILY, "validation", n_val, seed=seed):
+            df = replace(r, scenario=replace(r.scenario, output_rate=rate)).simulate().data
+            p = est.predict(df)
+            for c in chans:
+                truth = df[c].to_numpy()
+                rmse = float(np.sqrt(np.nanmean((p[c].to_numpy() - truth) ** 2)))
+                peak = float(np.abs(truth).max())
+                vals[c].append(100.0 * rmse / peak if peak >= NRMS_MIN_PEAK else None)
+            vals["mu"].append(float(np.sqrt(np.nanmean((p["mu"] - df["mu"]).to_numpy() ** 2))))
+            e, _ = beta_errors(df, p["beta"].to_numpy())
+            vals["beta"].append(float(np.rad2deg(np.sqrt(np.mean(e**2)))))
+        per[f"{rate:g}Hz"] = vals
+    table = {}
+    for c in per["100Hz"]:
+        ref = [v for v in per["100Hz"][c] if v is not None]
+        row = {"100Hz": float(np.mean(ref))}
+        for rate in rates:
+            if rate == 100.0:
+                continue
+            k = f"{rate:g}Hz"
+            pairs = [(a, b) for a, b in zip(per[k][c], per["100Hz"][c], strict=True)
+                     if a is not None and b is not None]  # fmt: skip
+            row[k] = float(np.mean([a for a, _ in pairs]))
+            row[f"ratio_{rate:g}_100"] = row[k] / float(np.mean([b for _, b in pairs]))
+            row[f"worst_run_ratio_{rate:g}_100"] = float(max(a / b for a, b in pairs))
+        table[c] = row
+    return {"units": "channels: per-run NRMS [%]; mu: RMSE [-]; beta: RMSE [deg]",
+            "n_validation_runs": n_val, "per_run": per, "table": table}  # fmt: skip
+
+
 def step_cost(vehicle, model, df, n=3000):
     """Median cost of one ``step`` (Python wrapper) and of the kernel per sample [us]."""
     from tireforce.observers.sideslip import SideslipObserver, sensor_arrays
@@ -204,8 +333,9 @@ def designs_to_compare():
     }
 
 
-def main(out_path="results/sideslip.json", n_train=12, n_runs=8) -> dict:
-    """Identify, validate, test; write ``out_path``."""
+def main(out_path="results/sideslip.json", n_train=12, n_runs=8, n_cross_train=8,
+         n_cross_test=4, n_rate_val=4) -> dict:  # fmt: skip
+    """Identify, validate, test; the foreign plants and the rate ratios; write ``out_path``."""
     from tireforce.observers.sideslip import identify
 
     pl = plants()
@@ -236,6 +366,11 @@ def main(out_path="results/sideslip.json", n_train=12, n_runs=8) -> dict:
             entry[f"{rate:g}Hz"] = run_methods(runs, veh, model, designs)
         result["plants"][name] = entry
         print(f"{name} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    sets, sedan_train = foreign_sets(n_cross_train, n_cross_test)
+    result["foreign"] = foreign_scores(sets)
+    print(f"foreign done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    result["rate_ratios"] = rate_ratios(sedan_train, n_rate_val)
+    print(f"rate ratios done ({time.perf_counter() - t0:.0f} s)", flush=True)
     result["step_cost"] = step_cost(t4, model, train[0])
     result["kept_design"] = "brush"
     result["notes"] = [
@@ -275,6 +410,29 @@ def print_tables(result) -> None:
                     f"{r.get('nees_in_95', float('nan')):.2f} | {r.get('nis_per_dof', float('nan')):.2f} | "
                     f"{r.get('alpha_fl_rmse_deg', float('nan')):.3f}/{r.get('alpha_rl_rmse_deg', float('nan')):.3f} |"
                 )
+    print("\n### foreign plants (kept design): beta RMSE [deg] / limit max / NEES in 95% / "
+          "NIS in 95% / NIS per dof")  # fmt: skip
+    print("| plant | rate | RMSE | worst run | limit max | NEES in 95% | NIS in 95% | NIS/dof |")
+    print("|---|---|---|---|---|---|---|---|")
+    for pname, entry in result.get("foreign", {}).items():
+        for rate in ("50Hz", "100Hz", "200Hz"):
+            r = entry[rate]
+            lim = r["beta_max_limit_runs_deg"]
+            print(
+                f"| {pname} | {rate} | {r['beta_rmse_deg']:.3f} | "
+                f"{r['beta_rmse_worst_run_deg']:.3f} | "
+                f"{'-' if lim is None else f'{lim:.2f}'} ({r['n_limit_runs']}) | "
+                f"{r['nees_in_95']:.2f} | {r['nis_in_95']:.2f} | {r['nis_per_dof']:.2f} |"
+            )
+    if "rate_ratios" in result:
+        print("\n### rate ratios (sedan-mf validation, trained at 100 Hz)")
+        print("| channel | 100 Hz | 50/100 | 200/100 | worst run 50/100 | worst run 200/100 |")
+        print("|---|---|---|---|---|---|")
+        for c, r in result["rate_ratios"]["table"].items():
+            print(
+                f"| {c} | {r['100Hz']:.3f} | {r['ratio_50_100']:.3f} | {r['ratio_200_100']:.3f}"
+                f" | {r['worst_run_ratio_50_100']:.3f} | {r['worst_run_ratio_200_100']:.3f} |"
+            )
     print("\nstep cost:", result["step_cost"])
 
 

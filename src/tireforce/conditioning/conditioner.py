@@ -8,10 +8,16 @@ same numba kernel, so they give identical numbers.
 Modes
 -----
 ``"paper"``
-    causal MA of 100 samples on the EKF's a_x, a_y (the paper's window; 0.495 s group
-    delay at 10 ms).
+    causal MA over 1 s on the EKF's a_x, a_y (the paper's 100 samples at 10 ms; 0.495 s
+    group delay at 10 ms).
 ``"default"``
-    causal MA of 10 samples (0.045 s at 10 ms): the low-lag choice of design note A19.
+    causal MA over 0.1 s (10 samples at 10 ms, 0.045 s group delay): the low-lag choice
+    of design note A19.
+
+The windows are time spans (:func:`~tireforce.conditioning.moving_average.ma_mean_timed`)
+and the EKF's measurement noises densities (:data:`~tireforce.conditioning.ekf.
+REFERENCE_DT`), so 50, 100 and 200 Hz input get the same filters; the ``warming_up``
+flag lasts max(span, 0.5 s).
 
 Latency of the filtered accelerations = MA group delay + EKF lag.
 """
@@ -44,11 +50,12 @@ from tireforce.conditioning.ekf import R as R_IDX
 from tireforce.conditioning.ekf import U as U_IDX
 from tireforce.conditioning.ekf import V as V_IDX
 from tireforce.conditioning.moving_average import (
-    DEFAULT_WINDOW,
-    PAPER_WINDOW,
-    group_delay,
-    ma_mean,
-    ma_push,
+    DEFAULT_SPAN,
+    PAPER_SPAN,
+    ma_mean_timed,
+    ma_push_timed,
+    span_group_delay,
+    timed_capacity,
 )
 from tireforce.contract import WHEELS
 from tireforce.params import load_vehicle
@@ -92,7 +99,10 @@ OUTPUT_COLUMNS: tuple[str, ...] = (
     "bias_ax",
 )
 
-MODES = {"paper": PAPER_WINDOW, "default": DEFAULT_WINDOW}
+#: Moving-average span of each mode [s].
+MODES = {"paper": PAPER_SPAN, "default": DEFAULT_SPAN}
+#: The ``warming_up`` flag lasts at least this long [s] (50 samples at 10 ms).
+WARMUP_TIME = 0.5
 
 _WARMING = FLAG_BITS["warming_up"]
 _REINIT = FLAG_BITS["reinitialise"]
@@ -104,7 +114,7 @@ F_X = 0  # EKF state (7)
 F_P = F_X + N_STATES  # EKF covariance (49)
 F_PRM = F_P + N_STATES * N_STATES  # EKF parameters
 F_GEO = F_PRM + N_PARAMS  # geometry (11)
-F_ST = F_GEO + 11  # [unused, n_samples, ma_position, ma_count, initialised, warmup_n]
+F_ST = F_GEO + 11  # [t_start, n_samples, unused, ma_span, initialised, warmup_s]
 F_HOLD = F_ST + 6  # last good delta_fl, delta_fr, torque_fl..rr (6)
 F_H = F_HOLD + 6  # work: measurement row (7)
 F_WORK = F_H + N_STATES  # work (7)
@@ -112,7 +122,8 @@ F_WORK2 = F_WORK + N_STATES  # work (49)
 F_STEER = F_WORK2 + N_STATES * N_STATES  # steer per wheel (4)
 F_SLIP = F_STEER + 4  # work: apparent wheel slips (4)
 F_ROW = F_SLIP + 4  # work: the MA input row (2)
-N_FLOAT = F_ROW + 2
+F_MA = F_ROW + 2  # timed MA state: position, count, last stamp (3)
+N_FLOAT = F_MA + 3
 
 
 @njit(cache=True)
@@ -122,7 +133,8 @@ def filter_kernel(z, ok, t, dt, flags, has_u, fs, ma_buf, out):
     ``z``/``ok`` are the channel values and the guard's usable mask, ``t``/``dt`` the
     repaired time stamp and its step [s], ``flags`` the guard's bits; ``fs`` is the packed
     float state (offsets ``F_*``), ``ma_buf`` the (N, 2) ring buffer of the moving average.
-    ``out`` has the layout :data:`OUTPUT_COLUMNS`.
+    ``out`` has the layout :data:`OUTPUT_COLUMNS`; ``ma_buf`` (capacity, 3) holds time
+    stamp, a_x, a_y of the timed window (span in ``fs[F_MA + 3]``).
     """
     x = fs[F_X : F_X + N_STATES]
     P = fs[F_P : F_P + N_STATES * N_STATES].reshape((N_STATES, N_STATES))
@@ -146,37 +158,40 @@ def filter_kernel(z, ok, t, dt, flags, has_u, fs, ma_buf, out):
     steer[3] = 0.0
     if flags & _REINIT:
         st[4] = 0.0  # a time gap (input guard): the EKF starts again from this sample
+    # the step [s]: the nominal one on the first sample, a repaired or missing step
+    h = dt if (dt > 0.0 and math.isfinite(dt)) else prm[P_DT]
+    if h > _MAX_DT:
+        h = _MAX_DT
+    if st[1] == 0.0:
+        st[0] = t  # the stream's first time stamp (the warm-up is counted from it)
     if st[4] == 0.0:
         initialise(x, P, z, ok, has_u, geo)
         st[4] = 1.0
+        h = prm[P_DT]
     else:
-        if not (dt > 0.0 and math.isfinite(dt)):
-            dt = prm[P_DT]
-        if dt > _MAX_DT:
-            dt = _MAX_DT
-        predict(x, P, dt, prm, work2)
+        predict(x, P, h, prm, work2)
     # bridge missing wheel speeds with the filter's prediction (prior)
     for k in range(4):
         if ok[OMEGA + k]:
             out[O_OMEGA + k] = z[OMEGA + k]
         else:
             out[O_OMEGA + k] = wheel_speed_model(x, steer, geo, k) / geo[8]
-    update(x, P, z, ok, steer, prm, geo, H, work, fs[F_SLIP : F_SLIP + 4])
+    update(x, P, z, ok, steer, prm, geo, H, work, fs[F_SLIP : F_SLIP + 4], h)
     st[1] += 1.0
     row = fs[F_ROW : F_ROW + 2]
     row[0] = x[A_X]
     row[1] = x[A_Y]
-    ma_state = st[2:4]
-    ma_push(ma_buf, ma_state, row)
-    if st[1] <= st[5]:
+    ma_state = fs[F_MA : F_MA + 3]
+    ma_push_timed(ma_buf, ma_state, t, row)
+    if t - st[0] + 0.5 * h < st[5]:
         flags |= _WARMING
     out[O_T] = t
     out[O_U] = x[U_IDX]
     out[O_V] = x[V_IDX]
     out[O_R] = x[R_IDX]
     out[O_RDOT] = x[RDOT]
-    out[O_AX] = ma_mean(ma_buf, ma_state, 0)
-    out[O_AY] = ma_mean(ma_buf, ma_state, 1)
+    out[O_AX] = ma_mean_timed(ma_buf, ma_state, t, h, st[3], 0)
+    out[O_AY] = ma_mean_timed(ma_buf, ma_state, t, h, st[3], 1)
     for k in range(4):
         out[O_STEER + k] = steer[k]
         out[O_TORQUE + k] = hold[2 + k]
@@ -199,15 +214,15 @@ class ConditioningStage(Stage):
     Reads the guard's fields (``z``, ``ok``, ``t``, ``dt``, ``flags``) and writes
     ``conditioned`` (layout :data:`OUTPUT_COLUMNS`: t, u, v, yaw rate and acceleration,
     filtered a_x and a_y, bridged wheel speeds, held steer angles and torques, flags with
-    ``warming_up`` added during the first ``max(window, 50)`` samples).
+    ``warming_up`` added during the first max(span, :data:`WARMUP_TIME`) seconds).
 
     Parameters
     ----------
     vehicle : VehicleParams
-    window : int
-        Moving-average window [samples].
+    span : float
+        Moving-average window, a time span [s] (:data:`MODES`).
     dt : float
-        Nominal sample time [s].
+        Nominal sample time, used for a missing or repaired step [s].
     ekf : EKFSettings, optional
     """
 
@@ -215,9 +230,10 @@ class ConditioningStage(Stage):
     reads = ("z", "ok", "t", "dt", "flags")
     writes = {"conditioned": (N_OUT, float)}
 
-    def __init__(self, vehicle, window: int, dt: float = 0.01, ekf=None) -> None:
+    def __init__(self, vehicle, span: float, dt: float = 0.01, ekf=None) -> None:
         self.vehicle = vehicle
-        self.window = int(window)
+        self.span = float(span)
+        self._capacity = timed_capacity(self.span)
         self.dt = float(dt)
         self.ekf_settings = ekf or EKFSettings()
         self.has_u = False
@@ -229,9 +245,10 @@ class ConditioningStage(Stage):
         fs[F_P : F_P + N_STATES * N_STATES] = np.eye(N_STATES).ravel()
         fs[F_PRM : F_PRM + N_PARAMS] = self.ekf_settings.to_array(self.dt)
         fs[F_GEO : F_GEO + 11] = vehicle_geometry(self.vehicle)
-        fs[F_ST + 5] = float(max(self.window, 50))
+        fs[F_ST + 3] = self.span
+        fs[F_ST + 5] = max(self.span, WARMUP_TIME)
         self.fs = fs
-        self.ma_buf = np.zeros((self.window, 2))
+        self.ma_buf = np.zeros((self._capacity, 3))
 
     def step(self, s) -> None:
         """One sample."""
@@ -273,7 +290,7 @@ class Conditioner:
     vehicle : VehicleParams, optional
         Geometry and stiffness for the wheel-speed and rear-axle models; Table 4 by default.
     mode : {"default", "paper"}
-        MA window 10 (low lag) or 100 (the paper's) samples.
+        MA window 0.1 s (low lag) or 1 s (the paper's 100 samples at 10 ms).
     dt : float, optional
         Nominal sample time [s], used when a time stamp is missing or not increasing;
         0.01 s by default.
@@ -282,7 +299,8 @@ class Conditioner:
     guard : GuardSettings, optional
         Plausibility limits and stale timeout of the input guard.
     ma_window : int, optional
-        Overrides the window of ``mode`` [samples].
+        Overrides the window of ``mode`` [samples at the nominal ``dt``]; the window is the
+        time span ``ma_window * dt`` at any sample rate.
     present : sequence of str, optional
         Optional channels (``u``, ``torque_*``) the stream carries. By default detected
         from the first sample's keys (``step``) or the DataFrame's columns (``run``).
@@ -290,7 +308,7 @@ class Conditioner:
     Notes
     -----
     Reads only the whitelisted sensor channels (:data:`tireforce.contract.ESTIMATOR_INPUTS`).
-    The first ``max(window, 50)`` samples carry the ``warming_up`` flag.
+    The first max(span, 0.5 s) carry the ``warming_up`` flag.
     """
 
     def __init__(
@@ -308,12 +326,13 @@ class Conditioner:
             raise ValueError(f"conditioning mode must be one of {sorted(MODES)}, got {mode!r}")
         self.vehicle = vehicle if vehicle is not None else load_vehicle()
         self.mode = mode
-        self.window = int(ma_window) if ma_window is not None else MODES[mode]
-        if self.window < 1:
-            raise ValueError(f"ma_window must be >= 1, got {self.window}")
         self.dt = float(dt) if dt is not None else 0.01
+        if ma_window is not None and int(ma_window) < 1:
+            raise ValueError(f"ma_window must be >= 1, got {ma_window}")
+        self.span = int(ma_window) * self.dt if ma_window is not None else MODES[mode]
+        self.window = int(round(self.span / self.dt))  # samples at the nominal dt
         self.guard = InputGuardStage(guard, self.dt, self.vehicle)
-        self.filter = ConditioningStage(self.vehicle, self.window, self.dt, ekf)
+        self.filter = ConditioningStage(self.vehicle, self.span, self.dt, ekf)
         self._fixed_present = None if present is None else tuple(present)
         self.stages = (self.guard, self.filter)
         self.reset()
@@ -353,8 +372,8 @@ class Conditioner:
 
     @property
     def group_delay(self) -> float:
-        """Analytic group delay of the moving average, (N-1) dt / 2 [s]."""
-        return group_delay(self.window, self.dt)
+        """Analytic group delay of the moving average at the nominal dt, (T - dt) / 2 [s]."""
+        return span_group_delay(self.span, self.dt)
 
     # ----------------------------------------------------------------- kernels
     def step_array(self, z: np.ndarray, t: float) -> np.ndarray:
@@ -462,7 +481,7 @@ class Conditioner:
         return out
 
     def __repr__(self) -> str:
-        return f"Conditioner(mode={self.mode!r}, window={self.window}, dt={self.dt})"
+        return f"Conditioner(mode={self.mode!r}, span={self.span:g} s, dt={self.dt})"
 
 
 #: The raw input fields of the estimator's per-sample state: channel values, time stamp.

@@ -15,7 +15,12 @@ Process model (S30, Euler discretisation of the Jacobian)::
     u' = a_x + r v,  v' = a_y - r u,  r' = r_dot,  r_dot, a_x, a_y, b_x: random walks
 
 Measurements (S31/S32), each fused by a scalar (sequential) update because R is diagonal,
-and skipped when the input guard marked the channel unusable:
+and skipped when the input guard marked the channel unusable. Their sigmas are given per
+sample at the reference rate 1 / :data:`REFERENCE_DT` (100 Hz) and used as noise
+densities sigma^2 REFERENCE_DT: a sample after a step dt has R = sigma^2 REFERENCE_DT / dt,
+the discretisation of a continuous measurement. With the process noise also a density
+(Q dt), the filter's bandwidths are set in seconds and do not change with the sample rate
+(50, 100, 200 Hz, jitter); at 100 Hz R = sigma^2.
 
 ==============  ==========================================  ==========================
 measurement     h(x)                                         note
@@ -61,6 +66,9 @@ STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "ax", "ay", "bias_ax")
 P_DT, P_QU, P_QV, P_QR, P_QRDOT, P_QAX, P_QAY, P_QBX = range(8)
 P_RAX, P_RAY, P_RGYRO, P_RWHEEL, P_RVDOT, P_RVLIN0, P_RVLINAY, P_RUGPS, P_SLIP0 = range(8, 17)
 N_PARAMS = 17
+#: Sample time at which the measurement sigmas are per-sample values [s] (densities
+#: sigma^2 REFERENCE_DT at any other rate).
+REFERENCE_DT = 0.01
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -83,7 +91,8 @@ class EKFSettings:
     q_bias : float
         Random walk of the accelerometer bias [(m/s^2)^2/s].
     sigma_accel : float
-        Accelerometer noise incl. body vibration [m/s^2].
+        Accelerometer noise incl. body vibration, per sample at 100 Hz (every sigma below
+        is; see :data:`REFERENCE_DT`) [m/s^2].
     sigma_gyro : float
         Gyro noise [rad/s].
     sigma_wheel : float
@@ -250,30 +259,32 @@ def initialise(x, P, z, ok, has_u, geo):
 
 
 @njit(cache=True)
-def update(x, P, z, ok, steer, prm, geo, H, work, slip):
+def update(x, P, z, ok, steer, prm, geo, H, work, slip, dt):
     """All measurement updates of one sample (S31-S33), skipping unusable channels.
 
-    ``H``, ``work`` (7) and ``slip`` (4) are work arrays.
+    ``H``, ``work`` (7) and ``slip`` (4) are work arrays; ``dt`` is the step since the last
+    sample [s]: every variance is sigma^2 REFERENCE_DT / dt (noise densities).
     """
     n = N_STATES
+    rs = REFERENCE_DT / dt
     # gyro
     if ok[YAW_RATE]:
         for i in range(n):
             H[i] = 0.0
         H[R] = 1.0
-        scalar_update(x, P, H, z[YAW_RATE] - x[R], prm[P_RGYRO] ** 2, work)
+        scalar_update(x, P, H, z[YAW_RATE] - x[R], prm[P_RGYRO] ** 2 * rs, work)
     # accelerometers
     if ok[AX]:
         for i in range(n):
             H[i] = 0.0
         H[A_X] = 1.0
         H[B_X] = 1.0
-        scalar_update(x, P, H, z[AX] - x[A_X] - x[B_X], prm[P_RAX] ** 2, work)
+        scalar_update(x, P, H, z[AX] - x[A_X] - x[B_X], prm[P_RAX] ** 2 * rs, work)
     if ok[AY]:
         for i in range(n):
             H[i] = 0.0
         H[A_Y] = 1.0
-        scalar_update(x, P, H, z[AY] - x[A_Y], prm[P_RAY] ** 2, work)
+        scalar_update(x, P, H, z[AY] - x[A_Y], prm[P_RAY] ** 2 * rs, work)
     # wheel speeds: drop the wheel with the largest slip, inflate R by slip
     for k in range(4):
         slip[k] = 0.0
@@ -301,20 +312,21 @@ def update(x, P, z, ok, steer, prm, geo, H, work, slip):
         H[V] = s
         H[R] = -geo[4 + k] * c + geo[k] * s
         infl = 1.0 + (slip[k] / prm[P_SLIP0]) ** 2
-        scalar_update(x, P, H, z[OMEGA + k] * geo[8] - vx, prm[P_RWHEEL] ** 2 * infl, work)
+        r_w = prm[P_RWHEEL] ** 2 * infl * rs
+        scalar_update(x, P, H, z[OMEGA + k] * geo[8] - vx, r_w, work)
     # GPS / INS speed
     if ok[U_GPS]:
         for i in range(n):
             H[i] = 0.0
         H[U] = 1.0
-        scalar_update(x, P, H, z[U_GPS] - x[U], prm[P_RUGPS] ** 2, work)
+        scalar_update(x, P, H, z[U_GPS] - x[U], prm[P_RUGPS] ** 2 * rs, work)
     # pseudo-measurement v_dot = a_y - r u = 0
     for i in range(n):
         H[i] = 0.0
     H[A_Y] = 1.0
     H[R] = -x[U]
     H[U] = -x[R]
-    scalar_update(x, P, H, -(x[A_Y] - x[R] * x[U]), prm[P_RVDOT] ** 2, work)
+    scalar_update(x, P, H, -(x[A_Y] - x[R] * x[U]), prm[P_RVDOT] ** 2 * rs, work)
     # pseudo-measurement: linear rear-axle slip, v - b r + k u a_y = 0
     b = geo[9]
     k = geo[10]
@@ -326,7 +338,7 @@ def update(x, P, z, ok, steer, prm, geo, H, work, slip):
     H[A_Y] = k * x[U]
     h = x[V] - b * x[R] + k * x[U] * x[A_Y]
     sig = prm[P_RVLIN0] + prm[P_RVLINAY] * abs(x[A_Y])
-    scalar_update(x, P, H, -h, sig * sig, work)
+    scalar_update(x, P, H, -h, sig * sig * rs, work)
     # keep the covariance positive on the diagonal
     for i in range(n):
         if P[i, i] < 1e-12:

@@ -442,7 +442,7 @@ def match_noise(r_hat, sample, gain, r_nominal):
     """Covariance matching of a measurement variance (Mehra 1972; Myers & Tapley 1976).
 
     R <- R + gain (y^2 - H P H^T - R), bounded to [0.01, 100] x the nominal variance;
-    ``gain`` = dt / (tau + dt) with tau in seconds (0: R stays nominal).
+    ``gain`` = 1 - exp(-dt / tau) with tau in seconds (0: R stays nominal).
     """
     if gain <= 0.0 or not math.isfinite(sample):
         return r_hat
@@ -653,11 +653,12 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             dt = prm[P_DT]
         dt = min(dt, prm[P_MAXDT])
         predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B)
-        # steer rate, first-order low-pass with a time constant in seconds
-        g = dt / (prm[P_TAUSTEER] + dt)
+        # steer rate, first-order low-pass with a time constant in seconds, discretised
+        # exactly (1 - exp(-dt / tau), the same filter at any sample rate)
+        g = 1.0 - math.exp(-dt / prm[P_TAUSTEER]) if prm[P_TAUSTEER] > 0.0 else 1.0
         st[8] += g * ((delta - st[7]) / dt - st[8])
         st[7] = delta
-        g = dt / (prm[P_TAUSS] + dt)
+        g = 1.0 - math.exp(-dt / prm[P_TAUSS]) if prm[P_TAUSS] > 0.0 else 1.0
         st[12] += g * (x[RDOT] - st[12])
         st[13] += g * (st[8] - st[13])
     st[0] = t if math.isfinite(t) else st[0] + dt
@@ -666,7 +667,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     st[14] = 0.0
     st[15] = 0.0
     # E4 gyro
-    g_r = dt / (prm[P_TAUR] + dt) if prm[P_TAUR] > 0.0 else 0.0
+    g_r = 1.0 - math.exp(-dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0
+    g_w = 1.0 - math.exp(-0.25 * dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0  # 4 tau
     if math.isfinite(z[YAW_RATE]):
         _clear(H)
         H[R] = 1.0
@@ -704,7 +706,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         _clear(H)
         H[U] = math.cos(sd)
         infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
-        st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_r * 0.25, prm[P_SWHEEL] ** 2)
+        st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_w, prm[P_SWHEEL] ** 2)
         nis = joseph_update(x, P, H, y, st[17] * infl, PH, A, B)
         if math.isfinite(nis):
             st[9] += nis

@@ -214,7 +214,8 @@ def vehicle_file(params=None) -> VehicleParams:
     )
 
 
-def simulate_foreign(run: ForeignRun, seed: int = 0) -> pd.DataFrame:
+def simulate_foreign(run: ForeignRun, seed: int = 0, output_rate: float = OUTPUT_RATE
+                     ) -> pd.DataFrame:  # fmt: skip
     """Simulate one run of the CommonRoad multi-body model as a contract dataset (ISO axes).
 
     Parameters
@@ -222,6 +223,10 @@ def simulate_foreign(run: ForeignRun, seed: int = 0) -> pd.DataFrame:
     run : ForeignRun
     seed : int
         Seed of the sensor noise.
+    output_rate : float
+        Output (CAN cycle) rate [Hz]; the sensors are sampled from the 2 ms integration
+        grid at this rate, the truth columns taken at (or, off the grid, interpolated to)
+        the output stamps.
 
     Returns
     -------
@@ -230,7 +235,8 @@ def simulate_foreign(run: ForeignRun, seed: int = 0) -> pd.DataFrame:
         ``mu`` and ``true_*`` columns (``true_u``, ``true_v``, ``true_yaw_rate``, ``true_ay``).
     """
     t, states, forces, derivs, controls, p, mu_dry = integrate_foreign(run)
-    return _contract_frame(run, t, states, forces, derivs, controls, p, mu_dry, seed)
+    return _contract_frame(run, t, states, forces, derivs, controls, p, mu_dry, seed,
+                           output_rate)  # fmt: skip
 
 
 _INTEGRATED: dict[str, tuple] = {}
@@ -290,7 +296,8 @@ def _integrate(run: ForeignRun):
     return t, states, forces, derivs, controls, p, mu_dry
 
 
-def _contract_frame(run, t, st, forces, dx, ctrl, p, mu_dry, seed) -> pd.DataFrame:
+def _contract_frame(run, t, st, forces, dx, ctrl, p, mu_dry, seed, rate=OUTPUT_RATE
+                    ) -> pd.DataFrame:  # fmt: skip
     """Convert the SAE log to ISO contract columns and sample the sensors."""
     delta = -st[:, 2]
     yaw_rate = -st[:, 5]
@@ -320,25 +327,34 @@ def _contract_frame(run, t, st, forces, dx, ctrl, p, mu_dry, seed) -> pd.DataFra
         truth[f"torque_{w}"] = t_front if i < 2 else t_rear
     spec = sensor_spec(run.sensors)
     rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(run.name.encode())]))
-    n_out = int(round(run.duration * OUTPUT_RATE))
-    ratio = int(round(1.0 / (OUTPUT_RATE * STEP)))
-    t_out = np.arange(n_out) / OUTPUT_RATE
+    n_out = int(round(run.duration * rate))
+    t_out = np.arange(n_out) / rate
+    ratio = 1.0 / (rate * STEP)
+    if abs(ratio - round(ratio)) < 1e-9:  # the output stamps lie on the integration grid
+        k = np.arange(n_out) * int(round(ratio))
+
+        def at_out(x):
+            return x[k]
+    else:
+
+        def at_out(x):
+            return np.interp(t_out, t, x)
+
     cols: dict[str, Any] = {"t": t_out}
     cols.update(measure(t, truth, t_out, spec, rng))
-    k = np.arange(n_out) * ratio
     for d, vals in (("fx", fx), ("fy", fy), ("fz", fz)):
         for i, w in enumerate(WHEELS):
-            cols[f"{d}_{w}"] = vals[k, i]
+            cols[f"{d}_{w}"] = at_out(vals[:, i])
     cols["mu"] = np.full(n_out, mu_dry * run.mu)
     cols.update(
         {
-            "true_u": st[k, 3],
-            "true_v": -st[k, 10],
-            "true_yaw_rate": yaw_rate[k],
-            "true_ax": ax[k],
-            "true_ay": ay[k],
-            "true_roll": phi[k],
-            "true_pitch": theta[k],
+            "true_u": at_out(st[:, 3]),
+            "true_v": at_out(-st[:, 10]),
+            "true_yaw_rate": at_out(yaw_rate),
+            "true_ax": at_out(ax),
+            "true_ay": at_out(ay),
+            "true_roll": at_out(phi),
+            "true_pitch": at_out(theta),
         }
     )
     return pd.DataFrame(cols)
