@@ -53,7 +53,7 @@ class EstimatorConfig:
         Module inputs (see :mod:`tireforce.forces.features`). ``extended`` is the default:
         with ``paper`` the torque split is not an input, so Fx is not determined.
     conditioning : {"default", "paper"}
-        Moving-average window 10 or 100 samples.
+        Moving-average window 0.1 s or 1 s (10 or 100 samples at 10 ms).
     road_types : tuple of (str, float)
         Road names and prototype friction coefficients.
     road_modules : {"per-road", "single"}

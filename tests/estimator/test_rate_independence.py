@@ -60,3 +60,18 @@ def test_warm_up_lasts_the_same_time(runs):
         warm = (cond["flags"].to_numpy() & FLAG_BITS["warming_up"]) != 0
         t = df["t"].to_numpy()
         assert warm[t < 0.5 - 1e-9].all() and not warm[t >= 0.5 - 1e-9].any(), rate
+
+
+def test_batch_equals_step_at_50_hz_with_jitter(runs):
+    df, _ = runs[50.0]
+    df = df[[c for c in df.columns if c in ESTIMATOR_INPUTS]].iloc[:300].copy()
+    rng = np.random.default_rng(0)
+    df["t"] = df["t"] + rng.uniform(0.0, 0.004, len(df))  # CAN jitter on a 20 ms cycle
+    c = Conditioner()
+    batch = c.run(df)
+    c.reset()
+    rows = [c.step(r) for r in df.to_dict("records")]
+    for col in ("ax", "ay", "yaw_acceleration", "u", "v"):
+        stream = np.array([getattr(s, col) for s in rows])
+        np.testing.assert_allclose(stream, batch[col].to_numpy(), rtol=0, atol=1e-9)
+    assert [s.flags for s in rows] == batch["flags"].tolist()

@@ -306,7 +306,7 @@ class PurePhysics(_ConditionedBaseline):
     vehicle : VehicleParams, optional
         Table 4 by default.
     conditioning : {"default", "paper"}, optional
-        Conditioner mode (moving-average window 10 or 100 samples).
+        Conditioner mode (moving-average window 0.1 s or 1 s: 10 or 100 samples at 10 ms).
     """
 
     name = "pure-physics"
