@@ -294,10 +294,43 @@ def rate_ratios(train, n_val, seed=0, rates=(50.0, 100.0, 200.0)) -> dict:
                      if a is not None and b is not None]  # fmt: skip
             row[k] = float(np.mean([a for a, _ in pairs]))
             row[f"ratio_{rate:g}_100"] = row[k] / float(np.mean([b for _, b in pairs]))
-            row[f"worst_run_ratio_{rate:g}_100"] = float(max(a / b for a, b in pairs))
+            # runs whose 100 Hz value is 0 (a mu output exactly the road's prototype) have no
+            # ratio; they still count in the mean
+            ratios = [a / b for a, b in pairs if b > 0.0]
+            row[f"worst_run_ratio_{rate:g}_100"] = float(max(ratios)) if ratios else None
         table[c] = row
     return {"units": "channels: per-run NRMS [%]; mu: RMSE [-]; beta: RMSE [deg]",
             "n_validation_runs": n_val, "per_run": per, "table": table}  # fmt: skip
+
+
+#: Issue 13's goals: beta RMSE [deg] (u >= 5 m/s), max |error| on limit runs [deg], "most of
+#: the time" inside the chi2 bounds [-], 50 Hz within 10 % of the 100 Hz score [-].
+GOALS = {"beta_rmse_deg": 0.3, "beta_max_limit_runs_deg": 1.5, "in_bounds": 0.5, "rate": 1.1}
+
+
+def goals(result) -> dict:
+    """Which of issue 13's goals the measured figures meet (computed, never typed in)."""
+    out = {"thresholds": GOALS, "foreign": {}}
+    for plant, entry in result["foreign"].items():
+        for rate in ("50Hz", "100Hz", "200Hz"):
+            r = entry[rate]
+            lim = r["beta_max_limit_runs_deg"]
+            out["foreign"][f"{plant} {rate}"] = {
+                "beta_rmse": r["beta_rmse_deg"] <= GOALS["beta_rmse_deg"],
+                "beta_max_limit_runs": None
+                if lim is None
+                else lim <= GOALS["beta_max_limit_runs_deg"],
+                "nees_in_95": r["nees_in_95"] >= GOALS["in_bounds"],
+                "nis_in_95": r["nis_in_95"] >= GOALS["in_bounds"],
+            }
+    table = result["rate_ratios"]["table"]
+    out["rate_50_within_10_percent"] = {
+        c: r["ratio_50_100"] <= GOALS["rate"] for c, r in table.items()
+    }
+    out["rate_200_within_10_percent"] = {
+        c: r["ratio_200_100"] <= GOALS["rate"] for c, r in table.items()
+    }
+    return out
 
 
 def step_cost(vehicle, model, df, n=3000):
@@ -371,6 +404,7 @@ def main(out_path="results/sideslip.json", n_train=12, n_runs=8, n_cross_train=8
     print(f"foreign done ({time.perf_counter() - t0:.0f} s)", flush=True)
     result["rate_ratios"] = rate_ratios(sedan_train, n_rate_val)
     print(f"rate ratios done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    result["goals"] = goals(result)
     result["step_cost"] = step_cost(t4, model, train[0])
     result["kept_design"] = "brush"
     result["notes"] = [
@@ -385,6 +419,10 @@ def main(out_path="results/sideslip.json", n_train=12, n_runs=8, n_cross_train=8
         "max: the steady-state gate was held shut by gyro-differentiation noise)",
         "ekf_today is given the vehicle file's cornering stiffness, which the simulator's tire "
         "is tuned to; the new observer never reads it",
+        "foreign: the kept design as chosen above, nothing re-chosen on these plants; 'goals' "
+        "says which of issue 13's goals the figures meet",
+        "rate_ratios: the whole estimator (guard, detectors, observers, friction); a channel's "
+        "ratio carries every stage's rate dependence, the sideslip observer's among them",
     ]
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -429,9 +467,11 @@ def print_tables(result) -> None:
         print("| channel | 100 Hz | 50/100 | 200/100 | worst run 50/100 | worst run 200/100 |")
         print("|---|---|---|---|---|---|")
         for c, r in result["rate_ratios"]["table"].items():
+            w50, w200 = r["worst_run_ratio_50_100"], r["worst_run_ratio_200_100"]
             print(
                 f"| {c} | {r['100Hz']:.3f} | {r['ratio_50_100']:.3f} | {r['ratio_200_100']:.3f}"
-                f" | {r['worst_run_ratio_50_100']:.3f} | {r['worst_run_ratio_200_100']:.3f} |"
+                f" | {'-' if w50 is None else f'{w50:.3f}'} | "
+                f"{'-' if w200 is None else f'{w200:.3f}'} |"
             )
     print("\nstep cost:", result["step_cost"])
 

@@ -6,6 +6,12 @@ protocol's training family (``sedan-mf``, the Table 4 vehicle file) for the
 ``randomised`` mix around the BMW 320i data sheet for the CommonRoad multi-body plant (a
 simulator nobody here wrote, :mod:`tireforce.simulator.foreign`). Truth is the simulators'
 ``true_u`` / ``true_v``; the bounds are chi-square quantiles (scipy.stats.chi2).
+
+The consistency tests use the families' first two test runs (moderate manoeuvres). The
+limit runs on ice of ``sedan-foreign-mf`` do **not** meet issue 13's goals (results/
+sideslip.json, ``foreign``): without a friction input the observer trusts its linear-range
+slip at the default mu 0.85 +- 0.3 while the car slides at mu 0.25;
+:func:`test_beta_on_an_ice_limit_run` records that as an expected failure.
 """
 
 from __future__ import annotations
@@ -90,3 +96,20 @@ def test_beta_error_rate_independent(results, plant):
         rmse[rate] = np.rad2deg(np.sqrt(np.mean(np.concatenate(nees_free) ** 2)))
     assert rmse[50.0] <= 1.1 * rmse[100.0] + 0.01, rmse
     assert rmse[200.0] <= 1.1 * rmse[100.0] + 0.01, rmse
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 13 goal not met: beta max error on an ice limit run "
+    "of sedan-foreign-mf is ~10 deg (no friction input to the observer)",
+)
+def test_beta_on_an_ice_limit_run():
+    t4 = load_vehicle()
+    model = identify([r.simulate().data for r in plant_mix("sedan-mf", "train", 3)], t4)
+    run = plant_mix("sedan-foreign-mf", "test", 4)[3]  # sine steer on ice, mu 0.25, at the limit
+    df = run.simulate().data
+    out = SideslipObserver(t4, model).run(_inputs(df))
+    u = df["true_u"].to_numpy()
+    beta = np.arctan2(df["true_v"].to_numpy(), np.maximum(np.abs(u), 0.1))
+    err = np.rad2deg(np.abs(out["beta"].to_numpy() - beta)[u >= 5.0])
+    assert err.max() <= 1.5  # issue 13: max error <= 1.5 deg on limit runs
