@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from tireforce.chain import Call
 from tireforce.conditioning.conditioner import O_FLAGS, O_T
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.forces.features import B_ACCEL_G, B_U
@@ -233,9 +234,14 @@ class OutputStage(Stage):
 
     def step(self, s) -> None:
         """One sample."""
+        call = self.step_call(s)
+        call.kernel(*call.args)
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
         best = self._best(s)
         zero = self._zero
-        outputs_step_kernel(
+        return Call(outputs_step_kernel, (
             s["conditioned"],
             s["base"],
             s["friction"],
@@ -251,7 +257,7 @@ class OutputStage(Stage):
             s["sideslip"] if self.sideslip else zero,
             s["slips"] if self.sideslip else zero,
             self._row,
-        )
+        ))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""

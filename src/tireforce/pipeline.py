@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from tireforce.assembly import estimator_stages, n_front, run_recording, set_present
+from tireforce.chain import compile_steps
 from tireforce.conditioning.conditioner import INPUT_FIELDS, sample_time
 from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.errors import DataContractError, TireforceError
@@ -176,7 +177,7 @@ class OnlineEstimator:
             st.reset()
         self._s = allocate(self.stages_, None, INPUT_FIELDS)
         self._z, self._t_in = self._s["z"], self._s["t_in"]
-        self._steps = [st.step for st in self.stages_]  # bound once: no lookups per sample
+        self._steps: list = []  # the compiled chain(s), built at the stream's first sample
         self._estimate = self.stages_[-1].estimate
         self._detected = False
 
@@ -201,6 +202,7 @@ class OnlineEstimator:
         if not self._detected:
             check_stream(sample.keys(), self._needs_torque())
             set_present(self.stages_, sample.keys())
+            self._steps = compile_steps(self.stages_, self._s)
             self._detected = True
         s = self._s
         try:  # the fast path; non-numeric values go through the guard's reader
@@ -209,7 +211,7 @@ class OnlineEstimator:
             sample_to_array(sample, self._z)
         self._t_in[0] = sample_time(sample)
         for step in self._steps:
-            step(s)
+            step()
         est = self._estimate(s)
         if truth is not None and self.model_.config.online_learning:
             learn_sample(self.model_, self.stages_, s, truth)

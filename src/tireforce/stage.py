@@ -57,6 +57,15 @@ class Stage(ABC):
     def step(self, s: dict[str, np.ndarray]) -> None:
         """Process one sample (fields are 1-D arrays)."""
 
+    def step_call(self, s: dict[str, np.ndarray]):
+        """``step`` on the fields ``s`` as one compiled kernel call, or None.
+
+        A :class:`tireforce.chain.Call` with the same kernel and arguments as ``step``
+        (a :class:`tireforce.chain.First` for a per-sample scalar read at call time), valid
+        until the stage's next ``reset``; None when ``step`` does Python work.
+        """
+        return None
+
     @abstractmethod
     def run(self, S: dict[str, np.ndarray]) -> None:
         """Process a whole recording (fields are (n, width) arrays), continuing the stream."""

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from tireforce.chain import Call, First
 from tireforce.conditioning.ekf import (
     A_X,
     A_Y,
@@ -246,6 +247,12 @@ class ConditioningStage(Stage):
             self.ma_buf,
             s["conditioned"],
         )
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        return Call(filter_kernel, (s["z"], s["ok"], First(s["t"]), First(s["dt"]),
+                                    First(s["flags"]), self.has_u, self.fs, self.ma_buf,
+                                    s["conditioned"]))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""

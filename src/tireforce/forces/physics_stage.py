@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call
 from tireforce.forces.stage import DIRECTIONS
 from tireforce.observers.stage import (
     B_FX,
@@ -168,6 +169,15 @@ class PhysicsForceStage(Stage):
             k = _OBS[d]
             s[d][:] = obs[k : k + 4] + (fz0 * c[d] if on else 0.0)
         s["force_flags"][0] = force_flags_one(u, obs[B_TORQUE], self.trained_with_torque)
+
+    def step_call(self, s) -> Call | None:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`) when no residual corrects
+        the observers (the residuals are Python learners: None)."""
+        if self._corrects:
+            return None
+        return Call(observer_forces_kernel, (s["observed"], s["sideslip"],
+                                             self.trained_with_torque, s["fx"], s["fy"],
+                                             s["fz"], s["force_flags"]))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording: each road's residuals over the rows where it is needed."""

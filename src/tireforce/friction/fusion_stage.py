@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call, First
 from tireforce.friction.fusion import (
     I_ALPHA,
     I_FLAGS,
@@ -170,6 +171,14 @@ class FusionStage(Stage):
                             self.sig, self.scale, self.st, self.prm, self.c_prior, self.mask,
                             self._z, self._o, s["friction"], s["friction_wheels"])  # fmt: skip
 
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        return Call(fusion_stage_kernel, (s["observed"], s["slips"], s["sideslip"],
+                                          First(s["flags"]), First(s["t"]), self.sig,
+                                          self.scale, self.st, self.prm, self.c_prior,
+                                          self.mask, self._z, self._o, s["friction"],
+                                          s["friction_wheels"]))  # fmt: skip
+
     def run(self, S) -> None:
         """A recording."""
         fusion_stage_run_kernel(S["observed"], S["slips"], S["sideslip"], S["flags"], S["t"],
@@ -238,6 +247,12 @@ class PosteriorRoadStage(Stage):
         """One sample."""
         posterior_stage_kernel(s["friction"], s["flags"][0], s["t"][0], self.protos, self.prm,
                                self.st, self._out, s["road"], s["road_decided"])  # fmt: skip
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        return Call(posterior_stage_kernel, (s["friction"], First(s["flags"]), First(s["t"]),
+                                             self.protos, self.prm, self.st, self._out,
+                                             s["road"], s["road_decided"]))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call
 from tireforce.conditioning.conditioner import (
     N_OUT,
     O_AX,
@@ -107,6 +108,13 @@ class KinematicsStage(Stage):
                                        s["slips"], s["base"])  # fmt: skip
         else:
             kinematics_kernel(s["conditioned"], self.geo, s["slips"], s["base"])
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        if self.sideslip:
+            return Call(sideslip_kinematics_kernel, (s["conditioned"], s["sideslip"], self.geo,
+                                                     self._row, s["slips"], s["base"]))  # fmt: skip
+        return Call(kinematics_kernel, (s["conditioned"], self.geo, s["slips"], s["base"]))
 
     def run(self, S) -> None:
         """A recording."""

@@ -31,6 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call, First
 from tireforce.observers import axle_lateral as al
 from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
@@ -146,6 +147,12 @@ class SideslipStage(Stage):
         """One sample."""
         sideslip_stage_kernel(s["z"], s["ok"], s["t"][0], s["flags"][0], self.has_u, self.prm,
                               self.fs, self._zbuf, self._row, s["sideslip"])  # fmt: skip
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        return Call(sideslip_stage_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
+                                            self.has_u, self.prm, self.fs, self._zbuf,
+                                            self._row, s["sideslip"]))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""
@@ -465,6 +472,15 @@ class ObserverStage(Stage):
                         s["slips"][4:8], mu, self.has_u, self.has_torque, self.pv, self.pw,
                         self.pl, self.pb, self.sv, self.sw, self.sl, self.sb, self._work,
                         s["observed"])  # fmt: skip
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        mu = First(s["friction"]) if self.friction_feedback else 0.0
+        return Call(observer_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
+                                      s["sideslip"], s["slips"][4:8], mu, self.has_u,
+                                      self.has_torque, self.pv, self.pw, self.pl, self.pb,
+                                      self.sv, self.sw, self.sl, self.sb, self._work,
+                                      s["observed"]))  # fmt: skip
 
     def run(self, S, mu_first: float = 0.0) -> None:
         """A recording; the friction column shifted by one row (``mu_first`` before row 0)."""

@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call, First
 from tireforce.sensors.detectors import (
     N_DETECTOR_WORK,
     DetectorSettings,
@@ -158,6 +159,11 @@ class InputGuardStage(Stage):
             s["dt"],
             s["flags"],
         )
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        return Call(input_guard_kernel, (s["z"], First(s["t_in"]), self.gf, self.gb, self.gd,
+                                         self.gw, s["ok"], s["t"], s["dt"], s["flags"]))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""
