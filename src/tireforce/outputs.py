@@ -137,12 +137,16 @@ N_ESTIMATE_ROW = 17
 
 
 @njit(cache=True)
-def outputs_step_kernel(cond, base, fr, road, fz, best, prm, used, rep, status, force_flags,
-                        decided, ss, slips, row):  # fmt: skip
+def outputs_step_kernel(cond, base, fr, road, fx, fy, fz, best, prm, used, rep, status,
+                        force_flags, decided, ss, slips, row, forces):  # fmt: skip
     """:func:`outputs_kernel` of one sample, the force flags OR-ed into the flags (pass a
-    zero ``force_flags``, ``decided``, ``ss`` and ``slips`` where the stages have none), and
-    the :data:`N_ESTIMATE_ROW` row of the ``Estimate``."""
+    zero ``force_flags``, ``decided``, ``ss`` and ``slips`` where the stages have none), the
+    :data:`N_ESTIMATE_ROW` row of the ``Estimate`` and its forces (3, 4) [N]."""
     outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status)
+    for k in range(4):
+        forces[0, k] = fx[k]
+        forces[1, k] = fy[k]
+        forces[2, k] = fz[k]
     status[0] |= force_flags[0]
     row[E_T] = cond[O_T]
     row[E_MU] = rep[0]
@@ -228,6 +232,7 @@ class OutputStage(Stage):
         self._no_flags = np.zeros(1, np.int64)  # the stand-ins of fields a stage list lacks
         self._zero = np.zeros(12)
         self._row = np.zeros(N_ESTIMATE_ROW)
+        self._forces = np.zeros((3, 4))  # fx, fy, fz of the sample (one copy per Estimate)
 
     def _best(self, s):
         return s["road_physics"] if "road_physics" in self.reads else None
@@ -246,6 +251,8 @@ class OutputStage(Stage):
             s["base"],
             s["friction"],
             s["road"],
+            s["fx"],
+            s["fy"],
             s["fz"],
             self._unchecked if best is None else best,
             self.prm,
@@ -257,6 +264,7 @@ class OutputStage(Stage):
             s["sideslip"] if self.sideslip else zero,
             s["slips"] if self.sideslip else zero,
             self._row,
+            self._forces,
         ))  # fmt: skip
 
     def run(self, S) -> None:
@@ -287,27 +295,25 @@ class OutputStage(Stage):
             road = self._decided_names[int(row[E_DECIDED])]
         else:
             road = names[int(row[E_ROAD])]
-        extra = {"mu_confidence": row[E_CONF], "road_physics": names[int(row[E_BEST])]}
         if self.sideslip:
-            extra["beta"] = row[E_BETA]
-            extra["beta_sigma"] = row[E_SBETA]
-            extra["v"] = row[E_V]
-            extra["alpha_fl"], extra["alpha_fr"], extra["alpha_rl"], extra["alpha_rr"] = row[
-                E_ALPHA : E_ALPHA + 4
-            ]
+            extra = {
+                "mu_confidence": row[E_CONF],
+                "road_physics": names[int(row[E_BEST])],
+                "beta": row[E_BETA],
+                "beta_sigma": row[E_SBETA],
+                "v": row[E_V],
+                "alpha_fl": row[E_ALPHA],
+                "alpha_fr": row[E_ALPHA + 1],
+                "alpha_rl": row[E_ALPHA + 2],
+                "alpha_rr": row[E_ALPHA + 3],
+            }
+        else:
+            extra = {"mu_confidence": row[E_CONF], "road_physics": names[int(row[E_BEST])]}
+        fx, fy, fz = self._forces.copy()  # three rows of one new array
         return Estimate(
-            row[E_T],
-            row[E_MU],
-            row[E_SIG],
-            row[E_OBS] > 0.5,
-            road,
-            s["fx"].copy(),
-            s["fy"].copy(),
-            s["fz"].copy(),
-            row[E_LTR],
-            int(row[E_FLAGS]),
-            extra,
-        )
+            row[E_T], row[E_MU], row[E_SIG], row[E_OBS] > 0.5, road, fx, fy, fz, row[E_LTR],
+            int(row[E_FLAGS]), extra,
+        )  # fmt: skip
 
     def frame(self, S, index) -> pd.DataFrame:
         """The :data:`PREDICT_COLUMNS` frame of a recording."""

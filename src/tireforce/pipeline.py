@@ -15,6 +15,7 @@ lives in :mod:`tireforce.training`, the configuration in :mod:`tireforce.config`
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -177,6 +178,7 @@ class OnlineEstimator:
             st.reset()
         self._s = allocate(self.stages_, None, INPUT_FIELDS)
         self._z, self._t_in = self._s["z"], self._s["t_in"]
+        self._zview = memoryview(self._z)
         self._steps: list = []  # the compiled chain(s), built at the stream's first sample
         self._estimate = self.stages_[-1].estimate
         self._detected = False
@@ -205,8 +207,8 @@ class OnlineEstimator:
             self._steps = compile_steps(self.stages_, self._s)
             self._detected = True
         s = self._s
-        try:  # the fast path; non-numeric values go through the guard's reader
-            self._z[:] = list(map(sample.get, CHANNELS, _NANS))
+        try:  # the fast path (a buffer copy); non-numeric values go through the guard's reader
+            self._zview[:] = array("d", map(sample.get, CHANNELS, _NANS))
         except (TypeError, ValueError):
             sample_to_array(sample, self._z)
         self._t_in[0] = sample_time(sample)
