@@ -117,6 +117,17 @@ def _source_digest() -> str:
     return _DIGEST
 
 
+def _kernel_digest(kernel) -> str:
+    """A kernel's name and the hash of its source file (a kernel outside the package)."""
+    code = kernel.py_func.__code__
+    h = hashlib.sha256(f"{kernel.py_func.__module__}.{kernel.py_func.__qualname__}".encode())
+    try:
+        h.update(Path(code.co_filename).read_bytes())
+    except OSError:
+        h.update(code.co_code)
+    return h.hexdigest()
+
+
 def _source_file(src: str) -> Path | None:
     """The file holding a chain's generated source (numba's cache needs one), or None
     where no folder is writable (the chain is then compiled in every process)."""
@@ -149,8 +160,9 @@ def _compile(lines, kernels, tys):
         s="\n".join(f"    c.{n} = {n}" for n in names) or "    pass",
         b="\n".join(lines) or "    pass",
     )
-    # the field types are part of the key: the same source with other types is another file
-    path = _source_file(src + "# " + repr(tys))
+    # the kernels and field types are part of the key: the same source calling other
+    # kernels (or with other types) is another file
+    path = _source_file(src + "# " + repr(tys) + "".join(_kernel_digest(k) for k in kernels))
     # a module of its own (in sys.modules: numba's cache rebuilds the environment from it)
     name = "tireforce._chains." + (path.stem if path is not None else f"nocache{len(_COMPILED)}")
     mod = sys.modules.get(name)
