@@ -183,8 +183,36 @@ def stage_profile(est, df, records) -> dict:
         acc["Estimate"].append(time.perf_counter() - t0)
     for k, v in acc.items():
         prof.setdefault(k, {})["step_us_median"] = float(np.median(v[200:])) * 1e6
+    # what step() runs: the stages' kernels chained into compiled calls (tireforce.chain)
+    steps = getattr(est, "_steps", None)
+    if steps is not None:
+        est.reset()
+        est.step(records[0])  # builds the chain of this stream
+        steps, s = est._steps, est._s
+    if steps and _takes_no_args(steps[0]):
+        acc = []
+        for r in records[1:]:
+            s["z"][:] = [r.get(n, np.nan) for n in CHANNELS]
+            s["t_in"][0] = sample_time(r)
+            t0 = time.perf_counter()
+            for f in steps:
+                f()
+            acc.append(time.perf_counter() - t0)
+        prof[f"all stages chained ({len(steps)} calls)"] = {
+            "step_us_median": float(np.median(acc[200:])) * 1e6
+        }
     est.reset()
     return prof
+
+
+def _takes_no_args(fn) -> bool:
+    """Whether ``fn`` is the zero-argument callable of a chained step (not ``Stage.step``)."""
+    import inspect
+
+    try:
+        return not inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def measure(data_dir: str, profile: bool = False) -> dict:
