@@ -6,8 +6,10 @@
            ─► friction (SOFNN mu + gate + hold + saturation) ─► road (classifier)
            ─► forces (per-road SOFNN Fx, Fy, Fz) ─► physics check ─► outputs ─► Estimate
 
-``step(sample)`` calls each stage's ``step``; ``predict(df)`` each stage's ``run`` over the
-whole recording (the same compiled kernels), so both give the same numbers. The
+``step(sample)`` runs the stages' per-sample kernels, chained into one compiled call where
+each stage's ``step`` is one kernel call (:mod:`tireforce.chain`, built at the first sample
+of a stream); ``predict(df)`` each stage's ``run`` over the whole recording (the same
+compiled kernels), so both give the same numbers. The
 estimator reads only :data:`tireforce.contract.ESTIMATOR_INPUTS`; truth is passed
 separately, to ``fit`` and to ``step(sample, truth=...)`` for online learning. Training
 lives in :mod:`tireforce.training`, the configuration in :mod:`tireforce.config`.
