@@ -12,7 +12,9 @@ survives). Rows give the working tree's value, the baseline's (``before``) and t
 * ``predict`` on a whole recording (10 x 20 s) [samples/s], goal >= 1e6;
 * the fit of the benchmark models [s] (after a warm-up fit that compiles the kernels);
 * in the working tree only, the per-stage profile: each stage's ``run`` [us/sample] and
-  ``step`` [us] (the ``stage_profile`` rows).
+  ``step`` [us] (the ``stage_profile`` rows), and the chained step as ``step()`` runs it
+  (``all stages chained``: the compiled calls of :mod:`tireforce.chain`, without the
+  dict read and the ``Estimate``).
 
 Timing and noise: the CPU is shared, so throughput and fit times are CPU time
 (``time.process_time``); step latencies are wall time per call (``perf_counter``; a CPU
