@@ -6,8 +6,10 @@
            ─► friction (SOFNN mu + gate + hold + saturation) ─► road (classifier)
            ─► forces (per-road SOFNN Fx, Fy, Fz) ─► physics check ─► outputs ─► Estimate
 
-``step(sample)`` calls each stage's ``step``; ``predict(df)`` each stage's ``run`` over the
-whole recording (the same compiled kernels), so both give the same numbers. The
+``step(sample)`` runs the stages' per-sample kernels, chained into one compiled call where
+each stage's ``step`` is one kernel call (:mod:`tireforce.chain`, built at the first sample
+of a stream); ``predict(df)`` each stage's ``run`` over the whole recording (the same
+compiled kernels), so both give the same numbers. The
 estimator reads only :data:`tireforce.contract.ESTIMATOR_INPUTS`; truth is passed
 separately, to ``fit`` and to ``step(sample, truth=...)`` for online learning. Training
 lives in :mod:`tireforce.training`, the configuration in :mod:`tireforce.config`.
@@ -15,12 +17,14 @@ lives in :mod:`tireforce.training`, the configuration in :mod:`tireforce.config`
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
 from tireforce.assembly import estimator_stages, n_front, run_recording, set_present
+from tireforce.chain import compile_steps
 from tireforce.conditioning.conditioner import INPUT_FIELDS, sample_time
 from tireforce.config import LEARNER_DEFAULTS, EstimatorConfig
 from tireforce.errors import DataContractError, TireforceError
@@ -176,7 +180,8 @@ class OnlineEstimator:
             st.reset()
         self._s = allocate(self.stages_, None, INPUT_FIELDS)
         self._z, self._t_in = self._s["z"], self._s["t_in"]
-        self._steps = [st.step for st in self.stages_]  # bound once: no lookups per sample
+        self._zview = memoryview(self._z)
+        self._steps: list = []  # the compiled chain(s), built at the stream's first sample
         self._estimate = self.stages_[-1].estimate
         self._detected = False
 
@@ -201,15 +206,16 @@ class OnlineEstimator:
         if not self._detected:
             check_stream(sample.keys(), self._needs_torque())
             set_present(self.stages_, sample.keys())
+            self._steps = compile_steps(self.stages_, self._s)
             self._detected = True
         s = self._s
-        try:  # the fast path; non-numeric values go through the guard's reader
-            self._z[:] = list(map(sample.get, CHANNELS, _NANS))
+        try:  # the fast path (a buffer copy); non-numeric values go through the guard's reader
+            self._zview[:] = array("d", map(sample.get, CHANNELS, _NANS))
         except (TypeError, ValueError):
             sample_to_array(sample, self._z)
         self._t_in[0] = sample_time(sample)
         for step in self._steps:
-            step(s)
+            step()
         est = self._estimate(s)
         if truth is not None and self.model_.config.online_learning:
             learn_sample(self.model_, self.stages_, s, truth)
