@@ -5,8 +5,11 @@ get. Every run is simulated with its ``torque_*`` columns dropped before the obs
 Fx NRMS per wheel (S40, per run, then the mean over the runs of a group) of the standalone
 force observer (:class:`tireforce.observers.ForceObserver`) for each torque-free split of
 :mod:`tireforce.observers.wheel_spin`, beside the same observer with the torques and the physics
-floor without them. Designs are chosen on the validation groups; the test groups and the
-CommonRoad foreign plant are reported only.
+floor without them. ``with-torque`` is the default observer with the torques (the friction
+brakes the hub torques lack from the body balance, the rolling resistance identified),
+``with-hub-torque-only`` the same without those two. ``ratio`` is the torque-free default's
+mean NRMS over the with-torque one (issue 15's recovery goal: 1.5x). Designs are chosen on
+the validation groups; the test groups and the CommonRoad foreign plant are reported only.
 
     python -m benchmarks.torque_free_fx --out results/torque_free_fx.json
 """
@@ -18,6 +21,8 @@ import json
 import time
 
 import numpy as np
+
+from benchmarks.run import _git
 
 #: (family, split, runs) of tireforce's plant mixes.
 GROUPS = (
@@ -76,7 +81,12 @@ def run(out="results/torque_free_fx.json", seed=0):
         def score(est, truth=truth):
             return [round(nrms(truth[:, i], est[:, i]), 3) for i in range(4)]
 
-        row = {"with-torque": score(_fx(df, veh, {}, True)[0])}
+        row = {
+            "with-torque": score(_fx(df, veh, {}, True)[0]),
+            "with-hub-torque-only": score(
+                _fx(df, veh, {"brake_deficit": False, "crr_prior": 1e9}, True)[0]
+            ),
+        }
         floor = PhysicsFloor(veh).predict(df.drop(columns=torques))
         row["floor"] = score(floor[[f"fx_{w}" for w in WHEELS]].to_numpy())
         for design, kw in DESIGNS.items():
@@ -87,20 +97,26 @@ def run(out="results/torque_free_fx.json", seed=0):
     summary = {}
     for group, rows in per_run.items():
         summary[group] = {}
-        for m in ("with-torque", "floor", *DESIGNS):
+        for m in ("with-torque", "with-hub-torque-only", "floor", *DESIGNS):
             a = np.array([r[m] for r in rows.values()])
             summary[group][m] = {
                 "mean_per_wheel": a.mean(0).round(2).tolist(),
                 "mean": round(float(a.mean()), 2),
                 "worst": round(float(a.max()), 2),
             }
-        print(f"== {group} ({len(rows)} runs): Fx NRMS % without hub torques")
+        summary[group]["ratio"] = round(
+            summary[group]["torque-share"]["mean"] / summary[group]["with-torque"]["mean"], 2
+        )
+        print(f"== {group} ({len(rows)} runs): Fx NRMS % without hub torques; "
+              f"torque-free / with-torque {summary[group]['ratio']}")  # fmt: skip
         for m, v in summary[group].items():
+            if m == "ratio":
+                continue
             print(f"  {m:20s} mean {v['mean']:7.2f}  worst {v['worst']:7.2f}  "
                   f"per wheel {v['mean_per_wheel']}")  # fmt: skip
     with open(out, "w") as f:
-        json.dump({"command": "python -m benchmarks.torque_free_fx", "seed": seed,
-                   "summary": summary, "runs": per_run}, f, indent=1)  # fmt: skip
+        json.dump({"command": "python -m benchmarks.torque_free_fx", "git": _git(),
+                   "seed": seed, "summary": summary, "runs": per_run}, f, indent=1)  # fmt: skip
     print(f"wrote {out} ({time.time() - t0:.0f} s)")
     return summary
 

@@ -31,9 +31,15 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
 #: (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
-#: length and the torque-free split of the wheel-spin observer
-#: (:func:`tireforce.observers.wheel_spin.pack_params`).
-OBSERVER_SETTING_KEYS = ("load_exponent", "relaxation_length", "torque_free_split")
+#: length, the torque-free split, the friction-brake deficit and the rolling resistance's
+#: prior weight of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
+OBSERVER_SETTING_KEYS = (
+    "load_exponent",
+    "relaxation_length",
+    "torque_free_split",
+    "brake_deficit",
+    "crr_prior",
+)
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split`` and ``spin_relaxation``): the
 #: lateral split by load (p = 1) and the wheel-spin module's relaxation length (0.15 m).

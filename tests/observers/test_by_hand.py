@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -136,16 +138,19 @@ def test_rolling_radius_converges_while_free_rolling(runs, vehicles):
     out = ForceObserver(told).run(df)
     for w in WHEELS:
         assert out[f"rolling_radius_{w}"].iloc[-1] == pytest.approx(0.353, rel=2e-3)
-    # and the Fx estimate is then better than with the nominal radius kept
-    ws = WheelSpinObserver(told, radius_prior=1e9)
-    fixed = ForceObserver(told)
-    fixed._build()
-    fixed.longitudinal_ = ws
-    ws.reset()
-    kept = fixed.run_arrays({c: df[c].to_numpy() for c in ESTIMATOR_INPUTS if c in df.columns})
+
+    # and the Fx estimate is then better than with the nominal radius kept (the rolling
+    # resistance held at the file's value in both: its identification absorbs a radius error)
+    def fx_with(**kw):
+        fo = ForceObserver(told)
+        fo._build()
+        fo.longitudinal_ = WheelSpinObserver(told, crr_prior=math.inf, **kw)
+        fo.longitudinal_.reset()
+        return fo.run_arrays({c: df[c].to_numpy() for c in ESTIMATOR_INPUTS if c in df.columns})
+
     truth = df[[f"fx_{w}" for w in WHEELS]].to_numpy()
-    err_est = np.sqrt(np.mean((out[[f"fx_{w}" for w in WHEELS]].to_numpy() - truth)[-500:] ** 2))
-    err_kept = np.sqrt(np.mean((kept["fx"] - truth)[-500:] ** 2))
+    err_est = np.sqrt(np.mean((fx_with()["fx"] - truth)[-500:] ** 2))
+    err_kept = np.sqrt(np.mean((fx_with(radius_prior=1e9)["fx"] - truth)[-500:] ** 2))
     assert err_est < err_kept
 
 

@@ -423,8 +423,8 @@ class ObserverStage(Stage):
         the nominal friction.
     settings : dict, optional
         ``load_exponent`` (the lateral split, :func:`~tireforce.observers.axle_lateral.
-        pack_params`), ``relaxation_length`` [m] and ``torque_free_split`` (the wheel-spin
-        observer); absent: the module defaults.
+        pack_params`), ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit`` and
+        ``crr_prior`` [s] (the wheel-spin observer); absent: the module defaults.
     """
 
     name = "observer"
@@ -439,7 +439,8 @@ class ObserverStage(Stage):
             self.delayed_reads = ()
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
-        spin = {k: settings[k] for k in ("relaxation_length", "torque_free_split") if k in settings}
+        spin_keys = ("relaxation_length", "torque_free_split", "brake_deficit", "crr_prior")
+        spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)
         self.pl = al.pack_params(vehicle, **lateral)

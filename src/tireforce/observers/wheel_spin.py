@@ -18,6 +18,22 @@ walk (the white-jerk model with h as a known input). Its time constant is in sec
 wheel-speed quantisation step LSB moves Fx by at most about I_w LSB / (R tau), whatever the
 sample rate.
 
+Hub motors report their own torque only: the friction brakes (blended in beyond what the
+motors regenerate) and the stability control's single-wheel brake pulses are missing from T.
+Their force is what the body's x balance lacks, B = sum_i cos(d_i) (T_i - I_w dω_i/dt) / R_i
+- c_rr sum_i cos(d_i) rho_i Fz_i - X (X = m a_x + drag + sin(d) m b / l a_y, below), less a
+dead band (:data:`BRAKE_BAND` m g, plus :data:`BRAKE_STEER_BAND` of the steer term: the
+front axle's lateral force in X is the steady one). With the GPS/INS speed it is taken from
+the wheels whose slip says they carry it (:func:`brake_by_slip`: a wheel braked by a torque
+the estimate lacks rolls at a lower slip than its estimated force needs), else spread by the
+brake balance (:data:`BRAKE_FRONT_SHARE`) while the body decelerates.
+
+The rolling resistance coefficient is identified online with hub torques: while the car
+cruises (the free-rolling test below, the hub torques not braking) the same balance is
+c_rr sum_i cos(d_i) rho_i Fz_i, averaged with forgetting (:data:`CRR_TIME_CONSTANT`) over a
+prior of the vehicle file's value weighted :data:`CRR_PRIOR` seconds; so a car (or a
+simulator) with less rolling resistance than its data sheet's is not penalised.
+
 R_eff, the effective rolling radius, is estimated online per wheel while the wheel rolls free
 (hub force, |a_x|, |a_y|, yaw rate and steer small, speed above :data:`FREE_ROLL_SPEED`):
 R = sum(u_w ω) / sum(ω^2) with exponential forgetting (time constant ``radius_time_constant``)
@@ -116,6 +132,33 @@ SHARE_SLIP_REF = 0.01
 #: Wheel-centre speed over which the rolling resistance builds up, c_rr Fz tanh(ω R / v) [m/s]:
 #: it opposes rolling and vanishes at rest (a car standing still feels no rolling resistance).
 ROLLING_SPEED = 0.3
+#: Rolling resistance identified online (with hub torques): the body balance minus the spin
+#: equations' sum while the car cruises (calm as for the radius, the powertrain not braking)
+#: is c_rr times the rolling loads; forgetting time constant [s] and the vehicle file's
+#: value's weight [s of cruising] (chosen on validation runs, DECISIONS "spin_rolling").
+CRR_TIME_CONSTANT = 60.0
+CRR_PRIOR = 5.0
+#: Largest rolling resistance coefficient the identification returns [-].
+CRR_MAX = 0.05
+#: The friction brakes (with hub torques): hub motors report their own torque only, so the
+#: friction-brake and stability-control brake torques are missing from T. The body balance
+#: gives their sum, B = sum_i cos(d_i) Fx_i(spin) - X - c_rr sum_i cos(d_i) rho_i Fz_i (X the
+#: body force, STEER_DRAG; no low-pass beyond the spin filter's: 0.01 / 0.02 / 0.05 / 0.1 s
+#: gave 5.21 / 5.38 / 5.74 / 6.17 % mean Fx NRMS on 12 sedan-mf validation runs, none 5.08 %)
+#: less a dead band BRAKE_BAND m g [N] (0 / 0.005 / 0.01 / 0.02 m g: 5.30 / 5.21 / 5.33 / - %
+#: at 0.01 s); it is taken from the wheels whose slip says they carry it (with GPS/INS speed
+#: u, :func:`brake_by_slip`), else spread by the brake balance (BRAKE_FRONT_SHARE) while the
+#: body decelerates. Chosen on validation runs (DECISIONS "spin_brake").
+BRAKE_DEFICIT = True
+BRAKE_BAND = 0.005
+#: The dead band grows by this fraction of the steer term sin(d) m b / l |a_y| [-]: the front
+#: axle's lateral force is the steady one (no yaw acceleration, the file's mass), so in a
+#: steered manoeuvre the x balance is only that good.
+BRAKE_STEER_BAND = 0.3
+#: The slip evidence's weights: 1, as they are; p > 1, less the smallest wheel's (a common
+#: slip excess: a soft or saturated tire on all four) and raised to the power p, so the wheel
+#: the brake acts on takes it.
+BRAKE_EVIDENCE_POWER = 3.0
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -132,8 +175,9 @@ FREE_ROLL_STEER = 0.02
 (
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
-    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS, P_Y,
-) = range(29)  # fmt: skip
+    P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
+    P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_Y,
+) = range(36)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -145,7 +189,8 @@ S_LAG = S_FZ + 4  # lagged T/R per wheel [N]
 S_H = S_LAG + 4  # untaken torque force h per wheel [N]
 S_TQ_OK = S_H + 4  # 1 once the torque lag started
 S_SHARE = S_TQ_OK + 1  # share evidence: drive front, drive weight, brake front, brake weight
-N_STATE = S_SHARE + 4
+S_CRR = S_SHARE + 4  # rolling-resistance evidence: deficit [N s], rolling load [N s]
+N_STATE = S_CRR + 2
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -163,13 +208,22 @@ def pack_params(
     brake_front_share=BRAKE_FRONT_SHARE,
     share_time_constant=SHARE_TIME_CONSTANT,
     share_prior=SHARE_PRIOR,
+    crr_time_constant=CRR_TIME_CONSTANT,
+    crr_prior=CRR_PRIOR,
+    brake_deficit=BRAKE_DEFICIT,
+    brake_band=BRAKE_BAND,
+    brake_evidence_power=BRAKE_EVIDENCE_POWER,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
     ``split_slip_ratio`` 0: the load-slip split by load alone. ``torque_free_split``: one of
     :data:`TORQUE_FREE_SPLITS`; ``drive_front_share``, ``brake_front_share`` [-] the priors of
     the torque-share split, ``share_time_constant`` [s] its forgetting (``inf``: none) and
-    ``share_prior`` [s] the priors' weight (module docstring).
+    ``share_prior`` [s] the priors' weight (module docstring); ``crr_time_constant`` [s]
+    (``inf``: no forgetting) and ``crr_prior`` [s] the rolling-resistance identification's
+    forgetting and prior weight (``inf``: the vehicle file's value kept); ``brake_deficit``
+    whether the hub-torque path adds the friction brakes from the body balance, with the
+    dead band ``brake_band`` [m g].
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -182,6 +236,10 @@ def pack_params(
             raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
     if not share_time_constant > 0 or not share_prior > 0:
         raise ValueError("share_time_constant and share_prior must be positive [s]")
+    if not crr_time_constant > 0 or not crr_prior > 0:
+        raise ValueError("crr_time_constant and crr_prior must be positive [s]")
+    if not brake_band >= 0:
+        raise ValueError("brake_band must be >= 0 [m g]")
     if not relaxation_length >= 0:
         raise ValueError("relaxation_length must be >= 0 [m]")
     if not radius_time_constant > 0 or not radius_prior > 0:
@@ -209,6 +267,12 @@ def pack_params(
     p[P_SH_FMIN], p[P_SH_KMAX], p[P_SH_KREF] = SHARE_FORCE_MIN, SHARE_SLIP_MAX, SHARE_SLIP_REF
     p[P_SH_CLIP] = 1.0 if SHARE_SLIP_CLIP else 0.0
     p[P_FRONT_MASS] = vehicle.mass * vehicle.b / (vehicle.a + vehicle.b) if STEER_DRAG else 0.0
+    p[P_CRR_TAU], p[P_CRR_PRIOR] = crr_time_constant, crr_prior
+    p[P_BRAKE] = 1.0 if brake_deficit else 0.0
+    p[P_BRAKE_BAND] = brake_band
+    p[P_BRAKE_STEER] = BRAKE_STEER_BAND
+    p[P_XF] = vehicle.a
+    p[P_EV_POW] = brake_evidence_power
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -224,10 +288,17 @@ def new_state(p) -> np.ndarray:
 
 
 @njit(cache=True)
-def slip_ratio(st, p, i, u, r):
-    """Slip ratio of wheel i from the filtered spin speed and calibrated radius [-] (u > 0)."""
+def slip_ratio(st, p, i, u, r, d=0.0):
+    """Slip ratio of wheel i from the filtered spin speed and calibrated radius [-] (u > 0).
+
+    The wheel-centre speed along the wheel, (u - r y_i) cos(d) + r x_i sin(d) with the
+    wheel's steer angle ``d`` [rad] (0: u - r y_i; the sideslip's v sin(d) left out).
+    """
     r_i = st[S_SUW + i] / st[S_SWW + i]
-    vx = u - (r if math.isfinite(r) else 0.0) * p[P_Y + i]
+    r_ok = r if math.isfinite(r) else 0.0
+    vx = u - r_ok * p[P_Y + i]
+    if d != 0.0 and math.isfinite(d):
+        vx = vx * math.cos(d) + r_ok * p[P_XF] * math.sin(d)
     return (st[S_RF + i * rf.N_STATE + rf.X] * r_i - vx) / vx
 
 
@@ -293,6 +364,115 @@ def front_share(st, p, braking):
 
 
 @njit(cache=True)
+def rolling_coefficient(st, p):
+    """The rolling resistance coefficient in use [-]: identified evidence plus the prior."""
+    w = p[P_CRR_PRIOR] * p[P_M] * 9.80665  # prior weight [N s]
+    if not math.isfinite(w):
+        return p[P_CRR]
+    c = (st[S_CRR] + p[P_CRR] * w) / (st[S_CRR + 1] + w)
+    return min(max(c, 0.0), CRR_MAX)
+
+
+@njit(cache=True)
+def mean_steer(d_fl, d_fr):
+    """The front steer angle of the x balance [rad] (0 where a wheel angle is missing)."""
+    if math.isfinite(d_fl) and math.isfinite(d_fr):
+        return 0.5 * (d_fl + d_fr)
+    return 0.0
+
+
+@njit(cache=True)
+def body_force(p, total, ay, d_f):
+    """The body's x balance [N]: m a_x plus drag (``total``) plus sin(d) m b / l a_y.
+
+    The steered wheels' forces enter it by cos(d) (:func:`projection`), the front axle's
+    steady lateral force m b / l a_y by sin(d) (:data:`STEER_DRAG`).
+    """
+    if p[P_FRONT_MASS] > 0.0 and math.isfinite(ay):
+        total += math.sin(d_f) * p[P_FRONT_MASS] * ay
+    return total
+
+
+@njit(cache=True)
+def projection(p, i, d_f):
+    """How wheel i's Fx enters the body's x balance [-]: cos of its steer (front, STEER_DRAG)."""
+    return math.cos(d_f) if (i < 2 and p[P_FRONT_MASS] > 0.0) else 1.0
+
+
+@njit(cache=True)
+def spread_brake(st, p, brake, d_f, out):
+    """Take the brake force ``brake`` [N] of the x balance from the wheels by the balance.
+
+    Brake torques T_b,i = s_i T_b with s = (f/2, f/2, (1-f)/2, (1-f)/2), f the front share
+    (:func:`front_share`), so that sum_i cos(d_i) T_b,i / R_i = ``brake``.
+    """
+    f = front_share(st, p, True)
+    denom = 0.0
+    for i in range(4):
+        s_i = 0.5 * f if i < 2 else 0.5 * (1.0 - f)
+        denom += projection(p, i, d_f) * s_i * st[S_SWW + i] / st[S_SUW + i]
+    tb = brake / denom
+    for i in range(4):
+        s_i = 0.5 * f if i < 2 else 0.5 * (1.0 - f)
+        out[O_FX + i] -= s_i * tb * st[S_SWW + i] / st[S_SUW + i]
+
+
+@njit(cache=True)
+def slip_brake_evidence(st, p, u, r, d_fl, d_fr, out, ev):
+    """How far each wheel's force lies above the force its slip gives [N], into ``ev``.
+
+    e_i = max(Fx_i - C_x Fz_i / (m g / 4) kappa_i, 0): ``out[O_FX + i]`` against a tire of
+    load-proportional slip stiffness (each |kappa| clipped at :data:`SHARE_SLIP_MAX`). A wheel
+    braked by a torque the estimate lacks (friction brakes, a stability-control pulse) rolls
+    at a lower slip than its estimated force needs. Returns sum_i e_i (0: no evidence, or a
+    slip ratio unavailable).
+    """
+    fz_ref = 0.25 * p[P_M] * 9.80665
+    for i in range(4):
+        ev[i] = 0.0
+    ev_sum = 0.0
+    for i in range(4):
+        kappa = slip_ratio(st, p, i, u, r, d_fl if i == 0 else (d_fr if i == 1 else 0.0))
+        if not math.isfinite(kappa):
+            for j in range(4):
+                ev[j] = 0.0
+            return 0.0
+        kappa = min(max(kappa, -p[P_SH_KMAX]), p[P_SH_KMAX])
+        f_slip = p[P_CX] * max(st[S_FZ + i], 0.0) / fz_ref * kappa
+        ev[i] = max(out[O_FX + i] - f_slip, 0.0)
+        ev_sum += ev[i]
+    return ev_sum
+
+
+@njit(cache=True)
+def brake_by_slip(st, p, brake, u, r, d_fl, d_fr, out):
+    """Take the brake force ``brake`` [N] from the wheels whose slip says they carry it.
+
+    Each wheel gives e_i min(1, brake / sum e) (:func:`slip_brake_evidence`), so a wheel
+    rolling at the slip of its hub torque takes none (a stability-control pulse on one wheel,
+    the friction brakes of an axle).
+    """
+    ev = np.empty(4)
+    if slip_brake_evidence(st, p, u, r, d_fl, d_fr, out, ev) <= 0.0:
+        return
+    if p[P_EV_POW] > 1.0:
+        low = min(min(ev[0], ev[1]), min(ev[2], ev[3]))
+        for i in range(4):
+            ev[i] = ev[i] - low
+        top = max(max(ev[0], ev[1]), max(ev[2], ev[3]))
+        if top <= 0.0:
+            return
+        for i in range(4):
+            ev[i] = top * (ev[i] / top) ** p[P_EV_POW]
+    ev_sum = ev[0] + ev[1] + ev[2] + ev[3]
+    if ev_sum <= 0.0:
+        return
+    g = min(1.0, brake / ev_sum)
+    for i in range(4):
+        out[O_FX + i] -= g * ev[i]
+
+
+@njit(cache=True)
 def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
     """The torque-share split of the body force ``total`` [N] into ``out[O_FX:]``.
 
@@ -302,11 +482,8 @@ def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
     """
     crr, iw = p[P_CRR], p[P_IW]
     learn_shares(st, p, total, u, r, dt)
-    d_f = 0.0
-    if math.isfinite(d_fl) and math.isfinite(d_fr):
-        d_f = 0.5 * (d_fl + d_fr)
-    if p[P_FRONT_MASS] > 0.0 and math.isfinite(ay):
-        total += math.sin(d_f) * p[P_FRONT_MASS] * ay
+    d_f = mean_steer(d_fl, d_fr)
+    total = body_force(p, total, ay, d_f)
     spin = np.empty(4)  # I_w dω/dt / R + rho c_rr Fz per wheel [N]
     radius = np.empty(4)
     proj = np.empty(4)  # cos of the steer angle
@@ -316,7 +493,7 @@ def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
         radius[i] = st[S_SUW + i] / st[S_SWW + i]
         rolling = math.tanh(st[o + rf.X] * radius[i] / ROLLING_SPEED)
         spin[i] = iw * st[o + rf.XDOT] / radius[i] + rolling * crr * max(st[S_FZ + i], 0.0)
-        proj[i] = math.cos(d_f) if (i < 2 and p[P_FRONT_MASS] > 0.0) else 1.0
+        proj[i] = projection(p, i, d_f)
         need += proj[i] * spin[i]
     f = front_share(st, p, need < 0.0)
     denom = 0.0
@@ -360,7 +537,8 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
     started = st[S_RF + rf.STARTED] > 0.5
     if started and math.isfinite(t) and t > t_last:
         dt = min(t - t_last, rf.DT_MAX)
-    crr, iw = p[P_CRR], p[P_IW]
+    iw = p[P_IW]
+    crr = rolling_coefficient(st, p) if has_torque else p[P_CRR]
     for i in range(4):
         if math.isfinite(fz[i]):
             st[S_FZ + i] = fz[i]
@@ -392,10 +570,16 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             missing = True
     if has_torque:
         st[S_TQ_OK] = 1.0
-    # rolling radius while free rolling
-    if math.isfinite(u) and dt > 0.0:
+    speed = u
+    if not math.isfinite(speed):
+        speed = 0.0
+        for i in range(4):
+            speed += 0.25 * st[S_RF + i * rf.N_STATE + rf.X] * st[S_SUW + i] / st[S_SWW + i]
+    # calm cruising: the rolling radius (free wheels, with u) and the rolling resistance
+    calm = False
+    if dt > 0.0:
         calm = (
-            u > p[P_U_FREE]
+            speed > p[P_U_FREE]
             and abs(ax) < p[P_AX_FREE]
             and abs(ay) < p[P_AY_FREE]
             and math.isfinite(r)
@@ -405,7 +589,7 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             and abs(d_fl) < p[P_D_FREE]
             and abs(d_fr) < p[P_D_FREE]
         )
-        if calm:
+        if calm and math.isfinite(u):
             lam = math.exp(-dt / p[P_TAU_R])
             for i in range(4):
                 w = omega[i]
@@ -416,17 +600,38 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                     st[S_SUW + i] = lam * st[S_SUW + i] + dt * uw * w
                     st[S_SWW + i] = lam * st[S_SWW + i] + dt * w * w
     if has_torque:
+        d_f = mean_steer(d_fl, d_fr)
+        spin_sum = 0.0  # sum_i cos(d_i) (T_i - I_w dω_i/dt) / R_i [N]
+        roll_sum = 0.0  # sum_i cos(d_i) rho_i Fz_i [N]
+        drive = 0.0  # sum of the hub torques [N m]
         for i in range(4):
             r_i = st[S_SUW + i] / st[S_SWW + i]
             wdot = st[S_RF + i * rf.N_STATE + rf.XDOT]
             rolling = math.tanh(st[S_RF + i * rf.N_STATE + rf.X] * r_i / ROLLING_SPEED)
-            out[O_FX + i] = (st[S_TQ + i] - rolling * crr * st[S_FZ + i] * r_i - iw * wdot) / r_i
+            spin = (st[S_TQ + i] - iw * wdot) / r_i
+            out[O_FX + i] = spin - rolling * crr * st[S_FZ + i]
+            c_i = projection(p, i, d_f)
+            spin_sum += c_i * spin
+            roll_sum += c_i * rolling * st[S_FZ + i]
+            drive += st[S_TQ + i]
+        if math.isfinite(ax) and dt > 0.0:
+            body = body_force(p, p[P_M] * ax + p[P_CDA] * speed * abs(speed), ay, d_f)
+            deficit = spin_sum - body  # = c_rr roll_sum + the brakes' force
+            if calm and drive >= 0.0:  # cruising, the powertrain not braking: c_rr
+                lam = math.exp(-dt / p[P_CRR_TAU])
+                st[S_CRR] = lam * st[S_CRR] + dt * deficit
+                st[S_CRR + 1] = lam * st[S_CRR + 1] + dt * roll_sum
+            if p[P_BRAKE] > 0.5:
+                band = p[P_BRAKE_BAND] * p[P_M] * 9.80665
+                if math.isfinite(ay):
+                    band += p[P_BRAKE_STEER] * abs(math.sin(d_f) * p[P_FRONT_MASS] * ay)
+                brake = deficit - crr * roll_sum - band
+                if brake > 0.0:
+                    if math.isfinite(u) and u > p[P_U_FREE]:
+                        brake_by_slip(st, p, brake, u, r, d_fl, d_fr, out)
+                    elif body < 0.0:
+                        spread_brake(st, p, brake, d_f, out)
     else:
-        speed = u
-        if not math.isfinite(speed):
-            speed = 0.0
-            for i in range(4):
-                speed += 0.25 * st[S_RF + i * rf.N_STATE + rf.X] * st[S_SUW + i] / st[S_SWW + i]
         total = p[P_M] * (ax if math.isfinite(ax) else 0.0) + p[P_CDA] * speed * abs(speed)
         fz_sum = 0.0
         for i in range(4):
@@ -479,6 +684,13 @@ class WheelSpinObserver:
         learned online from the slip when the GPS/INS speed is given).
     share_time_constant, share_prior : float, optional
         Forgetting time constant of the learned shares and the priors' weight [s].
+    crr_time_constant, crr_prior : float, optional
+        Forgetting time constant of the identified rolling resistance and the vehicle file's
+        value's weight [s] (hub torques; ``crr_prior=inf``: the file's value kept).
+    brake_deficit : bool, optional
+        Hub torques: add the friction brakes the hub torques lack from the body balance.
+    brake_band : float, optional
+        Dead band of the brake deficit [m g].
     """
 
     def __init__(
@@ -495,8 +707,18 @@ class WheelSpinObserver:
         brake_front_share: float = BRAKE_FRONT_SHARE,
         share_time_constant: float = SHARE_TIME_CONSTANT,
         share_prior: float = SHARE_PRIOR,
+        crr_time_constant: float = CRR_TIME_CONSTANT,
+        crr_prior: float = CRR_PRIOR,
+        brake_deficit: bool = BRAKE_DEFICIT,
+        brake_band: float = BRAKE_BAND,
+        brake_evidence_power: float = BRAKE_EVIDENCE_POWER,
     ):
         self.vehicle = vehicle
+        self.crr_time_constant = crr_time_constant
+        self.crr_prior = crr_prior
+        self.brake_deficit = brake_deficit
+        self.brake_band = brake_band
+        self.brake_evidence_power = brake_evidence_power
         self.torque_free_split = torque_free_split
         self.drive_front_share = drive_front_share
         self.brake_front_share = brake_front_share
@@ -523,6 +745,11 @@ class WheelSpinObserver:
             self.brake_front_share,
             self.share_time_constant,
             self.share_prior,
+            self.crr_time_constant,
+            self.crr_prior,
+            self.brake_deficit,
+            self.brake_band,
+            self.brake_evidence_power,
         )
         self._st = new_state(self._p)
 
@@ -532,6 +759,13 @@ class WheelSpinObserver:
         if not hasattr(self, "_st"):
             self.reset()
         return front_share(self._st, self._p, False), front_share(self._st, self._p, True)
+
+    @property
+    def rolling_resistance(self) -> float:
+        """The rolling resistance coefficient in use now [-] (identified with hub torques)."""
+        if not hasattr(self, "_st"):
+            self.reset()
+        return rolling_coefficient(self._st, self._p)
 
     def run(self, t, omega, fz, *, torque=None, u=None, ax=None, ay=None, yaw_rate=None,
             delta_fl=None, delta_fr=None):  # fmt: skip

@@ -101,6 +101,27 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fx",
         "lower_is_better": True,
     },
+    "spin_brake": {
+        "what": "Fx (hub torques): the friction and stability-control brake torques the hub "
+        "motors do not report, from the body's x balance taken from the wheels whose slip "
+        "carries them, or the hub torques alone",
+        "candidates": {
+            "deficit": {"observer_settings": {"brake_deficit": True}},
+            "hub only": {"observer_settings": {"brake_deficit": False}},
+        },
+        "criterion": "nrms:fx",
+        "lower_is_better": True,
+    },
+    "spin_rolling": {
+        "what": "Fx (hub torques): the rolling resistance identified online while cruising "
+        "(the vehicle file's value a 5 s prior), or the vehicle file's value kept",
+        "candidates": {
+            "identified": {"observer_settings": {"crr_prior": 5.0}},
+            "file": {"observer_settings": {"crr_prior": 1e9}},
+        },
+        "criterion": "nrms:fx",
+        "lower_is_better": True,
+    },
 }
 
 

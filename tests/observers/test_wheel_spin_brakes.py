@@ -1,0 +1,138 @@
+"""Fx with hub torques that lack the friction brakes, and the rolling resistance identified.
+
+The hub motors report their own torque only; the friction and stability-control brake
+torques (``true_brake_torque_*``, truth only) are missing from it. Checked against the
+simulator's ``fx_*`` truth on a car of a family the estimator was not built on (brush tire,
+a heavier car than its data sheet), and on a plant whose rolling resistance is not the data
+sheet's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tireforce.contract import ESTIMATOR_INPUTS
+from tireforce.observers import ForceObserver
+from tireforce.observers.wheel_spin import WheelSpinObserver
+from tireforce.simulator import Scenario, simulate
+from tireforce.simulator.plants import draw_plant
+
+from ._helpers import WHEELS, forces_of
+
+BRAKES = [f"true_brake_torque_{w}" for w in WHEELS]
+
+
+def _fx(df, vehicle, **kw):
+    """Fx of the force observer (hub torques) and its wheel-spin observer."""
+    fo = ForceObserver(vehicle)
+    fo._build()
+    fo.longitudinal_ = WheelSpinObserver(vehicle, **kw)
+    fo.longitudinal_.reset()
+    out = fo.run_arrays({c: df[c].to_numpy(float) for c in ESTIMATOR_INPUTS if c in df})
+    return out["fx"], fo.longitudinal_
+
+
+def _rmse(est, truth, rows=slice(None)):
+    return np.sqrt(np.mean((est[rows] - truth[rows]) ** 2, axis=0))
+
+
+@pytest.fixture(scope="module")
+def esc_on_snow():
+    """A brush-tire plant (sedan-brush family) in a sine steer on snow with a braking phase:
+    the stability control brakes single front wheels, the brakes blend in."""
+    plant = draw_plant("sedan-brush", np.random.default_rng(11))
+    sc = Scenario(
+        name="esc-snow-sine",
+        duration=10.0,
+        speed_kmh=55.0,
+        steering={
+            "mode": "open_loop",
+            "inputs": [
+                {"kind": "sine", "t0": 1.0, "amplitude": 0.2, "frequency": 0.6, "cycles": 5}
+            ],
+        },  # fmt: skip
+        speed=[
+            {"kind": "hold", "duration": 5.0},
+            {"kind": "brake", "decel": 1.5, "duration": 2.0},
+            {"kind": "hold"},
+        ],  # fmt: skip
+        road=[{"start": 0.0, "left": "snow"}],
+        esc=True,
+    )
+    return simulate(sc, plant=plant, seed=2).data, plant
+
+
+def test_brake_torques_missing_from_the_hub_torque_are_recovered(esc_on_snow):
+    # measured 2026-12-19: front RMSE 492 / 485 N with the hub torques alone, 191 / 210 N with
+    # the brake deficit (peak |Fx| 1847 / 1836 N); the rear 28 / 20 -> 49 / 78 N (the slip
+    # evidence puts part of a front pulse on a rear wheel of lower load)
+    df, plant = esc_on_snow
+    truth = forces_of(df, "fx")
+    braked = df[BRAKES].to_numpy()[:, :2].max(axis=1) > 100.0
+    assert braked.mean() > 0.1  # the run does brake beyond the hub torques
+    hub, _ = _fx(df, plant.vehicle_file, brake_deficit=False)
+    full, _ = _fx(df, plant.vehicle_file)
+    e_hub, e_full = _rmse(hub, truth), _rmse(full, truth)
+    assert np.all(e_full[:2] < 0.5 * e_hub[:2]), (e_full, e_hub)
+    assert np.all(e_full[:2] < 0.15 * np.abs(truth[:, :2]).max(axis=0)), e_full
+    e_braked = _rmse(full, truth, braked)[:2]
+    assert np.all(e_braked < 0.5 * _rmse(hub, truth, braked)[:2]), e_braked
+    assert np.all(e_full[2:] < 120.0), e_full  # the rear keeps a bounded error
+    assert np.all(np.isfinite(full))
+
+
+def test_no_brake_deficit_while_cruising_on_a_heavier_car(runs, vehicles):
+    # the straight cruise brakes nothing: the deficit adds nothing beyond the dead band
+    df = runs[("table4", "straight", 100.0)]
+    assert df[BRAKES].to_numpy().max() < 1.0
+    truth = forces_of(df, "fx")
+    hub, _ = _fx(df, vehicles["table4"], brake_deficit=False)
+    full, _ = _fx(df, vehicles["table4"])
+    assert np.all(_rmse(full, truth) <= _rmse(hub, truth) + 1.0)
+
+
+@pytest.fixture(scope="module")
+def low_rolling_resistance(vehicles):
+    """A Table 4 car whose tires roll with c_rr 0.006 (its data sheet says 0.012), cruising
+    at 80 km/h for 30 s."""
+    plant_car = vehicles["table4"].replace(rolling_resistance=0.006)
+    sc = Scenario(name="cruise-low-crr", duration=30.0, speed_kmh=80.0)
+    return simulate(sc, vehicle=plant_car, seed=6).data
+
+
+def test_rolling_resistance_is_identified_while_cruising(low_rolling_resistance, vehicles):
+    # measured 2026-12-19: c_rr identified 0.0075 after 30 s (truth 0.006, file 0.012, its
+    # prior weight 5 s); RMSE over the last 10 s 8.9 / 8.9 / 6.0 / 5.6 N against
+    # 27.7 / 27.2 / 15.4 / 14.8 N with the file's value kept
+    df = low_rolling_resistance
+    truth = forces_of(df, "fx")
+    ident, obs = _fx(df, vehicles["table4"])
+    kept, kept_obs = _fx(df, vehicles["table4"], crr_prior=np.inf)
+    assert kept_obs.rolling_resistance == pytest.approx(0.012)
+    assert obs.rolling_resistance == pytest.approx(0.006, abs=0.002)
+    late = slice(len(df) - 1000, len(df))
+    e_ident, e_kept = _rmse(ident, truth, late), _rmse(kept, truth, late)
+    assert np.all(e_ident < 0.6 * e_kept), (e_ident, e_kept)
+
+
+def test_batch_equals_step_with_the_brake_deficit(esc_on_snow):
+    df, plant = esc_on_snow
+    rows = slice(150, 750)  # the sine on snow and the braking, stability-control pulses within
+    part = df.iloc[rows]
+    batch_obs = WheelSpinObserver(plant.vehicle_file)
+    step_obs = WheelSpinObserver(plant.vehicle_file)
+    t = part["t"].to_numpy()
+    omega = part[[f"omega_{w}" for w in WHEELS]].to_numpy()
+    torque = part[[f"torque_{w}" for w in WHEELS]].to_numpy()
+    fz = forces_of(part, "fz")
+    kw = {k: part[c].to_numpy() for k, c in (("u", "u"), ("ax", "ax"), ("ay", "ay"),
+          ("yaw_rate", "yaw_rate"), ("delta_fl", "delta_fl"), ("delta_fr", "delta_fr"))}  # fmt: skip
+    batch = batch_obs.run(t, omega, fz, torque=torque, **kw)["fx"]
+    step = np.vstack([
+        step_obs.step(t[k], omega[k], fz[k], torque=torque[k],
+                      **{n: v[k] for n, v in kw.items()})["fx"]
+        for k in range(len(t))
+    ])  # fmt: skip
+    np.testing.assert_allclose(step, batch, rtol=0, atol=1e-9)
+    assert batch_obs.rolling_resistance == step_obs.rolling_resistance
