@@ -135,7 +135,12 @@ ROLLING_SPEED = 0.3
 #: Rolling resistance identified online (with hub torques): the body balance minus the spin
 #: equations' sum while the car cruises (calm as for the radius, the powertrain not braking)
 #: is c_rr times the rolling loads; forgetting time constant [s] and the vehicle file's
-#: value's weight [s of cruising] (chosen on validation runs, DECISIONS "spin_rolling").
+#: value's weight [s of cruising]. On 12 sedan-mf validation runs (standalone force
+#: observer, runs of peak |Fx| >= 200 N) a tie with the file's value kept (mean Fx NRMS
+#: 9.41 / 11.11 / 4.10 / 3.43 % against 9.40 / 11.10 / 4.10 / 3.43 %, brake deficit off);
+#: an accelerometer tilt of 0.1 deg moves it by ~15 %, so gentle runs (peak < 200 N) lose a
+#: few N; a plant with less rolling resistance than its data sheet's gains (DECISIONS
+#: "spin_rolling" re-decides it on validation).
 CRR_TIME_CONSTANT = 60.0
 CRR_PRIOR = 5.0
 #: Largest rolling resistance coefficient the identification returns [-].
@@ -143,21 +148,26 @@ CRR_MAX = 0.05
 #: The friction brakes (with hub torques): hub motors report their own torque only, so the
 #: friction-brake and stability-control brake torques are missing from T. The body balance
 #: gives their sum, B = sum_i cos(d_i) Fx_i(spin) - X - c_rr sum_i cos(d_i) rho_i Fz_i (X the
-#: body force, STEER_DRAG; no low-pass beyond the spin filter's: 0.01 / 0.02 / 0.05 / 0.1 s
-#: gave 5.21 / 5.38 / 5.74 / 6.17 % mean Fx NRMS on 12 sedan-mf validation runs, none 5.08 %)
-#: less a dead band BRAKE_BAND m g [N] (0 / 0.005 / 0.01 / 0.02 m g: 5.30 / 5.21 / 5.33 / - %
-#: at 0.01 s); it is taken from the wheels whose slip says they carry it (with GPS/INS speed
-#: u, :func:`brake_by_slip`), else spread by the brake balance (BRAKE_FRONT_SHARE) while the
-#: body decelerates. Chosen on validation runs (DECISIONS "spin_brake").
+#: body force, STEER_DRAG), less a dead band BRAKE_BAND m g [N]; it is taken from the wheels
+#: whose slip says they carry it (with GPS/INS speed u, :func:`brake_by_slip`), else spread
+#: by the brake balance (BRAKE_FRONT_SHARE) while the body decelerates. Chosen on 12 sedan-mf
+#: validation runs (standalone force observer, mean Fx NRMS over the wheels, evidence power
+#: 1, no steer band): hub torques alone 7.31 %; B low-passed 0.1 / 0.05 / 0.02 / 0.01 s 6.17 /
+#: 5.74 / 5.38 / 5.21 %, not low-passed (the spin filter's own) 5.08 %; band 0 / 0.005 / 0.01
+#: m g 5.30 / 5.21 / 5.33 % at 0.01 s. DECISIONS "spin_brake" re-decides it on validation.
 BRAKE_DEFICIT = True
 BRAKE_BAND = 0.005
 #: The dead band grows by this fraction of the steer term sin(d) m b / l |a_y| [-]: the front
 #: axle's lateral force is the steady one (no yaw acceleration, the file's mass), so in a
-#: steered manoeuvre the x balance is only that good.
+#: steered manoeuvre the x balance is only that good. Set from the physics, not tuned: on an
+#: ISO 3888-2 lane change of a brush-tire plant 12 % heavier than its file (no brakes) it
+#: takes the deficit's false front forces from 70 / 62 N RMSE to 13 / 29 N (hub torques
+#: alone 8 / 10 N); on the validation runs it costs 5.08 -> 5.19 %.
 BRAKE_STEER_BAND = 0.3
 #: The slip evidence's weights: 1, as they are; p > 1, less the smallest wheel's (a common
 #: slip excess: a soft or saturated tire on all four) and raised to the power p, so the wheel
-#: the brake acts on takes it.
+#: the brake acts on takes it. Chosen on the validation runs: p = 1 / 2 / 3 gave 5.19 / 4.89 /
+#: 4.81 % mean Fx NRMS.
 BRAKE_EVIDENCE_POWER = 3.0
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
@@ -223,7 +233,7 @@ def pack_params(
     (``inf``: no forgetting) and ``crr_prior`` [s] the rolling-resistance identification's
     forgetting and prior weight (``inf``: the vehicle file's value kept); ``brake_deficit``
     whether the hub-torque path adds the friction brakes from the body balance, with the
-    dead band ``brake_band`` [m g].
+    dead band ``brake_band`` [m g] and the slip evidence's power ``brake_evidence_power``.
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -240,6 +250,8 @@ def pack_params(
         raise ValueError("crr_time_constant and crr_prior must be positive [s]")
     if not brake_band >= 0:
         raise ValueError("brake_band must be >= 0 [m g]")
+    if not brake_evidence_power >= 1:
+        raise ValueError("brake_evidence_power must be >= 1")
     if not relaxation_length >= 0:
         raise ValueError("relaxation_length must be >= 0 [m]")
     if not radius_time_constant > 0 or not radius_prior > 0:
@@ -691,6 +703,8 @@ class WheelSpinObserver:
         Hub torques: add the friction brakes the hub torques lack from the body balance.
     brake_band : float, optional
         Dead band of the brake deficit [m g].
+    brake_evidence_power : float, optional
+        Power of the slip evidence's weights (:data:`BRAKE_EVIDENCE_POWER`).
     """
 
     def __init__(
