@@ -61,9 +61,42 @@ def run(out: str = "results/faults.json", faults=None) -> list:
     return results
 
 
+def generalise(split: str = "validation", out: str | None = None, seed: int = 0, runs: int = 4,
+               draws: int = 1, kinds=None) -> dict:  # fmt: skip
+    """The input guard alone on unseen faults: every kind of
+    :data:`tireforce.faults.GENERALISATION` at random onsets and magnitudes on ``runs``
+    runs of each plant family (``split``: thresholds are chosen on ``validation``,
+    reported on ``test``, which adds the CommonRoad runs), and the alarm rows of the
+    clean runs. Seconds, no estimator."""
+    from tireforce.faults import generalisation_check, generalisation_table, guard_runs
+
+    t0 = time.perf_counter()
+    data = guard_runs(split, runs, seed=seed)
+    res = generalisation_check(data, seed=seed, kinds=kinds, draws=draws)
+    print(f"### guard generalisation: {split} split, seed {seed}, {len(data)} runs\n")
+    print(generalisation_table(res))
+    if out:
+        Path(out).write_text(json.dumps(res, indent=1, default=str))
+        print(f"\nwrote {out}")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    return res
+
+
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default="results/faults.json")
+    p.add_argument(
+        "--generalise",
+        choices=("validation", "test"),
+        help="the guard alone on unseen fault variants of this split (no estimator)",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--runs", type=int, default=4, help="runs per plant family (--generalise)")
+    p.add_argument("--draws", type=int, default=1, help="onsets per run and fault (--generalise)")
     p.add_argument("faults", nargs="*")
     a = p.parse_args()
-    run(a.out, a.faults or None)
+    if a.generalise:
+        out = None if a.out == "results/faults.json" else a.out
+        generalise(a.generalise, out, a.seed, a.runs, a.draws, a.faults or None)
+    else:
+        run(a.out, a.faults or None)

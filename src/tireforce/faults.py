@@ -31,6 +31,7 @@ import pandas as pd
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.errors import TireforceError
 from tireforce.params.vehicle import GRAVITY
+from tireforce.types import FLAG_BITS
 
 #: Flag bits that say "an input was bad" (``valid`` false); kept in step with
 #: :attr:`tireforce.types.Estimate.valid`.
@@ -399,8 +400,6 @@ def score_fault(
     flagged = new | ~valid
     score.latency_allowed = inj.latency
     if fault.name == "standstill":
-        from tireforce.types import FLAG_BITS
-
         rest = t < inj.onset + 5.0 - 1e-9
         score.corrupt_rows = int(rest.sum())
         at_rest = (flags & FLAG_BITS["standstill"]) != 0
@@ -489,4 +488,333 @@ def fault_table(scores) -> str:
             f" | {s.valid_while_corrupt}/{s.corrupt_rows} | {f(s.recovery, '%.2f')}x"
             f" | {'yes' if s.passed else 'no'} |"
         )
+    return "\n".join(lines)
+
+
+# --------------------------------------------------- the generalisation check (guard)
+#: Bits whose presence makes a row invalid (:attr:`tireforce.types.Estimate.valid`).
+INVALID_BITS = (
+    FLAG_BITS["missing_input"] | FLAG_BITS["stale_input"] | FLAG_BITS["implausible_input"]
+)
+#: Detector bits counted as false alarms on a clean run (a genuine standstill, reversing,
+#: gap or the first samples' warm-up are not alarms).
+ALARM_BITS = (
+    FLAG_BITS["stale_input"]
+    | FLAG_BITS["wheel_speed_fault"]
+    | FLAG_BITS["spike"]
+    | FLAG_BITS["bias_step"]
+    | FLAG_BITS["unit_change"]
+)
+
+
+@dataclass(frozen=True)
+class GuardRun:
+    """One clean recording for the guard's generalisation check."""
+
+    name: str
+    family: str
+    data: pd.DataFrame
+    vehicle: object  # the data sheet the estimator is given (VehicleParams)
+
+
+def guard_runs(split: str, runs_per_family: int = 4, seed: int = 0, *, foreign: bool = True):
+    """Clean recordings of several plant families for the guard's generalisation check.
+
+    The four plant families of :data:`tireforce.simulator.plants.FAMILIES` (``split`` of
+    their mixes: choose thresholds on ``"validation"``, report on ``"test"``), and for
+    ``"test"`` the CommonRoad multi-body runs (:mod:`tireforce.simulator.foreign`), a
+    plant that is not ours.
+    """
+    from tireforce.simulator.plants import FAMILIES, plant_mix
+
+    out = []
+    for fam in FAMILIES:
+        for r in plant_mix(fam, split, runs_per_family, seed=seed):
+            out.append(GuardRun(r.name, fam, r.simulate().data, r.plant.vehicle_file))
+    if foreign and split == "test":
+        from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
+
+        for k, r in enumerate(FOREIGN_RUNS):
+            out.append(
+                GuardRun(r.name, "commonroad", simulate_foreign(r, seed=seed + k), vehicle_file())
+            )
+    return out
+
+
+def guard_flags(df: pd.DataFrame, vehicle=None):
+    """The whole input guard (plausibility + detectors) over ``df``: (t, flags, ok, z)."""
+    from tireforce.conditioning.conditioner import Conditioner
+    from tireforce.sensors.guard import CHANNELS
+    from tireforce.sensors.stage import InputGuardStage
+
+    Z, T, present = Conditioner.sensor_arrays(df)
+    stage = InputGuardStage(vehicle=vehicle)
+    stage.set_present(present)
+    n = len(T)
+    S = {
+        "z": Z.copy(),
+        "t_in": np.asarray(T, float).reshape(n, 1),
+        "ok": np.zeros((n, len(CHANNELS)), bool),
+        "t": np.zeros((n, 1)),
+        "dt": np.zeros((n, 1)),
+        "flags": np.zeros((n, 1), np.int64),
+    }
+    stage.run(S)
+    return S["t"][:, 0], S["flags"][:, 0], S["ok"], S["z"]
+
+
+@dataclass
+class Variant:
+    """One injected fault of the generalisation check.
+
+    ``rows``: the corrupt rows; ``latency``: the flag latency allowed [s]; ``end``: the
+    fault's end [s] (inf: to the end of the file); ``channel``: the corrupted channel
+    (``CHANNELS`` name); ``samples``: an isolated-sample fault (spikes: every corrupt row
+    must be flagged and the channel excluded there).
+    """
+
+    kind: str
+    magnitude: float
+    data: pd.DataFrame
+    onset: float
+    end: float
+    latency: float
+    channel: str
+    rows: np.ndarray
+    samples: bool = False
+
+
+def _draw_onset(t, rng, lo=0.25, hi=0.75):
+    return float(t[0] + rng.uniform(lo, hi) * (t[-1] - t[0]))
+
+
+def _v_ay_in_g(df, rng, mag):
+    t = df["t"].to_numpy()
+    t0 = _draw_onset(t, rng)
+    out = df.copy()
+    rows = t >= t0
+    out.loc[rows, "ay"] = df.loc[rows, "ay"] / GRAVITY
+    return Variant("ay_in_g", GRAVITY, out, t0, math.inf, 0.1, "ay", rows)
+
+
+def _v_bias(channel):
+    def inject(df, rng, mag):
+        t = df["t"].to_numpy()
+        t0 = _draw_onset(t, rng)
+        out = df.copy()
+        rows = t >= t0
+        out.loc[rows, channel] = df.loc[rows, channel] + mag
+        return Variant(f"{channel}_bias", mag, out, t0, math.inf, 1.0, channel, rows)
+
+    return inject
+
+
+def _v_spikes(channel):
+    def inject(df, rng, mag):
+        """20 samples of ``mag`` noise-sigma spikes of random sign spread over 2 s."""
+        t = df["t"].to_numpy()
+        t0 = _draw_onset(t, rng, 0.15, 0.8)
+        idx = np.flatnonzero((t >= t0) & (t < t0 + 2.0))
+        pick = np.sort(rng.choice(idx, size=min(20, idx.size), replace=False))
+        floor = {"ax": 0.05, "ay": 0.05, "yaw_rate": 0.005}[channel]
+        sigma = max(_noise_std(df[channel].to_numpy()), floor)
+        out = df.copy()
+        out.loc[pick, channel] = df.loc[pick, channel].to_numpy() + mag * sigma * rng.choice(
+            [-1.0, 1.0], size=pick.size
+        )
+        rows = np.zeros(len(t), bool)
+        rows[pick] = True
+        return Variant(
+            f"{channel}_spikes", mag, out, float(t[pick[0]]), float(t[pick[-1]]), 0.0, channel,
+            rows, samples=True,
+        )  # fmt: skip
+
+    return inject
+
+
+def _v_stuck(channel):
+    def inject(df, rng, mag):
+        t = df["t"].to_numpy()
+        t0 = _draw_onset(t, rng)
+        rows = (t >= t0) & (t < t0 + mag)
+        out = df.copy()
+        out.loc[rows, channel] = float(df.loc[rows, channel].iloc[0])
+        return Variant(f"stuck_{channel}", mag, out, t0, t0 + mag, 0.2, channel, rows)
+
+    return inject
+
+
+def _v_wheel_zero(df, rng, mag):
+    t = df["t"].to_numpy()
+    t0 = _draw_onset(t, rng)
+    w = WHEELS[int(rng.integers(4))]
+    rows = (t >= t0) & (t < t0 + mag)
+    out = df.copy()
+    out.loc[rows, f"omega_{w}"] = 0.0
+    return Variant("wheel_zero", mag, out, t0, t0 + mag, 0.1, f"omega_{w}", rows)
+
+
+def _v_steer_deg(df, rng, mag):
+    t = df["t"].to_numpy()
+    t0 = _draw_onset(t, rng)
+    rows = t >= t0
+    out = df.copy()
+    for c in ("delta_fl", "delta_fr"):
+        out.loc[rows, c] = np.degrees(df.loc[rows, c])
+    return Variant("steer_degrees_mid", 180 / math.pi, out, t0, math.inf, 0.1, "delta_fl", rows)
+
+
+#: Fault kinds of the generalisation check: injector(df, rng, magnitude) and the
+#: magnitudes drawn (the fault matrix's own size included).
+GENERALISATION: dict[str, tuple[Callable, tuple[float, ...]]] = {
+    "ay_in_g": (_v_ay_in_g, (GRAVITY,)),
+    "ax_bias": (_v_bias("ax"), (-1.0, -0.5, -0.3, 0.3, 0.5, 1.0)),
+    "yaw_rate_spikes": (_v_spikes("yaw_rate"), (10.0,)),
+    "ax_spikes": (_v_spikes("ax"), (10.0,)),
+    "stuck_yaw_rate": (_v_stuck("yaw_rate"), (1.0, 3.0)),
+    "stuck_ax": (_v_stuck("ax"), (1.0,)),
+    "wheel_zero": (_v_wheel_zero, (0.5, 1.0)),
+    "steer_degrees_mid": (_v_steer_deg, (180 / math.pi,)),
+}
+
+
+def score_variant(v: Variant, clean_flags: np.ndarray, vehicle=None) -> dict:
+    """Latency and validity of one injected fault through the input guard.
+
+    ``first_flag``: seconds from the onset to the first row (at or after it) with a flag
+    bit the clean run lacks in that row, or invalid where the clean run is valid
+    (:func:`score_fault`'s definition, on the guard alone); ``latency``: seconds from the
+    onset until every corrupt row is invalid (the row after the last valid corrupt one),
+    the stricter figure: a flag that comes and goes is no detection. For an isolated-sample fault
+    (spikes): the share of corrupt rows not flagged (``missed``) instead.
+    ``valid_while_corrupt``: corrupt rows from the allowed latency on that are valid.
+    """
+    from tireforce.sensors.guard import CHANNELS
+
+    t, flags, ok, _ = guard_flags(v.data, vehicle)
+    new = ((flags & ~clean_flags) != 0) | (
+        ((flags & INVALID_BITS) != 0) & ((clean_flags & INVALID_BITS) == 0)
+    )
+    valid = (flags & INVALID_BITS) == 0
+    out = {"kind": v.kind, "magnitude": float(v.magnitude), "onset": v.onset}
+    if v.samples:
+        ch = CHANNELS.index(v.channel)
+        missed = v.rows & (ok[:, ch] | valid)
+        out["missed"] = int(missed.sum())
+        out["corrupt"] = int(v.rows.sum())
+        out["latency"] = 0.0 if not missed.any() else math.inf
+        out["passed"] = not missed.any()
+        return out
+    after = t >= v.onset - 1e-9
+    first = np.flatnonzero(new & after)
+    out["first_flag"] = float(t[first[0]] - v.onset) if first.size else math.inf
+    # held: from the onset to the row after the last valid corrupt one
+    missed = np.flatnonzero(v.rows & valid & after)
+    lat = float(t[missed[-1]] - v.onset + np.median(np.diff(t))) if missed.size else 0.0
+    if missed.size == 0 and first.size:
+        lat = out["first_flag"]
+    known = v.rows & (t >= v.onset + v.latency)
+    out["latency"] = lat
+    out["valid_while_corrupt"] = int(np.count_nonzero(valid & known))
+    out["corrupt"] = int(known.sum())
+    out["passed"] = lat <= v.latency + 1e-9 and out["valid_while_corrupt"] == 0
+    return out
+
+
+def resample(df: pd.DataFrame, rate: float) -> pd.DataFrame:
+    """A recording at another sample rate: every k-th row (a slower rate) or the linear
+    interpolation of :func:`rate_200hz` (a faster one, to twice the rate only)."""
+    dt = float(np.median(np.diff(df["t"].to_numpy())))
+    native = 1.0 / dt
+    if abs(rate - native) < 1e-6 * native:
+        return df
+    if rate < native:
+        return df.iloc[:: int(round(native / rate))].reset_index(drop=True)
+    if abs(rate - 2 * native) < 1e-6 * native:
+        return rate_200hz(df, None).data
+    raise ValueError(f"rate {rate} Hz: only slower rates or twice {native:g} Hz")
+
+
+def generalisation_check(
+    runs, *, seed: int = 0, kinds=None, draws: int = 1, rates=(100.0,)
+) -> dict:
+    """Every fault kind of :data:`GENERALISATION` on every run, at random onsets.
+
+    Parameters
+    ----------
+    runs : list of GuardRun
+    seed : int
+        Seed of the onsets, wheels and spike positions.
+    kinds : iterable of str, optional
+        Fault kinds (all by default).
+    draws : int
+        Onsets drawn per run, kind and magnitude.
+    rates : tuple of float
+        Sample rates the runs are resampled to [Hz] (:func:`resample`).
+
+    Returns
+    -------
+    dict
+        ``false_alarms``: per run, rows of the clean run with an alarm bit
+        (:data:`ALARM_BITS`) per bit name; ``variants``: one :func:`score_variant` dict
+        per injected fault, with the run's name and family.
+    """
+    rng = np.random.default_rng(seed)
+    res = {"false_alarms": [], "variants": []}
+    for run in runs:
+        for rate in rates:
+            data = resample(run.data, rate)
+            tag = {"run": run.name, "family": run.family, "rate": float(rate)}
+            t, flags, _, _ = guard_flags(data, run.vehicle)
+            fa = {
+                b: int(np.count_nonzero(flags & v)) for b, v in FLAG_BITS.items() if v & ALARM_BITS
+            }
+            res["false_alarms"].append({**tag, "rows": len(t), **fa})
+            for kind in kinds or GENERALISATION:
+                inject, mags = GENERALISATION[kind]
+                for mag in mags:
+                    for _ in range(draws):
+                        v = inject(data, rng, mag)
+                        res["variants"].append({**tag, **score_variant(v, flags, run.vehicle)})
+    return res
+
+
+def generalisation_table(res: dict) -> str:
+    """Latency distribution per fault kind and magnitude, and clean-run alarm rows."""
+
+    def q(x, p):
+        x = np.sort(np.asarray(x, float))
+        return float(x[min(int(math.ceil(p * x.size)) - 1, x.size - 1)]) if x.size else math.nan
+
+    lines = [
+        "| fault | magnitude | Hz | runs | passed | latency median s | p90 s | max s"
+        " | valid while corrupt |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups: dict = {}
+    for v in res["variants"]:
+        groups.setdefault((v["kind"], v["magnitude"], v["rate"]), []).append(v)
+    for (kind, mag, rate), vs in sorted(groups.items()):
+        lat = [v["latency"] for v in vs]
+        if "missed" in vs[0]:
+            extra = f"missed {sum(v['missed'] for v in vs)}/{sum(v['corrupt'] for v in vs)}"
+        else:
+            extra = f"{sum(v['valid_while_corrupt'] for v in vs)}/{sum(v['corrupt'] for v in vs)}"
+        lines.append(
+            f"| {kind} | {mag:g} | {rate:g} | {len(vs)} | {sum(v['passed'] for v in vs)} | {q(lat, 0.5):.3f}"
+            f" | {q(lat, 0.9):.3f} | {max(lat):.3f} | {extra} |"
+        )
+    fa = res["false_alarms"]
+    bits = [k for k in fa[0] if k not in ("run", "family", "rows", "rate")] if fa else []
+    lines += [
+        "",
+        "| family | runs | rows | " + " | ".join(bits) + " |",
+        "|---" * (3 + len(bits)) + "|",
+    ]
+    fams: dict = {}
+    for r in fa:
+        fams.setdefault(r["family"], []).append(r)
+    for fam, rs in fams.items():
+        cells = " | ".join(str(sum(r[b] for r in rs)) for b in bits)
+        lines.append(f"| {fam} | {len(rs)} | {sum(r['rows'] for r in rs)} | {cells} |")
     return "\n".join(lines)

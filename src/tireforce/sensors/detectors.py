@@ -186,8 +186,10 @@ C = N_CHANNELS
     P_TAU_BIAS,
     P_STRAIGHT,
     P_AY_TAU,
-) = range(55)
-P_FLOOR = 55  # innovation-std floor per channel (C)
+    P_RATIO_H,
+    P_RATIO_CLIP,
+) = range(57)
+P_FLOOR = 57  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 N_PARAMS = P_GATED + C
 
@@ -261,7 +263,8 @@ S_UNIT_AY = S_CUSUM_AY + 1
 # reference speed through it (``S_VLP_PREV``: the latter's previous value)
 S_AXR2, S_VLP2 = S_TRANS_Y + 1, S_TRANS_Y + 2
 S_STRAIGHT_T = S_VLP2 + 1  # time the car began running straight (a_y's bias test), NaN if not
-N_DETECTOR = S_STRAIGHT_T + 1
+S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay_ratio_step`)
+N_DETECTOR = S_RATIO_CUSUM + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -346,8 +349,9 @@ class DetectorSettings:
         A suspected g reading of a_y is excluded this long before it is taken as g and
         converted (a car sliding out at the limit reads like g for a moment) [s].
     wheel_spread : float
-        Spread of the four CG-corrected wheel speeds, as a share of the speed, above
-        which the bias residuals are not used (slip transients) [-].
+        Spread of the CG-corrected wheel speeds the median reference rests on
+        (:func:`_reference_spread`: the farthest wheel left out), as a share of the speed,
+        above which the bias residuals are not used (slip transients, a sliding car) [-].
     bias_ay_max : float
         Above this filtered |a_y| the a_x residual is not used [m/s^2].
     standstill_speed : float
@@ -392,6 +396,14 @@ class DetectorSettings:
     scale_jerk : float
         Rate of the low-passed u r (``tau_residual``) above which a_y changes by more
         than its noise [m/s^3].
+    ratio_threshold : float
+        Log-likelihood ratio (nats) at which the a_y ratio-step test
+        (:func:`_ay_ratio_step`) suspects a reading in g: a step of a_y by the factor 1/g
+        against its own prediction [-].
+    ratio_clip : float
+        Most evidence one sample adds to the ratio-step test (nats): below
+        ``ratio_threshold``, so that one sample (a spike that happens to land near the
+        prediction over g) never names g alone [-].
     """
 
     dt_nominal: float = 0.01
@@ -443,6 +455,8 @@ class DetectorSettings:
     scale_jerk: float = 3.0
     transient: float = 0.05
     steer_limit: float = 1.2
+    ratio_threshold: float = 15.0
+    ratio_clip: float = 10.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -502,6 +516,8 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_SCALE_QUIET] = s.scale_quiet
     ds[P_SCALE_JERK] = s.scale_jerk
     ds[P_TRANSIENT] = s.transient
+    ds[P_RATIO_H] = s.ratio_threshold
+    ds[P_RATIO_CLIP] = s.ratio_clip
     ds[P_STEER_LIM] = s.steer_limit
     ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
@@ -826,6 +842,31 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
 
 
 @njit(cache=True)
+def _reference_spread(work, ok, v_ref, gps):
+    """How far the wheels disagree with the speed reference of the bias test [m/s].
+
+    ``work[0:4]`` holds the CG-corrected wheel speeds (:func:`_wheels`). The median of
+    three or four wheels does not move with one wheel that slips alone (a lightly loaded
+    inner front wheel under braking): the spread is that of the usable wheels less the one
+    farthest out. With the GPS speed as the reference, also the gap between the wheels'
+    median and it: wheels that agree with each other but not with u spin or lock
+    together (a power slide, where a_x = u_dot - v r is no longer u_dot).
+    ``work[4:8]`` is used as scratch.
+    """
+    m = 0
+    for k in range(4):
+        if ok[OMEGA + k]:
+            work[4 + m] = work[k]
+            m += 1
+    x = work[4 : 4 + m]
+    med = _median4(x, m)  # sorts x in place
+    spread = min(x[m - 1] - x[1], x[m - 2] - x[0])
+    if gps:
+        spread = max(spread, abs(med - v_ref))
+    return spread
+
+
+@njit(cache=True)
 def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds):
     """Two-sided CUSUM of one residual against its baseline; returns True in alarm."""
     k = ds[P_CUSUM_K]
@@ -1096,6 +1137,46 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
 
 
 @njit(cache=True)
+def _ay_ratio_step(ay, usable, t, dt, ds):
+    """a_y read in g from the sample it switches: a step by the factor 1/g.
+
+    The spike gate's level + trend predictor p of a_y (:func:`_gate_channel`) says where
+    the reading should be; read as given, the innovation is e = a_y - p, read as g it is
+    e_g = g a_y - p, both in innovation stds sigma. The log-likelihood ratio
+    (e^2 - e_g^2) / 2 of "the reading is now in g" (Gaussian innovations) is summed by a
+    CUSUM (Page 1954), each sample's share clipped to ``ratio_clip``; g is suspected
+    (:func:`_unit_test`'s state 1: excluded, confirmed after ``ay_confirm``) when the sum
+    passes ``ratio_threshold`` and the g reading stays below ``AY_G_MAX``. In m/s^2 the
+    ratio is almost always negative (e_g ~ (g - 1) p / sigma + g e); a spike moves the
+    reading away from p / g as much as from p; a switch while cornering gives a large
+    ratio on each sample that the gate holds its prediction (two to three samples), on a
+    straight (p ~ 0) nearly none, where the noise-scale test decides
+    (:func:`_ay_noise_scale`). Physical a_y cannot fall to 1/g of itself in one sample
+    (the tire relaxation filters it over tens of milliseconds). Only while a_y is taken
+    as m/s^2 and warm.
+    """
+    warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
+    if (
+        not (usable and warm and math.isfinite(ay))
+        or ds[S_UNIT_AY] >= 1.0
+        or ds[S_NS_SUSPECT] > 0.0
+    ):
+        ds[S_RATIO_CUSUM] = 0.0
+        return
+    pred = ds[S_LEVEL + AY] + ds[S_TREND + AY] * dt
+    sigma = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+    e_as = (ay - pred) / sigma
+    e_g = (GRAVITY * ay - pred) / sigma
+    llr = min(0.5 * (e_as * e_as - e_g * e_g), ds[P_RATIO_CLIP])
+    ds[S_RATIO_CUSUM] = max(0.0, ds[S_RATIO_CUSUM] + llr)
+    if ds[S_RATIO_CUSUM] > ds[P_RATIO_H] and abs(ay) <= AY_G_MAX:
+        ds[S_UNIT_AY] = 1.0
+        ds[S_UNIT_AY + 1] = t
+        ds[S_CUSUM_AY] = 0.0
+        ds[S_RATIO_CUSUM] = 0.0
+
+
+@njit(cache=True)
 def detector_kernel(z, t, ok, present, ds, work):
     """Run every detector on one sample; clear ``ok`` of what they exclude.
 
@@ -1137,6 +1218,10 @@ def detector_kernel(z, t, ok, present, ds, work):
     for i in range(C):
         gated = ds[P_GATED + i] != 0.0 and present[i]
         nu[i] = _innovation(i, z[i], ok[i], dt, ds) if gated else 0.0
+    # ---- a_y switching to g: a step by the factor 1/g against its own prediction (before
+    # the gate moves the predictor)
+    if present[AY] and ds[P_GATED + AY] != 0.0:
+        _ay_ratio_step(z[AY], ok[AY], tt, dt, ds)
     for i in range(C):
         if ds[P_GATED + i] == 0.0 or not present[i]:
             continue
@@ -1205,16 +1290,15 @@ def detector_kernel(z, t, ok, present, ds, work):
         gx = _gain(dt, ds[P_TAU_BIAS])
         dv = _bias_reference_rate(v_ref, first, gx, dt, ds)
         ur = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
-        lo, hi = math.inf, -math.inf
-        for k in range(4):
-            if ok[OMEGA + k]:
-                lo = min(lo, work[k])
-                hi = max(hi, work[k])
-        ds[S_SPREAD] += g * (hi - lo - ds[S_SPREAD]) if n_ok >= 3 else 0.0
+        gps = present[U_GPS] and ok[U_GPS]
+        spread = _reference_spread(work, ok, v_ref, gps) if n_ok >= 3 else 0.0
+        ds[S_SPREAD] += g * (spread - ds[S_SPREAD]) if n_ok >= 3 else 0.0
         eligible = (
             not first
             and v_ref > ds[P_BIAS_SPEED]
             and n_ok >= 3
+            # wheels that disagree: a slip transient, or a car sliding (the front wheels'
+            # speeds turn with the steer against the sideslip; a_x = u_dot - v r then)
             and ds[S_SPREAD] < ds[P_SPREAD] * v_ref
             # hard braking or a launch, judged on the reference speed's rate alone: a_x is
             # the channel under test (a bias that lifts it over the limit would hide itself)
