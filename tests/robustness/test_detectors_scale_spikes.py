@@ -102,27 +102,13 @@ def test_clean_runs_raise_no_unit_change_at_other_rates(runs, rate):
         assert not np.any(flags & UNIT), name
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "split-mu-brake",
-        pytest.param(
-            "iso3888-2",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="in the lane change the yaw-rate innovation std of the level+trend "
-                "predictor is 2-3x the sensor noise: 10-sigma-of-noise yaw spikes are 3-5 "
-                "innovation stds, under the gate (17 of 20 yaw spikes pass)",
-            ),
-        ),
-        "brake-in-turn",
-        "paper-mu-jump",
-    ],
-)
+@pytest.mark.parametrize("name", ["split-mu-brake", "iso3888-2", "brake-in-turn", "paper-mu-jump"])
 def test_ten_sigma_spikes_are_all_excluded(runs, name):
     """Every spiked sample excluded, except an a_x spike in the first 0.1 s of a brake
     application: a_x and the wheel speeds are all jumping then, and one sample cannot
-    tell a spike from the onset (the price of not calling every onset a spike)."""
+    tell a spike from the onset (the price of not calling every onset a spike). The lane
+    change included: its yaw acceleration no longer widens the yaw-rate gate past the
+    spikes (``tau_level_yaw``)."""
     df = runs[name]
     inj = FAULTS["spikes"].inject(df, np.random.default_rng(1))
     spiked = inj.data["ax"].to_numpy() != df["ax"].to_numpy()

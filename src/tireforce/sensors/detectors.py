@@ -191,7 +191,8 @@ C = N_CHANNELS
 ) = range(57)
 P_FLOOR = 57  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
-N_PARAMS = P_GATED + C
+P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
+N_PARAMS = P_TAU_CH + C
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -287,6 +288,10 @@ class DetectorSettings:
         Rows after a gap that keep the ``time_gap`` flag [s].
     tau_level : float
         Time constant of the spike predictor's gains [s].
+    tau_level_yaw : float
+        The same for the yaw rate: a gyro's noise is small against the yaw acceleration
+        of a lane change, and a predictor as slow as ``tau_level`` lags it by several
+        noise stds, which widen the gate until spikes of ten noise stds pass it [s].
     tau_sigma : float
         Time constant of the innovation-variance EMA [s].
     gate : float
@@ -411,6 +416,7 @@ class DetectorSettings:
     tau_dt: float = 1.0
     gap_settle: float = 0.1
     tau_level: float = 0.02
+    tau_level_yaw: float = 0.01
     tau_sigma: float = 2.0
     gate: float = 5.0
     spike_max: float = 0.05
@@ -548,6 +554,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_BIAS_SPEED] = s.bias_speed
     ds[P_BIAS_AMAX] = s.bias_accel_max
     for i in GATED:
+        ds[P_TAU_CH + i] = s.tau_level_yaw if i == YAW_RATE else s.tau_level
         ds[P_GATED + i] = 1.0
         ds[P_FLOOR + i] = _FLOORS.get(i, _WHEEL_FLOOR)
     reset_state(ds)
@@ -748,7 +755,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
         ds[S_REJECT + i] = math.nan
         return flags
     ds[S_REJECT + i] = math.nan
-    a = _gain(dt, ds[P_TAU_LEVEL])
+    a = _gain(dt, ds[P_TAU_CH + i])
     b = a * a / (2.0 - a)  # alpha-beta filter, critically damped pair
     ds[S_LEVEL + i] = pred + a * e
     ds[S_TREND + i] += b * e / dt
