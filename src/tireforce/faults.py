@@ -584,13 +584,16 @@ class Variant:
     samples: bool = False
 
 
-def _draw_onset(t, rng, lo=0.25, hi=0.75):
+def _draw_onset(t, rng, lo=0.25, hi=0.75, onset=None):
+    """``onset`` if given, else drawn uniformly between the shares lo and hi of the file."""
+    if onset is not None:
+        return float(onset)
     return float(t[0] + rng.uniform(lo, hi) * (t[-1] - t[0]))
 
 
-def _v_ay_in_g(df, rng, mag):
+def _v_ay_in_g(df, rng, mag, onset=None):
     t = df["t"].to_numpy()
-    t0 = _draw_onset(t, rng)
+    t0 = _draw_onset(t, rng, onset=onset)
     out = df.copy()
     rows = t >= t0
     out.loc[rows, "ay"] = df.loc[rows, "ay"] / GRAVITY
@@ -598,9 +601,9 @@ def _v_ay_in_g(df, rng, mag):
 
 
 def _v_bias(channel):
-    def inject(df, rng, mag):
+    def inject(df, rng, mag, onset=None):
         t = df["t"].to_numpy()
-        t0 = _draw_onset(t, rng)
+        t0 = _draw_onset(t, rng, onset=onset)
         out = df.copy()
         rows = t >= t0
         out.loc[rows, channel] = df.loc[rows, channel] + mag
@@ -610,10 +613,10 @@ def _v_bias(channel):
 
 
 def _v_spikes(channel):
-    def inject(df, rng, mag):
+    def inject(df, rng, mag, onset=None):
         """20 samples of ``mag`` noise-sigma spikes of random sign spread over 2 s."""
         t = df["t"].to_numpy()
-        t0 = _draw_onset(t, rng, 0.15, 0.8)
+        t0 = _draw_onset(t, rng, 0.15, 0.8, onset=onset)
         idx = np.flatnonzero((t >= t0) & (t < t0 + 2.0))
         pick = np.sort(rng.choice(idx, size=min(20, idx.size), replace=False))
         floor = {"ax": 0.05, "ay": 0.05, "yaw_rate": 0.005}[channel]
@@ -633,9 +636,9 @@ def _v_spikes(channel):
 
 
 def _v_stuck(channel):
-    def inject(df, rng, mag):
+    def inject(df, rng, mag, onset=None):
         t = df["t"].to_numpy()
-        t0 = _draw_onset(t, rng)
+        t0 = _draw_onset(t, rng, onset=onset)
         rows = (t >= t0) & (t < t0 + mag)
         out = df.copy()
         out.loc[rows, channel] = float(df.loc[rows, channel].iloc[0])
@@ -644,9 +647,9 @@ def _v_stuck(channel):
     return inject
 
 
-def _v_wheel_zero(df, rng, mag):
+def _v_wheel_zero(df, rng, mag, onset=None):
     t = df["t"].to_numpy()
-    t0 = _draw_onset(t, rng)
+    t0 = _draw_onset(t, rng, onset=onset)
     w = WHEELS[int(rng.integers(4))]
     rows = (t >= t0) & (t < t0 + mag)
     out = df.copy()
@@ -654,9 +657,9 @@ def _v_wheel_zero(df, rng, mag):
     return Variant("wheel_zero", mag, out, t0, t0 + mag, 0.1, f"omega_{w}", rows)
 
 
-def _v_steer_deg(df, rng, mag):
+def _v_steer_deg(df, rng, mag, onset=None):
     t = df["t"].to_numpy()
-    t0 = _draw_onset(t, rng)
+    t0 = _draw_onset(t, rng, onset=onset)
     rows = t >= t0
     out = df.copy()
     for c in ("delta_fl", "delta_fr"):
@@ -664,11 +667,12 @@ def _v_steer_deg(df, rng, mag):
     return Variant("steer_degrees_mid", 180 / math.pi, out, t0, math.inf, 0.1, "delta_fl", rows)
 
 
-#: Fault kinds of the generalisation check: injector(df, rng, magnitude) and the
-#: magnitudes drawn (the fault matrix's own size included).
+#: Fault kinds of the generalisation check: injector(df, rng, magnitude, onset=None) (the
+#: onset drawn where not given) and the magnitudes drawn (the fault matrix's own size
+#: included).
 GENERALISATION: dict[str, tuple[Callable, tuple[float, ...]]] = {
     "ay_in_g": (_v_ay_in_g, (GRAVITY,)),
-    "ax_bias": (_v_bias("ax"), (-1.0, -0.5, -0.3, 0.3, 0.5, 1.0)),
+    "ax_bias": (_v_bias("ax"), (-1.0, -0.5, -0.4, -0.3, 0.3, 0.4, 0.5, 1.0)),
     "yaw_rate_spikes": (_v_spikes("yaw_rate"), (10.0,)),
     "ax_spikes": (_v_spikes("ax"), (10.0,)),
     "stuck_yaw_rate": (_v_stuck("yaw_rate"), (1.0, 3.0)),

@@ -188,8 +188,9 @@ C = N_CHANNELS
     P_AY_TAU,
     P_RATIO_H,
     P_RATIO_CLIP,
-) = range(57)
-P_FLOOR = 57  # innovation-std floor per channel (C)
+    P_YAW_CORROB,
+) = range(58)
+P_FLOOR = 58  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 N_PARAMS = P_TAU_CH + C
@@ -401,6 +402,10 @@ class DetectorSettings:
     scale_jerk : float
         Rate of the low-passed u r (``tau_residual``) above which a_y changes by more
         than its noise [m/s^3].
+    yaw_corroborate : float
+        A jump of a_y and one of the yaw rate corroborate each other only when a_y's is
+        between this share and its inverse of u times the yaw rate's (a_y = u r + v_dot)
+        [-] (:func:`_lateral_consistent`).
     ratio_threshold : float
         Log-likelihood ratio (nats) at which the a_y ratio-step test
         (:func:`_ay_ratio_step`) suspects a reading in g: a step of a_y by the factor 1/g
@@ -463,6 +468,7 @@ class DetectorSettings:
     steer_limit: float = 1.2
     ratio_threshold: float = 15.0
     ratio_clip: float = 10.0
+    yaw_corroborate: float = 0.5
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -524,6 +530,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TRANSIENT] = s.transient
     ds[P_RATIO_H] = s.ratio_threshold
     ds[P_RATIO_CLIP] = s.ratio_clip
+    ds[P_YAW_CORROB] = s.yaw_corroborate
     ds[P_STEER_LIM] = s.steer_limit
     ds[P_SPIN_DOWN] = s.spin_margin * vehicle.brake_torque_max / vehicle.wheel_inertia
     ds[P_BRAKE_AX] = s.brake_ax
@@ -664,11 +671,28 @@ def _corroborated(i, nu, ds):
         return n >= 2
     # one corroborating channel alone must pass the gate itself (a clean a_y passes
     # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
-    if i == YAW_RATE:
-        return _shared(nu, AY, ds[P_GATE]) == sgn
-    if i == AY:
-        return _shared(nu, YAW_RATE, ds[P_GATE]) == sgn
+    if i == YAW_RATE or i == AY:
+        other = AY if i == YAW_RATE else YAW_RATE
+        return _shared(nu, other, ds[P_GATE]) == sgn and _lateral_consistent(nu, ds)
     return False
+
+
+@njit(cache=True)
+def _lateral_consistent(nu, ds):
+    """Whether this sample's jumps of a_y and the yaw rate are of one motion's size.
+
+    a_y = u r + v_dot: a yaw change dr moves a_y by about u dr with it (a_y leads r after
+    a steer step, so its share may be larger). A spike in one channel beside a genuine
+    transient in the other is of another size: a yaw spike of ten gyro noise stds at
+    20 m/s would need a lateral jump of ~1 m/s^2 in the same sample. Consistent when
+    the a_y innovation [m/s^2] is between ``yaw_corroborate`` and 1 / ``yaw_corroborate``
+    times u times the yaw-rate innovation [rad/s] (u: the low-passed reference speed).
+    """
+    e_r = abs(nu[YAW_RATE]) * max(math.sqrt(ds[S_VAR + YAW_RATE]), ds[P_FLOOR + YAW_RATE])
+    e_ay = abs(nu[AY]) * max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+    c = ds[P_YAW_CORROB]
+    u_er = abs(ds[S_VLP2]) * e_r
+    return e_ay >= c * u_er and c * e_ay <= u_er
 
 
 @njit(cache=True)
