@@ -62,7 +62,7 @@ def run(out: str = "results/faults.json", faults=None) -> list:
 
 
 def generalise(split: str = "validation", out: str | None = None, seed: int = 0, runs: int = 4,
-               draws: int = 1, kinds=None) -> dict:  # fmt: skip
+               draws: int = 1, kinds=None, rates=(100.0,)) -> dict:  # fmt: skip
     """The input guard alone on unseen faults: every kind of
     :data:`tireforce.faults.GENERALISATION` at random onsets and magnitudes on ``runs``
     runs of each plant family (``split``: thresholds are chosen on ``validation``,
@@ -72,8 +72,8 @@ def generalise(split: str = "validation", out: str | None = None, seed: int = 0,
 
     t0 = time.perf_counter()
     data = guard_runs(split, runs, seed=seed)
-    res = generalisation_check(data, seed=seed, kinds=kinds, draws=draws)
-    print(f"### guard generalisation: {split} split, seed {seed}, {len(data)} runs\n")
+    res = generalisation_check(data, seed=seed, kinds=kinds, draws=draws, rates=rates)
+    print(f"### guard generalisation: {split} split, seed {seed}, {len(data)} runs, {rates} Hz\n")
     print(generalisation_table(res))
     if out:
         Path(out).write_text(json.dumps(res, indent=1, default=str))
@@ -93,10 +93,14 @@ if __name__ == "__main__":
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--runs", type=int, default=4, help="runs per plant family (--generalise)")
     p.add_argument("--draws", type=int, default=1, help="onsets per run and fault (--generalise)")
+    p.add_argument(
+        "--rates", default="100", help="comma-separated sample rates [Hz] (--generalise)"
+    )
     p.add_argument("faults", nargs="*")
     a = p.parse_args()
     if a.generalise:
         out = None if a.out == "results/faults.json" else a.out
-        generalise(a.generalise, out, a.seed, a.runs, a.draws, a.faults or None)
+        rates = tuple(float(x) for x in a.rates.split(","))
+        generalise(a.generalise, out, a.seed, a.runs, a.draws, a.faults or None, rates)
     else:
         run(a.out, a.faults or None)

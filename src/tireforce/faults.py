@@ -146,7 +146,8 @@ def ay_in_g(df, rng):
     t0 = _onset(df)
     after = df["t"] >= t0
     out.loc[after, "ay"] = df.loc[after, "ay"] / GRAVITY
-    return Injected(out, t0, math.inf, latency=1.0)
+    # a unit change, not a bias step: issue 15's 0.1 s
+    return Injected(out, t0, math.inf, latency=0.1)
 
 
 def ax_bias(df, rng):

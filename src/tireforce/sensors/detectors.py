@@ -409,7 +409,9 @@ class DetectorSettings:
     ratio_threshold : float
         Log-likelihood ratio (nats) at which the a_y ratio-step test
         (:func:`_ay_ratio_step`) suspects a reading in g: a step of a_y by the factor 1/g
-        against its own prediction [-].
+        against its own prediction; 2.5 ``ratio_clip``: three samples of evidence (a
+        switch gives three while the gate holds its prediction, a fast steer reversal
+        with the IMU ahead of the CG up to two) [-].
     ratio_clip : float
         Most evidence one sample adds to the ratio-step test (nats): below
         ``ratio_threshold``, so that one sample (a spike that happens to land near the
@@ -466,7 +468,7 @@ class DetectorSettings:
     scale_jerk: float = 3.0
     transient: float = 0.05
     steer_limit: float = 1.2
-    ratio_threshold: float = 15.0
+    ratio_threshold: float = 25.0
     ratio_clip: float = 10.0
     yaw_corroborate: float = 0.5
 
@@ -1182,9 +1184,9 @@ def _ay_ratio_step(ay, usable, t, dt, ds):
     reading away from p / g as much as from p; a switch while cornering gives a large
     ratio on each sample that the gate holds its prediction (two to three samples), on a
     straight (p ~ 0) nearly none, where the noise-scale test decides
-    (:func:`_ay_noise_scale`). Physical a_y cannot fall to 1/g of itself in one sample
-    (the tire relaxation filters it over tens of milliseconds). Only while a_y is taken
-    as m/s^2 and warm.
+    (:func:`_ay_noise_scale`). Physical a_y falls to 1/g of itself only for a sample or
+    two (a fast steer reversal read by an IMU ahead of the CG, r_dot x): the threshold
+    asks for three. Only while a_y is taken as m/s^2 and warm.
     """
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
     if (
