@@ -20,9 +20,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     yaw rate, wheel speeds); a sample whose innovation exceeds ``gate`` times the
     running innovation std is rejected, unless the channels that see the same motion
     jump with it in the same sample (:func:`_corroborated`: a braking onset moves a_x
-    and the wheel speeds together, a steer input the yaw rate and a_y; a spike is one
-    channel's). A rejection that lasts longer than ``spike_max`` is taken as a genuine
-    step and the predictor re-locks.
+    and the wheel speeds together, a steer input the yaw rate and a_y, by one motion's
+    size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
+    longer than ``spike_max`` is taken as a genuine step and the predictor re-locks. The
+    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane
+    change's yaw acceleration by several gyro noise stds.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -70,7 +72,9 @@ Detectors (all windows and time constants in seconds; flag bits of
     flagged until a cornering names it on the kinematics, or the noise comes back;
     the noise itself measured the factor, and on a straight the converted a_y is near
     0 either way). A steer angle in degrees on a straight stays unnamed until the
-    first steer input (its error there is ~0).
+    first steer input (its error there is ~0). A switch to g while a_y is well above
+    its noise is seen in the samples it happens: a step by the factor 1/g against
+    a_y's own spike predictor (:func:`_ay_ratio_step`), converted and flagged at once.
 ``standstill``
     Every usable wheel speed below ``standstill_speed`` (and |u| when present), |a_x|
     and |yaw rate| small: not a fault; the estimator should report the static loads.
@@ -1177,9 +1181,12 @@ def _ay_ratio_step(ay, usable, t, dt, ds):
     the reading should be; read as given, the innovation is e = a_y - p, read as g it is
     e_g = g a_y - p, both in innovation stds sigma. The log-likelihood ratio
     (e^2 - e_g^2) / 2 of "the reading is now in g" (Gaussian innovations) is summed by a
-    CUSUM (Page 1954), each sample's share clipped to ``ratio_clip``; g is suspected
-    (:func:`_unit_test`'s state 1: excluded, confirmed after ``ay_confirm``) when the sum
-    passes ``ratio_threshold`` and the g reading stays below ``AY_G_MAX``. In m/s^2 the
+    CUSUM (Page 1954), each sample's share clipped to ``ratio_clip``; g is named
+    (:func:`_unit_test`'s state 2: converted and flagged, at once: the step is seen on
+    the samples themselves, unlike a car sliding out, which reads like g on the
+    kinematics for a moment and is therefore first excluded for ``ay_confirm``) when the
+    sum passes ``ratio_threshold`` and the g reading stays below ``AY_G_MAX``. The
+    kinematic test un-names it on the evidence the other way round, as any g. In m/s^2 the
     ratio is almost always negative (e_g ~ (g - 1) p / sigma + g e); a spike moves the
     reading away from p / g as much as from p; a switch while cornering gives a large
     ratio on each sample that the gate holds its prediction (two to three samples), on a
@@ -1203,7 +1210,7 @@ def _ay_ratio_step(ay, usable, t, dt, ds):
     llr = min(0.5 * (e_as * e_as - e_g * e_g), ds[P_RATIO_CLIP])
     ds[S_RATIO_CUSUM] = max(0.0, ds[S_RATIO_CUSUM] + llr)
     if ds[S_RATIO_CUSUM] > ds[P_RATIO_H] and abs(ay) <= AY_G_MAX:
-        ds[S_UNIT_AY] = 1.0
+        ds[S_UNIT_AY] = 2.0
         ds[S_UNIT_AY + 1] = t
         ds[S_CUSUM_AY] = 0.0
         ds[S_RATIO_CUSUM] = 0.0
