@@ -87,3 +87,21 @@ def test_standstill_holds_mu_and_road(vehicle):
     assert np.all(np.diff(out["mu_sigma"].to_numpy()[still]) >= -1e-12)  # sigma grows
     assert len(set(road["road_type"].to_numpy()[still])) == 1
     _assert_not_poisoned(df, clean, clean_road, out, road)
+
+
+def test_a_bridged_bias_step_does_not_stop_the_update_but_other_exclusions_do():
+    """A bias step of a_x raises implausible_input to the end of the file while the EKF
+    bridges a_x: the update goes on; a spike or a wheel-speed fault on the row stops it."""
+    from tireforce.friction.fusion import effective_fault_mask, fault_mask
+    from tireforce.types import FLAG_BITS as F
+
+    mask = fault_mask()
+    bias = F["bias_step"] | F["implausible_input"]
+    assert effective_fault_mask(bias, mask) & bias == 0
+    for other in ("spike", "wheel_speed_fault", "unit_change"):
+        row = bias | F[other]
+        assert effective_fault_mask(row, mask) & row != 0, other
+    # an exclusion without a bias step, and a missing channel with one, stop the update
+    assert effective_fault_mask(F["implausible_input"], mask) & F["implausible_input"] != 0
+    row = bias | F["missing_input"]
+    assert effective_fault_mask(row, mask) & row != 0

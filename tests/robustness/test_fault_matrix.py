@@ -153,14 +153,7 @@ def _mu_and_road_after(model, test_run, name):
         "wheel_zero",
         "stuck",
         "time_jump",
-        pytest.param(
-            "ax_bias",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="mu held (not moved) while a_x stays excluded to the end of the file, "
-                "so it misses the run's real mu drop that the clean run learns: |dmu| 0.47",
-            ),
-        ),
+        "ax_bias",  # a_x bridged by the EKF: the friction update goes on (fusion.effective_fault_mask)
     ],
 )
 def test_faults_do_not_move_mu_or_the_road_type(model, test_run, name):

@@ -29,7 +29,9 @@ Successive samples of one manoeuvre are not independent: each observation's vari
 inflated by ``tau_corr / dt`` (at most one independent observation per ``tau_corr``
 seconds), so the filter's sigma does not depend on the sample rate (50/100/200 Hz).
 
-Faults never move mu: while any bit of ``fault_mask`` is set in the guard's flags, the
+Faults never move mu: while any bit of ``fault_mask`` is set in the guard's flags (but
+``implausible_input`` raised by a bridged a_x / a_y bias step alone, see
+:func:`effective_fault_mask`), the
 speed is below ``speed_min`` or a wheel's slip ratio exceeds ``slip_max`` (a dead
 wheel-speed sensor or a locked wheel: the observers that combine the wheels are not to be
 trusted then), the filter only predicts, and goes on only predicting for ``fault_hold``
@@ -127,6 +129,10 @@ S_PERS = S_JMP + N_LP
 S_TFAULT = S_PERS + 6
 S_TFAULT0 = S_TFAULT + 1  # start of the current (or last) fault episode [s]
 N_STATE = S_TFAULT0 + 1
+
+_BIAS = FLAG_BITS["bias_step"]
+_IMPLAUSIBLE = FLAG_BITS["implausible_input"]
+_OTHER_EXCLUSIONS = FLAG_BITS["spike"] | FLAG_BITS["wheel_speed_fault"] | FLAG_BITS["unit_change"]
 
 _FAULTS = (
     "missing_input",
@@ -466,6 +472,21 @@ def _prefilter(z, t, dt, gate, st, prm):
 
 
 @njit(cache=True)
+def effective_fault_mask(flags, mask):
+    """The fault bits of ``mask`` that stop the update on a row with ``flags``.
+
+    An a_x / a_y excluded for a bias step (``bias_step``) raises ``implausible_input`` on
+    every row until the offset goes: the planar EKF bridges the channel from the speed
+    sensors (a_x from the rate of u, a_y from u r), so the observers' forces and slips stay
+    sound and the friction update goes on; ``implausible_input`` stops it again as soon as
+    another exclusion (a spike, a wheel-speed fault, a unit change) is on the row.
+    """
+    if (flags & _BIAS) != 0 and (flags & _OTHER_EXCLUSIONS) == 0:
+        return mask & ~_IMPLAUSIBLE
+    return mask
+
+
+@njit(cache=True)
 def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     """One sample of the friction fusion.
 
@@ -526,7 +547,9 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     for i in range(O_ZX, O_SZY + 2):
         out[i] = math.nan
     flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
-    fault = (flags & fault_mask) != 0 or not (z[I_SPEED] >= prm[P_SPEEDMIN])
+    fault = (flags & effective_fault_mask(flags, fault_mask)) != 0 or not (
+        z[I_SPEED] >= prm[P_SPEEDMIN]
+    )
     # a wheel far beyond any slip a tire runs at (a dead wheel-speed sensor, a locked
     # wheel): the observers that combine the wheels cannot be trusted at this sample
     for w in range(4):
