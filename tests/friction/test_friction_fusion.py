@@ -119,3 +119,49 @@ def test_external_source_with_its_own_sigma(vehicle):
     assert out["mu_sigma"].iloc[-1] <= 0.1
     inp["sigma_external"] = np.nan  # no sigma: no source
     assert np.ptp(FrictionFusion(vehicle).run(inp)["mu"].to_numpy()) == 0.0
+
+
+def test_stage_flags_observable_only_where_the_reported_sigma_is_small(vehicle):
+    """The estimator's FusionStage and FrictionFusion with the stage's sigma scale agree, and
+    ``mu_observable`` implies the reported (calibrated) sigma <= sigma_observable, below the
+    road posterior's "unknown" limit, so an observable sample always names a road."""
+    from tireforce.friction.fusion_stage import INPUT_SIGMAS, SIGMA_SCALE, FusionStage
+    from tireforce.observers.stage import B_FX, B_FY, B_FZ, N_OBSERVED, N_SIDESLIP, S_U
+    from tireforce.road.posterior import PosteriorSettings
+    from tireforce.stage import allocate
+
+    df = sim("paper-mu-jump")
+    n = len(df)
+    stage = FusionStage(vehicle)
+    fields = {
+        "observed": (N_OBSERVED, float), "slips": (8, float), "sideslip": (N_SIDESLIP, float),
+        "flags": (1, np.int64), "t": (1, float),
+    }  # fmt: skip
+    S = allocate([stage], n, fields)
+    w = ("fl", "fr", "rl", "rr")
+    S["observed"][:] = np.nan
+    for i, c in enumerate(w):
+        S["observed"][:, B_FX + i] = df[f"fx_{c}"]
+        S["observed"][:, B_FY + i] = df[f"fy_{c}"]
+        S["observed"][:, B_FZ + i] = df[f"fz_{c}"]
+        S["slips"][:, i] = df[f"true_slip_ratio_{c}"]
+        S["slips"][:, 4 + i] = df[f"true_slip_angle_{c}"]
+    S["sideslip"][:] = 0.0
+    S["sideslip"][:, S_U] = df["true_u"]
+    S["flags"][:] = 0
+    S["t"][:, 0] = df["t"]
+    stage.run(S)
+    fr = S["friction"]
+    obs = fr[:, 2] > 0.5
+    assert obs.mean() > 0.1  # the step run shows mu
+    assert np.all(fr[obs, 1] <= stage.settings.sigma_observable + 1e-12)
+    assert stage.settings.sigma_observable < PosteriorSettings().sigma_unknown
+    # the same as the fusion class with the stage's input sigmas and scale
+    inp = truth_inputs(df, noise={k: 0.0 for k in ("fx", "fz", "fy", "kappa", "alpha")})
+    for key, names in (("fx", w), ("slip_ratio", w), ("fy", ("front", "rear")),
+                       ("slip_angle", ("front", "rear"))):  # fmt: skip
+        for c in names:
+            inp[f"sigma_{key}_{c}"] = INPUT_SIGMAS[key]
+    ref = FrictionFusion(vehicle, sigma_scale=SIGMA_SCALE).run(inp)
+    np.testing.assert_array_equal(obs, ref["mu_observable"].to_numpy())
+    np.testing.assert_allclose(fr[:, 0], ref["mu"].to_numpy(), atol=1e-9)

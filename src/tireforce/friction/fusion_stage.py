@@ -44,6 +44,7 @@ from tireforce.friction.fusion import (
     O_MUW,
     O_OBS,
     O_SIG,
+    P_SOBS,
     S_JMP,
     S_LP,
     S_LPT,
@@ -154,6 +155,10 @@ class FusionStage(Stage):
         self.sig = np.array([s["fx"], s["fy"], s["slip_ratio"], s["slip_angle"]])
         self.scale = SIGMA_SCALE
         self.prm = self.settings.to_array()
+        # the observable flag reads the calibrated sigma, as FrictionFusion's: sigma * scale
+        # <= sigma_observable (the raw sigma let the flag claim observability while the
+        # reported sigma was up to 1.75 x 0.12 = 0.21, above the posterior's 0.15 for a road)
+        self.prm[P_SOBS] /= self.scale
         self.c_prior = stiffness_priors(vehicle)
         self.mask = fault_mask() | _REINIT
         self.reset()
