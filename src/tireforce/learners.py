@@ -19,6 +19,13 @@ def _sofnn() -> type:
     return SOFNNRegressor
 
 
+def _sofnn_network() -> type:
+    # a saved SOFNN runs as the network alone: no scikit-learn or SciPy to estimate
+    from tireforce.sofnn import SOFNNNetwork
+
+    return SOFNNNetwork
+
+
 def _kmeans_rbf() -> type:
     # the paper's comparison method, usable as the estimator's learner
     from tireforce.baselines.kmeans_rbf import KMeansRBFRegressor
@@ -28,14 +35,18 @@ def _kmeans_rbf() -> type:
 
 #: Learner name -> loader of its class.
 LEARNERS: dict[str, Callable[[], type]] = {"sofnn": _sofnn, "kmeans-rbf": _kmeans_rbf}
+#: Learner name -> loader of the class that restores a saved learner (``from_dict``), where
+#: it is not the training class: the same numbers and online API, lighter imports.
+RESTORERS: dict[str, Callable[[], type]] = {"sofnn": _sofnn_network}
 
 
-def get_learner(name: str) -> type:
-    """The learner class registered under ``name``."""
-    loader = LEARNERS.get(name)
+def get_learner(name: str, *, restore: bool = False) -> type:
+    """The learner class registered under ``name`` (``restore``: the class that restores a
+    saved one, see :data:`RESTORERS`)."""
+    loader = (RESTORERS.get(name) if restore else None) or LEARNERS.get(name)
     if loader is None:
         raise TireforceError(f"unknown learner {name!r}; registered: {sorted(LEARNERS)}")
     return loader()
 
 
-__all__ = ["LEARNERS", "get_learner"]
+__all__ = ["LEARNERS", "RESTORERS", "get_learner"]

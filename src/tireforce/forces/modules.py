@@ -116,7 +116,7 @@ class Module:
         try:
             kind = data["learner"]
             try:
-                cls_ = learners[kind] if learners is not None else get_learner(kind)
+                cls_ = learners[kind] if learners is not None else get_learner(kind, restore=True)
             except (KeyError, TireforceError):
                 raise ModelFileError(
                     f"module {data.get('name')!r} needs learner {kind!r}, which is not registered"

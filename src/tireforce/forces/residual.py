@@ -32,12 +32,13 @@ import numpy as np
 from tireforce.errors import TireforceError
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics import static_loads
-from tireforce.sofnn import SOFNNRegressor
+from tireforce.sofnn import SOFNNNetwork
 
 FORMAT = "tireforce.residual"
 FORMAT_VERSION = 1
-#: Learners a stored corrector may name (no arbitrary classes on load).
-LEARNERS = {"SOFNNRegressor": SOFNNRegressor}
+#: Learners a stored corrector may name (no arbitrary classes on load) -> the class that
+#: restores it (a SOFNN runs as the network alone: no scikit-learn to estimate).
+LEARNERS = {"SOFNNRegressor": SOFNNNetwork}
 
 
 class ResidualModelError(TireforceError, ValueError):
@@ -195,7 +196,12 @@ class BoundedResidual:
         X = np.asarray(X, float)
         y = np.asarray(residual, float)
         ok = np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(y.reshape(len(y), -1)), axis=1)
-        self.learner_ = self.learner if self.learner is not None else SOFNNRegressor(seed=0)
+        if self.learner is None:
+            from tireforce.sofnn import SOFNNRegressor  # scikit-learn: training only
+
+            self.learner_ = SOFNNRegressor(seed=0)
+        else:
+            self.learner_ = self.learner
         self.gate_ = self.gate if self.gate is not None else DomainGate()
         self.gate_.fit(X[ok])
         self.learner_.fit(X[ok], y[ok])
@@ -242,7 +248,9 @@ class BoundedResidual:
 
     def to_dict(self) -> dict:
         """JSON data: format, version, clip, gate and the learner's own ``to_dict``."""
-        name = type(self.learner_).__name__
+        # a SOFNNRegressor and the SOFNNNetwork restored from it share one saved form
+        sofnn = isinstance(self.learner_, SOFNNNetwork)
+        name = "SOFNNRegressor" if sofnn else type(self.learner_).__name__
         if name not in LEARNERS:
             raise ResidualModelError(f"learner {name!r} cannot be stored (known: {list(LEARNERS)})")
         return {

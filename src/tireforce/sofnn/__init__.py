@@ -3,9 +3,31 @@
 The learning machine of LM-MMSOFNN (Wang, Li & Feng, *Machines* 2023, Sections 3.1–3.4),
 rebuilt in the design note ``docs/algorithm.md`` §3–7 (S1–S16). Shared by the friction and
 force stages. See ``docs/sofnn.md``.
+
+:class:`SOFNNNetwork` (the network, online learning and prediction, the saved form) imports
+no scikit-learn or SciPy; :class:`SOFNNRegressor` (the network with the scikit-learn
+estimator API) is imported on first use, with scikit-learn.
 """
 
-from tireforce.sofnn._regressor import FORMAT_VERSION, SOFNNRegressor
+from tireforce.sofnn._online import FORMAT_VERSION, NotFittedError, SOFNNNetwork
 from tireforce.sofnn._structure import FixedPolicy, GatedPolicy, PaperPolicy
 
-__all__ = ["SOFNNRegressor", "FORMAT_VERSION", "GatedPolicy", "PaperPolicy", "FixedPolicy"]
+__all__ = [
+    "SOFNNRegressor",
+    "SOFNNNetwork",
+    "FORMAT_VERSION",
+    "GatedPolicy",
+    "NotFittedError",
+    "PaperPolicy",
+    "FixedPolicy",
+]
+
+
+def __getattr__(name: str):
+    # scikit-learn (and SciPy through it) only for the estimator API: running a model
+    # restores SOFNNNetwork and never needs them
+    if name == "SOFNNRegressor":
+        from tireforce.sofnn._regressor import SOFNNRegressor
+
+        return SOFNNRegressor
+    raise AttributeError(f"module 'tireforce.sofnn' has no attribute {name!r}")

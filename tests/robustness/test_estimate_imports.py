@@ -1,0 +1,70 @@
+"""`tireforce estimate` on a Parquet log imports no scikit-learn (issue 15, memory).
+
+scikit-learn (and the SciPy modules it pulls in, scipy.stats among them: ~60 MB resident)
+is the training side of the SOFNN; a saved model runs as :class:`SOFNNNetwork`. numba
+itself imports ``scipy`` and ``scipy.linalg.cython_blas`` where SciPy is installed, so only
+the modules numba does not need are checked. The estimate is checked against the same model
+stepped in this process (the CLI's numbers are the library's).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+
+from tireforce.contract import ESTIMATOR_INPUTS
+from tireforce.io.tabular import write_dataset
+from tireforce.pipeline import EstimatorConfig, OnlineEstimator
+from tireforce.simulator import simulate
+
+FAST = {"n_rules_init": 3, "max_rules": 4, "batch_epochs": 2}
+#: Packages `estimate` must not import (scikit-learn's, and SciPy's beyond numba's own).
+HEAVY = ("sklearn", "scipy.stats", "scipy.optimize", "scipy.sparse", "scipy.signal")
+
+_CHILD = """
+import json, runpy, sys
+sys.argv = ["tireforce", *sys.argv[1:]]
+try:
+    runpy.run_module("tireforce", run_name="__main__")
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print("MODULES", json.dumps(sorted(sys.modules)))
+"""
+
+
+def test_estimate_on_parquet_imports_no_sklearn(tmp_path):
+    train = [simulate("paper-sim", seed=0, duration=8.0).data]
+    est = OnlineEstimator(config=EstimatorConfig(learner_params=FAST)).fit(train)
+    est.save(tmp_path / "model")
+    run = simulate("paper-mu-jump", seed=3, duration=6.0).data
+    write_dataset(run, tmp_path / "log.parquet")
+    args = [
+        "estimate",
+        "--model",
+        str(tmp_path / "model"),
+        "--input",
+        str(tmp_path / "log.parquet"),
+    ]
+    res = subprocess.run(
+        [sys.executable, "-c", _CHILD, *args, "--out", str(tmp_path / "est.parquet")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    line = next(l for l in res.stdout.splitlines() if l.startswith("MODULES "))
+    modules = json.loads(line.split(" ", 1)[1])
+    loaded = [m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)]
+    assert loaded == []
+    assert "tireforce.sofnn._regressor" not in modules
+    out = pd.read_parquet(tmp_path / "est.parquet")
+    # the same model stepped here (a fresh SOFNNRegressor-trained estimator, saved and loaded)
+    ref = OnlineEstimator.load(tmp_path / "model")
+    sensors = run[[c for c in ESTIMATOR_INPUTS if c in run.columns]].to_dict("records")
+    rows = pd.DataFrame([ref.step(s).to_row() for s in sensors])
+    assert len(out) == len(run)
+    for col in ("mu", "fx_fl", "fy_fr", "fz_rl"):
+        np.testing.assert_allclose(out[col].to_numpy(), rows[col].to_numpy(), rtol=0, atol=1e-9)
