@@ -378,3 +378,22 @@ def test_grouping_balances_bytes_and_keeps_every_log_once():
     assert task_count([2**20] * 1000, 4) == 16
     assert task_count([2**20] * 5, 4) == 5  # never more tasks than logs
     assert task_count([100] * 100, 10) == 30  # small logs: 3 tasks per worker
+
+
+def test_an_unreadable_log_leaves_no_half_built_mdf(tmp_path, monkeypatch):
+    """asammdf's constructor fails on the corrupt log and leaves a half-built MDF4 whose
+    ``__del__`` raised (an "exception ignored" per unreadable log): the reader releases it."""
+    import gc
+
+    from tireforce.io.mdf import MdfError, read_mdf
+    from tireforce.io.mf4bus import read_mf4_bus_arrays
+
+    bad = tmp_path / CORRUPT
+    bad.write_bytes(b"MDF     4.10    not really" * 20)  # as the fleet's corrupt log
+    ignored = []
+    monkeypatch.setattr(sys, "unraisablehook", ignored.append)
+    with pytest.raises(MdfError, match="not a readable MDF file"):
+        read_mdf(bad, channels=CHANNELS)
+    assert read_mf4_bus_arrays(bad) is None
+    gc.collect()
+    assert [str(u.exc_value) for u in ignored] == []

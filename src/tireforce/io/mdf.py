@@ -18,7 +18,8 @@ Writing (:func:`write_mdf`)
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,43 @@ for _w in ("fl", "fr", "rl", "rr"):
 
 class MdfError(TireforceError, ValueError):
     """An MDF file cannot be read or does not fit the channel map."""
+
+
+def release_half_built(exc: BaseException) -> None:
+    """Close what a failed ``asammdf.MDF(...)`` left open, so its ``__del__`` stays quiet.
+
+    When the file is not a valid MDF, asammdf's constructor raises and leaves the object it
+    was building to the garbage collector; its ``__del__`` calls ``close()``, which raises
+    ``AttributeError`` on the attributes the constructor never set (asammdf 8.x; an
+    "exception ignored in MDF4.__del__" warning per unreadable file). The object is in the
+    frames of ``exc``'s traceback: its open handles are closed and it is marked closed,
+    which makes its ``close()`` return at once. The error itself is the caller's to report.
+    """
+    tb = exc.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if type(obj).__module__.startswith("asammdf.") and not obj.__dict__.get("_closed"):
+            for name in ("_tempfile", "_file", "_mapped_file"):
+                handle = obj.__dict__.get(name)
+                if handle is not None and not obj.__dict__.get("_from_filelike", False):
+                    handle.close()
+            obj._closed = True
+        tb = tb.tb_next
+
+
+@contextmanager
+def open_mdf(path: str | Path) -> Iterator[Any]:
+    """``asammdf.MDF(path)``, closed on exit; :class:`MdfError` when it cannot be read."""
+    asammdf = _require_asammdf()
+    try:
+        mdf = asammdf.MDF(str(path))
+    except Exception as exc:
+        release_half_built(exc)
+        raise MdfError(f"{path}: not a readable MDF file ({exc})") from None
+    try:
+        yield mdf
+    finally:
+        mdf.close()
 
 
 def _require_asammdf():
@@ -170,21 +208,17 @@ def read_mdf(
         ``original_names`` (column -> channel and group), ``units`` (source units) and
         ``channels`` (per-column stats).
     """
-    asammdf = _require_asammdf()
+    _require_asammdf()
     path = Path(path)
     if not path.is_file():
         raise MdfError(f"{path}: no such file")
     cmap = as_channel_map(channels)
     wheel_radius = getattr(vehicle, "wheel_radius", None)
     cmap.check_wheel_radius(wheel_radius)
-    try:
-        mdf = asammdf.MDF(str(path))
-    except Exception as exc:
-        raise MdfError(f"{path}: not a readable MDF file ({exc})") from None
     series: dict[str, Series] = {}
     origin: dict[str, str] = {}
     file_units: dict[str, str] = {}
-    try:
+    with open_mdf(path) as mdf:
         start_time = mdf.start_time
         cols = cmap.columns
         streams: dict[str, SignalStream] = {}
@@ -220,8 +254,6 @@ def read_mdf(
         cmap = replace(cmap, entries=entries)
         cmap.check_wheel_radius(wheel_radius)
         series.update(column_series(cmap, streams, wheel_radius, raw_values=False))
-    finally:
-        mdf.close()
     if raster is None:
         raster = cmap.raster
     if raster is None:
@@ -392,4 +424,13 @@ def _signal_for(asammdf, df, col, t, sel, cmap, wheel_radius):
     )
 
 
-__all__ = ["COMMENTS", "MDF_SUFFIXES", "MdfError", "locate_channel", "read_mdf", "write_mdf"]
+__all__ = [
+    "COMMENTS",
+    "MDF_SUFFIXES",
+    "MdfError",
+    "locate_channel",
+    "open_mdf",
+    "read_mdf",
+    "release_half_built",
+    "write_mdf",
+]

@@ -144,7 +144,10 @@ def read_mf4_bus_arrays(path: str | Path) -> FrameArrays | None:
         return None
     try:
         mdf = MDF(str(path))
-    except Exception:  # python-can reports what is wrong with it
+    except Exception as exc:  # python-can reports what is wrong with it
+        from tireforce.io.mdf import release_half_built
+
+        release_half_built(exc)
         return None
     try:
         start = mdf.header.start_time.timestamp()
