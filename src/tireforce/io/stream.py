@@ -207,6 +207,9 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
                 outside[k] = outside.get(k, 0.0) + v * len(block)
         n += len(chunk)
         t_last = float(chunk["t"].iloc[-1])
+        # nothing of this chunk may stay referenced while the next one is read and
+        # converted: two chunks resident from the second on (+10 MB at 65,536 rows)
+        chunk = sensors = block = x = None
     if n == 0:
         raise DataContractError(f"{source}: needs at least 2 samples, has 0")
     for c, k in finite.items():
