@@ -19,6 +19,7 @@ so a bad file is refused before anything is written; the second estimates.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -44,8 +45,8 @@ from tireforce.io.tabular import (
 #: Rows read per input chunk (about 11 minutes at 100 Hz; ~8 MB of sensor columns).
 CHUNK_ROWS = 1 << 16
 #: Rows stepped per block, then written (CSV) or kept as arrow columns (Parquet): the
-#: estimate rows are Python objects until then.
-WRITE_ROWS = 1 << 12
+#: estimate rows are Python objects until then (~4 kB a row: 1024 rows, not 4096, -9 MB).
+WRITE_ROWS = 1 << 10
 #: Rows per Parquet row group of the estimate (at most the chunk size). The writer keeps the
 #: metadata of every row group for the footer (~24 kB each): with 4096-row groups that was
 #: 2 MB per hour of log, with these 0.5 MB.
@@ -54,6 +55,9 @@ ROW_GROUP_ROWS = 1 << 14
 RANGE_ROWS = 1 << 13
 #: Read buffer of a Parquet input [bytes]: column chunks are read in pieces of this size.
 READ_BUFFER = 1 << 16
+#: Rows per record batch read from a Parquet input for a DataFrame chunk (a divisor of
+#: CHUNK_ROWS): the Parquet reader's own buffers are of this size.
+READ_ROWS = 1 << 13
 
 
 def fix_mmap_threshold(nbytes: int = 1 << 17) -> bool:
@@ -116,18 +120,35 @@ def _table_chunks(
             pf = pq.ParquetFile(path, pre_buffer=False, buffer_size=READ_BUFFER)
             names = set(pf.schema_arrow.names)
             cols = [c for c in columns if c in names] if columns is not None else None
-            for batch in pf.iter_batches(batch_size=chunk_rows, columns=cols, use_threads=False):
-                if arrow:
+            if arrow:
+                for batch in pf.iter_batches(
+                    batch_size=chunk_rows, columns=cols, use_threads=False
+                ):
                     yield batch
-                else:
-                    # each column's arrow buffer is freed once copied: not the chunk twice
-                    table = pa.Table.from_batches([batch])
-                    del batch
-                    chunk = table.to_pandas(self_destruct=True)
-                    del table
-                    yield chunk
-                    del chunk
-                batch = None  # not held while the consumer works on the next chunk
+                    batch = None  # not held while the consumer works on the next chunk
+                return
+            # a DataFrame chunk is read in record batches of READ_ROWS (where they tile it):
+            # the reader's own buffers are one batch (~8 MB more with 65,536-row batches);
+            # the batches are whole (iter_batches crosses row groups), so the chunks are
+            # those of reading chunk_rows at once
+            step = READ_ROWS if chunk_rows % READ_ROWS == 0 else chunk_rows
+            pieces: list = []
+            batches = pf.iter_batches(batch_size=step, columns=cols, use_threads=False)
+            for batch in itertools.chain(batches, [None]):
+                if batch is not None:
+                    pieces.append(batch)
+                    batch = None
+                    if len(pieces) * step < chunk_rows:
+                        continue
+                elif not pieces:
+                    break
+                # each column's arrow buffers are freed once copied: not the chunk twice
+                table = pa.Table.from_batches(pieces)
+                pieces = []
+                chunk = table.to_pandas(self_destruct=True)
+                del table
+                yield chunk
+                del chunk
         except DataContractError:
             raise
         except Exception as exc:  # pyarrow raises several types for corrupt files
