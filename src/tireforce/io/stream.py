@@ -60,7 +60,7 @@ READ_BUFFER = 1 << 16
 READ_ROWS = 1 << 13
 
 
-def fix_mmap_threshold(nbytes: int = 1 << 17) -> bool:
+def fix_mmap_threshold(nbytes: int = 1 << 16) -> bool:
     """Keep glibc's mmap threshold at ``nbytes``: memory of `estimate` flat in the log's length.
 
     glibc serves blocks of at least its mmap threshold (128 KiB) with their own mapping,
@@ -68,7 +68,9 @@ def fix_mmap_threshold(nbytes: int = 1 << 17) -> bool:
     (up to 32 MiB), so the chunk-sized arrays of the next chunks come from the heap, whose
     freed pieces fragment it and stay resident: `estimate`'s resident memory grew by some
     MB per chunk. Setting the threshold (``mallopt(M_MMAP_THRESHOLD)``) turns that off. A
-    process-wide setting, so the command line calls it, not :func:`estimate_file`.
+    process-wide setting, so the command line calls it, not :func:`estimate_file`. 64 KiB,
+    not glibc's 128: the 8192-row columns of the reading and of the range report (64 kB
+    each) get their own mapping too (peak of a 60-min log 303 -> 294 MB).
 
     Returns
     -------
