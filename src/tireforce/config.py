@@ -41,14 +41,21 @@ OBSERVER_SETTING_KEYS = (
     "crr_prior",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
-#: (``results/cross-plant.json``, decisions ``lateral_split`` and ``spin_relaxation``): the
+#: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
+#: ``spin_brake`` and ``spin_rolling``): the
 #: lateral split by each axle's load exponent identified from the training runs' per-wheel
 #: forces (``"identified"``, blended to 1 by the axle's utilisation from its slip) and the
-#: wheel-spin module's relaxation length (0.15 m). ``load_exponent`` None: the exponent
+#: wheel-spin module's relaxation length (0.15 m), its brake deficit on and the rolling
+#: resistance identified online with the file's value a 5 s prior. ``load_exponent`` None: the exponent
 #: implied by the vehicle file's stiffnesses; a number: that p for both axles. The
 #: torque-free split takes the wheel-spin module's default (decided on validation runs by
 #: ``benchmarks/torque_free_fx.py``).
-OBSERVER_DEFAULTS = {"load_exponent": "identified", "relaxation_length": 0.15}
+OBSERVER_DEFAULTS = {
+    "load_exponent": "identified",
+    "relaxation_length": 0.15,
+    "brake_deficit": True,
+    "crr_prior": 5.0,
+}
 
 
 @dataclass(frozen=True)
