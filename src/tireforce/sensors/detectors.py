@@ -270,7 +270,10 @@ S_UNIT_AY = S_CUSUM_AY + 1
 S_AXR2, S_VLP2 = S_TRANS_Y + 1, S_TRANS_Y + 2
 S_STRAIGHT_T = S_VLP2 + 1  # time the car began running straight (a_y's bias test), NaN if not
 S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay_ratio_step`)
-N_DETECTOR = S_RATIO_CUSUM + 1
+# the noise-scale test's trend of a_y and a_x: the low-passed first difference (the
+# signal's own change per sample, which is no noise; :func:`_ay_noise_scale`)
+S_NS_AY_TREND, S_NS_AX_TREND = S_RATIO_CUSUM + 1, S_RATIO_CUSUM + 2
+N_DETECTOR = S_NS_AX_TREND + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -1113,7 +1116,14 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     evidence. Learnt and tested only while u r holds still (its low-passed rate below
     ``scale_jerk`` for ``scale_quiet`` seconds; ``ur`` NaN counts as moving): a
     manoeuvre's own a_y changes are no noise; there the kinematic test
-    (:func:`_ay_unit`) decides. Each sample's evidence counts dt / ``scale_dt`` (at
+    (:func:`_ay_unit`) decides. Nor while a_y's own trend exceeds its noise: a slow
+    manoeuvre that u r's gate lets through (a lane change: da_y/dt ~ 2.5 m/s^3 moves a_y
+    by 0.05 m/s^2 a sample at 50 Hz against a noise of 0.005) would carry its change
+    into the reference, which then seems to drop by g on the straight after it. The trend
+    m is the first difference low-passed over ``tau_residual`` (the change per sample);
+    a sample with m^2 above the reference s^2 is neither learnt nor tested (the reference
+    is then at most doubled by a trend, far from the factor g^2 the test looks for), and
+    a_x's reference is learnt likewise. Each sample's evidence counts dt / ``scale_dt`` (at
     most 1: noise samples closer than the sensor's bandwidth are not independent).
     Needs a_y's noise resolved: a signal quantised or filtered below its noise shows
     no scale. Returns whether g is suspected.
@@ -1127,6 +1137,11 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     else:
         ds[S_NS_URLP] = ur
         ds[S_NS_LOUD] = t
+    g_res = _gain(dt, ds[P_TAU_RES])
+    if ay_ok and math.isfinite(ds[S_NS_AY_PREV]):
+        ds[S_NS_AY_TREND] += g_res * (ay - ds[S_NS_AY_PREV] - ds[S_NS_AY_TREND])
+    if ax_ok and math.isfinite(ds[S_NS_AX_PREV]):
+        ds[S_NS_AX_TREND] += g_res * (ax - ds[S_NS_AX_PREV] - ds[S_NS_AX_TREND])
     if t - ds[S_NS_LOUD] < ds[P_SCALE_QUIET]:
         ds[S_NS_AY_PREV] = ay if ay_ok else math.nan
         ds[S_NS_AX_PREV] = ax if ax_ok else math.nan
@@ -1137,7 +1152,8 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     if ax_ok and math.isfinite(ds[S_NS_AX_PREV]):
         dx = ax - ds[S_NS_AX_PREV]
         dx2 = dx * dx
-        if ds[S_NS_SUSPECT] == 0.0:
+        mx = ds[S_NS_AX_TREND]
+        if ds[S_NS_SUSPECT] == 0.0 and (not warm or mx * mx < ds[S_NS_AX_REF]):
             tau = min(ds[P_TAU_SIGMA], (ds[S_N] + 1.0) * ds[S_DTNOM])
             ref_x = ds[S_NS_AX_REF]
             ds[S_NS_AX_REF] += _gain(dt, tau) * ((min(dx2, 25.0 * ref_x) if warm else dx2) - ref_x)
@@ -1154,6 +1170,9 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     d2 = d * d
     suspect = ds[S_NS_SUSPECT] > 0.0
     ref = ds[S_NS_AY_REF]
+    m = ds[S_NS_AY_TREND] * (GRAVITY if suspect else 1.0)  # in m/s^2, as the reference
+    if warm and m * m >= ref:
+        return suspect  # a_y changing by more than its noise per sample: no noise sample
     if warm and ref > 0.0 and d2 > 0.0:
         r = d2 / ref
         if suspect:  # the reference is in m/s^2; the reading now in g (r ~ 1 / g^2)
