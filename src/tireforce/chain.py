@@ -52,6 +52,11 @@ class Call:
     kernel: Callable
     args: tuple
 
+    def __call__(self):
+        """Run the call from Python (a stage's plain ``step``: the same kernel and arguments
+        as in a chain, a :class:`First` read now)."""
+        return self.kernel(*(a.array[0] if isinstance(a, First) else a for a in self.args))
+
 
 @structref.register
 class ChainType(types.StructRef):

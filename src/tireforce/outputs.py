@@ -238,9 +238,8 @@ class OutputStage(Stage):
         return s["road_physics"] if "road_physics" in self.reads else None
 
     def step(self, s) -> None:
-        """One sample."""
-        call = self.step_call(s)
-        call.kernel(*call.args)
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""

@@ -252,18 +252,8 @@ class ConditioningStage(Stage):
         self.ma_buf = np.zeros((self._capacity, 3))
 
     def step(self, s) -> None:
-        """One sample."""
-        filter_kernel(
-            s["z"],
-            s["ok"],
-            s["t"][0],
-            s["dt"][0],
-            s["flags"][0],
-            self.has_u,
-            self.fs,
-            self.ma_buf,
-            s["conditioned"],
-        )
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""

@@ -150,8 +150,7 @@ class PhysicsForceStage(Stage):
     def step(self, s) -> None:
         """One sample."""
         if not self._corrects:  # the observers' forces and the flags, one compiled call
-            observer_forces_kernel(s["observed"], s["sideslip"], self.trained_with_torque,
-                                   s["fx"], s["fy"], s["fz"], s["force_flags"])  # fmt: skip
+            self.step_call(s)()
             return
         obs = s["observed"]
         cur_f, prev_f, w = s["road"].tolist()

@@ -171,10 +171,8 @@ class FusionStage(Stage):
         self._o = np.empty(N_OUTPUTS)
 
     def step(self, s) -> None:
-        """One sample."""
-        fusion_stage_kernel(s["observed"], s["slips"], s["sideslip"], s["flags"][0], s["t"][0],
-                            self.sig, self.scale, self.st, self.prm, self.c_prior, self.mask,
-                            self._z, self._o, s["friction"], s["friction_wheels"])  # fmt: skip
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
@@ -249,9 +247,8 @@ class PosteriorRoadStage(Stage):
         self._out = np.empty(1 + len(self.protos))
 
     def step(self, s) -> None:
-        """One sample."""
-        posterior_stage_kernel(s["friction"], s["flags"][0], s["t"][0], self.protos, self.prm,
-                               self.st, self._out, s["road"], s["road_decided"])  # fmt: skip
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""

@@ -102,12 +102,8 @@ class KinematicsStage(Stage):
         self._row = np.empty(N_OUT)
 
     def step(self, s) -> None:
-        """One sample."""
-        if self.sideslip:
-            sideslip_kinematics_kernel(s["conditioned"], s["sideslip"], self.geo, self._row,
-                                       s["slips"], s["base"])  # fmt: skip
-        else:
-            kinematics_kernel(s["conditioned"], self.geo, s["slips"], s["base"])
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""

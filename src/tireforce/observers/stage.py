@@ -144,9 +144,8 @@ class SideslipStage(Stage):
         self._row = np.empty(N_OUT)
 
     def step(self, s) -> None:
-        """One sample."""
-        sideslip_stage_kernel(s["z"], s["ok"], s["t"][0], s["flags"][0], self.has_u, self.prm,
-                              self.fs, self._zbuf, self._row, s["sideslip"])  # fmt: skip
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
@@ -470,12 +469,9 @@ class ObserverStage(Stage):
         self._work = np.empty(N_OBS_WORK)
 
     def step(self, s) -> None:
-        """One sample (``s["friction"]`` still holds the previous sample's estimate)."""
-        mu = s["friction"][0] if self.friction_feedback else 0.0
-        observer_kernel(s["z"], s["ok"], s["t"][0], s["flags"][0], s["sideslip"],
-                        s["slips"][4:8], mu, self.has_u, self.has_torque, self.pv, self.pw,
-                        self.pl, self.pb, self.sv, self.sw, self.sl, self.sb, self._work,
-                        s["observed"])  # fmt: skip
+        """One sample (``s["friction"]`` still holds the previous sample's estimate;
+        :meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""

@@ -146,19 +146,8 @@ class InputGuardStage(Stage):
         self.gb[:C] = self.present
 
     def step(self, s) -> None:
-        """One sample."""
-        input_guard_kernel(
-            s["z"],
-            s["t_in"][0],
-            self.gf,
-            self.gb,
-            self.gd,
-            self.gw,
-            s["ok"],
-            s["t"],
-            s["dt"],
-            s["flags"],
-        )
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
