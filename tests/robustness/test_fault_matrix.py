@@ -53,15 +53,7 @@ GUARD_FAULTS = [
     "spikes",
     "wheel_zero",
     "time_jump",
-    pytest.param(
-        "ax_bias",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="issue 15 goal not met after this session's merges: Fx fl recovery 1.59x "
-            "the clean NRMS (goal 1.5x); it passed before them; a suspect is the wheel-spin brake "
-            "deficit, which reads m a_x (biased until the bias step is detected); not isolated",
-        ),
-    ),
+    "ax_bias",
     "reversing",
     "no_u",
     "rate_50hz",

@@ -370,7 +370,7 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
     u = z[U_GPS] if (has_u and ok[U_GPS]) else math.nan
     ow = work[28 : 28 + ws.N_OUT]
     ws.wheel_spin_step(sw, pw, t, omega, torque, has_torque, fz, u, ov[vl.O_AX], ov[vl.O_AY],
-                       r, d_fl, d_fr, ow)  # fmt: skip
+                       r, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
     fx = ow[ws.O_FX : ws.O_FX + 4]
     ol = work[42 : 42 + al.N_OUT]
     mu_in = mu if mu > 0.05 else math.nan

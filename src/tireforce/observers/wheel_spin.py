@@ -519,7 +519,8 @@ def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
 
 
 @njit(cache=True)
-def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out):
+def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out,
+                    ax_measured=True):
     """One sample of the longitudinal observer, in place (module docstring).
 
     Parameters
@@ -542,6 +543,13 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         Yaw rate [rad/s] and front wheel angles [rad] (free-rolling test only).
     out : ndarray, shape (N_OUT,)
         Fx fl..rr [N], R_eff fl..rr [m], dω/dt fl..rr [rad/s^2], missing (0/1).
+    ax_measured : bool, optional
+        Whether ``ax`` is the accelerometer's reading the input guard accepts (False: the
+        guard rejects it - a bias step, a spike, a dropout - and ``ax`` is its kinematic
+        bridge u' - v r, or a biased reading; :mod:`tireforce.observers.stage`). The x
+        balance of the brake deficit and of the rolling-resistance identification reads
+        m a_x at full gain (1 m/s^2 is m newtons), so it takes only a measured a_x: while
+        the guard rejects it, Fx is the hub torques' alone.
     """
     missing = False
     dt = 0.0
@@ -626,7 +634,7 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             spin_sum += c_i * spin
             roll_sum += c_i * rolling * st[S_FZ + i]
             drive += st[S_TQ + i]
-        if math.isfinite(ax) and dt > 0.0:
+        if ax_measured and math.isfinite(ax) and dt > 0.0:
             body = body_force(p, p[P_M] * ax + p[P_CDA] * speed * abs(speed), ay, d_f)
             deficit = spin_sum - body  # = c_rr roll_sum + the brakes' force
             if calm and drive >= 0.0:  # cruising, the powertrain not braking: c_rr
