@@ -169,6 +169,14 @@ BRAKE_STEER_BAND = 0.3
 #: the brake acts on takes it. Chosen on the validation runs: p = 1 / 2 / 3 gave 5.19 / 4.89 /
 #: 4.81 % mean Fx NRMS.
 BRAKE_EVIDENCE_POWER = 3.0
+#: How long after the last a_x the input guard accepted the brake deficit still reads the
+#: bridged a_x [s]: the accelerometer bridge (:mod:`tireforce.observers.stage`) holds the
+#: last good reading's offset to the kinematics u' - v r over its anchor time
+#: (``BRIDGE_ANCHOR_TIME``, 0.2 s), so a short rejection (a spike) is bridged by a good
+#: reading; past it a_x is the kinematics alone (a differentiated speed) or a reading the
+#: guard found biased, and m a_x at full gain would be false brakes: Fx is the hub
+#: torques' alone until a_x is accepted again.
+BRAKE_AX_HOLD = 0.2
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -186,8 +194,8 @@ FREE_ROLL_STEER = 0.02
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
     P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
-    P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_Y,
-) = range(36)  # fmt: skip
+    P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD, P_Y,
+) = range(37)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -200,7 +208,8 @@ S_H = S_LAG + 4  # untaken torque force h per wheel [N]
 S_TQ_OK = S_H + 4  # 1 once the torque lag started
 S_SHARE = S_TQ_OK + 1  # share evidence: drive front, drive weight, brake front, brake weight
 S_CRR = S_SHARE + 4  # rolling-resistance evidence: deficit [N s], rolling load [N s]
-N_STATE = S_CRR + 2
+S_AX_T = S_CRR + 2  # time of the last a_x the guard accepted [s] (NaN: none yet)
+N_STATE = S_AX_T + 1
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -285,6 +294,7 @@ def pack_params(
     p[P_BRAKE_STEER] = BRAKE_STEER_BAND
     p[P_XF] = vehicle.a
     p[P_EV_POW] = brake_evidence_power
+    p[P_AX_HOLD] = BRAKE_AX_HOLD
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -296,6 +306,7 @@ def new_state(p) -> np.ndarray:
     st[S_SUW : S_SUW + 4] = w * p[P_R0]
     st[S_SWW : S_SWW + 4] = w
     st[S_FZ : S_FZ + 4] = 0.25 * p[P_M] * 9.80665
+    st[S_AX_T] = np.nan
     return st
 
 
@@ -548,8 +559,10 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
         guard rejects it - a bias step, a spike, a dropout - and ``ax`` is its kinematic
         bridge u' - v r, or a biased reading; :mod:`tireforce.observers.stage`). The x
         balance of the brake deficit and of the rolling-resistance identification reads
-        m a_x at full gain (1 m/s^2 is m newtons), so it takes only a measured a_x: while
-        the guard rejects it, Fx is the hub torques' alone.
+        m a_x at full gain (1 m/s^2 is m newtons): the rolling resistance learns from a
+        measured a_x only, the deficit also from a bridged one up to
+        :data:`BRAKE_AX_HOLD` after the last measured sample; past that Fx is the hub
+        torques' alone.
     """
     missing = False
     dt = 0.0
@@ -634,10 +647,13 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             spin_sum += c_i * spin
             roll_sum += c_i * rolling * st[S_FZ + i]
             drive += st[S_TQ + i]
-        if ax_measured and math.isfinite(ax) and dt > 0.0:
+        if ax_measured and math.isfinite(ax):
+            st[S_AX_T] = t
+        ax_held = math.isfinite(st[S_AX_T]) and t - st[S_AX_T] <= p[P_AX_HOLD]
+        if (ax_measured or ax_held) and math.isfinite(ax) and dt > 0.0:
             body = body_force(p, p[P_M] * ax + p[P_CDA] * speed * abs(speed), ay, d_f)
             deficit = spin_sum - body  # = c_rr roll_sum + the brakes' force
-            if calm and drive >= 0.0:  # cruising, the powertrain not braking: c_rr
+            if ax_measured and calm and drive >= 0.0:  # cruising, the powertrain not braking: c_rr
                 lam = math.exp(-dt / p[P_CRR_TAU])
                 st[S_CRR] = lam * st[S_CRR] + dt * deficit
                 st[S_CRR + 1] = lam * st[S_CRR + 1] + dt * roll_sum
