@@ -136,3 +136,48 @@ def test_batch_equals_step_with_the_brake_deficit(esc_on_snow):
     ])  # fmt: skip
     np.testing.assert_allclose(step, batch, rtol=0, atol=1e-9)
     assert batch_obs.rolling_resistance == step_obs.rolling_resistance
+
+
+def _fx_kernel(df, vehicle, ax, measured):
+    """Fx from the wheel-spin kernel with the a_x ``ax`` and the guard's verdict ``measured``."""
+    from tireforce.observers import wheel_spin as ws
+
+    p = ws.pack_params(vehicle)
+    st = ws.new_state(p)
+    cols = {k: df[c].to_numpy(float) for k, c in (("u", "u"), ("ay", "ay"), ("r", "yaw_rate"),
+            ("dfl", "delta_fl"), ("dfr", "delta_fr"))}  # fmt: skip
+    omega = df[[f"omega_{w}" for w in WHEELS]].to_numpy(float)
+    torque = df[[f"torque_{w}" for w in WHEELS]].to_numpy(float)
+    fz = forces_of(df, "fz")
+    t = df["t"].to_numpy(float)
+    row = np.empty(ws.N_OUT)
+    fx = np.empty((len(t), 4))
+    for k in range(len(t)):
+        ws.wheel_spin_step(st, p, t[k], omega[k], torque[k], True, fz[k], cols["u"][k], ax[k],
+                           cols["ay"][k], cols["r"][k], cols["dfl"][k], cols["dfr"][k], row,
+                           bool(measured[k]))  # fmt: skip
+        fx[k] = row[ws.O_FX : ws.O_FX + 4]
+    return fx
+
+
+def test_no_brake_deficit_from_an_a_x_the_guard_rejects(runs, vehicles):
+    # a cruise whose accelerometer reads 1 m/s^2 of deceleration too much from its middle on
+    # (a bias step the guard rejects): read at full gain, m a_x would be false brakes; past
+    # BRAKE_AX_HOLD after the last accepted sample Fx is the hub torques' alone
+    from tireforce.observers.wheel_spin import BRAKE_AX_HOLD
+
+    df = runs[("table4", "straight", 100.0)]
+    veh = vehicles["table4"]
+    truth = forces_of(df, "fx")
+    t = df["t"].to_numpy()
+    t0 = t[len(t) // 2]
+    ax = df["ax"].to_numpy() - np.where(t >= t0, 1.0, 0.0)
+    late = t >= t0 + BRAKE_AX_HOLD + 0.1
+    rejected = _fx_kernel(df, veh, ax, t < t0)
+    trusted = _fx_kernel(df, veh, ax, np.ones(len(t), bool))
+    hub, _ = _fx(df, veh, brake_deficit=False)
+    e_rej, e_trust, e_hub = (_rmse(f, truth, late) for f in (rejected, trusted, hub))
+    # the failure this guards against (measured 2026-12-19: 62 / 70 / 18 / 17 N against the
+    # hub torques' 16 / 16 / 9 / 9 N; the slip evidence puts the false brakes in front)
+    assert e_trust[:2].sum() > e_hub[:2].sum() + 50.0, (e_trust, e_hub)
+    assert np.all(e_rej <= e_hub + 1.0), (e_rej, e_hub)
