@@ -301,7 +301,12 @@ class _EstimateWriter:
             self._schema = pa.schema(
                 fields, metadata={SCHEMA_KEY: json.dumps(info, default=str).encode()}
             )
-            self._writer = pq.ParquetWriter(self.tmp, self._schema, compression="zstd")
+            # dictionary encoding only for the text columns: the float columns' values are
+            # nearly all distinct, their dictionaries only cost memory while writing
+            text = [f.name for f in fields if f.type in (pa.string(), pa.large_string())]
+            self._writer = pq.ParquetWriter(
+                self.tmp, self._schema, compression="zstd", use_dictionary=text
+            )
         self._pending.append(table.cast(self._schema))
         self._pending_rows += table.num_rows
         if self._pending_rows >= self.group_rows:
