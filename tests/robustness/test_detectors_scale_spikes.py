@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 from _detect import assert_batch_equals_step, detect
 
-from tireforce.conditioning.conditioner import Conditioner
 from tireforce.errors import DataContractError
-from tireforce.faults import FAULTS
+from tireforce.faults import FAULTS, guard_flags
 from tireforce.io.tabular import check_plausibility
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, CHANNELS, YAW_RATE
@@ -168,25 +167,11 @@ def test_steer_degrees_mid_file_through_the_guard_stage(runs):
     """Through the whole input guard (plausibility + detectors): degree readings above the
     guard's 1.2 rad are evidence for the unit test, not hidden from it; once named, every
     row is flagged (invalid) and the converted angle is usable and equals the clean one."""
-    from tireforce.sensors.stage import InputGuardStage
-
     df = runs["paper-mu-jump"]
     inj = FAULTS["steer_degrees_mid"].inject(df, None)
-    Z, T, present = Conditioner.sensor_arrays(inj.data)
-    stage = InputGuardStage()
-    stage.set_present(present)
-    n = len(T)
-    S = {
-        "z": Z.copy(),
-        "t_in": np.asarray(T, float).reshape(n, 1),
-        "ok": np.zeros((n, len(CHANNELS)), bool),
-        "t": np.zeros((n, 1)),
-        "dt": np.zeros((n, 1)),
-        "flags": np.zeros((n, 1), np.int64),
-    }
-    stage.run(S)
-    flags = S["flags"][:, 0]
-    t = np.asarray(T)
+    _, flags, ok, z = guard_flags(inj.data)
+    t = inj.data["t"].to_numpy()
+    n = len(t)
     after = t >= inj.onset
     named = np.flatnonzero(after & ((flags & UNIT) != 0))
     assert named.size and t[named[0]] - inj.onset < 2.0
@@ -194,10 +179,10 @@ def test_steer_degrees_mid_file_through_the_guard_stage(runs):
     assert np.all(flags[after & (t >= inj.onset + 0.1)] & bad)  # no row valid
     rest = np.arange(named[0], n)
     assert np.all(flags[rest] & UNIT)  # latched
-    d = S["ok"][rest][:, [CHANNELS.index("delta_fl"), CHANNELS.index("delta_fr")]]
+    d = ok[rest][:, [CHANNELS.index("delta_fl"), CHANNELS.index("delta_fr")]]
     assert d.mean() > 0.99
     np.testing.assert_allclose(
-        S["z"][rest, CHANNELS.index("delta_fl")], df["delta_fl"].to_numpy()[rest], atol=1e-12
+        z[rest, CHANNELS.index("delta_fl")], df["delta_fl"].to_numpy()[rest], atol=1e-12
     )
 
 

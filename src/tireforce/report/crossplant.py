@@ -284,7 +284,11 @@ def summarise(records: list[dict[str, Any]], pooled: list[dict[str, float]]) -> 
         "nrms": nrms,
         "pooled_nrms": {c: float(np.mean([p[c] for p in pooled])) for c in CHANNELS},
         "rmse": {c: _mean_sd(r["rmse"][c] for r in records) for c in CHANNELS},
-        "mean_nrms": float(np.mean([nrms[c]["mean"] for c in CHANNELS])),
+        # over the channels some run excited (all 12 in the full protocol; a --quick smoke
+        # test's two runs may leave a front Fx below NRMS_MIN_PEAK everywhere)
+        "mean_nrms": float(
+            np.mean([nrms[c]["mean"] for c in CHANNELS if nrms[c]["mean"] is not None])
+        ),
         "scalars": {
             "mu_mae": _mean_sd(f.get("mu_mae") for f in fr),
             "mu_mae_observable": _mean_sd(f.get("mu_mae_observable") for f in fr),
@@ -307,16 +311,23 @@ def criterion_value(summary: dict[str, Any], criterion: str) -> float:
         return float(summary["mean_nrms"])
     if criterion.startswith("nrms:"):
         d = criterion.split(":", 1)[1]
-        return float(np.mean([summary["nrms"][c]["mean"] for c in CHANNELS if c[:2].lower() == d]))
+        means = [summary["nrms"][c]["mean"] for c in CHANNELS if c[:2].lower() == d]
+        means = [m for m in means if m is not None]  # a channel no run excited (summarise)
+        return float(np.mean(means)) if means else float("nan")
     value = summary["scalars"][criterion]["mean"]
     return float("nan") if value is None else float(value)
 
 
-def beats_floor(tables: dict[str, Any]) -> dict[str, dict[str, bool]]:
-    """Per method and channel: does its mean per-run NRMS lie below the floor's?"""
+def beats_floor(tables: dict[str, Any]) -> dict[str, dict[str, bool | None]]:
+    """Per method and channel: does its mean per-run NRMS lie below the floor's? None where
+    no run excited the channel (a --quick smoke test)."""
     floor = tables["floor"]["nrms"]
+
+    def below(a, b):
+        return None if a is None or b is None else bool(a < b)
+
     return {
-        m: {c: bool(t["nrms"][c]["mean"] < floor[c]["mean"]) for c in CHANNELS}
+        m: {c: below(t["nrms"][c]["mean"], floor[c]["mean"]) for c in CHANNELS}
         for m, t in tables.items()
         if m != "floor"
     }
@@ -451,6 +462,15 @@ def _foreign_runs():
     return FOREIGN_RUNS
 
 
+def write_results(doc: dict[str, Any], path: str | Path) -> Path:
+    """Write a results document as JSON (NaN and infinities as null, no NaN literal), creating
+    the folder; the one writer of the report commands' results files."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry: write the results file."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -459,9 +479,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     doc = reproduce(quick=args.quick, workers=args.workers)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    out = write_results(doc, args.out)
     print(f"wrote {out} in {doc['wall_seconds']:.0f} s")
     return 0
 

@@ -33,18 +33,15 @@ Run: ``python -m tireforce.report.own_plant [--out results/own-plant.json] [--qu
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
-from pathlib import Path
 from typing import Any
 
 from tireforce import metrics
-from tireforce.evaluation import _json_safe
 from tireforce.report.crossplant import (
     CHANNELS,
     DECISIONS,
@@ -59,6 +56,7 @@ from tireforce.report.crossplant import (
     _run_record,
     beats_floor,
     summarise,
+    write_results,
 )
 
 FAMILIES = TEST_FAMILIES
@@ -211,9 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     doc = measure(quick=args.quick, workers=args.workers)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    out = write_results(doc, args.out)
     verdict = ", ".join(
         f"{f} {m}: {'met' if g[m]['met'] else 'NOT met'}"
         for f, g in doc["goals"].items()

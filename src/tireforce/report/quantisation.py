@@ -33,21 +33,18 @@ Run: ``python -m tireforce.report.quantisation [--out results/quantisation.json]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from tireforce.contract import WHEELS
-from tireforce.evaluation import _json_safe
 from tireforce.report.crossplant import (
     CHANNELS,
     QUICK_RUNS,
@@ -58,6 +55,7 @@ from tireforce.report.crossplant import (
     _config,
     _datasets,
     _git,
+    write_results,
 )
 from tireforce.simulator.sensors import _quantise
 
@@ -317,9 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     doc = measure(quick=args.quick, workers=args.workers)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n")
+    out = write_results(doc, args.out)
     w = doc["worst"]
     print(
         f"wrote {out} in {doc['wall_seconds']:.0f} s: worst {w['pct']:.2f} % ({w['channel']}, "
