@@ -29,8 +29,8 @@ MODES_OF_ESTIMATOR = ("physics", "networks")
 RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 
-#: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
-#: (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
+#: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent and the
+#: yaw-acceleration filter (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
 #: length, the torque-free split, the friction-brake deficit and the rolling resistance's
 #: prior weight of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = (
@@ -39,6 +39,7 @@ OBSERVER_SETTING_KEYS = (
     "torque_free_split",
     "brake_deficit",
     "crr_prior",
+    "yaw_filter",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -46,7 +47,8 @@ OBSERVER_SETTING_KEYS = (
 #: lateral split by each axle's load exponent identified from the training runs' per-wheel
 #: forces (``"identified"``, blended to 1 by the axle's utilisation from its slip) and the
 #: wheel-spin module's relaxation length (0.15 m), its brake deficit on and the rolling
-#: resistance identified online with the file's value a 5 s prior. ``load_exponent`` None: the exponent
+#: resistance identified online with the file's value a 5 s prior; the yaw acceleration from
+#: the two-model (IMM) filter (decision ``yaw_acceleration``). ``load_exponent`` None: the exponent
 #: implied by the vehicle file's stiffnesses; a number: that p for both axles. The
 #: torque-free split takes the wheel-spin module's default (decided on validation runs by
 #: ``benchmarks/torque_free_fx.py``).
@@ -55,6 +57,7 @@ OBSERVER_DEFAULTS = {
     "relaxation_length": 0.15,
     "brake_deficit": True,
     "crr_prior": 5.0,
+    "yaw_filter": "imm",
 }
 
 

@@ -10,7 +10,14 @@ steer angle) are two linear equations in (Fy_front, Fy_rear):
 (design note S37-S38). a_y is the planar lateral acceleration (the accelerometer freed of
 roll gravity, :mod:`tireforce.observers.vertical_load`); r' comes from a Kalman filter on the
 yaw rate (:mod:`tireforce.observers.rate_filter`), which does not amplify the gyro's
-quantisation. The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or, given the slip
+quantisation. One time constant is too slow for a sharp transient and too noisy for a gentle
+run (on the validation runs the best single one ranged from 0.01 s to 0.05 s by run), so by
+default (``yaw_filter="imm"``) two such filters, of time constants
+:data:`YAW_FAST_TIME_CONSTANT` and :data:`YAW_SLOW_TIME_CONSTANT`, run as an interacting
+multiple model of mean sojourn :data:`YAW_SOJOURN`, at the gyro's noise density estimated
+online from the rate's second differences, prior :data:`YAW_NOISE_DENSITY`
+(:func:`tireforce.observers.rate_filter.imm_rate_step`); ``yaw_filter="kf"`` is the single
+filter of ``yaw_time_constant``. The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or, given the slip
 angles, by load and slip angle, s_i proportional to Fz_i (max(alpha_i sgn, 0) + alpha_0)
 with sgn the sign of the axle's summed slip angle: a tire of load-proportional cornering
 stiffness (Pacejka 2012, sec. 3.2), blended to the load split at small slip (alpha_0).
@@ -57,6 +64,18 @@ from tireforce.params import load_vehicle
 YAW_TIME_CONSTANT = 0.015
 #: Yaw-rate noise density the filter assumes, (0.002 rad/s)^2 x 0.01 s [rad^2/s].
 YAW_NOISE_DENSITY = 0.002**2 * 0.01
+#: Time constants of the fast and the slow model of the two-model yaw-acceleration filter,
+#: its mean sojourn time and the time constant of its noise-density estimate (the density
+#: above its prior) [s]. Chosen on the validation runs (seed 0; the axle-total Fy error is
+#: flat within 0.03 percentage points over 0.04-0.08 s slow and 0.5-2 s sojourn) and on a
+#: noisy 0.5 Hz sine at 1, 4 and 9 times the prior density
+#: (tests/observers/test_axle_lateral_yaw.py).
+YAW_FAST_TIME_CONSTANT = 0.01
+YAW_SLOW_TIME_CONSTANT = 0.04
+YAW_SOJOURN = 1.0
+YAW_NOISE_TIME = 2.0
+#: ``yaw_filter`` values: the two-model filter, or the single one of ``yaw_time_constant``.
+YAW_FILTERS = ("imm", "kf")
 #: Slip angle below which the split tends to the load split [rad].
 SPLIT_SLIP_ANGLE = 0.01
 #: Friction coefficient assumed for the grip utilisation when none is given [-] (dry road).
@@ -81,12 +100,16 @@ P_M, P_IZ, P_X, P_Y, P_Q, P_S, P_ALPHA0, P_LOADEXP, P_MU0, P_COMBINED = (
 P_LOADEXP_R, P_AXLE_UTIL = 16, 17
 # the identified axle tire's stiffness coefficients k1 [1/rad], k2 [1/(N rad)] (k1 0: none)
 P_K1, P_K2 = 18, 19
-N_PARAM = 20
+# the two-model yaw filter: fast and slow time constants, sojourn time (0: the single filter)
+# and the noise estimate's time constant [s]
+P_TAU_FAST, P_TAU_SLOW, P_SOJOURN, P_NOISE_TIME = 20, 21, 22, 23
+N_PARAM = 24
 #: ``load_exponent`` value of the split by the identified tire (:func:`pack_params`).
 IDENTIFIED = "identified"
-# state: yaw-rate filter, held steer angles (2), held Fx (4), held Fz (4)
-S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_STATE, rf.N_STATE + 2, rf.N_STATE + 6
-N_STATE = rf.N_STATE + 10
+# state: yaw-rate filter (the two-model layout; the single filter uses its fast slot), held
+# steer angles (2), held Fx (4), held Fz (4)
+S_RF, S_STEER, S_FX, S_FZ = 0, rf.N_IMM_STATE, rf.N_IMM_STATE + 2, rf.N_IMM_STATE + 6
+N_STATE = rf.N_IMM_STATE + 10
 O_FY, O_RDOT, O_MISSING = 0, 4, 5
 N_OUT = 6
 
@@ -98,13 +121,18 @@ def pack_params(
     load_exponent=None,
     combined_slip=True,
     tire_model=None,
+    yaw_filter="imm",
 ):
     """Parameter array of the lateral observer from a :class:`VehicleParams`.
 
     ``load_exponent``: a number in [0, 1] for both axles; None: :func:`implied_load_exponent`;
     :data:`IDENTIFIED`: each axle's exponent from ``tire_model``
     (:func:`split_load_exponents`), blended to 1 by each axle's own utilisation.
+    ``yaw_filter``: ``"imm"`` (the two-model yaw-acceleration filter) or ``"kf"`` (one
+    filter of time constant ``yaw_time_constant`` [s]).
     """
+    if yaw_filter not in YAW_FILTERS:
+        raise ValueError(f"yaw_filter must be one of {YAW_FILTERS}, got {yaw_filter!r}")
     axle_util = False
     if isinstance(load_exponent, str):
         if load_exponent != IDENTIFIED:
@@ -125,6 +153,9 @@ def pack_params(
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     p[P_S] = YAW_NOISE_DENSITY
     p[P_Q] = rf.intensity_for(yaw_time_constant, YAW_NOISE_DENSITY)
+    if yaw_filter == "imm":
+        p[P_TAU_FAST], p[P_TAU_SLOW] = YAW_FAST_TIME_CONSTANT, YAW_SLOW_TIME_CONSTANT
+        p[P_SOJOURN], p[P_NOISE_TIME] = YAW_SOJOURN, YAW_NOISE_TIME
     p[P_ALPHA0] = split_slip_angle
     p[P_LOADEXP], p[P_LOADEXP_R] = front, rear
     p[P_AXLE_UTIL] = 1.0 if axle_util else 0.0
@@ -316,6 +347,25 @@ def planar_axle_forces_rows(share, fx, steer, ay, rdot, m, iz, x, y, fy):
 
 
 @njit(cache=True)
+def yaw_rate_step(st, p, r, t):
+    """One step of the yaw-acceleration filter (two-model or single, :func:`pack_params`).
+
+    Returns
+    -------
+    (bool, float)
+        Whether the sample was used (False: missing, the estimate held) and r' [rad/s^2].
+    """
+    if p[P_SOJOURN] > 0.0:
+        used, _, rdot = rf.imm_rate_step(
+            st[S_RF : S_RF + rf.N_IMM_STATE], r, t, p[P_TAU_FAST], p[P_TAU_SLOW], p[P_S],
+            p[P_SOJOURN], p[P_NOISE_TIME],
+        )  # fmt: skip
+        return used, rdot
+    used = rf.rate_kf_step(st[S_RF : S_RF + rf.N_STATE], r, t, p[P_Q], p[P_S])
+    return used, st[S_RF + rf.XDOT]
+
+
+@njit(cache=True)
 def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, work):
     """One sample of the lateral observer, in place.
 
@@ -336,7 +386,8 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
     work : ndarray, shape (16,)
         Scratch.
     """
-    missing = not rf.rate_kf_step(st[S_RF : S_RF + rf.N_STATE], r, t, p[P_Q], p[P_S])
+    used, rdot = yaw_rate_step(st, p, r, t)
+    missing = not used
     for j, d in enumerate((d_fl, d_fr)):
         if math.isfinite(d):
             st[S_STEER + j] = d
@@ -365,7 +416,6 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
             # friction ellipse: the lateral grip a longitudinal force leaves
             u = st[S_FX + i] / (mu * fzi)
             capacity[i] = math.sqrt(max(1.0 - u * u, CAPACITY_MIN))
-    rdot = st[S_RF + rf.XDOT]
     fy = work[8:12]
     fz = st[S_FZ : S_FZ + 4]
     if p[P_AXLE_UTIL] > 0.5:
@@ -423,7 +473,8 @@ class AxleLateralObserver:
     vehicle : VehicleParams, optional
         Table 4 by default (mass, yaw inertia, geometry).
     yaw_time_constant : float, optional
-        Time constant of the yaw-acceleration Kalman filter [s].
+        Time constant of the single yaw-acceleration Kalman filter [s] (given:
+        ``yaw_filter="kf"``; :data:`YAW_TIME_CONSTANT` by default).
     split_slip_angle : float, optional
         alpha_0 of the load-and-slip split [rad].
     load_exponent : float or str, optional
@@ -434,18 +485,31 @@ class AxleLateralObserver:
         sqrt(1 - (Fx / (mu Fz))^2) (the friction ellipse).
     tire_model : AxleTireModel, optional
         The identified axle tire (its split exponents), for ``load_exponent="identified"``.
+    yaw_filter : {"imm", "kf"}, optional
+        The two-model yaw-acceleration filter, or one filter of ``yaw_time_constant``;
+        ``None``: ``"kf"`` when ``yaw_time_constant`` is given, else ``"imm"``.
     """
 
     def __init__(
         self,
         vehicle=None,
         *,
-        yaw_time_constant: float = YAW_TIME_CONSTANT,
+        yaw_time_constant: float | None = None,
         split_slip_angle: float = SPLIT_SLIP_ANGLE,
         load_exponent: float | None = None,
         combined_slip: bool = True,
         tire_model=None,
+        yaw_filter: str | None = None,
     ):
+        if yaw_filter is None:  # a time constant asks for the single filter
+            yaw_filter = "imm" if yaw_time_constant is None else "kf"
+        if yaw_filter not in YAW_FILTERS:
+            raise ValueError(f"yaw_filter must be one of {YAW_FILTERS}, got {yaw_filter!r}")
+        if yaw_filter == "imm" and yaw_time_constant is not None:
+            raise ValueError("yaw_time_constant is the single filter's (yaw_filter='kf')")
+        self.yaw_filter = yaw_filter
+        if yaw_time_constant is None:
+            yaw_time_constant = YAW_TIME_CONSTANT
         self.vehicle = vehicle
         self.tire_model = tire_model
         self.combined_slip = combined_slip
@@ -458,7 +522,7 @@ class AxleLateralObserver:
         veh = self.vehicle if self.vehicle is not None else load_vehicle()
         self._p = pack_params(
             veh, self.yaw_time_constant, self.split_slip_angle, self.load_exponent,
-            self.combined_slip, self.tire_model,
+            self.combined_slip, self.tire_model, self.yaw_filter,
         )  # fmt: skip
         self._st = np.zeros(N_STATE)
         self._st[S_FZ : S_FZ + 4] = 1.0  # equal split until a load arrives
@@ -525,12 +589,19 @@ class AxleLateralObserver:
         )  # fmt: skip
 
     def __repr__(self) -> str:
-        return f"AxleLateralObserver(yaw_time_constant={self.yaw_time_constant})"
+        return (
+            f"AxleLateralObserver(yaw_filter={self.yaw_filter!r}, "
+            f"yaw_time_constant={self.yaw_time_constant})"
+        )
 
 
 __all__ = [
     "AxleLateralObserver",
     "YAW_TIME_CONSTANT",
+    "YAW_FAST_TIME_CONSTANT",
+    "YAW_SLOW_TIME_CONSTANT",
+    "YAW_SOJOURN",
+    "YAW_FILTERS",
     "IDENTIFIED",
     "implied_load_exponent",
     "split_load_exponents",

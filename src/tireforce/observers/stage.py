@@ -428,8 +428,9 @@ class ObserverStage(Stage):
         fusion): the loop would then have no one-sample delay in ``run``; the split uses
         the nominal friction.
     settings : dict, optional
-        ``load_exponent`` (the lateral split, :func:`~tireforce.observers.axle_lateral.
-        pack_params`), ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit`` and
+        ``load_exponent`` (the lateral split) and ``yaw_filter`` (the yaw-acceleration
+        filter; :func:`~tireforce.observers.axle_lateral.pack_params`),
+        ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit`` and
         ``crr_prior`` [s] (the wheel-spin observer); absent: the module defaults.
     tire_model : AxleTireModel, optional
         The identified axle tire; its split exponents serve ``load_exponent="identified"``.
@@ -450,7 +451,7 @@ class ObserverStage(Stage):
         self.pv = vl.pack_params(vehicle)
         spin_keys = ("relaxation_length", "torque_free_split", "brake_deficit", "crr_prior")
         spin = {k: settings[k] for k in spin_keys if k in settings}
-        lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
+        lateral = {k: settings[k] for k in ("load_exponent", "yaw_filter") if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)
         self.pl = al.pack_params(vehicle, **lateral, tire_model=tire_model)
         self.pb = bridge_params()

@@ -94,6 +94,17 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fy",
         "lower_is_better": True,
     },
+    "yaw_acceleration": {
+        "what": "Fy: the yaw acceleration of the planar equations from two Kalman filters on "
+        "the yaw rate (time constants 0.01 s and 0.04 s) run as an interacting multiple model "
+        "at the gyro noise estimated online, or from one filter of 0.015 s",
+        "candidates": {
+            "imm": {"observer_settings": {"yaw_filter": "imm"}},
+            "kf": {"observer_settings": {"yaw_filter": "kf"}},
+        },
+        "criterion": "nrms:fy",
+        "lower_is_better": True,
+    },
     "spin_relaxation": {
         "what": "Fx (hub torques): the tire takes a torque change through the wheel-tire mode "
         "and a longitudinal relaxation length of 0.15 m, or through the wheel-tire mode alone "
