@@ -171,8 +171,9 @@ def test_missing_samples_hold_and_flag_never_nan():
 
 
 def test_batch_equals_step_and_restart(runs, vehicles):
-    """``run`` equals ``step`` to 1e-9 (with a gap), and a cleared start flag restarts both
-    models from the next sample as a fresh stream does."""
+    """``run`` equals ``step`` to 1e-9 (with a gap), and a cleared start flag (the guard's
+    reinitialise) restarts both models from the next sample as a fresh stream does, keeping
+    the noise estimate."""
     df = runs[("table4", "iso3888-2", 100.0)].iloc[:400]
     veh = vehicles["table4"]
     n = len(df)
@@ -188,13 +189,18 @@ def test_batch_equals_step_and_restart(runs, vehicles):
         [obs.step(t[k], *(a[k] for a in args), fx[k], fz[k])["fy"] for k in range(n)]
     )
     np.testing.assert_allclose(stepped, batch["fy"], rtol=0, atol=1e-9)
+    noise = obs._st[al.S_RF + rf.IMM_NOISE]
+    assert noise > 0.0
     obs._st[al.S_RF + rf.STARTED] = 0.0
-    again = obs.run(t[:50], *(a[:50] for a in args), fx[:50], fz[:50])
+    again = obs.step(t[0], *(a[0] for a in args), fx[0], fz[0])
+    restarted = obs._st[al.S_RF : al.S_RF + rf.N_IMM_STATE].copy()
     obs.reset()
-    fresh = obs.run(t[:50], *(a[:50] for a in args), fx[:50], fz[:50])
-    np.testing.assert_allclose(
-        again["yaw_acceleration"], fresh["yaw_acceleration"], rtol=0, atol=1e-12
-    )
+    fresh = obs.step(t[0], *(a[0] for a in args), fx[0], fz[0])
+    started = obs._st[al.S_RF : al.S_RF + rf.N_IMM_STATE]
+    assert again["yaw_acceleration"][0] == fresh["yaw_acceleration"][0] == 0.0
+    models = slice(0, rf.IMM_NOISE)  # both models and their probability
+    np.testing.assert_array_equal(restarted[models], started[models])
+    assert restarted[rf.IMM_NOISE] == noise and started[rf.IMM_NOISE] == al.YAW_NOISE_DENSITY
 
 
 def test_single_filter_is_unchanged_and_bad_settings_are_refused():

@@ -174,7 +174,8 @@ def imm_rate_step(state, z, t, tau_fast, tau_slow, s_prior, sojourn, noise_time)
     Parameters
     ----------
     state : ndarray, shape (N_IMM_STATE,)
-        All zeros: not started (or ``state[IMM_FAST + STARTED] = 0``: restart).
+        All zeros: not started. ``state[IMM_FAST + STARTED] = 0``: restart (both models
+        from the next sample; the noise estimate is kept).
     z, t : float
         Sample [unit] (NaN: none, the state holds) and time stamp [s].
     tau_fast, tau_slow : float
@@ -200,7 +201,8 @@ def imm_rate_step(state, z, t, tau_fast, tau_slow, s_prior, sojourn, noise_time)
         start(fast, z, t, s_prior / tau_fast**4, s_prior)
         start(slow, z, t, s_prior / tau_slow**4, s_prior)
         state[IMM_MU] = 0.5
-        state[IMM_NOISE] = s_prior
+        if not state[IMM_NOISE] > 0.0:  # a restart keeps the estimate (a sensor property)
+            state[IMM_NOISE] = s_prior
         state[IMM_Z1], state[IMM_T1] = z, t
         state[IMM_Z2] = state[IMM_T2] = math.nan
         x, v = imm_output(state)
