@@ -30,9 +30,10 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent and the
-#: yaw-acceleration filter (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
-#: length, the torque-free split, the friction-brake deficit and the rolling resistance's
-#: prior weight of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
+#: yaw-acceleration filter (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's
+#: longitudinal relaxation length, the torque-free split, the friction-brake deficit and the
+#: rolling resistance's prior weight of the wheel-spin observer
+#: (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
@@ -48,8 +49,8 @@ OBSERVER_SETTING_KEYS = (
 #: forces (``"identified"``, blended to 1 by the axle's utilisation from its slip) and the
 #: wheel-spin module's relaxation length (0.15 m), its brake deficit on and the rolling
 #: resistance identified online with the file's value a 5 s prior; the yaw acceleration from
-#: the two-model (IMM) filter (decision ``yaw_acceleration``). ``load_exponent`` None: the exponent
-#: implied by the vehicle file's stiffnesses; a number: that p for both axles. The
+#: the two-model (IMM) filter (decision ``yaw_acceleration``). ``load_exponent`` None: the
+#: exponent implied by the vehicle file's stiffnesses; a number: that p for both axles. The
 #: torque-free split takes the wheel-spin module's default (decided on validation runs by
 #: ``benchmarks/torque_free_fx.py``).
 OBSERVER_DEFAULTS = {

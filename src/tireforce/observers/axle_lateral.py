@@ -17,8 +17,10 @@ default (``yaw_filter="imm"``) two such filters, of time constants
 multiple model of mean sojourn :data:`YAW_SOJOURN`, at the gyro's noise density estimated
 online from the rate's second differences, prior :data:`YAW_NOISE_DENSITY`
 (:func:`tireforce.observers.rate_filter.imm_rate_step`); ``yaw_filter="kf"`` is the single
-filter of ``yaw_time_constant``. The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or, given the slip
-angles, by load and slip angle, s_i proportional to Fz_i (max(alpha_i sgn, 0) + alpha_0)
+filter of ``yaw_time_constant``.
+
+The split: by vertical load, s_i = Fz_i / (Fz_l + Fz_r) (S38), or, given the slip angles,
+by load and slip angle, s_i proportional to Fz_i (max(alpha_i sgn, 0) + alpha_0)
 with sgn the sign of the axle's summed slip angle: a tire of load-proportional cornering
 stiffness (Pacejka 2012, sec. 3.2), blended to the load split at small slip (alpha_0).
 
