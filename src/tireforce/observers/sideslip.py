@@ -91,6 +91,7 @@ from tireforce.observers.axle_tire import (
     FORMS,
     AxleTireModel,
     axle_cornering_stiffness,
+    axle_force,
     axle_inverse,
     axle_slope,
 )
@@ -99,9 +100,14 @@ from tireforce.params.vehicle import GRAVITY
 from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
 from tireforce.sensors.guard import AX, AY, CHANNELS, DELTA_FL, N_CHANNELS, OMEGA, U_GPS, YAW_RATE
 
-N_STATES = 7
-U, V, R, RDOT, B_AX, B_AY, S_C = range(N_STATES)
-STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay", "stiffness_scale")
+N_STATES = 8
+U, V, R, RDOT, B_AX, B_AY, S_C, MU = range(N_STATES)
+STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay", "stiffness_scale",
+               "friction")  # fmt: skip
+
+DESIGNS_MEASUREMENT = ("force", "slip")
+#: Range the friction state is held in (projection after each update) [-].
+MU_RANGE = (0.05, 2.0)
 
 DESIGNS = ("brush", "kinematic")
 
@@ -114,7 +120,8 @@ DESIGNS = ("brush", "kinematic")
  P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
 P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
-N_PARAMS = 63
+P_MEAS, P_MUTAU, P_MUINT = 63, 64, 65
+N_PARAMS = 66
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -131,13 +138,14 @@ N_FLOAT = F_B + N_STATES * N_STATES
 
 # ------------------------------------------------------------------ kernel output row
 (O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY, O_BETA, O_SBETA, O_SV, O_ROLL, O_PITCH, O_BAX,
- O_BAY, O_SC, O_NIS, O_NDOF, O_NISM, O_NDOFM, O_FLAGS, O_DFL, O_DFR) = range(22)  # fmt: skip
-N_OUT = 22
+ O_BAY, O_SC, O_NIS, O_NDOF, O_NISM, O_NDOFM, O_FLAGS, O_DFL, O_DFR, O_MU,
+ O_SMU) = range(24)  # fmt: skip
+N_OUT = 24
 N_PUBLIC = 20  # kernel columns in the output (the held steer angles are not)
 KERNEL_COLUMNS = ("t", "u", "v", "yaw_rate", "yaw_acceleration", "ax", "ay", "beta",
                   "beta_sigma", "v_sigma", "roll", "pitch", "bias_ax", "bias_ay",
                   "stiffness_scale", "nis", "nis_dof", "nis_model", "nis_model_dof", "flags",
-                  "delta_fl", "delta_fr")  # fmt: skip
+                  "delta_fl", "delta_fr", "friction", "friction_sigma")  # fmt: skip
 #: Output columns of :meth:`SideslipObserver.run` (kernel row + the four slip angles).
 OUTPUT_COLUMNS = KERNEL_COLUMNS[:N_PUBLIC] + tuple(f"alpha_{w}" for w in WHEELS)
 
@@ -233,6 +241,9 @@ class SideslipSettings:
     """
 
     design: str = "brush"
+    measurement: str = "force"
+    friction_time_constant: float = 10.0
+    friction_input_time: float = 1.0
     q_u: float = 0.02
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
@@ -274,8 +285,12 @@ class SideslipSettings:
     def __post_init__(self) -> None:
         if self.design not in DESIGNS:
             raise TireforceError(f"design must be one of {DESIGNS}, got {self.design!r}")
+        if self.measurement not in DESIGNS_MEASUREMENT:
+            raise TireforceError(
+                f"measurement must be one of {DESIGNS_MEASUREMENT}, got {self.measurement!r}"
+            )
         for k, v in asdict(self).items():
-            if k in ("design", "relaxation_length"):
+            if k in ("design", "measurement", "relaxation_length"):
                 continue
             if not (math.isfinite(v) and v >= 0):
                 raise TireforceError(f"sideslip setting {k} must be finite and >= 0, got {v!r}")
@@ -317,6 +332,8 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
         s.steady_gate,
     )
     p[P_FORM], p[P_SHC], p[P_SHE] = FORMS.index(model.form), model.shape_c, model.shape_e
+    p[P_MEAS] = 1.0 if s.measurement == "force" and s.design == "brush" else 0.0
+    p[P_MUTAU], p[P_MUINT] = s.friction_time_constant, s.friction_input_time
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -413,6 +430,17 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
     P[B_AY, B_AY] += prm[P_QBAY] * dt
     if prm[P_ADAPT] > 0.5:
         P[S_C, S_C] += prm[P_QS] * dt
+    if prm[P_MEAS] > 0.5 and prm[P_MUTAU] > 0.0:
+        # friction: Ornstein-Uhlenbeck about the prior mu_0 +- sigma_0 with time constant
+        # tau_mu, discretised exactly: mu <- mu_0 + phi (mu - mu_0), P_mu <- phi^2 P_mu +
+        # sigma_0^2 (1 - phi^2), phi = exp(-dt / tau_mu) (the F P F^T above used phi = 1)
+        phi = math.exp(-dt / prm[P_MUTAU])
+        x[MU] = prm[P_MU] + phi * (x[MU] - prm[P_MU])
+        for i in range(n):
+            if i != MU:
+                P[i, MU] *= phi
+                P[MU, i] *= phi
+        P[MU, MU] = phi * phi * P[MU, MU] + prm[P_SMU] ** 2 * (1.0 - phi * phi)
 
 
 @njit(cache=True)
@@ -567,6 +595,115 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
 
 
 @njit(cache=True)
+def _clamp_friction(x):
+    """Project the friction state into :data:`MU_RANGE` (a constrained-KF projection)."""
+    x[MU] = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+
+
+@njit(cache=True)
+def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, A, B,
+                      st, corr):  # fmt: skip
+    """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
+
+    0 = F_model(alpha_lag(x), s_C C(F_z), d mu F_z) - F_planar(a_y, r_dot, b_ay): the tire
+    model's force at the relaxed kinematic slip alpha_lag = alpha - tau alpha_dot, with the
+    friction mu a state, against the planar-equation axle force. In the linear range it
+    informs v (slope C), beyond the peak only mu (dF/dmu = d F_z), so the update never has
+    to be skipped. Returns 1 when fused and 2 when also beyond the peak at the state's mu
+    (flag ``saturated``).
+    """
+    m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
+    l = a + b
+    h = prm[P_H]
+    u = x[U]
+    a_y = ay_c - c_y * x[B_AY]
+    rd = x[RDOT]
+    cd = math.cos(delta) if front else 1.0
+    if front:
+        force = (m * a_y * b + iz * rd) / (l * cd)
+        dF_drd = iz / (l * cd)
+        dF_dbay = -m * b * c_y / (l * cd)
+        dF_day = m * b / (l * cd)
+        fz = m * (GRAVITY * b - ax_comp * h) / l
+    else:
+        force = (m * a_y * a - iz * rd) / l
+        dF_drd = -iz / l
+        dF_dbay = -m * a * c_y / l
+        dF_day = m * a / l
+        fz = m * (GRAVITY * a + ax_comp * h) / l
+    fz = max(fz, 0.05 * m * GRAVITY)
+    adapt = prm[P_ADAPT] > 0.5
+    scale = min(max(x[S_C], 0.5), 2.0)
+    c_base = axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
+    stiff = scale * c_base
+    d = prm[P_D]
+    mu = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+    peak = d * mu * fz
+    form, shc, she = int(prm[P_FORM]), prm[P_SHC], prm[P_SHE]
+    # kinematic slip of the axle centre (S22), its relaxation lag and d alpha_lag / dx (in H)
+    if front:
+        w = x[V] + a * x[R]
+        alpha = delta - math.atan2(w, u)
+    else:
+        w = x[V] - b * x[R]
+        alpha = -math.atan2(w, u)
+    den = u * u + w * w
+    _clear(H)
+    H[U] = w / den
+    H[V] = -u / den
+    H[R] = (-a if front else b) * u / den
+    ui = 1.0 / max(u, 1.0)
+    tau = prm[P_RELAX] * ui
+    v_dot = a_y - x[R] * u
+    if front:
+        alpha_dot = steer_rate - (v_dot + a * rd) * ui
+        H[RDOT] += tau * a * ui
+    else:
+        alpha_dot = -(v_dot - b * rd) * ui
+        H[RDOT] -= tau * b * ui
+    H[R] -= tau
+    H[B_AY] -= tau * c_y * ui
+    alpha_lag = alpha - tau * alpha_dot
+    t = math.tan(alpha_lag)
+    f_model = axle_force(t, stiff, peak, form, shc, she)
+    slope = axle_slope(t, stiff, peak, form, shc, she) * (1.0 + t * t)  # dF / d alpha
+    for i in range(N_STATES):
+        H[i] *= slope
+    # partials in the stiffness and the peak, by forward differences (either form)
+    eps = 1e-6
+    dF_dC = (axle_force(t, stiff * (1.0 + eps), peak, form, shc, she) - f_model) / (stiff * eps)
+    dF_dP = (axle_force(t, stiff, peak * (1.0 + eps), form, shc, she) - f_model) / (peak * eps)
+    H[MU] = dF_dP * d * fz if MU_RANGE[0] < x[MU] < MU_RANGE[1] else 0.0
+    H[S_C] = dF_dC * c_base if adapt else 0.0
+    H[RDOT] -= dF_drd
+    H[B_AY] -= dF_dbay
+    # variance: force noise and fit residual, the stiffness family, the relaxation
+    # correction, the slip floor (the same terms as the slip form, mapped by dF / d alpha)
+    sig_f = prm[P_SFA] + prm[P_SFR] * abs(force)
+    util = abs(force) / peak
+    sig_u = prm[P_SUTIL] * util * util * abs(force)
+    sig_c = (prm[P_SRATIO] if adapt else prm[P_SCREL]) * stiff * abs(dF_dC)
+    var = (
+        sig_f * sig_f
+        + sig_u * sig_u
+        + (dF_day * prm[P_SAY]) ** 2
+        + sig_c * sig_c
+        + (prm[P_RELAXERR] * tau * alpha_dot * slope) ** 2
+        + (prm[P_SALPHA0] * slope) ** 2
+    )
+    y = force - f_model
+    nis = joseph_update(x, P, H, y, var * corr, PH, A, B)
+    _clamp_friction(x)
+    if math.isfinite(nis):
+        st[9] += nis
+        st[10] += 1.0
+        st[14] += nis
+        st[15] += 1.0
+        return 2 if dF_dP > 0.5 else 1
+    return 0
+
+
+@njit(cache=True)
 def initialise(x, P, z, has_u, prm):
     """Initial state from the first sample: u from GPS or the mean wheel speed, v = 0."""
     for i in range(N_STATES):
@@ -594,6 +731,9 @@ def initialise(x, P, z, has_u, prm):
     x[S_C] = 1.0
     if prm[P_ADAPT] > 0.5:
         P[S_C, S_C] = prm[P_SS0] ** 2
+    x[MU] = prm[P_MU]
+    if prm[P_MEAS] > 0.5:
+        P[MU, MU] = prm[P_SMU] ** 2
 
 
 @njit(cache=True)
@@ -751,6 +891,28 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
+    elif prm[P_MEAS] > 0.5:
+        # E12 the friction input (a friction estimator's mu and sigma), correlated over
+        # friction_input_time: its variance is scaled by that time over dt
+        if math.isfinite(mu_in) and mu_in > 0.0 and math.isfinite(mu_sigma_in) and mu_sigma_in > 0.0:
+            _clear(H)
+            H[MU] = 1.0
+            ci = max(prm[P_MUINT] / dt, 1.0)
+            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, A, B)
+            _clamp_friction(x)
+            if math.isfinite(nis):
+                st[9] += nis
+                st[10] += 1.0
+        # E7f rear, E8f front axle force from the tire model (friction a state)
+        res = axle_force_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, prm, H, PH, A, B,
+                                st, corr)  # fmt: skip
+        flags |= 1 if res > 0 else 0
+        flags |= 4 if res == 2 else 0
+        if prm[P_FRONT] > 0.5:
+            res = axle_force_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], prm, H, PH,
+                                    A, B, st, corr)  # fmt: skip
+            flags |= 2 if res > 0 else 0
+            flags |= 4 if res == 2 else 0
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
@@ -798,6 +960,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     out[O_FLAGS] = flags
     out[O_DFL] = delta_fl
     out[O_DFR] = delta_fr
+    out[O_MU] = x[MU] if prm[P_MEAS] > 0.5 else mu
+    out[O_SMU] = math.sqrt(max(P[MU, MU], 0.0)) if prm[P_MEAS] > 0.5 else mu_sigma
 
 
 @njit(cache=True)
