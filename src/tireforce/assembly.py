@@ -32,6 +32,7 @@ from tireforce.forces.stage import DIRECTIONS, ForceBank, ForceStage
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
+from tireforce.observers.sideslip import SideslipSettings
 from tireforce.observers.stage import ObserverStage, SideslipStage
 from tireforce.outputs import OutputStage
 from tireforce.road.classifier import decision_intervals
@@ -90,7 +91,9 @@ def front_stages(vehicle, config, tire_model=None) -> list:
     if physics:
         if tire_model is None:
             raise ValueError("physics mode needs the sideslip observer's axle tire model")
-        stages.append(SideslipStage(vehicle, tire_model, dt=NOMINAL_DT))
+        measurement = config.observer_settings.get("sideslip_measurement", "force")
+        settings = SideslipSettings(measurement=measurement)
+        stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT))
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages
 

@@ -39,6 +39,7 @@ OBSERVER_SETTING_KEYS = (
     "torque_free_split",
     "brake_deficit",
     "crr_prior",
+    "sideslip_measurement",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -55,6 +56,10 @@ OBSERVER_DEFAULTS = {
     "relaxation_length": 0.15,
     "brake_deficit": True,
     "crr_prior": 5.0,
+    # the sideslip observer's axle pseudo-measurement (decision ``sideslip_measurement``):
+    # the tire model's force with the friction a state ("force"), or the slip the force
+    # implies at the assumed friction ("slip"), :class:`tireforce.observers.sideslip.SideslipSettings`
+    "sideslip_measurement": "force",
 }
 
 

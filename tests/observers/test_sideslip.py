@@ -121,10 +121,13 @@ def _frame(n=800, dt=0.01, seed=3):
     return df
 
 
-@pytest.mark.parametrize("design", ["brush", "kinematic"])
-def test_batch_equals_step(design):
+@pytest.mark.parametrize(
+    ("design", "measurement"), [("brush", "force"), ("brush", "slip"), ("kinematic", "force")]
+)
+def test_batch_equals_step(design, measurement):
     df = _frame()
-    obs = SideslipObserver(load_vehicle(), MODEL, SideslipSettings(design=design))
+    settings = SideslipSettings(design=design, measurement=measurement)
+    obs = SideslipObserver(load_vehicle(), MODEL, settings)
     batch = obs.run(df)
     obs.reset()
     rows = [obs.step({k: v for k, v in rec.items()}) for rec in df.to_dict("records")]
@@ -145,6 +148,8 @@ def test_bad_input_is_a_clear_error_or_flagged():
         SideslipObserver(load_vehicle())
     with pytest.raises(TireforceError, match="design"):
         SideslipSettings(design="magic")
+    with pytest.raises(TireforceError, match="measurement"):
+        SideslipSettings(measurement="magic")
     # non-increasing and missing time stamps, an all-NaN sample: finite outputs
     df.loc[10, "t"] = df.loc[9, "t"]
     df.loc[20, "t"] = np.nan
@@ -176,3 +181,21 @@ def test_causal():
     b = obs.run(future)
     np.testing.assert_array_equal(a.iloc[:250].to_numpy(), b.iloc[:250].to_numpy())
     assert not np.allclose(a["v"].iloc[260:], b["v"].iloc[260:])
+
+
+def test_friction_input_moves_the_friction_state():
+    """A friction input of 0.6 +- 0.02 (E12) on a weave of up to 0.37 g: the friction state
+    follows it from its 0.85 prior; without input it stays at the prior (nothing saturates).
+    (An input of 0.3 would be contradicted by the tires: 0.37 g needs mu >= 0.37.)"""
+    df = _frame(n=600)
+    obs = SideslipObserver(load_vehicle(), MODEL)
+    from tireforce.observers.sideslip import O_MU, O_SMU, sensor_arrays
+
+    Z, T, has_u = sensor_arrays(df)
+    out = obs.run_arrays(Z, T, np.full(len(df), 0.6), np.full(len(df), 0.02), has_u)
+    assert out[-1, O_MU] == pytest.approx(0.6, abs=0.03)
+    assert out[-1, O_SMU] < 0.1  # far inside the 0.3 prior
+    obs.reset()
+    out = obs.run_arrays(Z, T, has_u=has_u)
+    assert out[-1, O_MU] == pytest.approx(0.85, abs=0.05)
+    assert out[-1, O_SMU] == pytest.approx(0.3, rel=0.1)

@@ -2,12 +2,17 @@
 
 State (index constants below), all in the body frame of ISO 8855::
 
-    x = [u, v, r, r_dot, b_ax, b_ay, s_C]
+    x = [u, v, r, r_dot, b_ax, b_ay, s_C, mu]
 
 u, v: CG velocity [m/s]; r: yaw rate [rad/s]; r_dot: yaw acceleration [rad/s^2];
 b_ax, b_ay: accelerometer biases [m/s^2]; s_C: scale of the identified axle cornering
 stiffness on this car [-] (held at 1 unless ``adapt_stiffness``; observable in cornering
-through the front-rear slip difference alpha_f - alpha_r = delta - l r / u).
+through the front-rear slip difference alpha_f - alpha_r = delta - l r / u); mu: the road
+friction the axle tire model saturates at [-] (``measurement="force"``, the default: a
+state with prior ``mu`` +- ``mu_sigma``, Ornstein-Uhlenbeck back to that prior with
+``friction_time_constant`` seconds, P_mu <- phi^2 P_mu + sigma_0^2 (1 - phi^2), phi =
+exp(-dt / tau_mu), and held in :data:`MU_RANGE`; ``measurement="slip"``: not estimated,
+the friction input or the prior is used as given).
 
 **Process (kinematic integration, always on).** The accelerometers drive the velocity
 equations as inputs, compensated for the body's roll and pitch (gravity seen by a sensor
@@ -35,7 +40,26 @@ front axle slip    the same for the front axle                                 (
 standstill         v = 0, only below ``min_speed``                             (E9)
 steady state       v_dot = a_y - r u = 0, only when the low-passed r_dot and   (E11)
                    delta_dot are small (gated and inflated by them)
+rear axle force    F_yr(a_y, r_dot) = F(tan alpha_r,lag(x); s_C C_r, d mu Fz_r)  (E7f)
+front axle force   the same for the front axle                                 (E8f)
+friction input     mu = mu_in, variance sigma_in^2 max(1, T_in / dt)            (E12)
 =================  ==========================================================  ==========
+
+``measurement="force"`` (default): the friction is a state and each axle is fused, per
+sample, either as E7f/E8f or as E7/E8. E7f/E8f compare the tire model's force at the
+relaxed kinematic slip alpha_lag = alpha - tau alpha_dot with the planar force: towards and
+beyond the peak dF/d alpha -> 0 and dF/d mu -> d F_z, so an axle at its peak informs the
+friction instead of being skipped. It is used only where the model puts the kinematic slip
+near the peak at the state's friction, |dF/d F_peak| >= ``peak_gate`` (brush: 3 z^2 -
+2 z^3, z = C |t| / (3 F_peak); 0.5 is 87.5 % of the peak): in the mid range the curvature
+of the identified form would otherwise be read as friction (on the compact validation
+plant a force form everywhere gave 0.55 deg RMSE against 0.06). Elsewhere E7/E8 run at the
+state's friction mu_hat +- sigma_mu, so the other axle's slip is read at the friction the
+saturated one showed (kinematic integration carries v while neither is fused). E7f's
+variance is E7's terms mapped by dF/d alpha, the stiffness term by dF/dC (forward
+differences, either form). A friction estimate given as input (E12) is correlated over
+T_in = ``friction_input_time``. The friction state is the axle model's effective peak, a
+nuisance state of this observer (not a road-friction output).
 
 E7/E8 are the model: the planar equations (S17-S19, longitudinal forces neglected) give the
 axle lateral forces F_yr = (m a_y a - I_z r_dot)/l and F_yf cos(delta) = (m a_y b +
@@ -120,8 +144,8 @@ DESIGNS = ("brush", "kinematic")
  P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
 P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
-P_MEAS, P_MUTAU, P_MUINT = 63, 64, 65
-N_PARAMS = 66
+P_MEAS, P_MUTAU, P_MUINT, P_FGATE = 63, 64, 65, 66
+N_PARAMS = 67
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -169,6 +193,17 @@ class SideslipSettings:
     design : {"brush", "kinematic"}
         ``brush``: both axles with the brush model; ``kinematic``: rear axle only, linear
         tire, fused only while the utilisation is below ``utilisation_gate``.
+    measurement : {"force", "slip"}
+        ``brush`` design: fuse each axle as a force with the friction a filter state
+        (E7f/E8f, E12), or as the slip the force implies at the given friction (E7/E8).
+    friction_time_constant : float
+        ``force``: time constant of the friction state's return to its prior [s].
+    peak_gate : float
+        ``force``: an axle is fused as a force (E7f/E8f) when |dF / dF_peak| of the model at
+        its kinematic slip reaches this, else as a slip (E7/E8) [-].
+    friction_input_time : float
+        ``force``: correlation time of a friction input (its variance is scaled by this
+        time over dt, so 50, 100 and 200 Hz count it alike) [s].
     q_u, q_v : float
         Velocity model error densities (accelerometer noise, roll dynamics) [(m/s)^2/s].
     q_yaw_rate, q_yaw_acceleration : float
@@ -191,7 +226,8 @@ class SideslipSettings:
         Tire relaxation length, lag tau = relaxation_length / u [m]; negative (default):
         the identified one of the model.
     mu, mu_sigma : float
-        Friction assumed when no estimate is given, and its sigma [-].
+        Friction assumed when no estimate is given, and its sigma [-]; ``force``: the
+        friction state's prior and stationary sigma.
     mu_sigmas : float
         The force must be below the peak at mu - mu_sigmas * sigma_mu for an update [-].
     min_speed : float
@@ -221,7 +257,8 @@ class SideslipSettings:
         (the wheels' is 4x longer); 0 keeps the nominal sigmas.
     sigma_peak_rel : float
         Relative spread of the axle's peak force against mu F_z between tires; adds to
-        the friction sigma in the saturation test [-].
+        the friction sigma in the saturation test (and, E7f, sigma_peak_rel F_peak
+        dF/dF_peak to the force noise) [-].
     steady_time_constant : float
         Low-pass of r_dot and delta_dot of the steady-state detector [s].
     sigma_vdot : float
@@ -241,9 +278,10 @@ class SideslipSettings:
     """
 
     design: str = "brush"
-    measurement: str = "force"
+    measurement: str = "force"  # see the class docstring
     friction_time_constant: float = 10.0
     friction_input_time: float = 1.0
+    peak_gate: float = 0.5
     q_u: float = 0.02
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
@@ -334,6 +372,7 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
     p[P_FORM], p[P_SHC], p[P_SHE] = FORMS.index(model.form), model.shape_c, model.shape_e
     p[P_MEAS] = 1.0 if s.measurement == "force" and s.design == "brush" else 0.0
     p[P_MUTAU], p[P_MUINT] = s.friction_time_constant, s.friction_input_time
+    p[P_FGATE] = s.peak_gate
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -602,7 +641,7 @@ def _clamp_friction(x):
 
 @njit(cache=True)
 def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, A, B,
-                      st, corr):  # fmt: skip
+                      st, corr, only_beyond):  # fmt: skip
     """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
 
     0 = F_model(alpha_lag(x), s_C C(F_z), d mu F_z) - F_planar(a_y, r_dot, b_ay): the tire
@@ -610,7 +649,8 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     friction mu a state, against the planar-equation axle force. In the linear range it
     informs v (slope C), beyond the peak only mu (dF/dmu = d F_z), so the update never has
     to be skipped. Returns 1 when fused and 2 when also beyond the peak at the state's mu
-    (flag ``saturated``).
+    (flag ``saturated``); with ``only_beyond`` it returns -1 without fusing unless the
+    relaxed kinematic slip is at or beyond the model's peak at the state's mu.
     """
     m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
     l = a + b
@@ -673,6 +713,8 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     eps = 1e-6
     dF_dC = (axle_force(t, stiff * (1.0 + eps), peak, form, shc, she) - f_model) / (stiff * eps)
     dF_dP = (axle_force(t, stiff, peak * (1.0 + eps), form, shc, she) - f_model) / (peak * eps)
+    if only_beyond and abs(dF_dP) < prm[P_FGATE]:
+        return -1
     H[MU] = dF_dP * d * fz if MU_RANGE[0] < x[MU] < MU_RANGE[1] else 0.0
     H[S_C] = dF_dC * c_base if adapt else 0.0
     H[RDOT] -= dF_drd
@@ -683,8 +725,10 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     util = abs(force) / peak
     sig_u = prm[P_SUTIL] * util * util * abs(force)
     sig_c = (prm[P_SRATIO] if adapt else prm[P_SCREL]) * stiff * abs(dF_dC)
+    sig_p = prm[P_SPEAK] * peak * dF_dP  # the peak factor d differs from tire to tire
     var = (
         sig_f * sig_f
+        + sig_p * sig_p
         + sig_u * sig_u
         + (dF_day * prm[P_SAY]) ** 2
         + sig_c * sig_c
@@ -699,7 +743,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         st[10] += 1.0
         st[14] += nis
         st[15] += 1.0
-        return 2 if dF_dP > 0.5 else 1
+        return 2 if abs(dF_dP) > 0.5 else 1
     return 0
 
 
@@ -903,16 +947,26 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             if math.isfinite(nis):
                 st[9] += nis
                 st[10] += 1.0
-        # E7f rear, E8f front axle force from the tire model (friction a state)
-        res = axle_force_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, prm, H, PH, A, B,
-                                st, corr)  # fmt: skip
-        flags |= 1 if res > 0 else 0
-        flags |= 4 if res == 2 else 0
-        if prm[P_FRONT] > 0.5:
-            res = axle_force_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], prm, H, PH,
-                                    A, B, st, corr)  # fmt: skip
-            flags |= 2 if res > 0 else 0
-            flags |= 4 if res == 2 else 0
+        # E7/E8 at the friction state (mu_hat +- sigma_mu); an axle beyond its peak at
+        # mu_hat - k sigma_mu is fused as a force instead (E7f/E8f), which informs mu
+        for front in (False, True):
+            if front and not prm[P_FRONT] > 0.5:
+                continue
+            dl, sr = (delta, st[8]) if front else (0.0, 0.0)
+            res = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, A, B,
+                                    st, corr, True)  # fmt: skip
+            if res >= 0:
+                flags |= 4
+                if res > 0:
+                    flags |= 2 if front else 1
+                continue
+            mu_hat = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+            sig_hat = math.sqrt(max(P[MU, MU], 0.0))
+            if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu_hat, sig_hat, prm,
+                                H, PH, A, B, st, corr):  # fmt: skip
+                flags |= 2 if front else 1
+            else:
+                flags |= 4
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,

@@ -94,6 +94,17 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fy",
         "lower_is_better": True,
     },
+    "sideslip_measurement": {
+        "what": "sideslip observer: each axle's tire model fused as a force (the friction a "
+        "filter state, informed beyond the peak) or as the slip the planar force implies at "
+        "the assumed friction 0.85 +- 0.3 (skipped beyond that peak)",
+        "candidates": {
+            "force": {"observer_settings": {"sideslip_measurement": "force"}},
+            "slip": {"observer_settings": {"sideslip_measurement": "slip"}},
+        },
+        "criterion": "nrms:fy",
+        "lower_is_better": True,
+    },
     "spin_relaxation": {
         "what": "Fx (hub torques): the tire takes a torque change through the wheel-tire mode "
         "and a longitudinal relaxation length of 0.15 m, or through the wheel-tire mode alone "
