@@ -357,12 +357,14 @@ def designs_to_compare():
     """The candidate designs (settings, whether the friction input is given)."""
     from tireforce.observers.sideslip import SideslipSettings
 
+    slip = {"design": "brush", "measurement": "slip"}
     return {
         "brush": (SideslipSettings(design="brush"), False),
-        "brush_adaptive": (SideslipSettings(design="brush", adapt_stiffness=True), False),
+        "brush_slip": (SideslipSettings(**slip), False),
+        "brush_slip_adaptive": (SideslipSettings(**slip, adapt_stiffness=True), False),
         "kinematic": (SideslipSettings(design="kinematic"), False),
         "brush_mu_input": (SideslipSettings(design="brush"), True),
-        "brush_adaptive_mu_input": (SideslipSettings(design="brush", adapt_stiffness=True), True),
+        "brush_slip_mu_input": (SideslipSettings(**slip), True),
     }
 
 
@@ -408,10 +410,13 @@ def main(out_path="results/sideslip.json", n_train=12, n_runs=8, n_cross_train=8
     result["step_cost"] = step_cost(t4, model, train[0])
     result["kept_design"] = "brush"
     result["notes"] = [
-        "kept design chosen on the validation plant (compact): brush, both axles, no friction "
-        "input (default mu 0.85 +- 0.3)",
-        "the *_mu_input rows feed the simulator's true mu with sigma 0.05: worse everywhere, "
-        "the brush form near the peak is not trustworthy enough to be believed there",
+        "kept design: brush, both axles, measurement 'force' (the friction a state; an axle "
+        "near its peak at that friction fused as a force, which informs the friction; "
+        "elsewhere as a slip at it), no friction input (prior mu 0.85 +- 0.3). Chosen on "
+        "validation runs: the cross-plant protocol's sedan-mf validation runs (seeds 0 and "
+        "1, 50/100/200 Hz) and the compact plant here; 'brush_slip' is the previous default "
+        "(the slip at the assumed mu 0.85 +- 0.3, skipped beyond that peak)",
+        "the *_mu_input rows feed the simulator's true mu with sigma 0.05",
         "honesty: the test plants were scored once before the last two kernel changes (the "
         "steady-state gate on low-passed signed rates, the model-error correlation time); both "
         "were checked not to degrade validation. The first scoring, 100 Hz, brush: suv 0.214 deg "

@@ -524,21 +524,25 @@ def _clear(H):
 
 
 @njit(cache=True)
-def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, A, B, st, corr):  # fmt: skip
-    """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
+def planar_axle_force(x, front, ay_c, c_y, ax_comp, delta, prm):
+    """Planar-equation axle lateral force (S17-S19, longitudinal forces neglected) and load.
 
-    Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
+    F_yr = (m a_y a - I_z r_dot) / l,  F_yf cos(delta) = (m a_y b + I_z r_dot) / l, with
+    a_y = ay_c - c_y b_ay; axle load F_z = m (g b -+ a_x h) / l (front / rear, at least
+    5 % of the weight).
+
+    Returns
+    -------
+    tuple of float
+        (F [N], dF/dr_dot [N s^2/rad], dF/db_ay [kg], dF/da_y [kg], F_z [N]).
     """
     m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
     l = a + b
     h = prm[P_H]
-    u = x[U]
     a_y = ay_c - c_y * x[B_AY]
     rd = x[RDOT]
-    cd = math.cos(delta) if front else 1.0
-    # planar-equation axle force (S17-S19) and its partial derivatives
     if front:
+        cd = math.cos(delta)
         force = (m * a_y * b + iz * rd) / (l * cd)
         dF_drd = iz / (l * cd)
         dF_dbay = -m * b * c_y / (l * cd)
@@ -550,7 +554,22 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         dF_dbay = -m * a * c_y / l
         dF_day = m * a / l
         fz = m * (GRAVITY * a + ax_comp * h) / l
-    fz = max(fz, 0.05 * m * GRAVITY)
+    return force, dF_drd, dF_dbay, dF_day, max(fz, 0.05 * m * GRAVITY)
+
+
+@njit(cache=True)
+def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
+                     prm, H, PH, A, B, st, corr):  # fmt: skip
+    """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
+
+    Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
+    """
+    a, b = prm[P_A], prm[P_B]
+    u = x[U]
+    a_y = ay_c - c_y * x[B_AY]
+    rd = x[RDOT]
+    force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
+                                                           prm)  # fmt: skip
     adapt = prm[P_ADAPT] > 0.5
     scale = min(max(x[S_C], 0.5), 2.0)
     stiff = scale * axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
@@ -652,26 +671,12 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     (flag ``saturated``); with ``only_beyond`` it returns -1 without fusing unless the
     relaxed kinematic slip is at or beyond the model's peak at the state's mu.
     """
-    m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
-    l = a + b
-    h = prm[P_H]
+    a, b = prm[P_A], prm[P_B]
     u = x[U]
     a_y = ay_c - c_y * x[B_AY]
     rd = x[RDOT]
-    cd = math.cos(delta) if front else 1.0
-    if front:
-        force = (m * a_y * b + iz * rd) / (l * cd)
-        dF_drd = iz / (l * cd)
-        dF_dbay = -m * b * c_y / (l * cd)
-        dF_day = m * b / (l * cd)
-        fz = m * (GRAVITY * b - ax_comp * h) / l
-    else:
-        force = (m * a_y * a - iz * rd) / l
-        dF_drd = -iz / l
-        dF_dbay = -m * a * c_y / l
-        dF_day = m * a / l
-        fz = m * (GRAVITY * a + ax_comp * h) / l
-    fz = max(fz, 0.05 * m * GRAVITY)
+    force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
+                                                           prm)  # fmt: skip
     adapt = prm[P_ADAPT] > 0.5
     scale = min(max(x[S_C], 0.5), 2.0)
     c_base = axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
@@ -938,7 +943,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     elif prm[P_MEAS] > 0.5:
         # E12 the friction input (a friction estimator's mu and sigma), correlated over
         # friction_input_time: its variance is scaled by that time over dt
-        if math.isfinite(mu_in) and mu_in > 0.0 and math.isfinite(mu_sigma_in) and mu_sigma_in > 0.0:
+        if mu_in > 0.0 and mu_sigma_in > 0.0 and math.isfinite(mu_in + mu_sigma_in):
             _clear(H)
             H[MU] = 1.0
             ci = max(prm[P_MUINT] / dt, 1.0)
