@@ -9,9 +9,11 @@ simulator nobody here wrote, :mod:`tireforce.simulator.foreign`). Truth is the s
 
 The consistency tests use the families' first two test runs (moderate manoeuvres). The
 limit runs on ice of ``sedan-foreign-mf`` do **not** meet issue 13's goals (results/
-sideslip.json, ``foreign``): without a friction input the observer trusts its linear-range
-slip at the default mu 0.85 +- 0.3 while the car slides at mu 0.25;
-:func:`test_beta_on_an_ice_limit_run` records that as an expected failure.
+sideslip.json, ``foreign``): the observer's friction state learns mu only once an axle
+reaches its peak at that friction, and until then (and with the foreign tire's other peak
+shape) the other axle's slip is read at too high a friction;
+:func:`test_beta_on_an_ice_limit_run` records that as an expected failure (max error 5.6
+deg, was 10 deg before the friction state).
 """
 
 from __future__ import annotations
@@ -101,7 +103,7 @@ def test_beta_error_rate_independent(results, plant):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 13 goal not met: beta max error on an ice limit run "
-    "of sedan-foreign-mf is ~10 deg (no friction input to the observer)",
+    "of sedan-foreign-mf is ~5.6 deg (friction state learnt only at an axle's peak)",
 )
 def test_beta_on_an_ice_limit_run():
     t4 = load_vehicle()
