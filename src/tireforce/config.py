@@ -41,6 +41,7 @@ OBSERVER_SETTING_KEYS = (
     "brake_deficit",
     "crr_prior",
     "yaw_filter",
+    "sideslip_measurement",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -59,6 +60,10 @@ OBSERVER_DEFAULTS = {
     "brake_deficit": True,
     "crr_prior": 5.0,
     "yaw_filter": "imm",
+    # the sideslip observer's axle pseudo-measurement (decision ``sideslip_measurement``):
+    # the tire model's force with the friction a state ("force"), or the slip the force
+    # implies at the assumed friction ("slip"), :class:`tireforce.observers.sideslip.SideslipSettings`
+    "sideslip_measurement": "force",
 }
 
 
