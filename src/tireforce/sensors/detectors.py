@@ -32,9 +32,12 @@ Detectors (all windows and time constants in seconds; flag bits of
     (capped at ``stuck_max`` seconds). Exact zeros of wheel speeds are not stuck
     (standstill).
 ``wheel_speed_fault``
-    Each wheel speed (corrected to the CG by the yaw rate, track/2 r) is compared with
-    the GPS speed ``u`` when present, else with the median of the four. A wheel outside
-    the band is a locked or spinning wheel only when the dynamics allow it: a lock
+    Each wheel speed is compared with the speed its centre has along its own heading
+    (S21: the yaw rate times the wheel's lateral offset, the cos and sin of its steer
+    angle; the unmeasured lateral velocity widens the band of a steered wheel by
+    ``sideslip_max`` |u sin(delta)|) from the GPS speed ``u`` when present, else from the
+    median of the CG speeds the four imply. Slip within the band (``wheel_rel``, beyond
+    the peak of a tire's force-slip curve) is real slip. A wheel outside the band is a locked or spinning wheel only when the dynamics allow it: a lock
     needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
     spin needs no braking, and neither can be reached faster than the wheel's
     physical bounds from its last in-band speed (spin-down: brake torque / wheel
@@ -99,6 +102,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.params.vehicle import GRAVITY
+from tireforce.physics.kinematics import wheel_centre_velocity_one
 from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
 from tireforce.sensors.guard import (
     AX,
@@ -193,8 +197,11 @@ C = N_CHANNELS
     P_RATIO_H,
     P_RATIO_CLIP,
     P_YAW_CORROB,
-) = range(58)
-P_FLOOR = 58  # innovation-std floor per channel (C)
+    P_AXLE_F,
+    P_AXLE_R,
+    P_BETA_MAX,
+) = range(61)
+P_FLOOR = 61  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 N_PARAMS = P_TAU_CH + C
@@ -317,8 +324,16 @@ class DetectorSettings:
     tau_repeat : float
         Time constant of the repeat-probability EMA [s].
     wheel_rel, wheel_abs : float
-        Band of agreement of a wheel speed with the reference: max(rel |v|, abs)
-        [-, m/s].
+        Band of agreement of a wheel speed with the speed of its centre along its
+        heading (:func:`_wheels`): max(rel |v|, abs) [-, m/s]. A tire's force peaks at
+        a slip of 0.1-0.2 and ABS / traction control hold a wheel near it, overshooting
+        to ~0.24 (an ESC or traction-control cycle on ice, validation runs); beyond
+        0.3 a wheel runs away into a lock or a spin, which must be explained by the
+        brake or the drive.
+    sideslip_max : float
+        Largest lateral velocity of the CG as a share of u (a car sliding at the limit)
+        that the wheel check allows for: the lateral velocity is not measured, and it
+        moves a steered wheel's speed by v sin(delta) [-].
     brake_ax : float
         Filtered a_x below which the car brakes (a lock is plausible) [m/s^2].
     wheel_hold : float
@@ -439,7 +454,7 @@ class DetectorSettings:
     stuck_max: float = 0.5
     stuck_min: float = 3.0
     tau_repeat: float = 10.0
-    wheel_rel: float = 0.2
+    wheel_rel: float = 0.3
     wheel_abs: float = 1.5
     brake_ax: float = -2.0
     wheel_hold: float = 0.1
@@ -478,6 +493,7 @@ class DetectorSettings:
     ratio_threshold: float = 25.0
     ratio_clip: float = 10.0
     yaw_corroborate: float = 0.5
+    sideslip_max: float = 0.2
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -563,6 +579,9 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_WARMUP] = s.warmup
     ds[P_REVERSE_MAX] = s.reverse_max_speed
     ds[P_WHEELBASE] = vehicle.wheelbase
+    ds[P_AXLE_F] = vehicle.a
+    ds[P_AXLE_R] = vehicle.b
+    ds[P_BETA_MAX] = s.sideslip_max
     ds[P_KUS] = understeer_gradient(vehicle)
     ds[P_STAND_V] = s.standstill_speed
     ds[P_STAND_AX] = s.standstill_accel
@@ -813,19 +832,54 @@ def _median4(x, m):
 
 
 @njit(cache=True)
+def _wheel_geometry(k, z, ok, ds):
+    """Position from the CG (x forward, y left) and road-wheel steer angle of wheel k.
+
+    The steer angle is the usable reading (converted once the unit test has named
+    degrees, :func:`_steer_unit`), clipped to the guard's plausible range; 0 where none
+    is usable (the rear wheels, a missing reading) [m, m, rad].
+    """
+    x = ds[P_AXLE_F] if k < 2 else -ds[P_AXLE_R]
+    half = 0.5 * (ds[P_TRACK_F] if k < 2 else ds[P_TRACK_R])
+    y = half if k % 2 == 0 else -half
+    delta = 0.0
+    if k < 2:
+        i = DELTA_FL + k
+        degrees = ds[S_UNIT_ST] >= 2.0
+        if math.isfinite(z[i]) and (ok[i] or degrees):
+            delta = z[i] * _RAD if degrees else z[i]
+            delta = min(max(delta, -ds[P_STEER_LIM]), ds[P_STEER_LIM])
+    return x, y, delta
+
+
+@njit(cache=True)
 def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
-    """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok)."""
+    """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok).
+
+    Each wheel is compared with the speed its centre has along its own heading, S21
+    (:func:`tireforce.physics.kinematics.wheel_centre_velocity_one`): (u - r y) cos(delta)
+    + (v + r x) sin(delta). A steered wheel in a tight turn runs slower than the car by
+    the factor cos(delta) (a car plowing at 0.7 rad of steer: 24 %), a rear wheel by the
+    yaw rate times its lateral offset. The lateral velocity v is not measured: the
+    reference takes v = 0 and the wheel's band widens by ``sideslip_max`` |u| |sin(delta)|
+    (a sliding car's v + r x moves the steered wheel by that much). Without a GPS speed
+    the reference is the median of the CG speeds the wheels imply (S21 with v = 0 solved
+    for u).
+    """
     flags = 0
     radius = ds[P_RADIUS]
     r = z[YAW_RATE] if ok[YAW_RATE] else 0.0
     m = 0
-    vcg = work[0:4]
     for k in range(4):
-        side = 1.0 if k % 2 == 0 else -1.0  # left wheels +1 (they run slower in a left turn)
-        track = ds[P_TRACK_F] if k < 2 else ds[P_TRACK_R]
-        vcg[k] = z[OMEGA + k] * radius + side * 0.5 * track * r
+        x, y, delta = _wheel_geometry(k, z, ok, ds)
+        w_r = z[OMEGA + k] * radius
+        # the bias test's sliding indicator (:func:`_reference_spread`): the wheel speeds
+        # corrected for the yaw rate alone, so that a steered wheel turning against the
+        # sideslip of a sliding car still reads apart from the others
+        work[k] = w_r + r * y
         if ok[OMEGA + k]:
-            work[4 + m] = vcg[k]
+            # the CG speed this wheel implies: S21 with v = 0 solved for u
+            work[4 + m] = (w_r - r * x * math.sin(delta)) / math.cos(delta) + r * y
             m += 1
     v_ref = math.nan
     if present[U_GPS] and ok[U_GPS]:
@@ -836,8 +890,14 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         w = z[OMEGA + k]
         if not (math.isfinite(v_ref) and math.isfinite(w)):
             continue
-        dev = vcg[k] - v_ref
-        band = max(ds[P_WHEEL_REL] * abs(v_ref), ds[P_WHEEL_ABS])
+        x, y, delta = _wheel_geometry(k, z, ok, ds)
+        v_exp, _ = wheel_centre_velocity_one(v_ref, 0.0, r, delta, x, y)
+        dev = w * radius - v_exp
+        # the unmeasured lateral velocity: |v| up to sideslip_max |u| moves a steered
+        # wheel's speed by |v sin(delta)|
+        slack = ds[P_BETA_MAX] * abs(v_ref * math.sin(delta))
+        dev = dev - slack if dev > slack else (dev + slack if dev < -slack else 0.0)
+        band = max(ds[P_WHEEL_REL] * abs(v_exp), ds[P_WHEEL_ABS])
         # the wheel cannot have left its last in-band speed faster than its brake (down)
         # or motor + tire torque (up) can spin it, however many samples it took (judged
         # also on samples the spike gate holds back: the gate must not hide the jump)
@@ -885,7 +945,8 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
 def _reference_spread(work, ok, v_ref, gps):
     """How far the wheels disagree with the speed reference of the bias test [m/s].
 
-    ``work[0:4]`` holds the CG-corrected wheel speeds (:func:`_wheels`). The median of
+    ``work[0:4]`` holds the wheel speeds corrected to the CG by the yaw rate alone
+    (:func:`_wheels`; a steered wheel of a sliding car reads apart). The median of
     three or four wheels does not move with one wheel that slips alone (a lightly loaded
     inner front wheel under braking): the spread is that of the usable wheels less the one
     farthest out. With the GPS speed as the reference, also the gap between the wheels'
