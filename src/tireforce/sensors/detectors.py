@@ -38,8 +38,8 @@ Detectors (all windows and time constants in seconds; flag bits of
     ``sideslip_max`` |u sin(delta)|) from the GPS speed ``u`` when present, else from the
     median of the CG speeds the four imply. Slip within the band (``wheel_rel``, beyond
     the peak of a tire's force-slip curve) is real slip. A wheel outside the band is a locked or spinning wheel only when the dynamics allow it: a lock
-    needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
-    spin needs no braking, and neither can be reached faster than the wheel's
+    needs braking (filtered a_x below ``brake_ax`` or a hub torque that can lock the
+    wheel on ice, ``lock_mu``) and a spin needs no braking, and neither can be reached faster than the wheel's
     physical bounds from its last in-band speed (spin-down: brake torque / wheel
     inertia, the tire opposes a lock; spin-up: (motor + tire torque) / inertia).
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
@@ -200,8 +200,9 @@ C = N_CHANNELS
     P_AXLE_F,
     P_AXLE_R,
     P_BETA_MAX,
-) = range(61)
-P_FLOOR = 61  # innovation-std floor per channel (C)
+    P_LOCK_TORQUE,
+) = range(62)
+P_FLOOR = 62  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 N_PARAMS = P_TAU_CH + C
@@ -330,6 +331,11 @@ class DetectorSettings:
         to ~0.24 (an ESC or traction-control cycle on ice, validation runs); beyond
         0.3 a wheel runs away into a lock or a spin, which must be explained by the
         brake or the drive.
+    lock_mu : float
+        Road friction of the most slippery road (ice): a negative hub torque is braking
+        evidence for a lock only when it exceeds the tire's friction torque there,
+        ``lock_mu`` F_z R on the lightest static wheel load (a motor's drag of a few
+        tens of N m locks no wheel) [-].
     sideslip_max : float
         Largest lateral velocity of the CG as a share of u (a car sliding at the limit)
         that the wheel check allows for: the lateral velocity is not measured, and it
@@ -494,6 +500,7 @@ class DetectorSettings:
     ratio_clip: float = 10.0
     yaw_corroborate: float = 0.5
     sideslip_max: float = 0.2
+    lock_mu: float = 0.1
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -582,6 +589,11 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_AXLE_F] = vehicle.a
     ds[P_AXLE_R] = vehicle.b
     ds[P_BETA_MAX] = s.sideslip_max
+    # the least braking torque that locks a wheel: the tire's friction torque
+    # mu F_z R on the lightest static wheel load (the rear's, m g a / 2 l) on the most
+    # slippery road (``lock_mu``) [N m]
+    fz_rear = vehicle.weight * vehicle.a / (2.0 * vehicle.wheelbase)
+    ds[P_LOCK_TORQUE] = s.lock_mu * fz_rear * vehicle.wheel_radius
     ds[P_KUS] = understeer_gradient(vehicle)
     ds[P_STAND_V] = s.standstill_speed
     ds[P_STAND_AX] = s.standstill_accel
@@ -915,7 +927,7 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         if abs(dev) > band:
             ds[S_WAGREE + k] = math.nan
             braking = ax_lp < ds[P_BRAKE_AX]
-            if present[TORQUE + k] and ok[TORQUE + k] and z[TORQUE + k] < -50.0:
+            if present[TORQUE + k] and ok[TORQUE + k] and z[TORQUE + k] < -ds[P_LOCK_TORQUE]:
                 braking = True
             if dev < 0.0:
                 plausible = braking and ds[S_WJUMP + k] == 0.0
