@@ -180,11 +180,12 @@ def _transient_spikes_missed(clean):
 
 
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
-    """A regression floor, not the goal: 269 of the 300 spikes excluded when this was
-    written (the misses on the MF sedan at 50 Hz, the brush sedan, the randomised plant);
-    the sine on CommonRoad's multi-body plant and the foreign-MF sedan lose none."""
+    """A regression floor, not the goal: 284 of the 300 spikes excluded (269 before the
+    lateral pair re-locked on its slope; the misses on the MF sedan at 50 Hz, the brush
+    sedan at 50/100 Hz, the randomised plant at 100 Hz); the sine on CommonRoad's
+    multi-body plant and the foreign-MF sedan lose none."""
     missed = _transient_spikes_missed(clean)
-    assert sum(missed.values()) <= 0.12 * 20 * len(missed), missed
+    assert sum(missed.values()) <= 0.08 * 20 * len(missed), missed
     for key, m in missed.items():
         if key[0] == "cr-mb-sine-80" or key[0].startswith("sedan-foreign-mf"):
             assert m == 0, (key, m)
@@ -194,9 +195,11 @@ def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
     strict=True,
     reason="issue 15's goal (every spike excluded) in the steepest yaw transients: the "
     "gyro's level + trend predictor lags the yaw acceleration there by several noise "
-    "stds; 31 of 300 spikes pass (up to 8 of 20 on a run); a model prediction that does "
-    "not lag would close it (the rear wheel-speed yaw rate was tried: its innovation std "
-    "is ~4x the gyro's on the production sensors)",
+    "stds; 16 of 300 spikes pass (up to 7 of 20 on a run; 31 before the lateral pair "
+    "re-locked on its slope); a model prediction that does not lag would close it (the rear "
+    "wheel-speed yaw rate was tried: its innovation std is ~4x the gyro's on the production "
+    "sensors; regressed on the a_y innovation over u and the steer increments, the gyro's "
+    "prediction error there shrinks by ~5 % in std on the validation runs)",
 )
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_all_excluded(clean):
     missed = _transient_spikes_missed(clean)

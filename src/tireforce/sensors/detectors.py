@@ -22,9 +22,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     jump with it in the same sample (:func:`_corroborated`: a braking onset moves a_x
     and the wheel speeds together, a steer input the yaw rate and a_y, by one motion's
     size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
-    longer than ``spike_max`` is taken as a genuine step and the predictor re-locks. The
-    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane
-    change's yaw acceleration by several gyro noise stds.
+    longer than ``spike_max``, or consecutive rejections that move together, are taken
+    as a genuine step and the predictor re-locks (the gyro's on the slope of its last two
+    readings, and a_y's: a steep yaw or lateral ramp is no step of the level). The yaw rate's predictor is
+    faster (``tau_level_yaw``): a slower one lags a lane change's yaw acceleration by
+    several gyro noise stds.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -205,7 +207,8 @@ C = N_CHANNELS
 P_FLOOR = 62  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
-N_PARAMS = P_TAU_CH + C
+P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
+N_PARAMS = P_SLOPE + C
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -281,7 +284,8 @@ S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay
 # the noise-scale test's trend of a_y and a_x: the low-passed first difference (the
 # signal's own change per sample, which is no noise; :func:`_ay_noise_scale`)
 S_NS_AY_TREND, S_NS_AX_TREND = S_RATIO_CUSUM + 1, S_RATIO_CUSUM + 2
-N_DETECTOR = S_NS_AX_TREND + 1
+S_TLAST = S_NS_AX_TREND + 1  # time stamp of the last usable value (C)
+N_DETECTOR = S_TLAST + C
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -602,6 +606,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_BIAS_AMAX] = s.bias_accel_max
     for i in GATED:
         ds[P_TAU_CH + i] = s.tau_level_yaw if i == YAW_RATE else s.tau_level
+        ds[P_SLOPE + i] = 1.0 if i in (YAW_RATE, AY) else 0.0
         ds[P_GATED + i] = 1.0
         ds[P_FLOOR + i] = _FLOORS.get(i, _WHEEL_FLOOR)
     reset_state(ds)
@@ -616,6 +621,7 @@ def reset_state(ds):
     for i in range(C):
         ds[S_REJECT + i] = math.nan
         ds[S_LAST + i] = math.nan
+        ds[S_TLAST + i] = math.nan
         ds[S_PREP + i] = 0.2  # prior: a repeat is not rare until the channel shows it is
     for k in range(4):
         ds[S_WAGREE + k] = math.nan
@@ -767,7 +773,9 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
         # a running mean at first, an EMA of tau_repeat once that much has been seen
         tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
         ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
+    t_prev = ds[S_TLAST + i]
     ds[S_LAST + i] = v
+    ds[S_TLAST + i] = t
     if stuck:
         ds[S_LEVEL + i] = v
         ds[S_TREND + i] = 0.0
@@ -806,9 +814,16 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
-        # a step, not a spike: re-lock
+        # a step, not a spike: re-lock. The lateral pair (``P_SLOPE``: yaw rate and a_y,
+        # whose change per sample in a lane change is many times their noise) re-locks on
+        # consecutive rejections that move together on the last two readings, level and
+        # slope: after a step both lie beyond it (slope ~0), a steep ramp the predictor
+        # lagged keeps its slope, where a trend of 0 would lag it again and reject the
+        # next samples (and let spikes riding on it through). The two-point slope of a_x
+        # and the wheel speeds is mostly their noise over dt: there the trend starts at 0.
         ds[S_LEVEL + i] = v
-        ds[S_TREND + i] = 0.0
+        slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
+        ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
         ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (bound * bound - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
