@@ -23,10 +23,10 @@ Detectors (all windows and time constants in seconds; flag bits of
     and the wheel speeds together, a steer input the yaw rate and a_y, by one motion's
     size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
     longer than ``spike_max``, or consecutive rejections that move together, are taken
-    as a genuine step and the predictor re-locks (the gyro's on the slope of its last two
-    readings, and a_y's: a steep yaw or lateral ramp is no step of the level). The yaw rate's predictor is
-    faster (``tau_level_yaw``): a slower one lags a lane change's yaw acceleration by
-    several gyro noise stds.
+    as a genuine step and the predictor re-locks (the yaw rate's and a_y's on the slope
+    of their last two readings: a steep yaw or lateral ramp is no step of the level). The
+    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane change's
+    yaw acceleration by several gyro noise stds.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -39,10 +39,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     angle; the unmeasured lateral velocity widens the band of a steered wheel by
     ``sideslip_max`` |u sin(delta)|) from the GPS speed ``u`` when present, else from the
     median of the CG speeds the four imply. Slip within the band (``wheel_rel``, beyond
-    the peak of a tire's force-slip curve) is real slip. A wheel outside the band is a locked or spinning wheel only when the dynamics allow it: a lock
-    needs braking (filtered a_x below ``brake_ax`` or a hub torque that can lock the
-    wheel on ice, ``lock_mu``) and a spin needs no braking, and neither can be reached faster than the wheel's
-    physical bounds from its last in-band speed (spin-down: brake torque / wheel
+    the peak of a tire's force-slip curve) is real slip. A wheel outside the band is a
+    locked or spinning wheel only when the dynamics allow it: a lock needs braking
+    (filtered a_x below ``brake_ax`` or a hub torque that can lock the wheel on ice,
+    ``lock_mu``) and a spin needs no braking, and neither can be reached faster than the
+    wheel's physical bounds from its last in-band speed (spin-down: brake torque / wheel
     inertia, the tire opposes a lock; spin-up: (motor + tire torque) / inertia).
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
