@@ -22,9 +22,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     jump with it in the same sample (:func:`_corroborated`: a braking onset moves a_x
     and the wheel speeds together, a steer input the yaw rate and a_y, by one motion's
     size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
-    longer than ``spike_max`` is taken as a genuine step and the predictor re-locks. The
-    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane
-    change's yaw acceleration by several gyro noise stds.
+    longer than ``spike_max``, or consecutive rejections that move together, are taken
+    as a genuine step and the predictor re-locks (the yaw rate's and a_y's on the slope
+    of their last two readings: a steep yaw or lateral ramp is no step of the level). The
+    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane change's
+    yaw acceleration by several gyro noise stds.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -32,12 +34,16 @@ Detectors (all windows and time constants in seconds; flag bits of
     (capped at ``stuck_max`` seconds). Exact zeros of wheel speeds are not stuck
     (standstill).
 ``wheel_speed_fault``
-    Each wheel speed (corrected to the CG by the yaw rate, track/2 r) is compared with
-    the GPS speed ``u`` when present, else with the median of the four. A wheel outside
-    the band is a locked or spinning wheel only when the dynamics allow it: a lock
-    needs braking (filtered a_x below ``brake_ax`` or a negative hub torque) and a
-    spin needs no braking, and neither can be reached faster than the wheel's
-    physical bounds from its last in-band speed (spin-down: brake torque / wheel
+    Each wheel speed is compared with the speed its centre has along its own heading
+    (S21: the yaw rate times the wheel's lateral offset, the cos and sin of its steer
+    angle; the unmeasured lateral velocity widens the band of a steered wheel by
+    ``sideslip_max`` |u sin(delta)|) from the GPS speed ``u`` when present, else from the
+    median of the CG speeds the four imply. Slip within the band (``wheel_rel``, beyond
+    the peak of a tire's force-slip curve) is real slip. A wheel outside the band is a
+    locked or spinning wheel only when the dynamics allow it: a lock needs braking
+    (filtered a_x below ``brake_ax`` or a hub torque that can lock the wheel on ice,
+    ``lock_mu``) and a spin needs no braking, and neither can be reached faster than the
+    wheel's physical bounds from its last in-band speed (spin-down: brake torque / wheel
     inertia, the tire opposes a lock; spin-up: (motor + tire torque) / inertia).
     Otherwise (a sensor that jumps to 0, drops out or reads another unit) it is
     excluded until it agrees again for ``wheel_hold`` seconds.
@@ -99,6 +105,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.params.vehicle import GRAVITY
+from tireforce.physics.kinematics import wheel_centre_velocity_one
 from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
 from tireforce.sensors.guard import (
     AX,
@@ -193,11 +200,16 @@ C = N_CHANNELS
     P_RATIO_H,
     P_RATIO_CLIP,
     P_YAW_CORROB,
-) = range(58)
-P_FLOOR = 58  # innovation-std floor per channel (C)
+    P_AXLE_F,
+    P_AXLE_R,
+    P_BETA_MAX,
+    P_LOCK_TORQUE,
+) = range(62)
+P_FLOOR = 62  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
-N_PARAMS = P_TAU_CH + C
+P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
+N_PARAMS = P_SLOPE + C
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -273,7 +285,8 @@ S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay
 # the noise-scale test's trend of a_y and a_x: the low-passed first difference (the
 # signal's own change per sample, which is no noise; :func:`_ay_noise_scale`)
 S_NS_AY_TREND, S_NS_AX_TREND = S_RATIO_CUSUM + 1, S_RATIO_CUSUM + 2
-N_DETECTOR = S_NS_AX_TREND + 1
+S_TLAST = S_NS_AX_TREND + 1  # time stamp of the last usable value (C)
+N_DETECTOR = S_TLAST + C
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -317,8 +330,21 @@ class DetectorSettings:
     tau_repeat : float
         Time constant of the repeat-probability EMA [s].
     wheel_rel, wheel_abs : float
-        Band of agreement of a wheel speed with the reference: max(rel |v|, abs)
-        [-, m/s].
+        Band of agreement of a wheel speed with the speed of its centre along its
+        heading (:func:`_wheels`): max(rel |v|, abs) [-, m/s]. A tire's force peaks at
+        a slip of 0.1-0.2 and ABS / traction control hold a wheel near it, overshooting
+        to ~0.24 (an ESC or traction-control cycle on ice, validation runs); beyond
+        0.3 a wheel runs away into a lock or a spin, which must be explained by the
+        brake or the drive.
+    lock_mu : float
+        Road friction of the most slippery road (ice): a negative hub torque is braking
+        evidence for a lock only when it exceeds the tire's friction torque there,
+        ``lock_mu`` F_z R on the lightest static wheel load (a motor's drag of a few
+        tens of N m locks no wheel) [-].
+    sideslip_max : float
+        Largest lateral velocity of the CG as a share of u (a car sliding at the limit)
+        that the wheel check allows for: the lateral velocity is not measured, and it
+        moves a steered wheel's speed by v sin(delta) [-].
     brake_ax : float
         Filtered a_x below which the car brakes (a lock is plausible) [m/s^2].
     wheel_hold : float
@@ -439,7 +465,7 @@ class DetectorSettings:
     stuck_max: float = 0.5
     stuck_min: float = 3.0
     tau_repeat: float = 10.0
-    wheel_rel: float = 0.2
+    wheel_rel: float = 0.3
     wheel_abs: float = 1.5
     brake_ax: float = -2.0
     wheel_hold: float = 0.1
@@ -478,6 +504,8 @@ class DetectorSettings:
     ratio_threshold: float = 25.0
     ratio_clip: float = 10.0
     yaw_corroborate: float = 0.5
+    sideslip_max: float = 0.2
+    lock_mu: float = 0.1
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -563,6 +591,14 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_WARMUP] = s.warmup
     ds[P_REVERSE_MAX] = s.reverse_max_speed
     ds[P_WHEELBASE] = vehicle.wheelbase
+    ds[P_AXLE_F] = vehicle.a
+    ds[P_AXLE_R] = vehicle.b
+    ds[P_BETA_MAX] = s.sideslip_max
+    # the least braking torque that locks a wheel: the tire's friction torque
+    # mu F_z R on the lightest static wheel load (the rear's, m g a / 2 l) on the most
+    # slippery road (``lock_mu``) [N m]
+    fz_rear = vehicle.weight * vehicle.a / (2.0 * vehicle.wheelbase)
+    ds[P_LOCK_TORQUE] = s.lock_mu * fz_rear * vehicle.wheel_radius
     ds[P_KUS] = understeer_gradient(vehicle)
     ds[P_STAND_V] = s.standstill_speed
     ds[P_STAND_AX] = s.standstill_accel
@@ -571,6 +607,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_BIAS_AMAX] = s.bias_accel_max
     for i in GATED:
         ds[P_TAU_CH + i] = s.tau_level_yaw if i == YAW_RATE else s.tau_level
+        ds[P_SLOPE + i] = 1.0 if i in (YAW_RATE, AY) else 0.0
         ds[P_GATED + i] = 1.0
         ds[P_FLOOR + i] = _FLOORS.get(i, _WHEEL_FLOOR)
     reset_state(ds)
@@ -585,6 +622,7 @@ def reset_state(ds):
     for i in range(C):
         ds[S_REJECT + i] = math.nan
         ds[S_LAST + i] = math.nan
+        ds[S_TLAST + i] = math.nan
         ds[S_PREP + i] = 0.2  # prior: a repeat is not rare until the channel shows it is
     for k in range(4):
         ds[S_WAGREE + k] = math.nan
@@ -736,7 +774,9 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
         # a running mean at first, an EMA of tau_repeat once that much has been seen
         tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
         ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
+    t_prev = ds[S_TLAST + i]
     ds[S_LAST + i] = v
+    ds[S_TLAST + i] = t
     if stuck:
         ds[S_LEVEL + i] = v
         ds[S_TREND + i] = 0.0
@@ -775,9 +815,16 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
-        # a step, not a spike: re-lock
+        # a step, not a spike: re-lock. The lateral pair (``P_SLOPE``: yaw rate and a_y,
+        # whose change per sample in a lane change is many times their noise) re-locks on
+        # consecutive rejections that move together on the last two readings, level and
+        # slope: after a step both lie beyond it (slope ~0), a steep ramp the predictor
+        # lagged keeps its slope, where a trend of 0 would lag it again and reject the
+        # next samples (and let spikes riding on it through). The two-point slope of a_x
+        # and the wheel speeds is mostly their noise over dt: there the trend starts at 0.
         ds[S_LEVEL + i] = v
-        ds[S_TREND + i] = 0.0
+        slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
+        ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
         ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (bound * bound - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
@@ -813,19 +860,54 @@ def _median4(x, m):
 
 
 @njit(cache=True)
+def _wheel_geometry(k, z, ok, ds):
+    """Position from the CG (x forward, y left) and road-wheel steer angle of wheel k.
+
+    The steer angle is the usable reading (converted once the unit test has named
+    degrees, :func:`_steer_unit`), clipped to the guard's plausible range; 0 where none
+    is usable (the rear wheels, a missing reading) [m, m, rad].
+    """
+    x = ds[P_AXLE_F] if k < 2 else -ds[P_AXLE_R]
+    half = 0.5 * (ds[P_TRACK_F] if k < 2 else ds[P_TRACK_R])
+    y = half if k % 2 == 0 else -half
+    delta = 0.0
+    if k < 2:
+        i = DELTA_FL + k
+        degrees = ds[S_UNIT_ST] >= 2.0
+        if math.isfinite(z[i]) and (ok[i] or degrees):
+            delta = z[i] * _RAD if degrees else z[i]
+            delta = min(max(delta, -ds[P_STEER_LIM]), ds[P_STEER_LIM])
+    return x, y, delta
+
+
+@njit(cache=True)
 def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
-    """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok)."""
+    """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok).
+
+    Each wheel is compared with the speed its centre has along its own heading, S21
+    (:func:`tireforce.physics.kinematics.wheel_centre_velocity_one`): (u - r y) cos(delta)
+    + (v + r x) sin(delta). A steered wheel in a tight turn runs slower than the car by
+    the factor cos(delta) (a car plowing at 0.7 rad of steer: 24 %), a rear wheel by the
+    yaw rate times its lateral offset. The lateral velocity v is not measured: the
+    reference takes v = 0 and the wheel's band widens by ``sideslip_max`` |u| |sin(delta)|
+    (a sliding car's v + r x moves the steered wheel by that much). Without a GPS speed
+    the reference is the median of the CG speeds the wheels imply (S21 with v = 0 solved
+    for u).
+    """
     flags = 0
     radius = ds[P_RADIUS]
     r = z[YAW_RATE] if ok[YAW_RATE] else 0.0
     m = 0
-    vcg = work[0:4]
     for k in range(4):
-        side = 1.0 if k % 2 == 0 else -1.0  # left wheels +1 (they run slower in a left turn)
-        track = ds[P_TRACK_F] if k < 2 else ds[P_TRACK_R]
-        vcg[k] = z[OMEGA + k] * radius + side * 0.5 * track * r
+        x, y, delta = _wheel_geometry(k, z, ok, ds)
+        w_r = z[OMEGA + k] * radius
+        # the bias test's sliding indicator (:func:`_reference_spread`): the wheel speeds
+        # corrected for the yaw rate alone, so that a steered wheel turning against the
+        # sideslip of a sliding car still reads apart from the others
+        work[k] = w_r + r * y
         if ok[OMEGA + k]:
-            work[4 + m] = vcg[k]
+            # the CG speed this wheel implies: S21 with v = 0 solved for u
+            work[4 + m] = (w_r - r * x * math.sin(delta)) / math.cos(delta) + r * y
             m += 1
     v_ref = math.nan
     if present[U_GPS] and ok[U_GPS]:
@@ -836,8 +918,14 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         w = z[OMEGA + k]
         if not (math.isfinite(v_ref) and math.isfinite(w)):
             continue
-        dev = vcg[k] - v_ref
-        band = max(ds[P_WHEEL_REL] * abs(v_ref), ds[P_WHEEL_ABS])
+        x, y, delta = _wheel_geometry(k, z, ok, ds)
+        v_exp, _ = wheel_centre_velocity_one(v_ref, 0.0, r, delta, x, y)
+        dev = w * radius - v_exp
+        # the unmeasured lateral velocity: |v| up to sideslip_max |u| moves a steered
+        # wheel's speed by |v sin(delta)|
+        slack = ds[P_BETA_MAX] * abs(v_ref * math.sin(delta))
+        dev = dev - slack if dev > slack else (dev + slack if dev < -slack else 0.0)
+        band = max(ds[P_WHEEL_REL] * abs(v_exp), ds[P_WHEEL_ABS])
         # the wheel cannot have left its last in-band speed faster than its brake (down)
         # or motor + tire torque (up) can spin it, however many samples it took (judged
         # also on samples the spike gate holds back: the gate must not hide the jump)
@@ -855,7 +943,7 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         if abs(dev) > band:
             ds[S_WAGREE + k] = math.nan
             braking = ax_lp < ds[P_BRAKE_AX]
-            if present[TORQUE + k] and ok[TORQUE + k] and z[TORQUE + k] < -50.0:
+            if present[TORQUE + k] and ok[TORQUE + k] and z[TORQUE + k] < -ds[P_LOCK_TORQUE]:
                 braking = True
             if dev < 0.0:
                 plausible = braking and ds[S_WJUMP + k] == 0.0
@@ -885,7 +973,8 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
 def _reference_spread(work, ok, v_ref, gps):
     """How far the wheels disagree with the speed reference of the bias test [m/s].
 
-    ``work[0:4]`` holds the CG-corrected wheel speeds (:func:`_wheels`). The median of
+    ``work[0:4]`` holds the wheel speeds corrected to the CG by the yaw rate alone
+    (:func:`_wheels`; a steered wheel of a sliding car reads apart). The median of
     three or four wheels does not move with one wheel that slips alone (a lightly loaded
     inner front wheel under braking): the spread is that of the usable wheels less the one
     farthest out. With the GPS speed as the reference, also the gap between the wheels'
