@@ -15,6 +15,21 @@ same step).
 Every figure is given for (a) truth inputs (the simulator's forces and slips + white noise
 of ``TRUTH_NOISE``) and (b) honest inputs (PhysObs forces, EKF slips, guard flags).
 
+**Pipeline calibration** (:func:`pipeline_calibration`, ``"pipeline_calibration"`` in the
+file): the constants of :mod:`tireforce.friction.fusion_stage` are chosen on the inputs the
+estimator itself feeds the fusion (the physics mode's guard, conditioning, sideslip and
+kinematics, the force observers without friction feedback) on the cross-plant validation
+runs (``sedan-mf``, validation split, seeds 0-2; never a test split):
+
+* the input sigmas: RMS error of those inputs against the simulator's truth (above 3 m/s);
+* the sigma scale: the least on a grid whose 1-sigma band covers >= 68 % and 2-sigma band
+  >= 90 % of the validation samples (the issue's lower bounds);
+* the prior time constant (``FusionSettings.prior_time``): the least mu MAE over all samples
+  on one continuous drive made of the validation runs (three times, shuffled: a soak);
+* the slip-slope regression on/off (``slope_window``), with its own error and coverage
+  against the wheels' true mu: on when it lowers the mu MAE without losing the fusion's
+  coverage and its own sigma is honest (1-sigma band >= 60 %, 2-sigma >= 90 %).
+
 ``python -m benchmarks.bench_friction`` writes ``results/friction.json`` and prints the
 tables; ``make bench`` runs it through :func:`run`.
 """
@@ -244,6 +259,228 @@ def _scores(runs, results) -> dict:
     }
 
 
+# -- the pipeline's own inputs on the cross-plant validation runs ------------------------------
+VALIDATION_SEEDS = (0, 1, 2)
+SCALE_GRID = tuple(round(0.8 + 0.05 * k, 2) for k in range(25))  # 0.80 ... 2.00
+PRIOR_TIMES = (30.0, 60.0, 120.0, 300.0, 600.0, float("inf"))
+SLOPE_WINDOWS = (0.0, 1.0, 2.0, 4.0)
+
+
+def pipeline_runs(seeds=VALIDATION_SEEDS) -> list[dict]:
+    """The fusion stage's input fields on the cross-plant validation runs, with the truth."""
+    from tireforce.assembly import front_stages, run_recording
+    from tireforce.report.crossplant import RUNS, TRAIN_FAMILY, _config, _datasets
+    from tireforce.training import Trainer
+
+    veh = load_vehicle()
+    out = []
+    for seed in seeds:
+        cfg = _config({}, seed)
+        trainer = Trainer(veh, cfg)
+        train = [df for _, df in _datasets(TRAIN_FAMILY, "train", RUNS["train"], seed)]
+        tire_model = trainer.tire_model(train)[0]
+        for name, df in _datasets(TRAIN_FAMILY, "validation", RUNS["validation"], seed):
+            S = run_recording(front_stages(veh, cfg, tire_model), df)
+            front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+            rec = {k: S[k] for k in ("slips", "sideslip", "flags", "t")}
+            rec["observed"] = trainer._observe(front, None, df, tire_model)
+            rec["name"] = name
+            rec["truth"] = df
+            out.append(rec)
+    return out
+
+
+def _pipeline_input_rms(runs) -> dict[str, float]:
+    from tireforce.observers.stage import B_FX, B_FY
+
+    W = ("fl", "fr", "rl", "rr")
+    err = {"fx": [], "fy": [], "slip_ratio": [], "slip_angle": []}
+    for r in runs:
+        df = r["truth"]
+        m = (df["true_u"] > 3.0).to_numpy()
+
+        def truth(prefix):
+            return df[[f"{prefix}{w}" for w in W]].to_numpy(float)
+
+        def axles(a):
+            return np.column_stack([a[:, 0] + a[:, 1], a[:, 2] + a[:, 3]])
+
+        obs = r["observed"]
+        err["fx"].append((obs[:, B_FX : B_FX + 4] - truth("fx_"))[m])
+        err["fy"].append((axles(obs[:, B_FY : B_FY + 4]) - axles(truth("fy_")))[m])
+        err["slip_ratio"].append((r["slips"][:, :4] - truth("true_slip_ratio_"))[m])
+        err["slip_angle"].append(
+            (axles(r["slips"][:, 4:8]) - axles(truth("true_slip_angle_"))) / 2.0
+        )  # axle means
+        err["slip_angle"][-1] = err["slip_angle"][-1][m]
+    out = {}
+    for k, v in err.items():
+        e = np.concatenate([x.ravel() for x in v])
+        e = e[np.isfinite(e)]
+        out[k] = float(np.sqrt(np.mean(e**2)))
+    return out
+
+
+def _pipeline_estimate(r, vehicle, sigmas, scale, settings):
+    from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
+    from tireforce.road.classifier import DEFAULT_ROAD_TYPES as RT
+
+    n = len(r["t"])
+    stage = FusionStage(vehicle, settings, input_sigmas=sigmas, sigma_scale=scale)
+    S = {k: r[k] for k in ("observed", "slips", "sideslip", "flags", "t")}
+    S["friction"] = np.zeros((n, 4))
+    S["friction_wheels"] = np.zeros((n, 4))
+    S["road"] = np.zeros((n, 3))
+    S["road_decided"] = np.zeros((n, 1))
+    stage.run(S)
+    PosteriorRoadStage(np.array([m for _, m in RT])).run(S)
+    return S
+
+
+def _pipeline_scores(runs, results) -> dict:
+    names = np.array([n for n, _ in DEFAULT_ROAD_TYPES] + ["unknown"])
+    protos = [m for _, m in DEFAULT_ROAD_TYPES]
+    e_all, e_obs, c1, c2, ok, share = [], [], [], [], [], []
+    for r, S in zip(runs, results, strict=True):
+        t = r["t"][:, 0]
+        mu = np.asarray(r["truth"]["mu"], dtype=float)
+        keep = (t >= t[0] + SKIP) & np.isfinite(mu)
+        est, sig = S["friction"][:, 0], S["friction"][:, 1]
+        obs = (S["friction"][:, 2] > 0.5) & keep
+        err = np.abs(est - mu)
+        e_all.append(err[keep])
+        e_obs.append(err[obs])
+        share.append(obs[keep].mean())
+        c1.append((err <= sig)[keep])
+        c2.append((err <= 2.0 * sig)[keep])
+        truth_road = names[nearest_road(mu, protos)]
+        ok.append((names[S["road_decided"][:, 0].astype(int)] == truth_road)[obs])
+    cat = np.concatenate
+    return {
+        "mae_all": float(np.mean([e.mean() for e in e_all])),
+        "mae_observable": float(cat(e_obs).mean()) if cat(e_obs).size else None,
+        "observable_share": float(np.mean(share)),
+        "road_right_observable": float(cat(ok).mean()) if cat(ok).size else None,
+        "coverage_1sigma": float(cat(c1).mean()),
+        "coverage_2sigma": float(cat(c2).mean()),
+    }
+
+
+def _drive(runs, seed: int = 0, repeats: int = 3) -> dict:
+    """The validation runs one after another (``repeats`` times, shuffled): one long drive."""
+    rng = np.random.default_rng(seed)
+    parts, t0 = [], 0.0
+    for _ in range(repeats):
+        for k in rng.permutation(len(runs)):
+            r = runs[k]
+            t = r["t"] - r["t"][0, 0] + t0
+            t0 = float(t[-1, 0]) + 0.01
+            parts.append((r, t))
+    d = {k: np.concatenate([p[0][k] for p in parts]) for k in ("observed", "slips", "sideslip",
+                                                             "flags")}  # fmt: skip
+    d["t"] = np.concatenate([p[1] for p in parts])
+    d["mu"] = np.concatenate([p[0]["truth"]["mu"].to_numpy(float) for p in parts])
+    d["truth"] = {"mu": d["mu"]}
+    return d
+
+
+def _slope_source_scores(runs, results_outputs) -> dict:
+    """The slip-slope source's own values against the wheels' true mu."""
+    W = ("fl", "fr", "rl", "rr")
+    e, z = [], []
+    from tireforce.friction.fusion import O_SZS, O_ZS
+
+    for r, out in zip(runs, results_outputs, strict=True):
+        mu_w = np.column_stack([r["truth"][f"true_mu_{w}"].to_numpy(float) for w in W])
+        val, sig = out[:, O_ZS : O_ZS + 4], out[:, O_SZS : O_SZS + 4]
+        m = np.isfinite(val)
+        e.append((val - mu_w)[m])
+        z.append(np.abs(val - mu_w)[m] / sig[m])
+    e, z = np.concatenate(e), np.concatenate(z)
+    if not e.size:
+        return {"samples": 0}
+    return {
+        "samples": int(e.size),
+        "mean_error": float(e.mean()),
+        "mae": float(np.abs(e).mean()),
+        "coverage_1sigma": float(np.mean(z <= 1.0)),
+        "coverage_2sigma": float(np.mean(z <= 2.0)),
+    }
+
+
+def _fusion_outputs(r, vehicle, sigmas, settings):
+    """Every fusion output (sources included) of a run, through the stage's input row."""
+    from tireforce.friction.fusion import N_INPUTS, N_OUTPUTS, FrictionFusion
+    from tireforce.friction.fusion_stage import fusion_inputs
+    from tireforce.types import FLAG_BITS
+
+    sig = np.array([sigmas["fx"], sigmas["fy"], sigmas["slip_ratio"], sigmas["slip_angle"]])
+    n = len(r["t"])
+    Z = np.empty((n, N_INPUTS))
+    for i in range(n):
+        fusion_inputs(r["observed"][i], r["slips"][i], r["sideslip"][i], int(r["flags"][i, 0]),
+                      sig, Z[i])  # fmt: skip
+    fusion = FrictionFusion(vehicle, settings)
+    fusion._mask |= FLAG_BITS["reinitialise"]
+    out = fusion.run_arrays(r["t"][:, 0], Z)
+    assert out.shape[1] == N_OUTPUTS
+    return out
+
+
+def pipeline_calibration(log=print) -> dict:
+    """The fusion stage's constants on the pipeline's own validation inputs (module doc)."""
+    from tireforce.friction.fusion import FusionSettings
+
+    veh = load_vehicle()
+    runs = pipeline_runs()
+    sigmas = _pipeline_input_rms(runs)
+    log(f"pipeline input RMS errors (validation): {sigmas}")
+    base = FusionSettings()
+    grid = {}
+    for sc in SCALE_GRID:
+        grid[sc] = _pipeline_scores(runs, [_pipeline_estimate(r, veh, sigmas, sc, base)
+                                           for r in runs])  # fmt: skip
+    ok = [sc for sc, g in grid.items() if g["coverage_1sigma"] >= 0.68 and g["coverage_2sigma"] >= 0.9]
+    scale = min(ok) if ok else max(SCALE_GRID)
+    log(f"sigma scale: {scale} ({grid[scale]})")
+    drive = _drive(runs)
+    prior = {}
+    for pt in PRIOR_TIMES:
+        s = replace(base, prior_time=pt)
+        prior[pt] = _pipeline_scores([drive], [_pipeline_estimate(drive, veh, sigmas, scale, s)])
+    prior_time = min(prior, key=lambda k: prior[k]["mae_all"])
+    log(f"prior time: {prior_time} s ({prior[prior_time]})")
+    slope = {}
+    for win in SLOPE_WINDOWS:
+        s = replace(base, prior_time=prior_time, slope_window=win)
+        slope[win] = {
+            "fusion": _pipeline_scores(runs, [_pipeline_estimate(r, veh, sigmas, scale, s)
+                                              for r in runs]),  # fmt: skip
+            "source": _slope_source_scores(runs, [_fusion_outputs(r, veh, sigmas, s)
+                                                  for r in runs]),  # fmt: skip
+        }
+        log(f"slope window {win} s: {slope[win]}")
+    off = slope[0.0]["fusion"]
+    better = [w for w in SLOPE_WINDOWS if w > 0.0
+              and slope[w]["fusion"]["mae_all"] < off["mae_all"]
+              and slope[w]["fusion"]["coverage_2sigma"] >= off["coverage_2sigma"]
+              and slope[w]["source"].get("coverage_1sigma", 0.0) >= 0.6
+              and slope[w]["source"].get("coverage_2sigma", 0.0) >= 0.9]  # fmt: skip
+    window = min(better, key=lambda w: slope[w]["fusion"]["mae_all"]) if better else 0.0
+    log(f"slope window chosen: {window} s")
+    return {
+        "runs": [r["name"] for r in runs],
+        "input_sigmas": sigmas,
+        "sigma_scale": scale,
+        "sigma_scale_grid": {str(k): v for k, v in grid.items()},
+        "prior_time": prior_time,
+        "prior_time_grid": {str(k): v for k, v in prior.items()},
+        "drive_seconds": float(drive["t"][-1, 0] - drive["t"][0, 0]),
+        "slope_window": window,
+        "slope_window_grid": {str(k): v for k, v in slope.items()},
+    }
+
+
 def measure() -> dict:
     """Simulate, calibrate on validation, score the test runs once per table."""
     t0 = time.perf_counter()
@@ -271,6 +508,7 @@ def measure() -> dict:
         report["tables"][kind] = tables
     for label, (role, _veh, runs, failed) in sets.items():
         report["plants"][label] = {"role": role, "runs": len(runs), "failed": failed}
+    report["pipeline_calibration"] = pipeline_calibration()
     report["seconds"] = time.perf_counter() - t0
     return report
 

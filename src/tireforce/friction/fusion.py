@@ -8,7 +8,13 @@ State and model (filterpy notation)::
     x_k = x_{k-1} + w,   w ~ N(0, Q dt),  Q = q C,  C = C_track (x) C_axle          (F2)
 
 ``q`` [1/s] is the random-walk growth of the variance (sigma grows as sqrt(q t) while no
-tire shows mu: mu *holds*, its sigma grows, up to ``sigma_max``). ``C`` correlates the
+tire shows mu: mu *holds*, its sigma grows, up to ``sigma_max``). Over minutes the prior regains
+its weight: with ``phi = exp(-dt / prior_time)``::
+
+    x <- mu_0 + phi (x - mu_0),   P <- phi^2 P + (1 - phi^2) sigma_max^2 C         (F2')
+
+(an Ornstein-Uhlenbeck walk about the prior), so that a mu learnt on one surface is not
+held for the rest of a drive whose tires stay linear (the 1-h soak). ``C`` correlates the
 wheels' walks: along a track (front and rear wheel of one side) by ``r_track``, since the
 rear wheel reaches the front wheel's surface a wheelbase later; across an axle by
 ``r_axle``, lower, since split mu is a case to keep apart (C = [[1, r_track], [r_track, 1]]
@@ -20,6 +26,8 @@ Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
     x <- x + K y,  P <- (I - K H) P (I - K H)^T + K R K^T                         (F3)
 
 * longitudinal source of wheel w (hub torque -> Fx_w against its slip ratio): H = e_w;
+* slip-slope regression of wheel w (sources S1-S4, ``slope_window`` > 0): H = e_w, one
+  independent observation per ``slope_window`` seconds;
 * lateral source of axle a (axle Fy against the axle slip angle): H = (e_l + e_r) / 2;
 * friction-circle bound of axle a, sqrt(Fx_a^2 + Fy_a^2) / Fz_a <= mu_a, and of each
   wheel, |Fx_w| / Fz_w <= mu_w: one-sided, applied only while the estimate is below it;
@@ -58,8 +66,17 @@ import pandas as pd
 from numba import njit
 
 from tireforce.friction.sources import (
+    N_SLOPE_STATE,
     OBS_VALUE,
+    SL_T,
+    SL_THETA,
     brush_mu_observation,
+    brush_theta_from_ratio,
+    slope_forget,
+    slope_mu_observation,
+    slope_reset,
+    slope_solve,
+    slope_update,
     stiffness_update,
 )
 from tireforce.params.vehicle import GRAVITY
@@ -110,10 +127,13 @@ OUTPUT_COLUMNS: tuple[str, ...] = (
     *(f"sigma_source_y_{a}" for a in AXLES),
     *(f"stiffness_x_{w}" for w in WHEELS),
     *(f"stiffness_y_{a}" for a in AXLES),
+    *(f"mu_source_slope_{w}" for w in WHEELS),
+    *(f"sigma_source_slope_{w}" for w in WHEELS),
 )
 O_MU, O_SIG, O_OBS, O_MUW, O_SIGW, O_OBSW, O_MUA, O_SIGA = 0, 1, 2, 3, 7, 11, 15, 17
 O_ZX, O_ZY, O_SZX, O_SZY, O_CX, O_CY = 19, 23, 25, 29, 31, 35
-N_OUTPUTS = 37
+O_ZS, O_SZS = 37, 41
+N_OUTPUTS = 45
 
 #: Input columns that are low-pass filtered before the sources read them (I_FX ... I_ALPHA+1,
 #: without the sigmas).
@@ -128,7 +148,8 @@ S_JMP = S_TRANS + 6
 S_PERS = S_JMP + N_LP
 S_TFAULT = S_PERS + 6
 S_TFAULT0 = S_TFAULT + 1  # start of the current (or last) fault episode [s]
-N_STATE = S_TFAULT0 + 1
+S_SLOPE = S_TFAULT0 + 1  # the four wheels' slip-slope windows (sources.N_SLOPE_STATE each)
+N_STATE = S_SLOPE + 4 * N_SLOPE_STATE
 
 _BIAS = FLAG_BITS["bias_step"]
 _IMPLAUSIBLE = FLAG_BITS["implausible_input"]
@@ -212,6 +233,33 @@ class FusionSettings:
         Least speed for any update [m/s].
     mu_min, mu_max : float
         Clip range [-].
+    prior_time : float
+        Time constant of the return to the prior while no tire shows mu [s]: mu relaxes
+        to ``mu_prior`` and its variance to ``sigma_max^2`` as exp(-t / prior_time) (an
+        Ornstein-Uhlenbeck walk), so a value learnt on one road is not held for the rest
+        of a drive; inf: held for ever. 120 s: the least mu MAE on a validation drive
+        (benchmarks/bench_friction.py, "pipeline_calibration").
+    slope_window : float
+        Forgetting time constant of the slip-slope regression (S1) [s]; 0 (the default):
+        the source off. On the validation runs its values were 0.09-0.11 off the wheels'
+        true mu with a 1-sigma band covering 10-16 % (results/friction.json,
+        "pipeline_calibration"): the estimated slip ratio carries no slip below about 0.02
+        (its error is about -kappa there: the speed reference follows the driven wheels),
+        and the Magic Formula tire's bend at small slip is not the brush curve's.
+    slope_nsigma : float
+        Significance of the regression's bend a value needs (in sigmas of b) [-].
+    slope_scale_floor : float
+        Least robust residual scale of the regression (the inputs' resolution) [-].
+    slope_prior_rel : float
+        Relative one-sigma of the vehicle file's slip stiffness as the slope's prior [-].
+    slope_theta_max : float
+        Points whose brush theta (B4, from the point itself and the vehicle file's
+        stiffness) exceeds this are left to the point source: (S1) is an expansion of the
+        curve below its peak [-].
+    slope_h_min : float
+        Least brush sensitivity H (B6) at the window's fitted point for a value [-]: the
+        bend of a real tire at small slip depends on its construction, not on mu alone
+        (the brush curve's shape error).
     """
 
     mu_prior: float = 0.85
@@ -249,6 +297,13 @@ class FusionSettings:
     speed_min: float = 3.0
     mu_min: float = 0.05
     mu_max: float = 1.3
+    prior_time: float = 120.0
+    slope_window: float = 0.0
+    slope_nsigma: float = 2.0
+    slope_scale_floor: float = 0.003
+    slope_prior_rel: float = 0.5
+    slope_theta_max: float = 0.8
+    slope_h_min: float = 0.15
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -296,6 +351,13 @@ P_RECENT = _P["recent"]
 P_SPEEDMIN = _P["speed_min"]
 P_MUMIN = _P["mu_min"]
 P_MUMAX = _P["mu_max"]
+P_PRIORT = _P["prior_time"]
+P_SLWIN = _P["slope_window"]
+P_SLK = _P["slope_nsigma"]
+P_SLFLOOR = _P["slope_scale_floor"]
+P_SLPRIOR = _P["slope_prior_rel"]
+P_SLTHMAX = _P["slope_theta_max"]
+P_SLHMIN = _P["slope_h_min"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -354,8 +416,17 @@ def _wheel_correlation(i, j, r_track, r_axle):
 
 
 @njit(cache=True)
-def _predict(P, dt, q, r_track, r_axle, var_max):
+def _predict(x, P, dt, q, r_track, r_axle, var_max, mu0, prior_time):
+    """Time update (F2), with the return to the prior (``prior_time``, FusionSettings)."""
     n = P.shape[0]
+    if dt > 0.0 and prior_time < math.inf:
+        phi = math.exp(-dt / prior_time)
+        for i in range(n):
+            x[i] = mu0 + phi * (x[i] - mu0)
+        for i in range(n):
+            for j in range(n):
+                c = _wheel_correlation(i, j, r_track, r_axle)
+                P[i, j] = phi * phi * P[i, j] + (1.0 - phi * phi) * var_max * c
     for i in range(n):
         for j in range(n):
             P[i, j] += q * dt * _wheel_correlation(i, j, r_track, r_axle)
@@ -487,6 +558,37 @@ def effective_fault_mask(flags, mask):
 
 
 @njit(cache=True)
+def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, out, lo, hi):
+    """Wheel ``w``'s point into its slip-slope window, and the window's mu (S1-S3) into the
+    filter: one independent observation per ``slope_window`` seconds (the window's points
+    overlap from one sample to the next)."""
+    sl = st[S_SLOPE + w * N_SLOPE_STATE : S_SLOPE + (w + 1) * N_SLOPE_STATE]
+    win = prm[P_SLWIN]
+    cs = c0 * abs(kap)
+    theta = brush_theta_from_ratio(abs(y) / cs) if cs > 0.0 else 0.0
+    dt_w = t - sl[SL_T] if math.isfinite(sl[SL_T]) else 0.0
+    slope_forget(sl, t, win)
+    if theta <= prm[P_SLTHMAX] and y * kap >= 0.0:
+        slope_update(sl, y, kap, dt_w, win, prm[P_SLFLOOR], c0)
+    sol = np.empty(8)
+    slope_solve(sl, c0, prm[P_SLPRIOR], prm[P_SLFLOOR], max(prm[P_TAUC] / dt, 1.0), sol)
+    sl[SL_THETA] = sol[0]
+    sl[SL_THETA + 1] = sol[1]
+    sl[SL_THETA + 2] = sol[2]
+    so = np.empty(5)
+    slope_mu_observation(sol, y_perp, sig_kap, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
+                         prm[P_SLK], so)  # fmt: skip
+    if so[0] == OBS_VALUE:
+        out[O_ZS + w] = so[1]
+        out[O_SZS + w] = so[2]
+        h[:] = 0.0
+        h[w] = 1.0
+        _update(x, P, h, so[1], so[2] ** 2 * max(win / dt, 1.0), lo, hi)
+        if so[2] <= prm[P_SINF]:
+            obs[w] = 1.0
+
+
+@njit(cache=True)
 def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     """One sample of the friction fusion.
 
@@ -527,6 +629,9 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             st[S_PERS + i] = math.nan
         st[S_TFAULT] = -math.inf
         st[S_TFAULT0] = -math.inf
+        for w in range(4):
+            slope_reset(st[S_SLOPE + w * N_SLOPE_STATE : S_SLOPE + (w + 1) * N_SLOPE_STATE],
+                        prm[P_SLFLOOR])  # fmt: skip
         st[S_T] = t
         st[S_TOBS] = -math.inf
         for i in range(4):
@@ -537,7 +642,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         dt = 0.0
     if math.isfinite(t):
         st[S_T] = max(st[S_T], t)
-    _predict(P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max)
+    _predict(x, P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max, prm[P_MU0],
+             prm[P_PRIORT])
     for i in range(6):
         st[S_VC + i] += (prm[P_CREL] * c_prior[i]) ** 2 * dt / prm[P_CTIME]
     # one independent observation per tau_corr seconds at most
@@ -545,6 +651,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     if inflate < 1.0:
         inflate = 1.0
     for i in range(O_ZX, O_SZY + 2):
+        out[i] = math.nan
+    for i in range(O_ZS, O_SZS + 4):
         out[i] = math.nan
     flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
     fault = (flags & effective_fault_mask(flags, fault_mask)) != 0 or not (
@@ -617,6 +725,11 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             if x[w] < bound:
                 _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi)
                 obs[w] = 1.0
+            # the slip-slope regression of the wheel (S1-S3)
+            if prm[P_SLWIN] > 0.0:
+                sig_kap = _sigma_or(z[I_SKAP + w], prm[P_SKAPPA])
+                _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c_prior[w],
+                              obs, out, lo, hi)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
             mu_pess = x[w] - 2.0 * sig_w
             cn, vn = stiffness_update(

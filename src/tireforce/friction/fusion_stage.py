@@ -63,10 +63,15 @@ from tireforce.types import FLAG_BITS
 
 _REINIT = FLAG_BITS["reinitialise"]
 
-#: One-sigma errors of the honest inputs and the sigma calibration factor, measured on
-#: validation runs by benchmarks/bench_friction.py (results/friction.json, "calibration").
-INPUT_SIGMAS = {"fx": 256.0, "fy": 157.0, "slip_ratio": 0.045, "slip_angle": 0.019}
-SIGMA_SCALE = 1.75
+#: One-sigma errors of the inputs this stage is fed (the physics mode's observers and
+#: slips) and the sigma calibration factor, measured on the cross-plant validation runs by
+#: benchmarks/bench_friction.py (results/friction.json, "pipeline_calibration": the inputs'
+#: RMS errors; the least scale whose 1-sigma band covers >= 68 % and 2-sigma band >= 90 %).
+#: The former values (256 N, 157 N, 0.045, 0.019 rad; scale 1.75) were the errors of other
+#: inputs (PhysObs forces, the networks mode's slips), up to 9 times too large here: the
+#: slip-ratio sigma alone kept every longitudinal point below its significance.
+INPUT_SIGMAS = {"fx": 40.0, "fy": 69.0, "slip_ratio": 0.0052, "slip_angle": 0.0136}
+SIGMA_SCALE = 0.9
 
 
 @njit(cache=True)
@@ -143,18 +148,23 @@ class FusionStage(Stage):
     vehicle : VehicleParams
         Slip-stiffness priors of the fusion.
     settings : FusionSettings, optional
+    input_sigmas : dict, optional
+        One-sigma errors of the inputs (keys of :data:`INPUT_SIGMAS`), default those.
+    sigma_scale : float, optional
+        Calibration factor of the reported sigma, default :data:`SIGMA_SCALE`.
     """
 
     name = "friction"
     reads = ("observed", "slips", "sideslip", "flags", "t")
     writes = {"friction": (4, float), "friction_wheels": (4, float)}
 
-    def __init__(self, vehicle, settings: FusionSettings | None = None) -> None:
+    def __init__(self, vehicle, settings: FusionSettings | None = None, input_sigmas=None,
+                 sigma_scale: float | None = None) -> None:  # fmt: skip
         self.vehicle = vehicle
         self.settings = settings or FusionSettings()
-        s = INPUT_SIGMAS
-        self.sig = np.array([s["fx"], s["fy"], s["slip_ratio"], s["slip_angle"]])
-        self.scale = SIGMA_SCALE
+        s = {**INPUT_SIGMAS, **(input_sigmas or {})}
+        self.sig = np.array([s["fx"], s["fy"], s["slip_ratio"], s["slip_angle"]], float)
+        self.scale = float(SIGMA_SCALE if sigma_scale is None else sigma_scale)
         self.prm = self.settings.to_array()
         # the observable flag reads the calibrated sigma, as FrictionFusion's: sigma * scale
         # <= sigma_observable (the raw sigma let the flag claim observability while the

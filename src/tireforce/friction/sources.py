@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 #: Kinds of an observation returned by :func:`brush_mu_observation`.
@@ -207,7 +208,172 @@ def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, s
     return c_new, var_new
 
 
+#: Layout of one wheel's slip-slope state (:func:`slope_update`): the information matrix
+#: Phi^T W Phi (3 x 3, row-major), Phi^T W y (3), the robust residual scale [-], the time
+#: of the last update [s] (NaN: none yet), the last estimate (a, b, d).
+SL_R, SL_RY, SL_SCALE, SL_T, SL_THETA = 0, 9, 12, 13, 14
+N_SLOPE_STATE = 17
+#: E[min(|z|, k)] of a standard normal z at the Huber constant k = 1.5: the robust scale is
+#: the mean clipped absolute residual over this [-].
+_CLIPPED_ABS_MEAN = 0.7392709732776608
+SLOPE_HUBER = 1.5
+
+
+@njit(cache=True)
+def slope_reset(sl, scale0):
+    """An empty slip-slope window with the residual scale ``scale0`` [-]."""
+    for i in range(N_SLOPE_STATE):
+        sl[i] = 0.0
+    sl[SL_SCALE] = scale0
+    sl[SL_T] = math.nan
+
+
+@njit(cache=True)
+def slope_forget(sl, t, window):
+    """Discount the window's information by exp(-(t - t_last) / window) (time in seconds)."""
+    if not math.isfinite(sl[SL_T]):
+        sl[SL_T] = t
+        return
+    dt = t - sl[SL_T]
+    if dt <= 0.0:
+        return
+    lam = math.exp(-dt / window)
+    for i in range(12):
+        sl[i] *= lam
+    sl[SL_T] = t
+
+
+@njit(cache=True)
+def slope_solve(sl, c_prior, prior_rel, scale_floor, decorrelate, out):
+    """The regression's estimate (S1) and its covariance, with a weak prior.
+
+    Parameters
+    ----------
+    sl : ndarray, shape (N_SLOPE_STATE,)
+        Slip-slope state.
+    c_prior : float
+        Normalised slip stiffness of the vehicle file, the prior of the slope a [-].
+    prior_rel : float
+        Relative one-sigma of that prior [-]; the bend b and the offset d have flat priors
+        (one-sigma 10 c_prior^2 and 0.1).
+    scale_floor : float
+        Least residual scale [-] (the inputs' resolution).
+    decorrelate : float
+        Samples per independent sample (tau_corr / dt, >= 1) [-].
+    out : ndarray, shape (8,)
+        [a, b, d, var a, var b, cov ab, residual scale, the window's RMS slip].
+    """
+    s = max(sl[SL_SCALE], scale_floor)
+    w = 1.0 / (s * s * max(decorrelate, 1.0))
+    A = np.empty((3, 3))
+    rhs = np.empty(3)
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = sl[SL_R + 3 * i + j] * w
+        rhs[i] = sl[SL_RY + i] * w
+    pa = 1.0 / (prior_rel * c_prior) ** 2
+    pb = 1.0 / (10.0 * c_prior * c_prior) ** 2
+    pd = 1.0 / 0.1**2
+    A[0, 0] += pa
+    A[1, 1] += pb
+    A[2, 2] += pd
+    rhs[0] += pa * c_prior
+    cov = np.linalg.inv(A)
+    th = cov @ rhs
+    out[0] = th[0]
+    out[1] = th[1]
+    out[2] = th[2]
+    out[3] = cov[0, 0]
+    out[4] = cov[1, 1]
+    out[5] = cov[0, 1]
+    out[6] = s
+    out[7] = math.sqrt(sl[SL_R] / sl[SL_R + 8]) if sl[SL_R + 8] > 0.0 else math.nan
+
+
+@njit(cache=True)
+def slope_update(sl, y, kappa, dt, window, scale_floor, c_prior):
+    """Add one point (kappa, y) of a wheel to its slip-slope window (S1), Huber-weighted
+    against the robust residual scale, which the point's clipped residual then updates.
+
+    Parameters
+    ----------
+    sl : ndarray, shape (N_SLOPE_STATE,)
+        Slip-slope state (updated in place; call :func:`slope_forget` first).
+    y : float
+        Load-normalised force F_x / F_z [-].
+    kappa : float
+        Slip ratio [-].
+    dt : float
+        Time since the wheel's previous point [s] (the robust scale's step).
+    window : float
+        Forgetting time constant [s].
+    scale_floor : float
+        Least residual scale [-].
+    c_prior : float
+        Prior slope, used until the window holds an estimate [-].
+    """
+    if not (math.isfinite(y) and math.isfinite(kappa)):
+        return
+    a, b, d = sl[SL_THETA], sl[SL_THETA + 1], sl[SL_THETA + 2]
+    if a <= 0.0:
+        a, b, d = c_prior, 0.0, 0.0
+    cubic = b * b / (3.0 * a) * kappa**3
+    yt = y - cubic
+    phi0, phi1, phi2 = kappa, kappa * abs(kappa), 1.0
+    e = yt - (a * phi0 + b * phi1 + d * phi2)
+    s = max(sl[SL_SCALE], scale_floor)
+    k = SLOPE_HUBER * s
+    wt = 1.0 if abs(e) <= k else k / abs(e)
+    # the robust scale: exponentially weighted mean of the clipped absolute residual
+    beta = 1.0 - math.exp(-dt / window) if dt > 0.0 else 0.0
+    sl[SL_SCALE] += beta * (min(abs(e), k) / _CLIPPED_ABS_MEAN - sl[SL_SCALE])
+    phi = (phi0, phi1, phi2)
+    for i in range(3):
+        for j in range(3):
+            sl[SL_R + 3 * i + j] += wt * phi[i] * phi[j]
+        sl[SL_RY + i] += wt * phi[i] * yt
+
+
+@njit(cache=True)
+def slope_mu_observation(sol, y_perp, sigma_slip, model_error, h_min, y_min, n_sigma, out):
+    """mu of the slip-slope window (S4): the fitted curve at the window's RMS slip, read
+    through the brush inversion (B3-B7, :func:`brush_mu_observation`) with the fitted slope
+    as the stiffness; ``out`` as there. OBS_NONE while the window holds no slip.
+
+    Parameters
+    ----------
+    sol : ndarray, shape (8,)
+        :func:`slope_solve` with the window's RMS slip in ``sol[7]``.
+    y_perp, model_error, h_min, y_min, n_sigma : float
+        As in :func:`brush_mu_observation`.
+    sigma_slip : float
+        One-sigma of the slip ratio's *systematic* error [-]: an error of the speed
+        reference moves every point of the window alike, which the residuals cannot show
+        (the window's RMS slip must exceed ``n_sigma`` of it).
+    out : ndarray, shape (5,)
+    """
+    a, b = sol[0], sol[1]
+    k = sol[7]
+    out[0] = OBS_NONE
+    out[1] = math.nan
+    out[2] = math.inf
+    out[3] = 0.0
+    out[4] = math.nan
+    if not (a > 0.0 and k > 0.0 and math.isfinite(k)):
+        return
+    y = a * k + b * k * k + b * b / (3.0 * a) * k**3
+    var_y = k * k * sol[3] + 2.0 * k**3 * sol[5] + k**4 * sol[4]
+    # no sliding branch: the window holds points below the peak only (slope_theta_max)
+    brush_mu_observation(
+        y, k, a, y_perp, math.sqrt(max(var_y, 0.0)), sigma_slip, math.sqrt(max(sol[3], 0.0)),
+        model_error, h_min, y_min, n_sigma, 1.0, 0.0, out,
+    )  # fmt: skip
+    if out[3] >= 1.0:  # the fitted point lies past the brush peak: no value from the window
+        out[0] = OBS_NONE
+
+
 __all__ = [
+    "N_SLOPE_STATE",
     "OBS_LOWER_BOUND",
     "OBS_NONE",
     "OBS_VALUE",
@@ -215,5 +381,10 @@ __all__ = [
     "brush_mu_observation",
     "brush_mu_sensitivity",
     "brush_theta_from_ratio",
+    "slope_forget",
+    "slope_mu_observation",
+    "slope_reset",
+    "slope_solve",
+    "slope_update",
     "stiffness_update",
 ]
