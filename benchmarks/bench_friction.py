@@ -299,7 +299,7 @@ def _pipeline_input_rms(runs) -> dict[str, float]:
         df = r["truth"]
         m = (df["true_u"] > 3.0).to_numpy()
 
-        def truth(prefix):
+        def truth(prefix, df=df):
             return df[[f"{prefix}{w}" for w in W]].to_numpy(float)
 
         def axles(a):
@@ -440,7 +440,9 @@ def pipeline_calibration(log=print) -> dict:
     for sc in SCALE_GRID:
         grid[sc] = _pipeline_scores(runs, [_pipeline_estimate(r, veh, sigmas, sc, base)
                                            for r in runs])  # fmt: skip
-    ok = [sc for sc, g in grid.items() if g["coverage_1sigma"] >= 0.68 and g["coverage_2sigma"] >= 0.9]
+    ok = [
+        sc for sc, g in grid.items() if g["coverage_1sigma"] >= 0.68 and g["coverage_2sigma"] >= 0.9
+    ]
     scale = min(ok) if ok else max(SCALE_GRID)
     log(f"sigma scale: {scale} ({grid[scale]})")
     drive = _drive(runs)
@@ -454,10 +456,12 @@ def pipeline_calibration(log=print) -> dict:
     for win in SLOPE_WINDOWS:
         s = replace(base, prior_time=prior_time, slope_window=win)
         slope[win] = {
-            "fusion": _pipeline_scores(runs, [_pipeline_estimate(r, veh, sigmas, scale, s)
-                                              for r in runs]),  # fmt: skip
-            "source": _slope_source_scores(runs, [_fusion_outputs(r, veh, sigmas, s)
-                                                  for r in runs]),  # fmt: skip
+            "fusion": _pipeline_scores(
+                runs, [_pipeline_estimate(r, veh, sigmas, scale, s) for r in runs]
+            ),  # fmt: skip
+            "source": _slope_source_scores(
+                runs, [_fusion_outputs(r, veh, sigmas, s) for r in runs]
+            ),  # fmt: skip
         }
         log(f"slope window {win} s: {slope[win]}")
     off = slope[0.0]["fusion"]

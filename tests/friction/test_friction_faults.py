@@ -82,7 +82,9 @@ def test_standstill_holds_mu_and_road(vehicle):
     out, road = _estimate(_standstill(df), vehicle)
     still = ((df["t"] > 20) & (df["t"] < 23)).to_numpy()
     mu = out["mu"].to_numpy()
-    assert np.ptp(mu[still]) == 0.0  # held
+    # held: over 3 s only the return to the prior (minutes: FusionSettings.prior_time) moves
+    # it, by far less than a poisoned estimate would (up to 0.6)
+    assert np.ptp(mu[still]) <= 0.02
     assert not out["mu_observable"].to_numpy()[still].any()
     assert np.all(np.diff(out["mu_sigma"].to_numpy()[still]) >= -1e-12)  # sigma grows
     assert len(set(road["road_type"].to_numpy()[still])) == 1

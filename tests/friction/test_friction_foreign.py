@@ -56,7 +56,7 @@ def test_brush_tire_mu_is_observed_close_to_the_truth():
     strict=True,
     reason="the brush tire's slip stiffness at small slip is below the vehicle file's (rear "
     "axle 8.9-10.8 against 12.5 per rad on this family's validation runs, lower on ice): the "
-    "bend reads early, mu is low by 0.063 on the observable samples (goal <= 0.05); learning "
+    "bend reads early, mu is low by 0.062 on the observable samples (goal <= 0.05); learning "
     "the stiffness online (stiffness_rel_sigma 0.3) halves it here but lost observability "
     "on the sedan-mf validation runs, so it is not the default",
 )

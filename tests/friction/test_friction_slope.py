@@ -9,7 +9,12 @@ import pytest
 from _sims import sim
 from benchmarks.friction_inputs import truth_inputs
 
-from tireforce.friction.fusion import INPUT_COLUMNS, FrictionFusion, FusionSettings, stiffness_priors
+from tireforce.friction.fusion import (
+    INPUT_COLUMNS,
+    FrictionFusion,
+    FusionSettings,
+    stiffness_priors,
+)
 from tireforce.friction.sources import (
     N_SLOPE_STATE,
     OBS_NONE,

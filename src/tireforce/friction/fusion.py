@@ -642,8 +642,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         dt = 0.0
     if math.isfinite(t):
         st[S_T] = max(st[S_T], t)
-    _predict(x, P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max, prm[P_MU0],
-             prm[P_PRIORT])
+    _predict(x, P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max, prm[P_MU0], prm[P_PRIORT])
     for i in range(6):
         st[S_VC + i] += (prm[P_CREL] * c_prior[i]) ** 2 * dt / prm[P_CTIME]
     # one independent observation per tau_corr seconds at most
