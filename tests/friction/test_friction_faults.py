@@ -8,7 +8,7 @@ import pytest
 from _sims import sim
 from benchmarks.friction_inputs import estimated_inputs, with_sigmas
 
-from tireforce.friction.fusion import FrictionFusion
+from tireforce.friction.fusion import FrictionFusion, FusionSettings
 from tireforce.road.classifier import DEFAULT_ROAD_TYPES, nearest_road
 from tireforce.road.posterior import RoadPosterior
 
@@ -16,9 +16,9 @@ from tireforce.road.posterior import RoadPosterior
 SIGMAS = {"fx": 256.0, "fy": 157.0, "slip_ratio": 0.045, "slip_angle": 0.019}
 
 
-def _estimate(df, vehicle):
+def _estimate(df, vehicle, settings=None):
     inp = with_sigmas(estimated_inputs(df, vehicle), SIGMAS)
-    out = FrictionFusion(vehicle).run(inp)
+    out = FrictionFusion(vehicle, settings).run(inp)
     road = RoadPosterior().run(inp["t"], out["mu"], out["mu_sigma"])
     return out, road
 
@@ -45,6 +45,16 @@ def test_faults_do_not_move_mu_or_road(fault, vehicle):
     df = sim("paper-mu-jump")
     clean, clean_road = _estimate(df, vehicle)
     out, road = _estimate(fault(df), vehicle)
+    _assert_not_poisoned(df, clean, clean_road, out, road)
+
+
+@pytest.mark.parametrize("fault", [_spikes, _dead_wheel_sensor])
+def test_faults_do_not_move_mu_through_the_slip_slope_source(fault, vehicle):
+    # the slip-slope windows are fed inside the guard's gate, like every source
+    settings = FusionSettings(slope_window=2.0)
+    df = sim("paper-mu-jump")
+    clean, clean_road = _estimate(df, vehicle, settings)
+    out, road = _estimate(fault(df), vehicle, settings)
     _assert_not_poisoned(df, clean, clean_road, out, road)
 
 
