@@ -26,6 +26,8 @@ runs (``sedan-mf``, validation split, seeds 0-2; never a test split):
   >= 90 % of the validation samples (the issue's lower bounds);
 * the prior time constant (``FusionSettings.prior_time``): the least mu MAE over all samples
   on one continuous drive made of the validation runs (three times, shuffled: a soak);
+* the soak (:func:`soak_blocks`): the 1-h soak log through the friction stage, mu MAE per
+  10-minute block (the return to the prior against mu held for ever);
 * the slip-slope regression on/off (``slope_window``), with its own error and coverage
   against the wheels' true mu: on when it lowers the mu MAE without losing the fusion's
   coverage and its own sigma is honest (1-sigma band >= 60 %, 2-sigma >= 90 %).
@@ -62,6 +64,7 @@ from tireforce.simulator import simulate  # noqa: E402
 from tireforce.simulator.run import SimulationError  # noqa: E402
 from tireforce.simulator.scenarios import Scenario, get_scenario  # noqa: E402
 from tireforce.simulator.tire import load_tire  # noqa: E402
+from tireforce.training import Trainer  # noqa: E402
 
 ROADS = ("dry_asphalt", "gravel", "snow", "ice")
 CONSTANT_MU = 0.85
@@ -270,7 +273,6 @@ def pipeline_runs(seeds=VALIDATION_SEEDS) -> list[dict]:
     """The fusion stage's input fields on the cross-plant validation runs, with the truth."""
     from tireforce.assembly import front_stages, run_recording
     from tireforce.report.crossplant import RUNS, TRAIN_FAMILY, _config, _datasets
-    from tireforce.training import Trainer
 
     veh = load_vehicle()
     out = []
@@ -485,6 +487,71 @@ def pipeline_calibration(log=print) -> dict:
     }
 
 
+#: The fusion stage's constants before issue 14's second pass (other inputs' RMS errors, mu
+#: held for ever), for the soak's comparison.
+FORMER_STAGE = {
+    "input_sigmas": {"fx": 256.0, "fy": 157.0, "slip_ratio": 0.045, "slip_angle": 0.019},
+    "sigma_scale": 1.75,
+    "prior_time": float("inf"),
+}
+
+
+def soak_blocks(minutes: float = 60.0) -> dict:
+    """The soak's log (:func:`benchmarks.bench_soak.build_log`, the same seeds) through the
+    estimator's front stages, observers and friction stage: mu MAE per 10-minute block with
+    the stage's constants, with mu held for ever (``prior_time`` inf), and with the former
+    constants; the constant 0.85 beside. The sideslip observer's tire model is identified
+    from the soak benchmark's training runs (its seeds), as ``tireforce train`` would."""
+    from benchmarks.bench_soak import SCENARIOS, build_log
+    from tireforce.assembly import front_stages, run_recording
+    from tireforce.config import EstimatorConfig
+    from tireforce.friction.fusion import FusionSettings
+    from tireforce.friction.fusion_stage import FusionStage
+
+    veh = load_vehicle()
+    cfg = EstimatorConfig()
+    trainer = Trainer(veh, cfg)
+    train = [simulate(s, seed=k, duration=20.0).data for k, s in enumerate(SCENARIOS)]
+    tire_model = trainer.tire_model(train)[0]
+    log = build_log(minutes)
+    S = run_recording(front_stages(veh, cfg, tire_model), log)
+    front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+    observed = trainer._observe(front, None, log, tire_model)
+    mu = log["mu"].to_numpy(float)
+    t = S["t"][:, 0]
+    starts = np.arange(0.0, t[-1] - 1.0, 600.0)
+
+    def blocks(err):
+        return [float(err[(t >= b) & (t < b + 600.0)].mean()) for b in starts]
+
+    variants = {
+        "stage": {},
+        "held for ever": {"settings": FusionSettings(prior_time=float("inf"))},
+        "former constants": {
+            "settings": FusionSettings(prior_time=FORMER_STAGE["prior_time"]),
+            "input_sigmas": FORMER_STAGE["input_sigmas"],
+            "sigma_scale": FORMER_STAGE["sigma_scale"],
+        },
+    }
+    out = {"minutes": minutes, "block_s": 600.0, "mae_constant_0.85": blocks(np.abs(0.85 - mu))}
+    n = len(t)
+    for name, kw in variants.items():
+        R = {k: front[k] for k in ("slips", "sideslip", "flags", "t")}
+        R["observed"] = observed
+        R["friction"] = np.zeros((n, 4))
+        R["friction_wheels"] = np.zeros((n, 4))
+        FusionStage(veh, **kw).run(R)
+        err = np.abs(R["friction"][:, 0] - mu)
+        obs = R["friction"][:, 2] > 0.5
+        out[name] = {
+            "mae_blocks": blocks(err),
+            "mae_all": float(err.mean()),
+            "mae_observable": float(err[obs].mean()) if obs.any() else None,
+            "observable_share": float(obs.mean()),
+        }
+    return out
+
+
 def measure() -> dict:
     """Simulate, calibrate on validation, score the test runs once per table."""
     t0 = time.perf_counter()
@@ -513,12 +580,20 @@ def measure() -> dict:
     for label, (role, _veh, runs, failed) in sets.items():
         report["plants"][label] = {"role": role, "runs": len(runs), "failed": failed}
     report["pipeline_calibration"] = pipeline_calibration()
+    report["soak"] = soak_blocks(float(os.environ.get("TIREFORCE_SOAK_MINUTES", 60)))
     report["seconds"] = time.perf_counter() - t0
     return report
 
 
 def _print(report: dict) -> None:
     print(f"calibration (validation runs only): {json.dumps(report['calibration'])}")
+    soak = report.get("soak") or {}
+    for name in ("stage", "held for ever", "former constants"):
+        if name in soak:
+            blocks = ", ".join(f"{v:.3f}" for v in soak[name]["mae_blocks"])
+            print(f"soak mu MAE per 10 min, {name}: {blocks}")
+    if soak:
+        print(f"soak mu MAE per 10 min, constant 0.85: {soak['mae_constant_0.85'][0]:.3f}")
     for kind, tables in report["tables"].items():
         print(f"\n== inputs: {kind}")
         print(

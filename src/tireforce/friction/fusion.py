@@ -238,7 +238,9 @@ class FusionSettings:
         to ``mu_prior`` and its variance to ``sigma_max^2`` as exp(-t / prior_time) (an
         Ornstein-Uhlenbeck walk), so a value learnt on one road is not held for the rest
         of a drive; inf: held for ever. 120 s: the least mu MAE on a validation drive
-        (benchmarks/bench_friction.py, "pipeline_calibration").
+        (benchmarks/bench_friction.py, "pipeline_calibration"); on the 1-h soak log mu MAE
+        per 10-minute block 0.085-0.089 against 0.185-0.311 held for ever (0.175 for the
+        constant 0.85; results/friction.json, "soak").
     slope_window : float
         Forgetting time constant of the slip-slope regression (S1) [s]; 0 (the default):
         the source off. On the validation runs its values were 0.09-0.11 off the wheels'
