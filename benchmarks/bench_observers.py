@@ -167,7 +167,9 @@ def choose_on_validation(val_runs):
 
     grid = {
         "load_exponent": ("fy", [None, 0.5, 1.0]),
-        "yaw_time_constant": ("fy", [0.008, 0.015, 0.03]),
+        # the yaw-acceleration filter: two models (IMM) or one of 15 ms (the single filter's
+        # time constant was chosen here before, 0.008 / 0.015 / 0.03 s)
+        "yaw_filter": ("fy", ["imm", "kf"]),
         "spin_time_constant": ("fx", [0.02, 0.05, 0.1]),
         "relaxation_length": ("fx", [0.0, 0.15, 0.3]),
         "accel_time_constant": (("fy", "fz"), [0.005, 0.01, 0.02]),
@@ -192,8 +194,8 @@ def choose_on_validation(val_runs):
         # admissible: moves by less than half the issue's 1 % under CAN quantisation
         ok = [k for k in scores[name] if moved_val[name][k] < 0.5] or list(scores[name])
         best = min(ok, key=scores[name].get)
-        chosen[name] = {"None": None, "True": True, "False": False}.get(best)
-        if best not in ("None", "True", "False"):
+        chosen[name] = {"None": None, "True": True, "False": False}.get(best, best)
+        if best not in ("None", "True", "False") and name != "yaw_filter":
             chosen[name] = float(best)
     implied = [implied_load_exponent(r["vehicle"]) for r in val_runs]
     return (
@@ -282,14 +284,14 @@ def summarise(tables):
 
 def defaults_match(chosen) -> bool:
     """Whether the observers' shipped defaults are the validation choices."""
-    from tireforce.observers import axle_lateral, vertical_load, wheel_spin
+    from tireforce.observers import vertical_load, wheel_spin
 
     shipped = {
         "load_exponent": None,
         "relaxation_length": wheel_spin.RELAXATION_LENGTH,
         "split_slip_ratio": wheel_spin.SPLIT_SLIP_RATIO,
         "combined_slip": True,
-        "yaw_time_constant": axle_lateral.YAW_TIME_CONSTANT,
+        "yaw_filter": "imm",
         "spin_time_constant": wheel_spin.SPIN_TIME_CONSTANT,
         "accel_time_constant": vertical_load.ACCEL_TIME_CONSTANT,
     }

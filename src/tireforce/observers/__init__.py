@@ -41,7 +41,10 @@ class ForceObserver:
     vehicle : VehicleParams, optional
         Table 4 by default.
     accel_time_constant, spin_time_constant, yaw_time_constant : float, optional
-        Time constants of the observers' filters [s] (module defaults when ``None``).
+        Time constants of the observers' filters [s] (module defaults when ``None``; a
+        ``yaw_time_constant`` is the single yaw-acceleration filter's, ``yaw_filter="kf"``).
+    yaw_filter : {"imm", "kf"}, optional
+        The yaw-acceleration filter of the lateral observer (module default when ``None``).
     load_exponent : float, optional
         Exponent of the load in the lateral split [-] (implied by the vehicle when ``None``).
     relaxation_length : float, optional
@@ -60,6 +63,7 @@ class ForceObserver:
         accel_time_constant: float | None = None,
         spin_time_constant: float | None = None,
         yaw_time_constant: float | None = None,
+        yaw_filter: str | None = None,
         load_exponent: float | None = None,
         relaxation_length: float | None = None,
         split_slip_ratio: float | None = None,
@@ -69,6 +73,7 @@ class ForceObserver:
         self.accel_time_constant = accel_time_constant
         self.spin_time_constant = spin_time_constant
         self.yaw_time_constant = yaw_time_constant
+        self.yaw_filter = yaw_filter
         self.load_exponent = load_exponent
         self.relaxation_length = relaxation_length
         self.split_slip_ratio = split_slip_ratio
@@ -90,6 +95,7 @@ class ForceObserver:
         self.lateral_ = AxleLateralObserver(
             self.vehicle,
             **kw("yaw_time_constant", self.yaw_time_constant),
+            **kw("yaw_filter", self.yaw_filter),
             **kw("load_exponent", self.load_exponent),
             **kw("combined_slip", self.combined_slip),
         )
