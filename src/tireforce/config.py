@@ -31,30 +31,36 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent
 #: (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's longitudinal relaxation
-#: length, the torque-free split, the friction-brake deficit and the rolling resistance's
-#: prior weight of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
+#: length, the torque-free split, the friction-brake deficit, the rolling resistance's
+#: prior weight, the deficit's accelerometer-noise band and the torque-free body force's
+#: noise filter of the wheel-spin observer (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
     "torque_free_split",
     "brake_deficit",
     "crr_prior",
+    "brake_noise_band",
+    "torque_free_noise_time",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
-#: ``spin_brake`` and ``spin_rolling``): the
+#: ``spin_brake``, ``spin_brake_noise`` and ``spin_rolling``): the
 #: lateral split by each axle's load exponent identified from the training runs' per-wheel
 #: forces (``"identified"``, blended to 1 by the axle's utilisation from its slip) and the
 #: wheel-spin module's relaxation length (0.15 m), its brake deficit on and the rolling
-#: resistance identified online with the file's value a 5 s prior. ``load_exponent`` None: the exponent
+#: resistance identified online with the file's value a 5 s prior, the deficit's dead band
+#: covering 2 standard deviations of the accelerometer's noise. ``load_exponent`` None: the exponent
 #: implied by the vehicle file's stiffnesses; a number: that p for both axles. The
 #: torque-free split takes the wheel-spin module's default (decided on validation runs by
-#: ``benchmarks/torque_free_fx.py``).
+#: ``benchmarks/torque_free_fx.py``), as does its noise filter (``torque_free_noise_time``,
+#: decided on validation runs without hub torques: the protocol's runs carry them).
 OBSERVER_DEFAULTS = {
     "load_exponent": "identified",
     "relaxation_length": 0.15,
     "brake_deficit": True,
     "crr_prior": 5.0,
+    "brake_noise_band": 2.0,
 }
 
 

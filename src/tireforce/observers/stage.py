@@ -429,8 +429,9 @@ class ObserverStage(Stage):
         the nominal friction.
     settings : dict, optional
         ``load_exponent`` (the lateral split, :func:`~tireforce.observers.axle_lateral.
-        pack_params`), ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit`` and
-        ``crr_prior`` [s] (the wheel-spin observer); absent: the module defaults.
+        pack_params`), ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit``,
+        ``crr_prior`` [s], ``brake_noise_band`` [-] and ``torque_free_noise_time`` [s]
+        (the wheel-spin observer); absent: the module defaults.
     tire_model : AxleTireModel, optional
         The identified axle tire; its split exponents serve ``load_exponent="identified"``.
     """
@@ -448,7 +449,8 @@ class ObserverStage(Stage):
             self.delayed_reads = ()
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
-        spin_keys = ("relaxation_length", "torque_free_split", "brake_deficit", "crr_prior")
+        spin_keys = ("relaxation_length", "torque_free_split", "brake_deficit", "crr_prior",
+                     "brake_noise_band", "torque_free_noise_time")
         spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)

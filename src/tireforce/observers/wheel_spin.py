@@ -23,7 +23,10 @@ motors regenerate) and the stability control's single-wheel brake pulses are mis
 Their force is what the body's x balance lacks, B = sum_i cos(d_i) (T_i - I_w dω_i/dt) / R_i
 - c_rr sum_i cos(d_i) rho_i Fz_i - X (X = m a_x + drag + sin(d) m b / l a_y, below), less a
 dead band (:data:`BRAKE_BAND` m g, plus :data:`BRAKE_STEER_BAND` of the steer term: the
-front axle's lateral force in X is the steady one). With the GPS/INS speed it is taken from
+front axle's lateral force in X is the steady one; in quadrature with
+:data:`BRAKE_NOISE_BAND` m sigma_ax, the accelerometer's white noise learnt online from a_x,
+:func:`ax_noise_update`: the brakes only take force, so the deficit's positive part would
+rectify that noise into false brake pulses). With the GPS/INS speed it is taken from
 the wheels whose slip says they carry it (:func:`brake_by_slip`: a wheel braked by a torque
 the estimate lacks rolls at a lower slip than its estimated force needs), else spread by the
 brake balance (:data:`BRAKE_FRONT_SHARE`) while the body decelerates.
@@ -43,8 +46,9 @@ come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
 ``rolling_resistance``, 0.012).
 
 Without hub torques the body equation sum Fx = m a_x + rho c_d A u|u|/2 =: X (S17 at small
-steer, a_x the planar acceleration) gives the sum; two splits over the wheels (observer
-setting ``torque_free_split``):
+steer, a_x the planar acceleration) gives the sum (filtered against the accelerometer's
+noise, :data:`TORQUE_FREE_NOISE_TIME`); two splits over the wheels (observer setting
+``torque_free_split``):
 
 ``"torque-share"`` (the default, chosen on validation runs): the spin equation still holds per
 wheel, T_i = R_i (Fx_i + rho_i c_rr Fz_i) + I_w dω_i/dt, and the unknown torques follow the
@@ -177,6 +181,47 @@ BRAKE_EVIDENCE_POWER = 3.0
 #: guard found biased, and m a_x at full gain would be false brakes: Fx is the hub
 #: torques' alone until a_x is accepted again.
 BRAKE_AX_HOLD = 0.2
+#: The accelerometer's own noise in the x balance: m a_x enters it at full gain, so a
+#: sample's noise sigma_ax [m/s^2] is m sigma_ax newtons of false force (0.15 m/s^2 on a
+#: 1500 kg car: 225 N a sample). sigma_ax is estimated online and causally from the
+#: measured a_x's second differences, E[(a_k - 2 a_(k-1) + a_(k-2))^2] = 6 sigma_ax^2 for
+#: white noise on a signal smooth over two samples (:func:`ax_noise_update`): a running
+#: mean over the first AX_NOISE_TIME seconds, then an exponential mean over AX_NOISE_TIME
+#: [s]; past AX_NOISE_WARMUP [s] each squared difference is clipped at AX_NOISE_CLIP^2 times
+#: the estimate (a manoeuvre's jerk or a spike the guard let through does not inflate it).
+#: Until the first estimate the noise is AX_NOISE_PRIOR [m/s^2] (a MEMS accelerometer's
+#: white noise at 100 Hz, of the order of 0.05 m/s^2).
+AX_NOISE_TIME = 5.0
+AX_NOISE_WARMUP = 1.0
+AX_NOISE_CLIP = 3.0
+AX_NOISE_PRIOR = 0.05
+#: The brake deficit's significance (with hub torques): the brakes only take force, so a
+#: deficit read through its positive part rectifies the accelerometer's noise into false
+#: brake pulses (a sample's noise m sigma_ax against the dead band BRAKE_BAND m g: 225 N
+#: against 74 N at 0.15 m/s^2 on a 1500 kg car). The dead band is that of two independent
+#: errors, sqrt(band^2 + (k m sigma_ax)^2), band the model's (BRAKE_BAND, BRAKE_STEER_BAND),
+#: k = BRAKE_NOISE_BAND [-] (0: the model's band alone): a deficit within k noise standard
+#: deviations is not significant. Chosen on validation runs (the 4 + 4 sedan-mf and
+#: randomised validation runs of seed 0, and the sedan-mf validation runs of seeds 0 and 1
+#: simulated with each sensor grade: default, mtig710, real-test, automotive; the mean of
+#: the six sets' DECISIONS Fx criterion): k = 0 / 1 / 2 / 3: 6.690 / 6.636 / 6.605 / 6.622 %
+#: (sedan-mf 5.99 % all; real-test 6.76 -> 6.32 %); the bands added (not in quadrature)
+#: 6.632 / 6.655 / 6.709 %; the deficit also low-passed over 0.01 / 0.02 s 6.58 / 6.60 % but
+#: sedan-mf 6.03 / 6.12 % (the brakes act within the spin filter's time). DECISIONS
+#: "spin_brake_noise" re-decides it on validation.
+BRAKE_NOISE_BAND = 2.0
+#: Without hub torques the body force X = m a_x + drag is split over the wheels as it is:
+#: the accelerometer's noise is m sigma_ax of false Fx a sample, shared by the four wheels.
+#: X is filtered as a random walk seen through that white noise (:func:`adaptive_mean`): a
+#: Kalman filter whose random walk's intensity is matched to the innovations, their mean
+#: square over TORQUE_FREE_NOISE_TIME [s] less the noise's and the estimate's variance
+#: (covariance matching, Mehra 1972): on a straight X is averaged, in a manoeuvre it follows
+#: the reading; with a quiet accelerometer it is the reading. A fixed low-pass lags the
+#: manoeuvres (0.02 / 0.05 s: mean Fx NRMS over the six validation sets above, without hub
+#: torques, 12.60 -> 12.88 / 13.66 %); the adaptive one 12.40 / 12.39 / 12.40 / 12.43 % at
+#: 0.05 / 0.1 / 0.2 / 0.5 s, no set worse (mtig710 10.05 % alike, real-test 13.03 -> 12.32
+#: %). 0: X as read.
+TORQUE_FREE_NOISE_TIME = 0.1
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -194,8 +239,9 @@ FREE_ROLL_STEER = 0.02
     P_IW, P_R0, P_CRR, P_Q, P_S, P_TAU_R, P_PRIOR, P_M, P_CDA,
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
     P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
-    P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD, P_Y,
-) = range(37)  # fmt: skip
+    P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD,
+    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_Y,
+) = range(43)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -209,7 +255,9 @@ S_TQ_OK = S_H + 4  # 1 once the torque lag started
 S_SHARE = S_TQ_OK + 1  # share evidence: drive front, drive weight, brake front, brake weight
 S_CRR = S_SHARE + 4  # rolling-resistance evidence: deficit [N s], rolling load [N s]
 S_AX_T = S_CRR + 2  # time of the last a_x the guard accepted [s] (NaN: none yet)
-N_STATE = S_AX_T + 1
+S_AXN = S_AX_T + 1  # a_x noise: last two measured a_x (NaN: none), variance, time learnt
+S_XF = S_AXN + 4  # body force filter without hub torques: X [N] (NaN: restart), P, mean nu^2
+N_STATE = S_XF + 3
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -232,6 +280,8 @@ def pack_params(
     brake_deficit=BRAKE_DEFICIT,
     brake_band=BRAKE_BAND,
     brake_evidence_power=BRAKE_EVIDENCE_POWER,
+    brake_noise_band=BRAKE_NOISE_BAND,
+    torque_free_noise_time=TORQUE_FREE_NOISE_TIME,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
@@ -242,7 +292,11 @@ def pack_params(
     (``inf``: no forgetting) and ``crr_prior`` [s] the rolling-resistance identification's
     forgetting and prior weight (``inf``: the vehicle file's value kept); ``brake_deficit``
     whether the hub-torque path adds the friction brakes from the body balance, with the
-    dead band ``brake_band`` [m g] and the slip evidence's power ``brake_evidence_power``.
+    dead band ``brake_band`` [m g] and the slip evidence's power ``brake_evidence_power``;
+    ``brake_noise_band`` [-] the deficit's dead band in accelerometer noise standard
+    deviations (:data:`BRAKE_NOISE_BAND`), ``torque_free_noise_time`` [s] the innovation
+    time of the body force's filter without hub torques (0: X as read;
+    :data:`TORQUE_FREE_NOISE_TIME`).
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -259,6 +313,10 @@ def pack_params(
         raise ValueError("crr_time_constant and crr_prior must be positive [s]")
     if not brake_band >= 0:
         raise ValueError("brake_band must be >= 0 [m g]")
+    for name, v in (("brake_noise_band", brake_noise_band),
+                    ("torque_free_noise_time", torque_free_noise_time)):  # fmt: skip
+        if not (v >= 0 and math.isfinite(v)):
+            raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
     if not brake_evidence_power >= 1:
         raise ValueError("brake_evidence_power must be >= 1")
     if not relaxation_length >= 0:
@@ -295,6 +353,9 @@ def pack_params(
     p[P_XF] = vehicle.a
     p[P_EV_POW] = brake_evidence_power
     p[P_AX_HOLD] = BRAKE_AX_HOLD
+    p[P_AXN_TAU], p[P_AXN_WARM] = AX_NOISE_TIME, AX_NOISE_WARMUP
+    p[P_AXN_CLIP], p[P_AXN_PRIOR] = AX_NOISE_CLIP, AX_NOISE_PRIOR
+    p[P_B_NOISE], p[P_X_TAU] = brake_noise_band, torque_free_noise_time
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -307,6 +368,8 @@ def new_state(p) -> np.ndarray:
     st[S_SWW : S_SWW + 4] = w
     st[S_FZ : S_FZ + 4] = 0.25 * p[P_M] * 9.80665
     st[S_AX_T] = np.nan
+    st[S_AXN : S_AXN + 2] = np.nan
+    st[S_XF] = np.nan
     return st
 
 
@@ -394,6 +457,69 @@ def rolling_coefficient(st, p):
         return p[P_CRR]
     c = (st[S_CRR] + p[P_CRR] * w) / (st[S_CRR + 1] + w)
     return min(max(c, 0.0), CRR_MAX)
+
+
+@njit(cache=True)
+def ax_noise_update(st, p, ax, dt, measured):
+    """Learn the accelerometer's white noise from a_x's second differences (in place).
+
+    ``measured``: ``ax`` is the accelerometer's reading the guard accepts; otherwise (a
+    bridged or missing a_x, ``dt`` 0: a restart) the difference history starts again. The
+    variance E[d^2] / 6 of d = a_k - 2 a_(k-1) + a_(k-2) is a running mean over the first
+    :data:`AX_NOISE_TIME` seconds, then an exponential one; past :data:`AX_NOISE_WARMUP`
+    each d^2 / 6 is clipped at :data:`AX_NOISE_CLIP` squared times the estimate. A reading
+    held over three samples (a repeated frame; 0 at rest) carries no evidence.
+    """
+    if not (measured and math.isfinite(ax) and dt > 0.0):
+        st[S_AXN] = st[S_AXN + 1] = math.nan
+        return
+    a1, a2 = st[S_AXN], st[S_AXN + 1]
+    if ax == a1 and a1 == a2:  # a held reading (a repeated CAN frame, at rest): no evidence
+        return
+    if math.isfinite(a1) and math.isfinite(a2):
+        d = ax - 2.0 * a1 + a2
+        d2 = d * d / 6.0
+        learnt = st[S_AXN + 3]
+        v = st[S_AXN + 2]
+        if learnt >= p[P_AXN_WARM]:
+            d2 = min(d2, p[P_AXN_CLIP] * p[P_AXN_CLIP] * v)
+        g = max(1.0 - math.exp(-dt / p[P_AXN_TAU]), dt / (learnt + dt))
+        st[S_AXN + 2] = v + g * (d2 - v)
+        st[S_AXN + 3] = learnt + dt
+    st[S_AXN + 1] = a1
+    st[S_AXN] = ax
+
+
+@njit(cache=True)
+def ax_noise(st, p):
+    """The accelerometer's white noise in use [m/s^2] (:data:`AX_NOISE_PRIOR` until learnt)."""
+    if st[S_AXN + 3] > 0.0:
+        return math.sqrt(max(st[S_AXN + 2], 0.0))
+    return p[P_AXN_PRIOR]
+
+
+@njit(cache=True)
+def adaptive_mean(st, k, y, s, dt, tau):
+    """Filter ``y`` as a random walk seen through white noise ``s`` (in place; returns it).
+
+    State ``st[k : k + 3]``: the estimate, its variance P and the innovations' mean square
+    over ``tau`` [s]. A scalar Kalman filter whose random walk's increment variance q dt is
+    matched to the innovations: E[nu^2] = P + q dt + s^2, so q dt = max(mean nu^2 - s^2 - P,
+    0) (covariance matching, Mehra 1972). ``st[k]`` NaN or ``dt`` 0 (a restart): the
+    estimate starts at ``y``. ``s`` 0: the estimate is ``y``.
+    """
+    r = s * s
+    if not math.isfinite(st[k]) or dt <= 0.0:
+        st[k], st[k + 1], st[k + 2] = y, r, 2.0 * r
+        return y
+    nu = y - st[k]
+    st[k + 2] += (1.0 - math.exp(-dt / tau)) * (nu * nu - st[k + 2])
+    qdt = max(st[k + 2] - r - st[k + 1], 0.0)
+    pm = st[k + 1] + qdt
+    gain = pm / (pm + r) if pm + r > 0.0 else 1.0
+    st[k] += gain * nu
+    st[k + 1] = (1.0 - gain) * pm
+    return st[k]
 
 
 @njit(cache=True)
@@ -632,6 +758,7 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                     uw = u - r * p[P_Y + i]
                     st[S_SUW + i] = lam * st[S_SUW + i] + dt * uw * w
                     st[S_SWW + i] = lam * st[S_SWW + i] + dt * w * w
+    ax_noise_update(st, p, ax, dt, ax_measured)
     if has_torque:
         d_f = mean_steer(d_fl, d_fr)
         spin_sum = 0.0  # sum_i cos(d_i) (T_i - I_w dω_i/dt) / R_i [N]
@@ -658,10 +785,13 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                 st[S_CRR] = lam * st[S_CRR] + dt * deficit
                 st[S_CRR + 1] = lam * st[S_CRR + 1] + dt * roll_sum
             if p[P_BRAKE] > 0.5:
+                # the dead band: the model's and the steer term's, and the accelerometer's
+                # noise (independent errors: in quadrature)
                 band = p[P_BRAKE_BAND] * p[P_M] * 9.80665
                 if math.isfinite(ay):
                     band += p[P_BRAKE_STEER] * abs(math.sin(d_f) * p[P_FRONT_MASS] * ay)
-                brake = deficit - crr * roll_sum - band
+                noise = p[P_B_NOISE] * p[P_M] * ax_noise(st, p)
+                brake = deficit - crr * roll_sum - math.sqrt(band * band + noise * noise)
                 if brake > 0.0:
                     if math.isfinite(u) and u > p[P_U_FREE]:
                         brake_by_slip(st, p, brake, u, r, d_fl, d_fr, out)
@@ -669,6 +799,8 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                         spread_brake(st, p, brake, d_f, out)
     else:
         total = p[P_M] * (ax if math.isfinite(ax) else 0.0) + p[P_CDA] * speed * abs(speed)
+        if p[P_X_TAU] > 0.0:  # the accelerometer's noise filtered (TORQUE_FREE_NOISE_TIME)
+            total = adaptive_mean(st, S_XF, total, p[P_M] * ax_noise(st, p), dt, p[P_X_TAU])
         fz_sum = 0.0
         for i in range(4):
             fz_sum += max(st[S_FZ + i], 0.0)
@@ -729,6 +861,12 @@ class WheelSpinObserver:
         Dead band of the brake deficit [m g].
     brake_evidence_power : float, optional
         Power of the slip evidence's weights (:data:`BRAKE_EVIDENCE_POWER`).
+    brake_noise_band : float, optional
+        The deficit's dead band in accelerometer noise standard deviations [-]
+        (:data:`BRAKE_NOISE_BAND`; 0: the model's band alone).
+    torque_free_noise_time : float, optional
+        Innovation time of the body force's filter without hub torques [s]
+        (:data:`TORQUE_FREE_NOISE_TIME`; 0: X as read).
     """
 
     def __init__(
@@ -750,8 +888,12 @@ class WheelSpinObserver:
         brake_deficit: bool = BRAKE_DEFICIT,
         brake_band: float = BRAKE_BAND,
         brake_evidence_power: float = BRAKE_EVIDENCE_POWER,
+        brake_noise_band: float = BRAKE_NOISE_BAND,
+        torque_free_noise_time: float = TORQUE_FREE_NOISE_TIME,
     ):
         self.vehicle = vehicle
+        self.brake_noise_band = brake_noise_band
+        self.torque_free_noise_time = torque_free_noise_time
         self.crr_time_constant = crr_time_constant
         self.crr_prior = crr_prior
         self.brake_deficit = brake_deficit
@@ -788,6 +930,8 @@ class WheelSpinObserver:
             self.brake_deficit,
             self.brake_band,
             self.brake_evidence_power,
+            self.brake_noise_band,
+            self.torque_free_noise_time,
         )
         self._st = new_state(self._p)
 
@@ -797,6 +941,13 @@ class WheelSpinObserver:
         if not hasattr(self, "_st"):
             self.reset()
         return front_share(self._st, self._p, False), front_share(self._st, self._p, True)
+
+    @property
+    def accelerometer_noise(self) -> float:
+        """The accelerometer's white noise learnt from a_x [m/s^2] (:func:`ax_noise`)."""
+        if not hasattr(self, "_st"):
+            self.reset()
+        return ax_noise(self._st, self._p)
 
     @property
     def rolling_resistance(self) -> float:

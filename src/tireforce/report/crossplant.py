@@ -116,6 +116,18 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fx",
         "lower_is_better": True,
     },
+    "spin_brake_noise": {
+        "what": "Fx (hub torques): the brake deficit's dead band also covers the "
+        "accelerometer's own white noise (2 standard deviations of m a_x, the noise learnt "
+        "online from a_x's second differences, in quadrature with the model's band), or "
+        "the model's band alone",
+        "candidates": {
+            "2 sigma": {"observer_settings": {"brake_noise_band": 2.0}},
+            "model band": {"observer_settings": {"brake_noise_band": 0.0}},
+        },
+        "criterion": "nrms:fx",
+        "lower_is_better": True,
+    },
     "spin_rolling": {
         "what": "Fx (hub torques): the rolling resistance identified online while cruising "
         "(the vehicle file's value a 5 s prior), or the vehicle file's value kept",
