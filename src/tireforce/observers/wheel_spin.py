@@ -190,7 +190,10 @@ BRAKE_AX_HOLD = 0.2
 #: [s]; past AX_NOISE_WARMUP [s] each squared difference is clipped at AX_NOISE_CLIP^2 times
 #: the estimate (a manoeuvre's jerk or a spike the guard let through does not inflate it).
 #: Until the first estimate the noise is AX_NOISE_PRIOR [m/s^2] (a MEMS accelerometer's
-#: white noise at 100 Hz, of the order of 0.05 m/s^2).
+#: white noise at 100 Hz, of the order of 0.05 m/s^2). In the estimator the observer reads
+#: the ride model's planar a_x, whose noise is slightly coloured (lag-1 correlation ~0.3):
+#: there the second differences see ~0.8 of its standard deviation (BRAKE_NOISE_BAND was
+#: chosen with this estimate).
 AX_NOISE_TIME = 5.0
 AX_NOISE_WARMUP = 1.0
 AX_NOISE_CLIP = 3.0
