@@ -449,8 +449,14 @@ class ObserverStage(Stage):
             self.delayed_reads = ()
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
-        spin_keys = ("relaxation_length", "torque_free_split", "brake_deficit", "crr_prior",
-                     "brake_noise_band", "torque_free_noise_time")
+        spin_keys = (
+            "relaxation_length",
+            "torque_free_split",
+            "brake_deficit",
+            "crr_prior",
+            "brake_noise_band",
+            "torque_free_noise_time",
+        )
         spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent",) if k in settings}
         self.pw = ws.pack_params(vehicle, **spin)
