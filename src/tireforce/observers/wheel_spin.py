@@ -210,8 +210,9 @@ AX_NOISE_PRIOR = 0.05
 #: the six sets' DECISIONS Fx criterion): k = 0 / 1 / 2 / 3: 6.690 / 6.636 / 6.605 / 6.622 %
 #: (sedan-mf 5.99 % all; real-test 6.76 -> 6.32 %); the bands added (not in quadrature)
 #: 6.632 / 6.655 / 6.709 %; the deficit also low-passed over 0.01 / 0.02 s 6.58 / 6.60 % but
-#: sedan-mf 6.03 / 6.12 % (the brakes act within the spin filter's time). DECISIONS
-#: "spin_brake_noise" re-decides it on validation.
+#: sedan-mf 6.03 / 6.12 % (the brakes act within the spin filter's time). The protocol's
+#: own validation runs (sedan-mf seed 0: three of its four with the quiet MTi-G-710) tie:
+#: 5.99365 % against 5.99372 % for k = 0. DECISIONS "spin_brake_noise" re-decides it.
 BRAKE_NOISE_BAND = 2.0
 #: Without hub torques the body force X = m a_x + drag is split over the wheels as it is:
 #: the accelerometer's noise is m sigma_ax of false Fx a sample, shared by the four wheels.
