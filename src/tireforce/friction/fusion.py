@@ -53,8 +53,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from tireforce.friction.sources import (
@@ -64,6 +65,9 @@ from tireforce.friction.sources import (
 )
 from tireforce.params.vehicle import GRAVITY
 from tireforce.types import FLAG_BITS
+
+if TYPE_CHECKING:  # the frame of `run` only: `estimate` does without pandas
+    import pandas as pd
 
 WHEELS = ("fl", "fr", "rl", "rr")
 AXLES = ("front", "rear")
@@ -795,6 +799,8 @@ class FrictionFusion:
         Missing optional columns (sigmas, the external source) read as NaN; a missing
         ``flags`` column as 0.
         """
+        import pandas as pd
+
         self.reset()
         n = len(frame)
         Z = np.full((n, N_INPUTS), np.nan)

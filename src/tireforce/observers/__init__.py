@@ -21,13 +21,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.observers.axle_lateral import AxleLateralObserver
 from tireforce.observers.vertical_load import VerticalLoadObserver
 from tireforce.observers.wheel_spin import WheelSpinObserver
+
+if TYPE_CHECKING:  # the frame of `run` only: `estimate` does without pandas
+    import pandas as pd
 
 _TORQUES = tuple(f"torque_{w}" for w in WHEELS)
 _OMEGAS = tuple(f"omega_{w}" for w in WHEELS)
@@ -169,6 +173,8 @@ class ForceObserver:
 
         Equal to stepping every row. Only the contract's sensor columns are read.
         """
+        import pandas as pd
+
         self.reset()
         from tireforce.contract import ESTIMATOR_INPUTS
 

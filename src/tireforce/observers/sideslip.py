@@ -81,8 +81,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from tireforce.contract import WHEELS
@@ -98,6 +99,9 @@ from tireforce.params import load_vehicle
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics.kinematics import slip_angle, steer_per_wheel, wheel_centre_velocity
 from tireforce.sensors.guard import AX, AY, CHANNELS, DELTA_FL, N_CHANNELS, OMEGA, U_GPS, YAW_RATE
+
+if TYPE_CHECKING:  # the frames of `run` only: `estimate` does without pandas
+    import pandas as pd
 
 N_STATES = 7
 U, V, R, RDOT, B_AX, B_AY, S_C = range(N_STATES)
@@ -817,6 +821,8 @@ def sensor_arrays(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, bool]:
         When a required column (``t``, ``ax``, ``ay``, ``yaw_rate``, ``delta_*``,
         ``omega_*``) is absent.
     """
+    import pandas as pd
+
     required = ("t", *CHANNELS[:9])
     missing = [c for c in required if c not in df.columns]
     if missing:
@@ -954,6 +960,8 @@ class SideslipObserver:
         DataFrame
             Columns :data:`OUTPUT_COLUMNS` (``flags`` as int).
         """
+        import pandas as pd
+
         self.reset()
         Z, T, has_u = sensor_arrays(df)
         OUT = self.run_arrays(Z, T, mu, mu_sigma, has_u)
