@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from tireforce.conditioning.conditioner import (
     INPUT_FIELDS,
@@ -118,13 +117,14 @@ def has_torque(stages) -> bool:
     return bool(guard.present[TORQUE : TORQUE + 4].all())
 
 
-def run_recording(stages, df: pd.DataFrame) -> dict[str, np.ndarray]:
-    """Reset the stages and run them over a recording; returns every field (n, width)."""
+def run_recording(stages, df) -> dict[str, np.ndarray]:
+    """Reset the stages and run them over a recording (a DataFrame or a mapping of column
+    name -> 1-D array); returns every field (n, width)."""
     for s in stages:
         s.reset()
     Z, T, present = Conditioner.sensor_arrays(df)
     set_present(stages, present)
-    S = allocate(stages, len(df), INPUT_FIELDS)
+    S = allocate(stages, len(T), INPUT_FIELDS)
     S["z"] = Z
     S["t_in"] = T.reshape(-1, 1)
     for s in run_order(stages):

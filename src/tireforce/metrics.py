@@ -16,12 +16,15 @@ Tables come in the paper's layout: rows ``NRMS (%)``, ``RMSE (N)``, ``MAE (N)``,
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.physics import load_transfer_ratio
+
+if TYPE_CHECKING:  # imported where a table is built (friction.scores imports this module)
+    import pandas as pd
 
 #: Row labels of the paper's error tables (Tables 5-10).
 METRIC_ROWS: tuple[str, str, str] = ("NRMS (%)", "RMSE (N)", "MAE (N)")
@@ -152,6 +155,8 @@ def force_error_tables(truth_df: pd.DataFrame, est_df: pd.DataFrame) -> dict[str
         Keys ``"fx"``, ``"fy"``, ``"fz"``; each table has the index ``METRIC_ROWS`` and the
         columns ``Fxfl Fxfr Fxrl Fxrr`` (``Fy..``, ``Fz..``).
     """
+    import pandas as pd
+
     _check_aligned(truth_df, est_df)
     tables: dict[str, pd.DataFrame] = {}
     for d in DIRECTIONS:
@@ -555,6 +560,8 @@ def paper_table(number: int, method: str = "LM-MMSOFNN") -> pd.DataFrame:
     table = PAPER_TABLES[number]
     if method not in table["methods"]:
         raise KeyError(f"table {number} has no method {method!r}: {sorted(table['methods'])}")
+    import pandas as pd
+
     d = table["direction"]
     rows = table["methods"][method]
     return pd.DataFrame(

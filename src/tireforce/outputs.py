@@ -13,8 +13,9 @@ prototype lies below the friction-circle bound |a|/g - margin on an observable s
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from tireforce.chain import Call
@@ -26,6 +27,9 @@ from tireforce.observers.stage import S_BETA, S_SBETA, S_V
 from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT, ltr_one
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS, Estimate
+
+if TYPE_CHECKING:  # the frame of a recording only (`step` and the stream do without)
+    import pandas as pd
 
 #: Road type reported while the road posterior knows nothing.
 UNKNOWN_ROAD = "unknown"
@@ -316,6 +320,8 @@ class OutputStage(Stage):
 
     def frame(self, S, index) -> pd.DataFrame:
         """The :data:`PREDICT_COLUMNS` frame of a recording."""
+        import pandas as pd
+
         names = np.array(self.road_names, dtype=object)
         flags = S["status"][:, 0]
         fr = S["friction"]

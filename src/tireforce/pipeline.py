@@ -19,9 +19,9 @@ from __future__ import annotations
 
 from array import array
 from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from tireforce.assembly import estimator_stages, n_front, run_recording, set_present
 from tireforce.chain import compile_steps
@@ -43,6 +43,9 @@ from tireforce.training import (
     learn_sample,
     sensor_columns,
 )
+
+if TYPE_CHECKING:  # pandas is for fit and predict: `step` and the stream do without it
+    import pandas as pd
 
 _NAN = float("nan")
 _NANS = (_NAN,) * len(CHANNELS)  # the value of an absent channel, per channel
@@ -142,6 +145,8 @@ class OnlineEstimator:
         -------
         self
         """
+        import pandas as pd
+
         if isinstance(datasets, pd.DataFrame):
             datasets = [datasets]
         self._use(Trainer(self.vehicle, self.config).fit(datasets, progress))
@@ -165,6 +170,8 @@ class OnlineEstimator:
         self
         """
         self._check_fitted()
+        import pandas as pd
+
         if isinstance(datasets, pd.DataFrame):
             datasets = [datasets]
         trainer = Trainer(self.model_.vehicle, self.model_.config)
@@ -242,8 +249,13 @@ class OnlineEstimator:
         self.reset()
         return out
 
-    def range_report(self, df: pd.DataFrame) -> dict[str, float]:
+    def range_report(self, df: pd.DataFrame | Mapping[str, np.ndarray]) -> dict[str, float]:
         """Fraction of samples of ``df`` whose module inputs leave the training ranges.
+
+        Parameters
+        ----------
+        df : DataFrame or mapping of column name -> 1-D array
+            A recording (a fresh stream); only the sensor columns are read.
 
         Returns
         -------

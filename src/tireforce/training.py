@@ -13,10 +13,9 @@ import hashlib
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from tireforce.assembly import (
     Layout,
@@ -45,6 +44,9 @@ from tireforce.road.classifier import nearest_road
 from tireforce.road.stage import RoadStage
 from tireforce.sensors.guard import CHANNELS
 from tireforce.types import FLAG_BITS
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 _WARMING = FLAG_BITS["warming_up"]
 TRUTH_COLUMNS = ("mu", *FORCE_COLUMNS["fx"], *FORCE_COLUMNS["fy"], *FORCE_COLUMNS["fz"])

@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from tireforce.chain import Call, First
@@ -73,6 +73,9 @@ from tireforce.sensors.guard import (
 from tireforce.sensors.stage import InputGuardStage
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS, ConditionedState
+
+if TYPE_CHECKING:  # pandas only for the frames of `run` (the stream passes column arrays)
+    import pandas as pd
 
 # layout of the kernel output row
 O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY = range(7)
@@ -276,6 +279,16 @@ class ConditioningStage(Stage):
         )
 
 
+def _numeric(x) -> np.ndarray:
+    """A column as a new float array: a numeric array as it is, else (a Series, text)
+    ``pandas.to_numeric(errors="coerce")``: what is not a number reads NaN."""
+    if isinstance(x, np.ndarray) and x.dtype.kind in "biuf":
+        return x.astype(float)
+    import pandas as pd
+
+    return pd.to_numeric(x, errors="coerce").to_numpy(dtype=float, copy=True)
+
+
 class Conditioner:
     """Input guard + EKF + moving average, one sample at a time or over a DataFrame.
 
@@ -416,8 +429,13 @@ class Conditioner:
 
     # ----------------------------------------------------------------- batch
     @staticmethod
-    def sensor_arrays(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    def sensor_arrays(df) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """The whitelisted sensor channels of ``df`` as arrays.
+
+        Parameters
+        ----------
+        df : DataFrame or mapping of column name -> 1-D array
+            A recording (non-numeric values read as NaN).
 
         Returns
         -------
@@ -428,17 +446,18 @@ class Conditioner:
         present : list of str
             The channels ``df`` carries.
         """
-        n = len(df)
+        cols = {c: _numeric(df[c]) for c in (*CHANNELS, "t") if c in df}
+        if cols:
+            n = len(next(iter(cols.values())))
+        else:
+            n = 0 if isinstance(df, Mapping) else len(df)
         Z = np.full((n, N_CHANNELS), np.nan)
         present = []
         for i, name in enumerate(CHANNELS):
-            if name in df.columns:
-                Z[:, i] = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
+            if name in cols:
+                Z[:, i] = cols[name]
                 present.append(name)
-        if "t" in df.columns:
-            T = pd.to_numeric(df["t"], errors="coerce").to_numpy(dtype=float, copy=True)
-        else:
-            T = np.full(n, np.nan)
+        T = cols["t"] if "t" in cols else np.full(n, np.nan)
         return np.ascontiguousarray(Z), T, present
 
     def run_arrays(self, Z: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -471,6 +490,8 @@ class Conditioner:
 
     def frame_from_rows(self, OUT: np.ndarray) -> pd.DataFrame:
         """DataFrame of kernel output rows."""
+        import pandas as pd
+
         out = pd.DataFrame(OUT, columns=list(OUTPUT_COLUMNS))
         out["flags"] = out["flags"].astype(np.int64)
         if not self.has_torque:

@@ -9,21 +9,12 @@ and ``[can]`` extras and are imported only when such a file is read.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from tireforce.errors import DataContractError
-from tireforce.io.can import (
-    decode_estimates,
-    encode_estimate,
-    encode_samples,
-    load_dbc,
-    read_can_log,
-    write_can_log,
-)
 from tireforce.io.channels import (
     ChannelMap,
     ChannelMapError,
@@ -31,14 +22,43 @@ from tireforce.io.channels import (
     load_channel_map,
     parse_channel_map,
 )
-from tireforce.io.live import LiveNode, LiveStats
-from tireforce.io.mdf import read_mdf
 from tireforce.io.tabular import (
     check_plausibility,
     read_dataset,
     validate_dataset,
     write_dataset,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+#: Names of the CAN, live and MDF modules, imported on first use (they import pandas, which
+#: `tireforce estimate` on a table does without: ~40 MB resident).
+_LAZY = {
+    **dict.fromkeys(
+        (
+            "decode_estimates",
+            "encode_estimate",
+            "encode_samples",
+            "load_dbc",
+            "read_can_log",
+            "write_can_log",
+        ),
+        "tireforce.io.can",
+    ),
+    "LiveNode": "tireforce.io.live",
+    "LiveStats": "tireforce.io.live",
+    "read_mdf": "tireforce.io.mdf",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'tireforce.io' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
 #: Suffix -> reader kind of :func:`load_input`.
 INPUT_KINDS = {

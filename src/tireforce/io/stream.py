@@ -8,6 +8,10 @@ sample by sample, and writes the estimate as Parquet row groups
 (:class:`pyarrow.parquet.ParquetWriter`) or CSV chunks to ``OUT.partial``, replaced onto
 ``OUT`` only when complete (nothing the user has is overwritten by a half-written file).
 
+A Parquet table goes from arrow straight to numpy column arrays and the estimate from
+Python rows straight to arrow (or CSV text): pandas (~40 MB resident) is not imported on
+that path; the CSV reader and the MDF and CAN readers import it.
+
 The values written are those of stepping the whole file at once: the estimator is causal
 and keeps its state across chunks.
 
@@ -19,25 +23,31 @@ so a bad file is refused before anything is written; the second estimates.
 
 from __future__ import annotations
 
-import itertools
+import contextlib
+import csv
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from tireforce.contract import ESTIMATOR_INPUTS, SENSOR_COLUMNS, unit_of
 from tireforce.errors import DataContractError, OutputExistsError
 from tireforce.io.tabular import (
     SCHEMA_KEY,
     SUFFIXES,
+    Table,
+    check_columns,
+    check_numeric,
     check_plausibility,
     check_stored_units,
     check_time_stamps,
+    column_floats,
+    n_rows,
+    not_numeric,
     schema_metadata,
     validate_dataset,
 )
@@ -55,8 +65,8 @@ ROW_GROUP_ROWS = 1 << 14
 RANGE_ROWS = 1 << 13
 #: Read buffer of a Parquet input [bytes]: column chunks are read in pieces of this size.
 READ_BUFFER = 1 << 16
-#: Rows per record batch read from a Parquet input for a DataFrame chunk (a divisor of
-#: CHUNK_ROWS): the Parquet reader's own buffers are of this size.
+#: Rows per record batch read from a Parquet input for a chunk of the first pass (a divisor
+#: of CHUNK_ROWS): the Parquet reader's own buffers are of this size.
 READ_ROWS = 1 << 13
 
 
@@ -88,6 +98,27 @@ def fix_mmap_threshold(nbytes: int = 1 << 16) -> bool:
     return bool(mallopt(-3, int(nbytes)))  # -3: M_MMAP_THRESHOLD (malloc.h)
 
 
+@contextlib.contextmanager
+def system_memory_pool() -> Iterator[None]:
+    """Arrow allocates from the C allocator (its system pool) inside the block.
+
+    Arrow's default pool (mimalloc or jemalloc) keeps the pages of the Parquet chunks it
+    decoded: the resident memory of a stream grew with the log. ``tireforce.cli`` sets
+    ``ARROW_DEFAULT_MEMORY_POOL=system`` before pyarrow is imported; this does the same
+    for a stream that runs where pyarrow came first (a library caller, a test: +15 MB
+    otherwise), and gives the previous default back after. Buffers remember the pool
+    they came from, so switching back is safe.
+    """
+    import pyarrow as pa
+
+    previous = pa.default_memory_pool()
+    pa.set_memory_pool(pa.system_memory_pool())
+    try:
+        yield
+    finally:
+        pa.set_memory_pool(previous)
+
+
 @dataclass
 class StreamSummary:
     """What :func:`estimate_file` did.
@@ -107,55 +138,106 @@ class StreamSummary:
     range_report: dict[str, float] = field(default_factory=dict)
 
 
-def _table_chunks(
-    path: Path, columns, chunk_rows: int, *, arrow: bool = False
-) -> Iterator[pd.DataFrame | Any]:
-    """Chunks of ``chunk_rows`` rows of a table (Parquet: arrow record batches if ``arrow``)."""
+def _is_numeric(arrow_type) -> bool:
+    """Whether an arrow column is numeric for the contract (integer or floating point:
+    what pandas would read as a numeric, non-boolean dtype)."""
+    import pyarrow as pa
+
+    return pa.types.is_integer(arrow_type) or pa.types.is_floating(arrow_type)
+
+
+# pyarrow imports pandas (where installed) as soon as it converts Python or numpy objects
+# (pyarrow.array, Array.to_numpy, pyarrow.scalar): the columns go through their buffers.
+def _to_numpy(arr) -> np.ndarray:
+    """A numeric arrow array as a float64 array (nulls NaN; a view where it has none)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = pc.cast(arr, pa.float64())
+    n, k = len(arr), arr.offset
+    validity, data = arr.buffers()
+    x = np.frombuffer(data, dtype=np.float64, count=k + n)[k:] if n else np.empty(0)
+    if arr.null_count:
+        valid = np.unpackbits(np.frombuffer(validity, np.uint8), bitorder="little")[k : k + n]
+        x = np.where(valid.astype(bool), x, np.nan)
+    return x
+
+
+def _to_arrow(values: np.ndarray | list, arrow_type):
+    """An estimate column (numpy bool, int64 or float64, or a list of str) as an arrow
+    array of ``arrow_type``, built from its buffers."""
+    import pyarrow as pa
+
+    if arrow_type == pa.large_string():
+        data = [v.encode() for v in values]
+        offsets = np.zeros(len(data) + 1, dtype=np.int64)
+        np.cumsum([len(b) for b in data], out=offsets[1:])
+        bufs = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+    elif arrow_type == pa.bool_():
+        bufs = [None, pa.py_buffer(np.packbits(values, bitorder="little"))]
+    else:
+        bufs = [None, pa.py_buffer(np.ascontiguousarray(values))]
+    return pa.Array.from_buffers(arrow_type, len(values), bufs)
+
+
+def _parquet_columns(pf, columns, batch_size: int, chunk_rows: int, source: str):
+    """Chunks of ``chunk_rows`` rows of an open Parquet file as column name -> float64
+    array (nulls NaN).
+
+    The required sensor columns must be there and every column read numeric. The file is
+    read in record batches of ``batch_size`` rows (a divisor of ``chunk_rows``): the
+    reader's own buffers are one batch, and each batch is copied into the chunk's arrays
+    and dropped.
+    """
+    schema = pf.schema_arrow
+    check_columns(schema.names, source=source)
+    cols = [c for c in columns if c in schema.names] if columns is not None else schema.names
+    for f in schema:
+        if f.name in cols and not _is_numeric(f.type):
+            raise not_numeric(f.name, f.type, source=source)
+    chunk: dict[str, np.ndarray] | None = None
+    filled = 0
+    for batch in pf.iter_batches(batch_size=batch_size, columns=cols, use_threads=False):
+        m = batch.num_rows
+        if chunk is None:
+            if m == chunk_rows:  # the chunk is this batch
+                yield {name: _to_numpy(batch.column(name)) for name in cols}
+                batch = None
+                continue
+            chunk, filled = {name: np.empty(chunk_rows) for name in cols}, 0
+        for name in cols:
+            chunk[name][filled : filled + m] = _to_numpy(batch.column(name))
+        filled += m
+        batch = None  # not held while the consumer works on the chunk
+        if filled >= chunk_rows:
+            yield chunk
+            chunk = None
+    if chunk is not None and filled:
+        yield {k: v[:filled] for k, v in chunk.items()}
+
+
+def _table_chunks(path: Path, columns, chunk_rows: int, *, batch_rows: int | None = None):
+    """Chunks of ``chunk_rows`` rows of a table: Parquet as column name -> ndarray (read in
+    batches of ``batch_rows``, default :data:`READ_ROWS` where it divides ``chunk_rows``),
+    CSV as DataFrames."""
     fmt = SUFFIXES.get(path.suffix.lower())
     if fmt == "parquet":
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
+        if batch_rows is None:
+            batch_rows = READ_ROWS if chunk_rows % READ_ROWS == 0 else chunk_rows
         try:
             # no pre-buffering: its read cache keeps the column chunks of every row group
             # read until the file is closed (~3 MB per 65,536 rows: memory grew with the log)
             pf = pq.ParquetFile(path, pre_buffer=False, buffer_size=READ_BUFFER)
-            names = set(pf.schema_arrow.names)
-            cols = [c for c in columns if c in names] if columns is not None else None
-            if arrow:
-                for batch in pf.iter_batches(
-                    batch_size=chunk_rows, columns=cols, use_threads=False
-                ):
-                    yield batch
-                    batch = None  # not held while the consumer works on the next chunk
-                return
-            # a DataFrame chunk is read in record batches of READ_ROWS (where they tile it):
-            # the reader's own buffers are one batch (~8 MB more with 65,536-row batches);
-            # the batches are whole (iter_batches crosses row groups), so the chunks are
-            # those of reading chunk_rows at once
-            step = READ_ROWS if chunk_rows % READ_ROWS == 0 else chunk_rows
-            pieces: list = []
-            batches = pf.iter_batches(batch_size=step, columns=cols, use_threads=False)
-            for batch in itertools.chain(batches, [None]):
-                if batch is not None:
-                    pieces.append(batch)
-                    batch = None
-                    if len(pieces) * step < chunk_rows:
-                        continue
-                elif not pieces:
-                    break
-                # each column's arrow buffers are freed once copied: not the chunk twice
-                table = pa.Table.from_batches(pieces)
-                pieces = []
-                chunk = table.to_pandas(self_destruct=True)
-                del table
-                yield chunk
-                del chunk
+            yield from _parquet_columns(pf, columns, batch_rows, chunk_rows, str(path))
         except DataContractError:
             raise
         except Exception as exc:  # pyarrow raises several types for corrupt files
             raise DataContractError(f"{path}: not a readable Parquet file ({exc})") from None
         return
+    import pandas as pd
+
     try:
         usecols = None if columns is None else (lambda c: c in set(columns))
         reader = pd.read_csv(path, comment="#", chunksize=chunk_rows, usecols=usecols)
@@ -166,20 +248,27 @@ def _table_chunks(
         raise DataContractError(f"{path}: not a readable CSV file ({exc})") from None
 
 
-def _blocks(chunk, rows: int) -> Iterator[pd.DataFrame]:
-    """Consecutive blocks of ``rows`` rows of a chunk (DataFrame or arrow record batch) as
-    DataFrames: an arrow batch is sliced (no copy) and converted one block at a time."""
-    if isinstance(chunk, pd.DataFrame):
-        for start in range(0, len(chunk), rows):
-            yield chunk.iloc[start : start + rows]
-        return
-    for start in range(0, chunk.num_rows, rows):
-        yield chunk.slice(start, rows).to_pandas()
+def _slice(chunk: Table, start: int, stop: int) -> Table:
+    """Rows ``start:stop`` of a chunk (a view)."""
+    if isinstance(chunk, Mapping):
+        return {k: v[start:stop] for k, v in chunk.items()}
+    return chunk.iloc[start:stop]
 
 
-def _sensor_columns(chunk: pd.DataFrame) -> pd.DataFrame:
+def _samples(block: Table) -> Iterator[dict[str, float]]:
+    """The estimator-input samples of a block, one mapping per row (as
+    ``DataFrame.to_dict("records")`` of those columns: Python floats)."""
+    names = [c for c in ESTIMATOR_INPUTS if c in block]
+    values = [column_floats(block[c]).tolist() for c in names]
+    for row in zip(*values, strict=True):
+        yield dict(zip(names, row, strict=True))
+
+
+def _sensor_columns(chunk: Table) -> Table:
     """The contract's estimator inputs of ``chunk`` (the chunk itself when it holds no more)."""
-    cols = [c for c in ESTIMATOR_INPUTS if c in chunk.columns]
+    cols = [c for c in ESTIMATOR_INPUTS if c in chunk]
+    if isinstance(chunk, Mapping):
+        return chunk if list(chunk) == cols else {c: chunk[c] for c in cols}
     return chunk if list(chunk.columns) == cols else chunk[cols]
 
 
@@ -203,36 +292,34 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
     finite: dict[str, int] = {}
     outside: dict[str, float] = {}
     for chunk in _table_chunks(path, ESTIMATOR_INPUTS, chunk_rows):
+        rows = n_rows(chunk)
         if n == 0:
-            if len(chunk) < 2:
-                raise DataContractError(f"{source}: needs at least 2 samples, has {len(chunk)}")
+            if rows < 2:
+                raise DataContractError(f"{source}: needs at least 2 samples, has {rows}")
             validate_dataset(chunk, source=source)  # columns, dtypes, time stamps
         else:
-            for col in [c for c in ESTIMATOR_INPUTS if c in chunk.columns]:
-                x = chunk[col]
-                if not pd.api.types.is_numeric_dtype(x) or pd.api.types.is_bool_dtype(x):
-                    raise DataContractError(
-                        f"{source}: column {col!r} must be numeric, has dtype {x.dtype}"
-                    )
+            for col in [c for c in ESTIMATOR_INPUTS if c in chunk]:
+                check_numeric(chunk[col], col, source=source)
             check_time_stamps(
-                chunk["t"].to_numpy(dtype=float), source=source, row_offset=n, t_before=t_last
+                column_floats(chunk["t"]), source=source, row_offset=n, t_before=t_last
             )
         for c in SENSOR_COLUMNS:
-            finite[c] = finite.get(c, 0) + int(np.isfinite(chunk[c].to_numpy(float)).sum())
+            finite[c] = finite.get(c, 0) + int(np.isfinite(column_floats(chunk[c])).sum())
         sensors = _sensor_columns(chunk)
-        if n == 0 or len(sensors) >= 1000:  # a short tail chunk says little about units
+        if n == 0 or rows >= 1000:  # a short tail chunk says little about units
             check_plausibility(sensors, vehicle=est.vehicle, source=source)
         # the range report runs the front stages: in blocks, so that their field arrays
         # (tens of floats a row) stay small whatever the chunk size
-        for b0 in range(0, len(sensors), RANGE_ROWS):
-            block = sensors.iloc[b0 : b0 + RANGE_ROWS]
-            for k, v in est.range_report(block).items():
-                outside[k] = outside.get(k, 0.0) + v * len(block)
-        n += len(chunk)
-        t_last = float(chunk["t"].iloc[-1])
+        for b0 in range(0, rows, RANGE_ROWS):
+            block = _slice(sensors, b0, b0 + RANGE_ROWS)
+            k = n_rows(block)
+            for name, v in est.range_report(block).items():
+                outside[name] = outside.get(name, 0.0) + v * k
+        n += rows
+        t_last = float(column_floats(chunk["t"])[-1])
         # nothing of this chunk may stay referenced while the next one is read and
         # converted: two chunks resident from the second on (+10 MB at 65,536 rows)
-        chunk = sensors = block = x = None
+        chunk = sensors = block = None
     if n == 0:
         raise DataContractError(f"{source}: needs at least 2 samples, has 0")
     for c, k in finite.items():
@@ -242,21 +329,63 @@ def _validate_table(path: Path, est, chunk_rows: int) -> tuple[dict[str, float],
 
 
 def _input_chunks(path: Path, *, channels, dbc, vehicle, chunk_rows, raster=None) -> Iterator:
-    """Chunks of the estimator inputs: arrow record batches or DataFrames (see _blocks)."""
+    """Chunks of the estimator inputs (column arrays or DataFrames, see :func:`_slice`)."""
     from tireforce.io import INPUT_KINDS, load_input
 
     if INPUT_KINDS.get(path.suffix.lower()) == "table" and channels is None and dbc is None:
         # Parquet is read a block at a time (the values do not depend on the chunking);
         # CSV in chunks, as the first pass saw them (its column types are inferred per chunk)
         parquet = SUFFIXES.get(path.suffix.lower()) == "parquet"
-        rows = min(chunk_rows, WRITE_ROWS) if parquet else chunk_rows
-        yield from _table_chunks(path, ESTIMATOR_INPUTS, rows, arrow=True)
+        if parquet:
+            rows = min(chunk_rows, WRITE_ROWS)
+            yield from _table_chunks(path, ESTIMATOR_INPUTS, rows, batch_rows=rows)
+        else:
+            yield from _table_chunks(path, ESTIMATOR_INPUTS, chunk_rows)
         return
     df, _meta = load_input(path, channels=channels, dbc=dbc, vehicle=vehicle, raster=raster)
     sensors = df[[c for c in ESTIMATOR_INPUTS if c in df.columns]]
     del df
     for start in range(0, len(sensors), chunk_rows):
         yield sensors.iloc[start : start + chunk_rows]
+
+
+def _arrow_type(name: str, value):
+    """The arrow type of an estimate column from its first value (as pandas infers it:
+    bool, int64, float64; text as pandas' ``str`` dtype stores it, large_string)."""
+    import pyarrow as pa
+
+    if isinstance(value, bool | np.bool_):
+        return pa.bool_()
+    if isinstance(value, int | np.integer):
+        return pa.int64()
+    if isinstance(value, float | np.floating):
+        return pa.float64()
+    if isinstance(value, str):
+        return pa.large_string()
+    raise TypeError(f"estimate column {name!r}: no file type for {type(value).__name__} values")
+
+
+_NUMPY = {"bool": np.bool_, "int64": np.int64, "double": np.float64}
+
+
+def _columns(rows: list[dict], schema) -> dict[str, np.ndarray | list]:
+    """The rows as columns: numpy arrays of the schema's types, text as lists."""
+    out: dict[str, np.ndarray | list] = {}
+    for f in schema:
+        values = [r[f.name] for r in rows]
+        dtype = _NUMPY.get(str(f.type))
+        out[f.name] = values if dtype is None else np.array(values, dtype=dtype)
+    return out
+
+
+def _csv_text(col: np.ndarray | list) -> list:
+    """A column as pandas ``to_csv`` writes it: floats by numpy's shortest repr, NaN as an
+    empty field, the rest by ``str``."""
+    if isinstance(col, np.ndarray) and col.dtype.kind == "f":
+        text = col.astype(str).astype(object)
+        text[np.isnan(col)] = ""
+        return text.tolist()
+    return [str(v) for v in (col.tolist() if isinstance(col, np.ndarray) else col)]
 
 
 class _EstimateWriter:
@@ -270,44 +399,56 @@ class _EstimateWriter:
         self.metadata = metadata
         self._writer = None
         self._schema = None
-        self._header = True
+        self._file = None  # the CSV file
         self._pending: list = []  # arrow tables of the row group being gathered
         self._pending_rows = 0
+
+    def _make_schema(self, row: dict):
+        import json
+
+        import pyarrow as pa
+
+        from tireforce import __version__
+
+        fields = []
+        for name, value in row.items():
+            f = pa.field(name, _arrow_type(name, value))
+            unit = unit_of(name)
+            fields.append(f.with_metadata({"unit": unit}) if unit is not None else f)
+        info = {"tireforce_version": __version__, **self.metadata}
+        return pa.schema(fields, metadata={SCHEMA_KEY: json.dumps(info, default=str).encode()})
 
     def write(self, rows: list[dict]) -> None:
         """Append a block of estimate rows (Parquet: to the row group being gathered)."""
         if not rows:
             return
-        df = pd.DataFrame(rows)
-        if self.fmt == "csv":
-            df.to_csv(self.tmp, index=False, mode="w" if self._header else "a", header=self._header)
-            self._header = False
-            return
-        import json
-
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
-        from tireforce import __version__
-
-        table = pa.Table.from_pandas(df, preserve_index=False, nthreads=1)
-        del df
         if self._schema is None:
-            fields = []
-            for f in table.schema:
-                unit = unit_of(f.name)
-                fields.append(f.with_metadata({"unit": unit}) if unit is not None else f)
-            info = {"tireforce_version": __version__, **self.metadata}
-            self._schema = pa.schema(
-                fields, metadata={SCHEMA_KEY: json.dumps(info, default=str).encode()}
-            )
-            # dictionary encoding only for the text columns: the float columns' values are
-            # nearly all distinct, their dictionaries only cost memory while writing
-            text = [f.name for f in fields if f.type in (pa.string(), pa.large_string())]
-            self._writer = pq.ParquetWriter(
-                self.tmp, self._schema, compression="zstd", use_dictionary=text
-            )
-        self._pending.append(table.cast(self._schema))
+            self._schema = self._make_schema(rows[0])
+            if self.fmt == "csv":
+                # newline="" and the platform's line end: as pandas' to_csv writes
+                self._file = open(self.tmp, "w", newline="", encoding="utf-8")  # noqa: SIM115
+                self._csv = csv.writer(self._file, lineterminator=os.linesep)
+                self._csv.writerow(self._schema.names)
+            else:
+                import pyarrow.parquet as pq
+
+                # dictionary encoding only for the text columns: the float columns' values
+                # are nearly all distinct, their dictionaries only cost memory while writing
+                text = [f.name for f in self._schema if f.type == pa.large_string()]
+                self._writer = pq.ParquetWriter(
+                    self.tmp, self._schema, compression="zstd", use_dictionary=text
+                )
+        cols = _columns(rows, self._schema)
+        if self.fmt == "csv":
+            self._csv.writerows(zip(*map(_csv_text, cols.values()), strict=True))
+            return
+        table = pa.Table.from_arrays(
+            [_to_arrow(cols[f.name], f.type) for f in self._schema], schema=self._schema
+        )
+        del cols
+        self._pending.append(table)
         self._pending_rows += table.num_rows
         if self._pending_rows >= self.group_rows:
             self.flush()
@@ -327,6 +468,8 @@ class _EstimateWriter:
             if ok:
                 self.flush()
             self._writer.close()
+        if self._file is not None:
+            self._file.close()
         if ok:
             os.replace(self.tmp, self.path)
         elif self.tmp.exists():
@@ -396,6 +539,15 @@ def estimate_file(
         )
     if not input.is_file():
         raise DataContractError(f"{input}: no such file")
+    with system_memory_pool():
+        return _estimate_file(
+            est, input, out, kind, channels, dbc, raster, metadata, chunk_rows, progress, warn
+        )
+
+
+def _estimate_file(
+    est, input, out, kind, channels, dbc, raster, metadata, chunk_rows, progress, warn
+) -> StreamSummary:
     summary = StreamSummary()
     total = 0
     if kind == "table":
@@ -419,11 +571,9 @@ def estimate_file(
             chunk_rows=chunk_rows,
             raster=raster,
         ):
-            for block in _blocks(chunk, WRITE_ROWS):
-                rows = [
-                    est.step(sample).to_row()
-                    for sample in _sensor_columns(block).to_dict("records")
-                ]
+            for b0 in range(0, n_rows(chunk), WRITE_ROWS):
+                block = _slice(chunk, b0, b0 + WRITE_ROWS)
+                rows = [est.step(sample).to_row() for sample in _samples(block)]
                 summary.invalid += sum(not row["valid"] for row in rows)
                 summary.rows += len(rows)
                 writer.write(rows)

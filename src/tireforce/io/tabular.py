@@ -21,10 +21,9 @@ import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from tireforce import __version__
 from tireforce.contract import (
@@ -35,6 +34,13 @@ from tireforce.contract import (
     unit_of,
 )
 from tireforce.errors import DataContractError, OutputExistsError
+
+if TYPE_CHECKING:  # pandas is imported where a table is read whole (not by `estimate`)
+    import pandas as pd
+
+#: A table: a DataFrame, or a mapping of column name -> 1-D array (all of one length), as
+#: the streaming reader (:mod:`tireforce.io.stream`) gives it without pandas.
+Table = Any
 
 SCHEMA_KEY = b"tireforce"
 SUFFIXES = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
@@ -95,6 +101,8 @@ def read_dataset(
         meta.update(schema_metadata(table.schema))
         df = table.to_pandas()
     else:
+        import pandas as pd
+
         try:
             df = pd.read_csv(path, comment="#")
         except Exception as exc:
@@ -132,14 +140,64 @@ def check_stored_units(units: Mapping[str, str], *, source: str = "dataset") -> 
             )
 
 
+def n_rows(df: Table) -> int:
+    """Rows of a table (a DataFrame, or a mapping of column arrays: the first's length)."""
+    if isinstance(df, Mapping):
+        return len(next(iter(df.values()))) if df else 0
+    return len(df)
+
+
+def column_floats(x) -> np.ndarray:
+    """A numeric column (Series or array) as a float array (missing values NaN)."""
+    return x.to_numpy(dtype=float) if hasattr(x, "to_numpy") else np.asarray(x, dtype=float)
+
+
+def not_numeric(col: str, dtype, *, source: str = "dataset") -> DataContractError:
+    """The error of a sensor or truth column that is not numeric."""
+    return DataContractError(f"{source}: column {col!r} must be numeric, has dtype {dtype}")
+
+
+def check_numeric(x, col: str, *, source: str = "dataset") -> None:
+    """A sensor or truth column must be numeric, not boolean (the dtype kinds of
+    ``pandas.api.types.is_numeric_dtype`` less bool: int, unsigned, float, complex).
+
+    Raises
+    ------
+    DataContractError
+        Naming the column and its dtype.
+    """
+    if x.dtype.kind not in "iufc":
+        raise not_numeric(col, x.dtype, source=source)
+
+
+def check_columns(names, *, require_truth: bool = False, source: str = "dataset") -> None:
+    """The contract's required sensor columns (and truth columns) must be among ``names``.
+
+    Raises
+    ------
+    DataContractError
+        Naming the missing columns.
+    """
+    missing = [c for c in SENSOR_COLUMNS if c not in names]
+    if missing:
+        raise DataContractError(f"{source}: missing required sensor column(s) {', '.join(missing)}")
+    if require_truth:
+        missing = [c for c in TRUTH_COLUMNS if c not in names]
+        if missing:
+            raise DataContractError(
+                f"{source}: missing ground-truth column(s) {', '.join(missing)} "
+                "(needed to train or evaluate)"
+            )
+
+
 def validate_dataset(
-    df: pd.DataFrame, *, require_truth: bool = False, source: str = "dataset"
+    df: Table, *, require_truth: bool = False, source: str = "dataset"
 ) -> dict[str, int]:
     """Check columns, dtypes and time stamps against the contract.
 
     Parameters
     ----------
-    df : DataFrame
+    df : DataFrame or mapping of column arrays
         The dataset.
     require_truth : bool, optional
         Also require the truth columns ``fx_*``, ``fy_*``, ``fz_*`` and ``mu``.
@@ -156,34 +214,21 @@ def validate_dataset(
     DataContractError
         Naming the column and the problem.
     """
-    missing = [c for c in SENSOR_COLUMNS if c not in df.columns]
-    if missing:
-        raise DataContractError(f"{source}: missing required sensor column(s) {', '.join(missing)}")
-    if require_truth:
-        missing = [c for c in TRUTH_COLUMNS if c not in df.columns]
-        if missing:
-            raise DataContractError(
-                f"{source}: missing ground-truth column(s) {', '.join(missing)} "
-                "(needed to train or evaluate)"
-            )
-    if len(df) < 2:
-        raise DataContractError(f"{source}: needs at least 2 samples, has {len(df)}")
-    checked = [c for c in ESTIMATOR_INPUTS if c in df.columns] + [
-        c for c in TRUTH_COLUMNS if c in df.columns
-    ]
+    check_columns(df, require_truth=require_truth, source=source)
+    n = n_rows(df)
+    if n < 2:
+        raise DataContractError(f"{source}: needs at least 2 samples, has {n}")
+    checked = [c for c in ESTIMATOR_INPUTS if c in df] + [c for c in TRUTH_COLUMNS if c in df]
     nan_counts: dict[str, int] = {}
     for col in checked:
-        if not pd.api.types.is_numeric_dtype(df[col]) or pd.api.types.is_bool_dtype(df[col]):
-            raise DataContractError(
-                f"{source}: column {col!r} must be numeric, has dtype {df[col].dtype}"
-            )
-        values = df[col].to_numpy(dtype=float)
+        check_numeric(df[col], col, source=source)
+        values = column_floats(df[col])
         n_nan = int(np.count_nonzero(~np.isfinite(values)))
         if n_nan:
             nan_counts[col] = n_nan
         if col in SENSOR_COLUMNS and n_nan == len(values):
             raise DataContractError(f"{source}: sensor column {col!r} has no finite value")
-    check_time_stamps(df["t"].to_numpy(dtype=float), source=source)
+    check_time_stamps(column_floats(df["t"]), source=source)
     return nan_counts
 
 
@@ -278,7 +323,7 @@ def _unit_evidence(x, y, use, *, sx_min, first, other, rho_min=0.5, n_min=50):
     return first_row, other_row, k_other
 
 
-def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset") -> None:
+def check_plausibility(df: Table, *, vehicle=None, source: str = "dataset") -> None:
     """Catch unit mistakes (km/h as m/s, degrees as radians, g as m/s^2, rpm as rad/s).
 
     Two kinds of checks run: magnitude limits that no passenger car reaches in SI, and
@@ -287,7 +332,7 @@ def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset
 
     Parameters
     ----------
-    df : DataFrame
+    df : DataFrame or mapping of column arrays
         A dataset with the contract's sensor columns.
     vehicle : VehicleParams, optional
         For the wheel-radius and track used by the consistency checks; Table 4 by default.
@@ -304,7 +349,7 @@ def check_plausibility(df: pd.DataFrame, *, vehicle=None, source: str = "dataset
     from tireforce.physics.steady_state import steady_state_yaw_rate, understeer_gradient
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
-    col = {c: df[c].to_numpy(dtype=float) for c in ESTIMATOR_INPUTS if c in df.columns}
+    col = {c: column_floats(df[c]) for c in ESTIMATOR_INPUTS if c in df}
 
     def fail(c: str, msg: str) -> None:
         raise DataContractError(f"{source}: column {c!r} {msg}")

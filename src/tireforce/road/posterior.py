@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from numba import njit
 
 from tireforce.road.classifier import DEFAULT_ROAD_TYPES
+
+if TYPE_CHECKING:  # the frame of `run` only
+    import pandas as pd
 
 UNKNOWN = "unknown"
 
@@ -167,6 +170,8 @@ class RoadPosterior:
 
     def run(self, t, mu, sigma) -> pd.DataFrame:
         """A whole recording (resets first): ``road_type`` and ``p_<class>`` columns."""
+        import pandas as pd
+
         self.reset()
         t = np.asarray(t, float)
         mu = np.asarray(mu, float)
