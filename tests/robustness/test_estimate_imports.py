@@ -1,10 +1,13 @@
-"""`tireforce estimate` on a Parquet log imports no scikit-learn (issue 15, memory).
+"""`tireforce estimate` on a Parquet log imports no scikit-learn and no pandas (issue 15,
+memory).
 
 scikit-learn (and the SciPy modules it pulls in, scipy.stats among them: ~60 MB resident)
 is the training side of the SOFNN; a saved model runs as :class:`SOFNNNetwork`. numba
 itself imports ``scipy`` and ``scipy.linalg.cython_blas`` where SciPy is installed, so only
-the modules numba does not need are checked. The estimate is checked against the same model
-stepped in this process (the CLI's numbers are the library's).
+the modules numba does not need are checked. pandas (~40 MB) is for reading tables whole
+and for the batch frames: the stream goes from arrow to numpy and back. The estimate is
+checked against the same model stepped in this process, written as a DataFrame by
+``write_dataset`` (the way the command wrote it before): every column, its type and unit.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import sys
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from tireforce.contract import ESTIMATOR_INPUTS
 from tireforce.io.tabular import write_dataset
@@ -23,7 +27,7 @@ from tireforce.simulator import simulate
 
 FAST = {"n_rules_init": 3, "max_rules": 4, "batch_epochs": 2}
 #: Packages `estimate` must not import (scikit-learn's, and SciPy's beyond numba's own).
-HEAVY = ("sklearn", "scipy.stats", "scipy.optimize", "scipy.sparse", "scipy.signal")
+HEAVY = ("sklearn", "scipy.stats", "scipy.optimize", "scipy.sparse", "scipy.signal", "pandas")
 
 _CHILD = """
 import json, runpy, sys
@@ -36,7 +40,7 @@ print("MODULES", json.dumps(sorted(sys.modules)))
 """
 
 
-def test_estimate_on_parquet_imports_no_sklearn(tmp_path):
+def test_estimate_on_parquet_imports_no_sklearn_nor_pandas(tmp_path):
     train = [simulate("paper-sim", seed=0, duration=8.0).data]
     est = OnlineEstimator(config=EstimatorConfig(learner_params=FAST)).fit(train)
     est.save(tmp_path / "model")
@@ -60,11 +64,22 @@ def test_estimate_on_parquet_imports_no_sklearn(tmp_path):
     loaded = [m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)]
     assert loaded == []
     assert "tireforce.sofnn._regressor" not in modules
-    out = pd.read_parquet(tmp_path / "est.parquet")
     # the same model stepped here (a fresh SOFNNRegressor-trained estimator, saved and loaded)
     ref = OnlineEstimator.load(tmp_path / "model")
     sensors = run[[c for c in ESTIMATOR_INPUTS if c in run.columns]].to_dict("records")
     rows = pd.DataFrame([ref.step(s).to_row() for s in sensors])
-    assert len(out) == len(run)
-    for col in ("mu", "fx_fl", "fy_fr", "fz_rl"):
-        np.testing.assert_allclose(out[col].to_numpy(), rows[col].to_numpy(), rtol=0, atol=1e-9)
+    write_dataset(rows, tmp_path / "ref.parquet")
+    got, want = pq.read_table(tmp_path / "est.parquet"), pq.read_table(tmp_path / "ref.parquet")
+    assert got.num_rows == len(run)
+    assert got.schema.names == want.schema.names
+    for f, g in zip(got.schema, want.schema, strict=True):  # types and units
+        assert f.equals(g, check_metadata=True), (f, g)
+    assert str(got.schema.field("road_type").type) == "large_string"
+    assert str(got.schema.field("valid").type) == "bool"
+    assert str(got.schema.field("flags").type) == "int64"
+    for col in got.column_names:
+        a, b = got[col].to_numpy(), want[col].to_numpy()
+        if a.dtype.kind == "f":
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=col)
+        else:
+            assert (a == b).all(), col

@@ -3,7 +3,9 @@
 A 6-minute log read in 2048-row chunks (many Parquet row groups) in a fresh process: from
 the 2-minute mark to the end, neither arrow's allocations nor the Python objects nor the
 resident memory may grow. Before the fix, arrow's read cache (pre-buffering) kept the
-column chunks of every row group read, and the heap fragmented chunk by chunk.
+column chunks of every row group read, and the heap fragmented chunk by chunk. The child
+imports pyarrow before the stream, without ``ARROW_DEFAULT_MEMORY_POOL`` (which the command
+line sets): :func:`estimate_file` itself must stream with arrow's system pool.
 """
 
 from __future__ import annotations
@@ -41,7 +43,11 @@ def progress(done, total):
     if done in (12288, 36864 - 2048, total):  # 2 min, near the end, the end
         gc.collect()
         marks[done] = (rss(), pa.total_allocated_bytes() / 2**20, len(gc.get_objects()))
+        pools.add(pa.default_memory_pool().backend_name)
+pools, before = set(), pa.default_memory_pool().backend_name
 estimate_file(est, sys.argv[2], sys.argv[3], chunk_rows=2048, progress=progress)
+after = pa.default_memory_pool().backend_name
+print(json.dumps({"pools": sorted(pools), "before": before, "after": after}))
 print(json.dumps(marks))
 """
 
@@ -73,13 +79,17 @@ def test_memory_is_flat_in_the_log_length(tmp_path):
             str(tmp_path / "log.parquet"),
             str(tmp_path / "est.parquet"),
         ],
-        env={**env, "ARROW_DEFAULT_MEMORY_POOL": "system"},  # as the command line sets it
+        env={k: v for k, v in env.items() if k != "ARROW_DEFAULT_MEMORY_POOL"},
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert res.returncode == 0, res.stderr[-2000:]
-    marks = {int(k): v for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
+    lines = res.stdout.strip().splitlines()
+    pools = json.loads(lines[-2])
+    # the system pool while streaming, the caller's default given back after
+    assert pools["pools"] == ["system"] and pools["after"] == pools["before"], pools
+    marks = {int(k): v for k, v in json.loads(lines[-1]).items()}
     (rss2, arrow2, objs2), (rss6, arrow6, objs6) = marks[12288], marks[36864 - 2048]
     # pre-buffering held ~0.1 MB per row group read: 1.5 MB over these 12 row groups
     assert arrow6 - arrow2 < 0.5, (arrow2, arrow6)

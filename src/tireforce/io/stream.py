@@ -146,17 +146,22 @@ def _is_numeric(arrow_type) -> bool:
     return pa.types.is_integer(arrow_type) or pa.types.is_floating(arrow_type)
 
 
+#: numpy dtypes of arrow's floating-point type names (integer types share numpy's names).
+_ARROW_FLOATS = {"halffloat": np.float16, "float": np.float32, "double": np.float64}
+
+
 # pyarrow imports pandas (where installed) as soon as it converts Python or numpy objects
 # (pyarrow.array, Array.to_numpy, pyarrow.scalar): the columns go through their buffers.
 def _to_numpy(arr) -> np.ndarray:
-    """A numeric arrow array as a float64 array (nulls NaN; a view where it has none)."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    arr = pc.cast(arr, pa.float64())
+    """A numeric arrow array as a float64 array (nulls NaN; a view of a float64 array
+    without nulls). Read from its buffers: no pyarrow.compute (~8 MB resident)."""
     n, k = len(arr), arr.offset
+    name = str(arr.type)
     validity, data = arr.buffers()
-    x = np.frombuffer(data, dtype=np.float64, count=k + n)[k:] if n else np.empty(0)
+    if n == 0:
+        return np.empty(0)
+    dtype = np.dtype(_ARROW_FLOATS.get(name, name))  # int8 ... uint64 by their names
+    x = np.frombuffer(data, dtype=dtype, count=k + n)[k:].astype(np.float64, copy=False)
     if arr.null_count:
         valid = np.unpackbits(np.frombuffer(validity, np.uint8), bitorder="little")[k : k + n]
         x = np.where(valid.astype(bool), x, np.nan)
