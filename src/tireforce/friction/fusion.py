@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
-
 from typing import TYPE_CHECKING
 
 import numpy as np

@@ -2,15 +2,15 @@
 
 :func:`estimate_file` is the library side of ``tireforce estimate``: it reads the input in
 chunks (Parquet record batches via :class:`pyarrow.parquet.ParquetFile`, CSV via
-``pandas.read_csv(chunksize=...)``; MDF and CAN logs are read whole by
-:func:`tireforce.io.load_input` and then stepped in chunks), steps the online estimator
-sample by sample, and writes the estimate as Parquet row groups
+:func:`pyarrow.csv.open_csv`, ``#`` comments skipped as pandas skips them; MDF and CAN
+logs are read whole by :func:`tireforce.io.load_input` and then stepped in chunks), steps
+the online estimator sample by sample, and writes the estimate as Parquet row groups
 (:class:`pyarrow.parquet.ParquetWriter`) or CSV chunks to ``OUT.partial``, replaced onto
 ``OUT`` only when complete (nothing the user has is overwritten by a half-written file).
 
-A Parquet table goes from arrow straight to numpy column arrays and the estimate from
+A table goes from arrow straight to numpy column arrays (float64) and the estimate from
 Python rows straight to arrow (or CSV text): pandas (~40 MB resident) is not imported on
-that path; the CSV reader and the MDF and CAN readers import it.
+that path; the MDF and CAN readers import it.
 
 The values written are those of stepping the whole file at once: the estimator is causal
 and keeps its state across chunks.
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import math
 import os
 from collections.abc import Callable, Iterator, Mapping
@@ -185,48 +186,134 @@ def _to_arrow(values: np.ndarray | list, arrow_type):
     return pa.Array.from_buffers(arrow_type, len(values), bufs)
 
 
-def _parquet_columns(pf, columns, batch_size: int, chunk_rows: int, source: str):
-    """Chunks of ``chunk_rows`` rows of an open Parquet file as column name -> float64
-    array (nulls NaN).
+def _numeric_columns(names, columns, types, source: str) -> list[str]:
+    """The columns to read of a table with columns ``names`` (arrow ``types``, None where
+    not known before reading): the required sensor columns must be there, and numeric."""
+    check_columns(names, source=source)
+    cols = [c for c in columns if c in names] if columns is not None else list(names)
+    for name, t in zip(names, types, strict=True):
+        if name in cols and t is not None and not _is_numeric(t):
+            raise not_numeric(name, t, source=source)
+    return cols
 
-    The required sensor columns must be there and every column read numeric. The file is
-    read in record batches of ``batch_size`` rows (a divisor of ``chunk_rows``): the
-    reader's own buffers are one batch, and each batch is copied into the chunk's arrays
-    and dropped.
+
+def _rechunk(batches, cols: list[str], chunk_rows: int) -> Iterator[dict[str, np.ndarray]]:
+    """Record batches as chunks of ``chunk_rows`` rows: column name -> float64 array.
+
+    A batch of exactly ``chunk_rows`` rows is the chunk (views of its buffers); other
+    batches are copied into the chunk's arrays and dropped (not held while the consumer
+    works on the chunk).
     """
-    schema = pf.schema_arrow
-    check_columns(schema.names, source=source)
-    cols = [c for c in columns if c in schema.names] if columns is not None else schema.names
-    for f in schema:
-        if f.name in cols and not _is_numeric(f.type):
-            raise not_numeric(f.name, f.type, source=source)
     chunk: dict[str, np.ndarray] | None = None
     filled = 0
-    for batch in pf.iter_batches(batch_size=batch_size, columns=cols, use_threads=False):
+    for batch in batches:
         m = batch.num_rows
-        if chunk is None:
-            if m == chunk_rows:  # the chunk is this batch
-                yield {name: _to_numpy(batch.column(name)) for name in cols}
-                batch = None
-                continue
-            chunk, filled = {name: np.empty(chunk_rows) for name in cols}, 0
-        for name in cols:
-            chunk[name][filled : filled + m] = _to_numpy(batch.column(name))
-        filled += m
-        batch = None  # not held while the consumer works on the chunk
-        if filled >= chunk_rows:
-            yield chunk
-            chunk = None
+        if chunk is None and m == chunk_rows:
+            yield {name: _to_numpy(batch.column(name)) for name in cols}
+            batch = None
+            continue
+        xs = {name: _to_numpy(batch.column(name)) for name in cols}
+        batch = None
+        start = 0
+        while start < m:
+            if chunk is None:
+                chunk, filled = {name: np.empty(chunk_rows) for name in cols}, 0
+            take = min(chunk_rows - filled, m - start)
+            for name in cols:
+                chunk[name][filled : filled + take] = xs[name][start : start + take]
+            filled += take
+            start += take
+            if filled == chunk_rows:
+                yield chunk
+                chunk = None
+        xs = None
     if chunk is not None and filled:
         yield {k: v[:filled] for k, v in chunk.items()}
 
 
+class _Uncommented(io.RawIOBase):
+    """The bytes of a text file without its ``#`` comments, as ``pandas.read_csv(comment="#")``
+    reads them: a line that starts with ``#`` is dropped, the rest of a line after ``#``
+    cut. Read in blocks; a block without ``#`` passes as it is."""
+
+    def __init__(self, raw, block: int = 1 << 20) -> None:
+        self._raw, self._block = raw, block
+        self._buf, self._carry = b"", b""
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, b) -> int:
+        while not self._buf:
+            data = self._raw.read(self._block)
+            if not data:
+                if not self._carry:
+                    return 0
+                data, self._carry = self._carry + b"\n", b""
+            else:
+                data = self._carry + data
+                cut = data.rfind(b"\n") + 1
+                data, self._carry = data[:cut], data[cut:]
+            self._buf = data if b"#" not in data else _uncomment(data)
+        n = min(len(b), len(self._buf))
+        b[:n] = self._buf[:n]
+        self._buf = self._buf[n:]
+        return n
+
+    def close(self) -> None:
+        self._raw.close()
+        super().close()
+
+
+def _uncomment(lines: bytes) -> bytes:
+    """Whole lines without ``#`` comments (comment-only lines dropped)."""
+    out = []
+    for line in lines.split(b"\n")[:-1]:
+        if line.lstrip().startswith(b"#"):
+            continue
+        out.append(line.split(b"#", 1)[0])
+    return b"\n".join(out) + b"\n" if out else b""
+
+
+def _csv_columns(path: Path, columns, chunk_rows: int, source: str):
+    """Chunks of a CSV table as column name -> float64 array (``pyarrow.csv``, every
+    column read as float64: empty fields and ``nan`` NaN; text is refused, naming the
+    column)."""
+    import re
+
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    with io.BufferedReader(_Uncommented(open(path, "rb"))) as f:
+        first = f.readline().decode("utf-8-sig").rstrip("\r\n")
+    names = next(csv.reader([first]), [])
+    cols = _numeric_columns(names, columns, [None] * len(names), source)
+    f = io.BufferedReader(_Uncommented(open(path, "rb")))  # noqa: SIM115 (closed below)
+    reader = pacsv.open_csv(
+        f,
+        read_options=pacsv.ReadOptions(use_threads=False, block_size=1 << 20),
+        convert_options=pacsv.ConvertOptions(
+            include_columns=cols, column_types={c: pa.float64() for c in cols}
+        ),
+    )
+    try:
+        yield from _rechunk(reader, cols, chunk_rows)
+    except pa.ArrowInvalid as exc:
+        hit = re.search(r"CSV column #(\d+): CSV conversion error to double", str(exc))
+        if hit is None or int(hit.group(1)) >= len(names):
+            raise
+        raise not_numeric(names[int(hit.group(1))], "str", source=source) from None
+    finally:
+        reader.close()
+        f.close()
+
+
 def _table_chunks(path: Path, columns, chunk_rows: int, *, batch_rows: int | None = None):
-    """Chunks of ``chunk_rows`` rows of a table: Parquet as column name -> ndarray (read in
-    batches of ``batch_rows``, default :data:`READ_ROWS` where it divides ``chunk_rows``),
-    CSV as DataFrames."""
-    fmt = SUFFIXES.get(path.suffix.lower())
-    if fmt == "parquet":
+    """Chunks of ``chunk_rows`` rows of a table as column name -> float64 array (Parquet
+    read in record batches of ``batch_rows``, default :data:`READ_ROWS` where it divides
+    ``chunk_rows``: the reader's own buffers are one batch)."""
+    source = str(path)
+    if SUFFIXES.get(path.suffix.lower()) == "parquet":
         import pyarrow.parquet as pq
 
         if batch_rows is None:
@@ -235,18 +322,17 @@ def _table_chunks(path: Path, columns, chunk_rows: int, *, batch_rows: int | Non
             # no pre-buffering: its read cache keeps the column chunks of every row group
             # read until the file is closed (~3 MB per 65,536 rows: memory grew with the log)
             pf = pq.ParquetFile(path, pre_buffer=False, buffer_size=READ_BUFFER)
-            yield from _parquet_columns(pf, columns, batch_rows, chunk_rows, str(path))
+            schema = pf.schema_arrow
+            cols = _numeric_columns(schema.names, columns, schema.types, source)
+            batches = pf.iter_batches(batch_size=batch_rows, columns=cols, use_threads=False)
+            yield from _rechunk(batches, cols, chunk_rows)
         except DataContractError:
             raise
         except Exception as exc:  # pyarrow raises several types for corrupt files
             raise DataContractError(f"{path}: not a readable Parquet file ({exc})") from None
         return
-    import pandas as pd
-
     try:
-        usecols = None if columns is None else (lambda c: c in set(columns))
-        reader = pd.read_csv(path, comment="#", chunksize=chunk_rows, usecols=usecols)
-        yield from reader
+        yield from _csv_columns(path, columns, chunk_rows, source)
     except DataContractError:
         raise
     except Exception as exc:
@@ -338,14 +424,9 @@ def _input_chunks(path: Path, *, channels, dbc, vehicle, chunk_rows, raster=None
     from tireforce.io import INPUT_KINDS, load_input
 
     if INPUT_KINDS.get(path.suffix.lower()) == "table" and channels is None and dbc is None:
-        # Parquet is read a block at a time (the values do not depend on the chunking);
-        # CSV in chunks, as the first pass saw them (its column types are inferred per chunk)
-        parquet = SUFFIXES.get(path.suffix.lower()) == "parquet"
-        if parquet:
-            rows = min(chunk_rows, WRITE_ROWS)
-            yield from _table_chunks(path, ESTIMATOR_INPUTS, rows, batch_rows=rows)
-        else:
-            yield from _table_chunks(path, ESTIMATOR_INPUTS, chunk_rows)
+        # read a block at a time (the values do not depend on the chunking)
+        rows = min(chunk_rows, WRITE_ROWS)
+        yield from _table_chunks(path, ESTIMATOR_INPUTS, rows, batch_rows=rows)
         return
     df, _meta = load_input(path, channels=channels, dbc=dbc, vehicle=vehicle, raster=raster)
     sensors = df[[c for c in ESTIMATOR_INPUTS if c in df.columns]]

@@ -20,7 +20,6 @@ the same kernel); causal, time constants in seconds:
 from __future__ import annotations
 
 from collections.abc import Mapping
-
 from typing import TYPE_CHECKING
 
 import numpy as np

@@ -80,7 +80,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
-
 from typing import TYPE_CHECKING
 
 import numpy as np
