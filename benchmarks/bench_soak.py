@@ -14,6 +14,9 @@
   imports and model load included); the slope of the peak against the log length (MB per
   hour of log, between the two longest logs) and the 10-hour peak it extrapolates to
   (goal <= 300 MB, flat);
+* the resident memory after importing what `estimate` on a Parquet log imports (the
+  command's module, the stream, the estimator, pyarrow's Parquet reader), in a fresh
+  process, and whether pandas came with it (it should not);
 * reads the hour's estimate back and reports the NRMS per 10-minute block of Fx, Fy, Fz
   (mean of the four wheels, RMSE over max |truth| of the whole log) and the mu MAE, and
   the drift: last block over first (no drift means ~1).
@@ -50,6 +53,31 @@ atexit.register(lambda: print("PEAK_RSS_MB", mem("VmHWM"), file=sys.stderr))
 sys.argv = ["tireforce", *sys.argv[1:]]
 runpy.run_module("tireforce", run_name="__main__")
 """
+
+
+# what `tireforce estimate` imports before it reads a Parquet log: the resident memory after
+_IMPORTS = """
+import json, sys
+import tireforce.cli
+import tireforce.cli.estimate
+import tireforce.io.stream
+import tireforce.pipeline
+import pyarrow.parquet
+with open("/proc/self/status") as f:
+    rss = next(int(l.split()[1]) for l in f if l.startswith("VmRSS:")) / 1024.0
+print(json.dumps({"rss_mb": rss, "pandas": "pandas" in sys.modules}))
+"""
+
+
+def import_memory() -> dict:
+    """Resident memory [MB] after the estimate path's imports, and whether pandas is among
+    them (a fresh process; Linux: reads /proc/self/status)."""
+    import json
+
+    res = subprocess.run(
+        [sys.executable, "-c", _IMPORTS], capture_output=True, text=True, check=True
+    )
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def build_log(minutes: float, seed0: int = 100) -> pd.DataFrame:
@@ -114,6 +142,17 @@ def run() -> list[dict]:
 
     minutes = float(os.environ.get("TIREFORCE_SOAK_MINUTES", 60))
     rows: list[dict] = []
+    if sys.platform.startswith("linux"):
+        imp = import_memory()
+        rows.append(
+            {
+                "name": "import_rss",
+                "value": imp["rss_mb"],
+                "unit": "MB",
+                "note": "resident after the imports of `estimate` on a Parquet log",
+            }
+        )
+        rows.append({"name": "import_pandas", "value": int(imp["pandas"]), "unit": "-", "goal": 0})
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         train = [simulate(s, seed=k, duration=20.0).data for k, s in enumerate(SCENARIOS)]

@@ -40,30 +40,37 @@ print("MODULES", json.dumps(sorted(sys.modules)))
 """
 
 
-def test_estimate_on_parquet_imports_no_sklearn_nor_pandas(tmp_path):
+def _modules(args: list[str]) -> list[str]:
+    """The modules `tireforce estimate ARGS` imported, in a fresh process."""
+    res = subprocess.run(
+        [sys.executable, "-c", _CHILD, *args], capture_output=True, text=True, check=True
+    )
+    line = next(l for l in res.stdout.splitlines() if l.startswith("MODULES "))
+    return json.loads(line.split(" ", 1)[1])
+
+
+def test_estimate_on_parquet_or_csv_imports_no_sklearn_nor_pandas(tmp_path):
     train = [simulate("paper-sim", seed=0, duration=8.0).data]
     est = OnlineEstimator(config=EstimatorConfig(learner_params=FAST)).fit(train)
     est.save(tmp_path / "model")
     run = simulate("paper-mu-jump", seed=3, duration=6.0).data
     write_dataset(run, tmp_path / "log.parquet")
-    args = [
-        "estimate",
-        "--model",
-        str(tmp_path / "model"),
-        "--input",
-        str(tmp_path / "log.parquet"),
-    ]
-    res = subprocess.run(
-        [sys.executable, "-c", _CHILD, *args, "--out", str(tmp_path / "est.parquet")],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    line = next(l for l in res.stdout.splitlines() if l.startswith("MODULES "))
-    modules = json.loads(line.split(" ", 1)[1])
-    loaded = [m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)]
-    assert loaded == []
-    assert "tireforce.sofnn._regressor" not in modules
+    write_dataset(run, tmp_path / "log.csv")
+    for suffix in ("parquet", "csv"):
+        modules = _modules(
+            [
+                "estimate",
+                "--model",
+                str(tmp_path / "model"),
+                "--input",
+                str(tmp_path / f"log.{suffix}"),
+                "--out",
+                str(tmp_path / f"est.{suffix}"),
+            ]
+        )
+        loaded = [m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY)]
+        assert loaded == [], suffix
+        assert "tireforce.sofnn._regressor" not in modules
     # the same model stepped here (a fresh SOFNNRegressor-trained estimator, saved and loaded)
     ref = OnlineEstimator.load(tmp_path / "model")
     sensors = run[[c for c in ESTIMATOR_INPUTS if c in run.columns]].to_dict("records")
@@ -83,3 +90,6 @@ def test_estimate_on_parquet_imports_no_sklearn_nor_pandas(tmp_path):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=col)
         else:
             assert (a == b).all(), col
+    # the CSV estimate (from the CSV log) holds the same rows, as pandas writes them
+    write_dataset(rows, tmp_path / "ref.csv")
+    assert (tmp_path / "est.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()

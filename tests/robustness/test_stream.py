@@ -70,3 +70,27 @@ def test_existing_output_is_not_overwritten(setup):
     with pytest.raises(OutputExistsError):
         estimate_file(est, root / "in.csv", out)
     assert out.read_text() == "mine\n"
+
+
+def test_csv_comments_are_skipped_as_pandas_skips_them(setup):
+    """``#`` lines (and the rest of a line after ``#``) are not data, as with
+    ``pandas.read_csv(comment="#")``: the estimate is that of the file without them."""
+    root, est, df, whole = setup
+    lines = (root / "in.csv").read_text().splitlines()
+    noted = ["# logged on the test track", lines[0], *lines[1:300], "# a note mid-file"]
+    noted += [lines[300] + " # dropout starts", *lines[301:]]
+    (root / "noted.csv").write_text("\n".join(noted) + "\n")
+    s = estimate_file(est, root / "noted.csv", root / "noted_est.csv", chunk_rows=257)
+    assert s.rows == len(df)
+    write_dataset(whole, root / "whole_plain.csv", force=True)
+    assert filecmp.cmp(root / "whole_plain.csv", root / "noted_est.csv", shallow=False)
+
+
+def test_text_in_a_csv_sensor_column_is_refused_naming_it(setup):
+    root, est, df, _ = setup
+    bad = df.astype({"yaw_rate": object})
+    bad.loc[600, "yaw_rate"] = "n/a?"  # in the third chunk of 257 rows
+    bad.to_csv(root / "text.csv", index=False)
+    with pytest.raises(DataContractError, match=r"column 'yaw_rate' must be numeric"):
+        estimate_file(est, root / "text.csv", root / "text_out.csv", chunk_rows=257)
+    assert not (root / "text_out.csv").exists()

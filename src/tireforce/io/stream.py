@@ -66,6 +66,8 @@ ROW_GROUP_ROWS = 1 << 14
 RANGE_ROWS = 1 << 13
 #: Read buffer of a Parquet input [bytes]: column chunks are read in pieces of this size.
 READ_BUFFER = 1 << 16
+#: Bytes per block read from a CSV input (the parser's buffers are some blocks).
+CSV_BLOCK = 1 << 18
 #: Rows per record batch read from a Parquet input for a chunk of the first pass (a divisor
 #: of CHUNK_ROWS): the Parquet reader's own buffers are of this size.
 READ_ROWS = 1 << 13
@@ -289,22 +291,24 @@ def _csv_columns(path: Path, columns, chunk_rows: int, source: str):
     names = next(csv.reader([first]), [])
     cols = _numeric_columns(names, columns, [None] * len(names), source)
     f = io.BufferedReader(_Uncommented(open(path, "rb")))  # noqa: SIM115 (closed below)
-    reader = pacsv.open_csv(
-        f,
-        read_options=pacsv.ReadOptions(use_threads=False, block_size=1 << 20),
-        convert_options=pacsv.ConvertOptions(
-            include_columns=cols, column_types={c: pa.float64() for c in cols}
-        ),
-    )
+    reader = None
     try:
+        reader = pacsv.open_csv(  # reads (and converts) the first block
+            f,
+            read_options=pacsv.ReadOptions(use_threads=False, block_size=CSV_BLOCK),
+            convert_options=pacsv.ConvertOptions(
+                include_columns=cols, column_types={c: pa.float64() for c in cols}
+            ),
+        )
         yield from _rechunk(reader, cols, chunk_rows)
     except pa.ArrowInvalid as exc:
-        hit = re.search(r"CSV column #(\d+): CSV conversion error to double", str(exc))
+        hit = re.search(r"CSV column #(\d+): (?:Row #\d+: )?CSV conversion error", str(exc))
         if hit is None or int(hit.group(1)) >= len(names):
             raise
         raise not_numeric(names[int(hit.group(1))], "str", source=source) from None
     finally:
-        reader.close()
+        if reader is not None:
+            reader.close()
         f.close()
 
 
