@@ -286,8 +286,12 @@ def _csv_columns(path: Path, columns, chunk_rows: int, source: str):
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
+    first = ""
     with io.BufferedReader(_Uncommented(open(path, "rb"))) as f:
-        first = f.readline().decode("utf-8-sig").rstrip("\r\n")
+        for line in f:  # the header: the first line that is not empty (nor a comment)
+            first = line.decode("utf-8-sig").rstrip("\r\n")
+            if first.strip():
+                break
     names = next(csv.reader([first]), [])
     cols = _numeric_columns(names, columns, [None] * len(names), source)
     f = io.BufferedReader(_Uncommented(open(path, "rb")))  # noqa: SIM115 (closed below)
