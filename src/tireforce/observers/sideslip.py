@@ -2,12 +2,17 @@
 
 State (index constants below), all in the body frame of ISO 8855::
 
-    x = [u, v, r, r_dot, b_ax, b_ay, s_C]
+    x = [u, v, r, r_dot, b_ax, b_ay, s_C, mu]
 
 u, v: CG velocity [m/s]; r: yaw rate [rad/s]; r_dot: yaw acceleration [rad/s^2];
 b_ax, b_ay: accelerometer biases [m/s^2]; s_C: scale of the identified axle cornering
 stiffness on this car [-] (held at 1 unless ``adapt_stiffness``; observable in cornering
-through the front-rear slip difference alpha_f - alpha_r = delta - l r / u).
+through the front-rear slip difference alpha_f - alpha_r = delta - l r / u); mu: the road
+friction the axle tire model saturates at [-] (``measurement="force"``, the default: a
+state with prior ``mu`` +- ``mu_sigma``, Ornstein-Uhlenbeck back to that prior with
+``friction_time_constant`` seconds, P_mu <- phi^2 P_mu + sigma_0^2 (1 - phi^2), phi =
+exp(-dt / tau_mu), and held in :data:`MU_RANGE`; ``measurement="slip"``: not estimated,
+the friction input or the prior is used as given).
 
 **Process (kinematic integration, always on).** The accelerometers drive the velocity
 equations as inputs, compensated for the body's roll and pitch (gravity seen by a sensor
@@ -35,7 +40,26 @@ front axle slip    the same for the front axle                                 (
 standstill         v = 0, only below ``min_speed``                             (E9)
 steady state       v_dot = a_y - r u = 0, only when the low-passed r_dot and   (E11)
                    delta_dot are small (gated and inflated by them)
+rear axle force    F_yr(a_y, r_dot) = F(tan alpha_r,lag(x); s_C C_r, d mu Fz_r)  (E7f)
+front axle force   the same for the front axle                                 (E8f)
+friction input     mu = mu_in, variance sigma_in^2 max(1, T_in / dt)            (E12)
 =================  ==========================================================  ==========
+
+``measurement="force"`` (default): the friction is a state and each axle is fused, per
+sample, either as E7f/E8f or as E7/E8. E7f/E8f compare the tire model's force at the
+relaxed kinematic slip alpha_lag = alpha - tau alpha_dot with the planar force: towards and
+beyond the peak dF/d alpha -> 0 and dF/d mu -> d F_z, so an axle at its peak informs the
+friction instead of being skipped. It is used only where the model puts the kinematic slip
+near the peak at the state's friction, |dF/d F_peak| >= ``peak_gate`` (brush: 3 z^2 -
+2 z^3, z = C |t| / (3 F_peak); 0.5 is 87.5 % of the peak): in the mid range the curvature
+of the identified form would otherwise be read as friction (on the compact validation
+plant a force form everywhere gave 0.55 deg RMSE against 0.06). Elsewhere E7/E8 run at the
+state's friction mu_hat +- sigma_mu, so the other axle's slip is read at the friction the
+saturated one showed (kinematic integration carries v while neither is fused). E7f's
+variance is E7's terms mapped by dF/d alpha, the stiffness term by dF/dC (forward
+differences, either form). A friction estimate given as input (E12) is correlated over
+T_in = ``friction_input_time``. The friction state is the axle model's effective peak, a
+nuisance state of this observer (not a road-friction output).
 
 E7/E8 are the model: the planar equations (S17-S19, longitudinal forces neglected) give the
 axle lateral forces F_yr = (m a_y a - I_z r_dot)/l and F_yf cos(delta) = (m a_y b +
@@ -91,6 +115,7 @@ from tireforce.observers.axle_tire import (
     FORMS,
     AxleTireModel,
     axle_cornering_stiffness,
+    axle_force,
     axle_inverse,
     axle_slope,
 )
@@ -102,9 +127,14 @@ from tireforce.sensors.guard import AX, AY, CHANNELS, DELTA_FL, N_CHANNELS, OMEG
 if TYPE_CHECKING:  # the frames of `run` only: `estimate` does without pandas
     import pandas as pd
 
-N_STATES = 7
-U, V, R, RDOT, B_AX, B_AY, S_C = range(N_STATES)
-STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay", "stiffness_scale")
+N_STATES = 8
+U, V, R, RDOT, B_AX, B_AY, S_C, MU = range(N_STATES)
+STATE_NAMES = ("u", "v", "yaw_rate", "yaw_acceleration", "bias_ax", "bias_ay", "stiffness_scale",
+               "friction")  # fmt: skip
+
+DESIGNS_MEASUREMENT = ("force", "slip")
+#: Range the friction state is held in (projection after each update) [-].
+MU_RANGE = (0.05, 2.0)
 
 DESIGNS = ("brush", "kinematic")
 
@@ -117,7 +147,8 @@ DESIGNS = ("brush", "kinematic")
  P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
 P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
-N_PARAMS = 63
+P_MEAS, P_MUTAU, P_MUINT, P_FGATE = 63, 64, 65, 66
+N_PARAMS = 67
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -134,13 +165,14 @@ N_FLOAT = F_B + N_STATES * N_STATES
 
 # ------------------------------------------------------------------ kernel output row
 (O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY, O_BETA, O_SBETA, O_SV, O_ROLL, O_PITCH, O_BAX,
- O_BAY, O_SC, O_NIS, O_NDOF, O_NISM, O_NDOFM, O_FLAGS, O_DFL, O_DFR) = range(22)  # fmt: skip
-N_OUT = 22
+ O_BAY, O_SC, O_NIS, O_NDOF, O_NISM, O_NDOFM, O_FLAGS, O_DFL, O_DFR, O_MU,
+ O_SMU) = range(24)  # fmt: skip
+N_OUT = 24
 N_PUBLIC = 20  # kernel columns in the output (the held steer angles are not)
 KERNEL_COLUMNS = ("t", "u", "v", "yaw_rate", "yaw_acceleration", "ax", "ay", "beta",
                   "beta_sigma", "v_sigma", "roll", "pitch", "bias_ax", "bias_ay",
                   "stiffness_scale", "nis", "nis_dof", "nis_model", "nis_model_dof", "flags",
-                  "delta_fl", "delta_fr")  # fmt: skip
+                  "delta_fl", "delta_fr", "friction", "friction_sigma")  # fmt: skip
 #: Output columns of :meth:`SideslipObserver.run` (kernel row + the four slip angles).
 OUTPUT_COLUMNS = KERNEL_COLUMNS[:N_PUBLIC] + tuple(f"alpha_{w}" for w in WHEELS)
 
@@ -164,6 +196,17 @@ class SideslipSettings:
     design : {"brush", "kinematic"}
         ``brush``: both axles with the brush model; ``kinematic``: rear axle only, linear
         tire, fused only while the utilisation is below ``utilisation_gate``.
+    measurement : {"force", "slip"}
+        ``brush`` design: fuse each axle as a force with the friction a filter state
+        (E7f/E8f, E12), or as the slip the force implies at the given friction (E7/E8).
+    friction_time_constant : float
+        ``force``: time constant of the friction state's return to its prior [s].
+    peak_gate : float
+        ``force``: an axle is fused as a force (E7f/E8f) when |dF / dF_peak| of the model at
+        its kinematic slip reaches this, else as a slip (E7/E8) [-].
+    friction_input_time : float
+        ``force``: correlation time of a friction input (its variance is scaled by this
+        time over dt, so 50, 100 and 200 Hz count it alike) [s].
     q_u, q_v : float
         Velocity model error densities (accelerometer noise, roll dynamics) [(m/s)^2/s].
     q_yaw_rate, q_yaw_acceleration : float
@@ -186,7 +229,8 @@ class SideslipSettings:
         Tire relaxation length, lag tau = relaxation_length / u [m]; negative (default):
         the identified one of the model.
     mu, mu_sigma : float
-        Friction assumed when no estimate is given, and its sigma [-].
+        Friction assumed when no estimate is given, and its sigma [-]; ``force``: the
+        friction state's prior and stationary sigma.
     mu_sigmas : float
         The force must be below the peak at mu - mu_sigmas * sigma_mu for an update [-].
     min_speed : float
@@ -216,7 +260,8 @@ class SideslipSettings:
         (the wheels' is 4x longer); 0 keeps the nominal sigmas.
     sigma_peak_rel : float
         Relative spread of the axle's peak force against mu F_z between tires; adds to
-        the friction sigma in the saturation test [-].
+        the friction sigma in the saturation test (and, E7f, sigma_peak_rel F_peak
+        dF/dF_peak to the force noise) [-].
     steady_time_constant : float
         Low-pass of r_dot and delta_dot of the steady-state detector [s].
     sigma_vdot : float
@@ -236,6 +281,10 @@ class SideslipSettings:
     """
 
     design: str = "brush"
+    measurement: str = "force"  # see the class docstring
+    friction_time_constant: float = 10.0
+    friction_input_time: float = 1.0
+    peak_gate: float = 0.5
     q_u: float = 0.02
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
@@ -277,8 +326,12 @@ class SideslipSettings:
     def __post_init__(self) -> None:
         if self.design not in DESIGNS:
             raise TireforceError(f"design must be one of {DESIGNS}, got {self.design!r}")
+        if self.measurement not in DESIGNS_MEASUREMENT:
+            raise TireforceError(
+                f"measurement must be one of {DESIGNS_MEASUREMENT}, got {self.measurement!r}"
+            )
         for k, v in asdict(self).items():
-            if k in ("design", "relaxation_length"):
+            if k in ("design", "measurement", "relaxation_length"):
                 continue
             if not (math.isfinite(v) and v >= 0):
                 raise TireforceError(f"sideslip setting {k} must be finite and >= 0, got {v!r}")
@@ -320,6 +373,9 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
         s.steady_gate,
     )
     p[P_FORM], p[P_SHC], p[P_SHE] = FORMS.index(model.form), model.shape_c, model.shape_e
+    p[P_MEAS] = 1.0 if s.measurement == "force" and s.design == "brush" else 0.0
+    p[P_MUTAU], p[P_MUINT] = s.friction_time_constant, s.friction_input_time
+    p[P_FGATE] = s.peak_gate
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -416,6 +472,17 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
     P[B_AY, B_AY] += prm[P_QBAY] * dt
     if prm[P_ADAPT] > 0.5:
         P[S_C, S_C] += prm[P_QS] * dt
+    if prm[P_MEAS] > 0.5 and prm[P_MUTAU] > 0.0:
+        # friction: Ornstein-Uhlenbeck about the prior mu_0 +- sigma_0 with time constant
+        # tau_mu, discretised exactly: mu <- mu_0 + phi (mu - mu_0), P_mu <- phi^2 P_mu +
+        # sigma_0^2 (1 - phi^2), phi = exp(-dt / tau_mu) (the F P F^T above used phi = 1)
+        phi = math.exp(-dt / prm[P_MUTAU])
+        x[MU] = prm[P_MU] + phi * (x[MU] - prm[P_MU])
+        for i in range(n):
+            if i != MU:
+                P[i, MU] *= phi
+                P[MU, i] *= phi
+        P[MU, MU] = phi * phi * P[MU, MU] + prm[P_SMU] ** 2 * (1.0 - phi * phi)
 
 
 @njit(cache=True)
@@ -460,21 +527,25 @@ def _clear(H):
 
 
 @njit(cache=True)
-def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, A, B, st, corr):  # fmt: skip
-    """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
+def planar_axle_force(x, front, ay_c, c_y, ax_comp, delta, prm):
+    """Planar-equation axle lateral force (S17-S19, longitudinal forces neglected) and load.
 
-    Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
+    F_yr = (m a_y a - I_z r_dot) / l,  F_yf cos(delta) = (m a_y b + I_z r_dot) / l, with
+    a_y = ay_c - c_y b_ay; axle load F_z = m (g b -+ a_x h) / l (front / rear, at least
+    5 % of the weight).
+
+    Returns
+    -------
+    tuple of float
+        (F [N], dF/dr_dot [N s^2/rad], dF/db_ay [kg], dF/da_y [kg], F_z [N]).
     """
     m, iz, a, b = prm[P_M], prm[P_IZ], prm[P_A], prm[P_B]
     l = a + b
     h = prm[P_H]
-    u = x[U]
     a_y = ay_c - c_y * x[B_AY]
     rd = x[RDOT]
-    cd = math.cos(delta) if front else 1.0
-    # planar-equation axle force (S17-S19) and its partial derivatives
     if front:
+        cd = math.cos(delta)
         force = (m * a_y * b + iz * rd) / (l * cd)
         dF_drd = iz / (l * cd)
         dF_dbay = -m * b * c_y / (l * cd)
@@ -486,7 +557,22 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         dF_dbay = -m * a * c_y / l
         dF_day = m * a / l
         fz = m * (GRAVITY * a + ax_comp * h) / l
-    fz = max(fz, 0.05 * m * GRAVITY)
+    return force, dF_drd, dF_dbay, dF_day, max(fz, 0.05 * m * GRAVITY)
+
+
+@njit(cache=True)
+def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
+                     prm, H, PH, A, B, st, corr):  # fmt: skip
+    """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
+
+    Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
+    """
+    a, b = prm[P_A], prm[P_B]
+    u = x[U]
+    a_y = ay_c - c_y * x[B_AY]
+    rd = x[RDOT]
+    force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
+                                                           prm)  # fmt: skip
     adapt = prm[P_ADAPT] > 0.5
     scale = min(max(x[S_C], 0.5), 2.0)
     stiff = scale * axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
@@ -570,6 +656,106 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
 
 
 @njit(cache=True)
+def _clamp_friction(x):
+    """Project the friction state into :data:`MU_RANGE` (a constrained-KF projection)."""
+    x[MU] = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+
+
+@njit(cache=True)
+def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, A, B,
+                      st, corr, only_beyond):  # fmt: skip
+    """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
+
+    0 = F_model(alpha_lag(x), s_C C(F_z), d mu F_z) - F_planar(a_y, r_dot, b_ay): the tire
+    model's force at the relaxed kinematic slip alpha_lag = alpha - tau alpha_dot, with the
+    friction mu a state, against the planar-equation axle force. In the linear range it
+    informs v (slope C), beyond the peak only mu (dF/dmu = d F_z), so the update never has
+    to be skipped. Returns 1 when fused and 2 when also beyond the peak at the state's mu
+    (flag ``saturated``); with ``only_beyond`` it returns -1 without fusing unless the
+    relaxed kinematic slip is at or beyond the model's peak at the state's mu.
+    """
+    a, b = prm[P_A], prm[P_B]
+    u = x[U]
+    a_y = ay_c - c_y * x[B_AY]
+    rd = x[RDOT]
+    force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
+                                                           prm)  # fmt: skip
+    adapt = prm[P_ADAPT] > 0.5
+    scale = min(max(x[S_C], 0.5), 2.0)
+    c_base = axle_cornering_stiffness(fz, prm[P_K1], prm[P_K2])
+    stiff = scale * c_base
+    d = prm[P_D]
+    mu = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+    peak = d * mu * fz
+    form, shc, she = int(prm[P_FORM]), prm[P_SHC], prm[P_SHE]
+    # kinematic slip of the axle centre (S22), its relaxation lag and d alpha_lag / dx (in H)
+    if front:
+        w = x[V] + a * x[R]
+        alpha = delta - math.atan2(w, u)
+    else:
+        w = x[V] - b * x[R]
+        alpha = -math.atan2(w, u)
+    den = u * u + w * w
+    _clear(H)
+    H[U] = w / den
+    H[V] = -u / den
+    H[R] = (-a if front else b) * u / den
+    ui = 1.0 / max(u, 1.0)
+    tau = prm[P_RELAX] * ui
+    v_dot = a_y - x[R] * u
+    if front:
+        alpha_dot = steer_rate - (v_dot + a * rd) * ui
+        H[RDOT] += tau * a * ui
+    else:
+        alpha_dot = -(v_dot - b * rd) * ui
+        H[RDOT] -= tau * b * ui
+    H[R] -= tau
+    H[B_AY] -= tau * c_y * ui
+    alpha_lag = alpha - tau * alpha_dot
+    t = math.tan(alpha_lag)
+    f_model = axle_force(t, stiff, peak, form, shc, she)
+    slope = axle_slope(t, stiff, peak, form, shc, she) * (1.0 + t * t)  # dF / d alpha
+    for i in range(N_STATES):
+        H[i] *= slope
+    # partials in the stiffness and the peak, by forward differences (either form)
+    eps = 1e-6
+    dF_dC = (axle_force(t, stiff * (1.0 + eps), peak, form, shc, she) - f_model) / (stiff * eps)
+    dF_dP = (axle_force(t, stiff, peak * (1.0 + eps), form, shc, she) - f_model) / (peak * eps)
+    if only_beyond and abs(dF_dP) < prm[P_FGATE]:
+        return -1
+    H[MU] = dF_dP * d * fz if MU_RANGE[0] < x[MU] < MU_RANGE[1] else 0.0
+    H[S_C] = dF_dC * c_base if adapt else 0.0
+    H[RDOT] -= dF_drd
+    H[B_AY] -= dF_dbay
+    # variance: force noise and fit residual, the stiffness family, the relaxation
+    # correction, the slip floor (the same terms as the slip form, mapped by dF / d alpha)
+    sig_f = prm[P_SFA] + prm[P_SFR] * abs(force)
+    util = abs(force) / peak
+    sig_u = prm[P_SUTIL] * util * util * abs(force)
+    sig_c = (prm[P_SRATIO] if adapt else prm[P_SCREL]) * stiff * abs(dF_dC)
+    sig_p = prm[P_SPEAK] * peak * dF_dP  # the peak factor d differs from tire to tire
+    var = (
+        sig_f * sig_f
+        + sig_p * sig_p
+        + sig_u * sig_u
+        + (dF_day * prm[P_SAY]) ** 2
+        + sig_c * sig_c
+        + (prm[P_RELAXERR] * tau * alpha_dot * slope) ** 2
+        + (prm[P_SALPHA0] * slope) ** 2
+    )
+    y = force - f_model
+    nis = joseph_update(x, P, H, y, var * corr, PH, A, B)
+    _clamp_friction(x)
+    if math.isfinite(nis):
+        st[9] += nis
+        st[10] += 1.0
+        st[14] += nis
+        st[15] += 1.0
+        return 2 if abs(dF_dP) > 0.5 else 1
+    return 0
+
+
+@njit(cache=True)
 def initialise(x, P, z, has_u, prm):
     """Initial state from the first sample: u from GPS or the mean wheel speed, v = 0."""
     for i in range(N_STATES):
@@ -597,6 +783,9 @@ def initialise(x, P, z, has_u, prm):
     x[S_C] = 1.0
     if prm[P_ADAPT] > 0.5:
         P[S_C, S_C] = prm[P_SS0] ** 2
+    x[MU] = prm[P_MU]
+    if prm[P_MEAS] > 0.5:
+        P[MU, MU] = prm[P_SMU] ** 2
 
 
 @njit(cache=True)
@@ -754,6 +943,38 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
+    elif prm[P_MEAS] > 0.5:
+        # E12 the friction input (a friction estimator's mu and sigma), correlated over
+        # friction_input_time: its variance is scaled by that time over dt
+        if mu_in > 0.0 and mu_sigma_in > 0.0 and math.isfinite(mu_in + mu_sigma_in):
+            _clear(H)
+            H[MU] = 1.0
+            ci = max(prm[P_MUINT] / dt, 1.0)
+            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, A, B)
+            _clamp_friction(x)
+            if math.isfinite(nis):
+                st[9] += nis
+                st[10] += 1.0
+        # E7/E8 at the friction state (mu_hat +- sigma_mu); an axle beyond its peak at
+        # mu_hat - k sigma_mu is fused as a force instead (E7f/E8f), which informs mu
+        for front in (False, True):
+            if front and not prm[P_FRONT] > 0.5:
+                continue
+            dl, sr = (delta, st[8]) if front else (0.0, 0.0)
+            res = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, A, B,
+                                    st, corr, True)  # fmt: skip
+            if res >= 0:
+                flags |= 4
+                if res > 0:
+                    flags |= 2 if front else 1
+                continue
+            mu_hat = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
+            sig_hat = math.sqrt(max(P[MU, MU], 0.0))
+            if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu_hat, sig_hat, prm,
+                                H, PH, A, B, st, corr):  # fmt: skip
+                flags |= 2 if front else 1
+            else:
+                flags |= 4
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
@@ -801,6 +1022,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     out[O_FLAGS] = flags
     out[O_DFL] = delta_fl
     out[O_DFR] = delta_fr
+    out[O_MU] = x[MU] if prm[P_MEAS] > 0.5 else mu
+    out[O_SMU] = math.sqrt(max(P[MU, MU], 0.0)) if prm[P_MEAS] > 0.5 else mu_sigma
 
 
 @njit(cache=True)
