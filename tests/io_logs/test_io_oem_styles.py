@@ -276,27 +276,10 @@ def agreement(est_log: pd.DataFrame, est_ref: pd.DataFrame, static_fz) -> dict[s
     return out
 
 
-@pytest.mark.parametrize(
-    "style",
-    [
-        pytest.param(
-            s,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="issue 12 quantisation: the fd_mux log's Fy moves 2.04 % from the SI "
-                "original (goal 2 %). Isolated: the identified lateral split (load_exponent 1.0: "
-                "1.90 %; brake_deficit, crr_prior: no effect, no hub torques here) lowers the rear "
-                "wheels' peak |Fy|, the metric's normaliser, by 9 % (rr 1302 -> 1188 N) while the "
-                "absolute log-vs-SI RMS stays (rr 24.8 -> 24.3 N); the quantisation-sensitive "
-                "term is the yaw acceleration I_z r' (YAW_TIME_CONSTANT 0.015 s: 0.02 s gives "
-                "1.53 % but costs validation Fy 3.49/5.45/3.06/4.70 -> 3.62/5.60/3.35/5.14 %)",
-            ),
-        )
-        if s == "fd_mux"
-        else s
-        for s in ALL
-    ],
-)
+# the fd_mux log's Fy was a strict xfail at 2.04 % (goal 2 %, the yaw acceleration I_z r' its
+# quantisation-sensitive term) until the merges of the two-model yaw-acceleration filter
+# (observers/rate_filter.py) and the sideslip friction state; it passes since
+@pytest.mark.parametrize("style", ALL)
 def test_estimates_from_the_log_agree_with_the_si_original(
     style_logs, style, run_df, vehicle, estimator
 ):
