@@ -45,6 +45,7 @@ OBSERVER_SETTING_KEYS = (
     "sideslip_measurement",
     "brake_noise_band",
     "torque_free_noise_time",
+    "brake_evidence_time",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,

@@ -102,18 +102,49 @@ def low_rolling_resistance(vehicles):
 
 
 def test_rolling_resistance_is_identified_while_cruising(low_rolling_resistance, vehicles):
-    # measured 2026-12-19: c_rr identified 0.0075 after 30 s (truth 0.006, file 0.012, its
-    # prior weight 5 s); RMSE over the last 10 s 8.9 / 8.9 / 6.0 / 5.6 N against
-    # 27.7 / 27.2 / 15.4 / 14.8 N with the file's value kept
+    # The plant's c_rr (0.006) lies 2 prior spreads (CRR_PRIOR_SD 0.003) below the file's
+    # 0.012, and the accelerometer's bias caps the evidence's gain (CRR_AX_BIAS_SD), so the
+    # identification moves part of the way: measured 2026-12-20 c_rr 0.0107 after 30 s
+    # (0.0075 before the bias floor); the Fx error still below the file's value kept.
     df = low_rolling_resistance
     truth = forces_of(df, "fx")
     ident, obs = _fx(df, vehicles["table4"])
     kept, kept_obs = _fx(df, vehicles["table4"], crr_prior=np.inf)
     assert kept_obs.rolling_resistance == pytest.approx(0.012)
-    assert obs.rolling_resistance == pytest.approx(0.006, abs=0.002)
+    assert 0.006 < obs.rolling_resistance < 0.0115
     late = slice(len(df) - 1000, len(df))
     e_ident, e_kept = _rmse(ident, truth, late), _rmse(kept, truth, late)
-    assert np.all(e_ident < 0.6 * e_kept), (e_ident, e_kept)
+    assert np.all(e_ident < 0.95 * e_kept), (e_ident, e_kept)
+
+
+@pytest.fixture(scope="module")
+def file_rolling_resistance(vehicles):
+    """The Table 4 car with its data sheet's c_rr, cruising at 80 km/h for 30 s."""
+    sc = Scenario(name="cruise-file-crr", duration=30.0, speed_kmh=80.0)
+    return simulate(sc, vehicle=vehicles["table4"], seed=7).data
+
+
+def test_an_accelerometer_bias_is_not_read_as_rolling_resistance(
+    file_rolling_resistance, vehicles
+):
+    # A constant a_x bias b enters the cruising balance as m b: read as rolling resistance
+    # in full it would move every wheel's Fx by about m b / 4 (here 0.1 m/s^2 on 1500 kg:
+    # 38 N). Measured 2026-12-20 over the last 10 s against the truth: RMSE 8.1 / 8.1 / 5.6 /
+    # 5.5 N and c_rr 0.0105 (file's value kept: 4.0-4.3 N; without the bias floor, the
+    # evidence's gain to 1: 23.3 / 23.2 / 13.0 / 12.9 N and c_rr 0.0068).
+    df = file_rolling_resistance.copy()
+    veh = vehicles["table4"]
+    bias = 0.1
+    df["ax"] = df["ax"] + bias
+    truth = forces_of(df, "fx")
+    ident, obs = _fx(df, veh)
+    late = slice(len(df) - 1000, len(df))
+    shift = veh.mass * bias / 4.0
+    e = _rmse(ident, truth, late)
+    kept, _ = _fx(df, veh, crr_prior=np.inf)
+    e_kept = _rmse(kept, truth, late)
+    assert np.all(e < e_kept + 0.4 * shift), (e, e_kept, shift)
+    assert abs(obs.rolling_resistance - veh.rolling_resistance) < 0.4 * bias / 9.80665
 
 
 def test_batch_equals_step_with_the_brake_deficit(esc_on_snow):

@@ -457,6 +457,7 @@ class ObserverStage(Stage):
             "crr_prior",
             "brake_noise_band",
             "torque_free_noise_time",
+            "brake_evidence_time",
         )
         spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent", "yaw_filter") if k in settings}

@@ -35,7 +35,10 @@ The rolling resistance coefficient is identified online with hub torques: while 
 cruises (the free-rolling test below, the hub torques not braking) the same balance is
 c_rr sum_i cos(d_i) rho_i Fz_i, averaged with forgetting (:data:`CRR_TIME_CONSTANT`) over a
 prior of the vehicle file's value weighted :data:`CRR_PRIOR` seconds; so a car (or a
-simulator) with less rolling resistance than its data sheet's is not penalised.
+simulator) with less rolling resistance than its data sheet's is not penalised. The
+accelerometer's constant bias enters that balance for the whole drive and does not average
+out: the evidence's gain is capped at 1 / (1 + rho^2) (:data:`CRR_AX_BIAS_SD`,
+:data:`CRR_PRIOR_SD`), so an a_x offset is not read as rolling resistance in full.
 
 R_eff, the effective rolling radius, is estimated online per wheel while the wheel rolls free
 (hub force, |a_x|, |a_y|, yaw rate and steer small, speed above :data:`FREE_ROLL_SPEED`):
@@ -144,11 +147,29 @@ ROLLING_SPEED = 0.3
 #: 9.41 / 11.11 / 4.10 / 3.43 % against 9.40 / 11.10 / 4.10 / 3.43 %, brake deficit off);
 #: an accelerometer tilt of 0.1 deg moves it by ~15 %, so gentle runs (peak < 200 N) lose a
 #: few N; a plant with less rolling resistance than its data sheet's gains (DECISIONS
-#: "spin_rolling" re-decides it on validation).
+#: "spin_rolling" re-decides it on validation). With the bias floor (CRR_AX_BIAS_SD, below)
+#: the protocol's validation runs (sedan-mf seed 0, the full estimator): 5.989 % mean Fx
+#: NRMS against 5.985 % without it and 5.994 % with the file's value kept; the 10-min soak
+#: log (benchmarks/bench_soak.py build_log(10)) 7.05 % against 10.45 % and 6.56 %.
 CRR_TIME_CONSTANT = 60.0
 CRR_PRIOR = 5.0
 #: Largest rolling resistance coefficient the identification returns [-].
 CRR_MAX = 0.05
+#: The cruising balance's error that does not average out: the accelerometer's constant
+#: bias b (its offset and mounting tilt, not its white noise) enters the balance as m b for
+#: the whole drive, i.e. as b / g of rolling resistance; a 1-h soak drive (150-s segments,
+#: a new bias each) read it as c_rr and moved Fx by +30 N a segment (NRMS 6.56 -> 10.45 %).
+#: The identification is the posterior mean of c_rr with the file's value a prior of spread
+#: CRR_PRIOR_SD [-] (passenger-car tires lie within about 0.007-0.015 on a sealed road,
+#: Gillespie 1992 ch. 4 / Wong 2008 ch. 1: 0.003 about a data sheet's value) and the
+#: evidence's error the white part (weight CRR_PRIOR seconds against the prior) plus the
+#: bias floor CRR_AX_BIAS_SD / g [-], CRR_AX_BIAS_SD [m/s^2] an automotive MEMS
+#: accelerometer's offset after calibration (about 5 mg; a 0.3 deg tilt): the evidence's
+#: gain K = W / (W (1 + rho^2) + w0), rho = CRR_AX_BIAS_SD / (g CRR_PRIOR_SD), tends to
+#: 1 / (1 + rho^2) (0.26) however long the car cruises. CRR_AX_BIAS_SD 0: the earlier
+#: estimate (gain to 1).
+CRR_PRIOR_SD = 0.003
+CRR_AX_BIAS_SD = 0.05
 #: The friction brakes (with hub torques): hub motors report their own torque only, so the
 #: friction-brake and stability-control brake torques are missing from T. The body balance
 #: gives their sum, B = sum_i cos(d_i) Fx_i(spin) - X - c_rr sum_i cos(d_i) rho_i Fz_i (X the
@@ -173,6 +194,17 @@ BRAKE_STEER_BAND = 0.3
 #: the brake acts on takes it. Chosen on the validation runs: p = 1 / 2 / 3 gave 5.19 / 4.89 /
 #: 4.81 % mean Fx NRMS.
 BRAKE_EVIDENCE_POWER = 3.0
+#: The slip evidence low-passed over this time [s] before it chooses the wheels (0: as read).
+#: Measured for the quantisation goal (issue 12): on sedan-brush-test-s2-001 a stability-
+#: control pulse on the front right wheel at 14.0 s makes the full estimator's per-sample
+#: choice switch the deficit between the front wheels, and a yaw-rate quantisation of 0.1
+#: deg/s moves that choice (Fx fr 2.69 % of the static load; the standalone force observer
+#: on the same inputs 0.02 %: the switch is fed by an upstream stage). Low-passed 0.02 /
+#: 0.05 / 0.1 s the move falls to 2.12 / 1.47 / 1.21 % there, but on the protocol's
+#: validation runs (sedan-mf seed 0) mean Fx NRMS rises 5.985 -> 6.207 / 6.336 / 6.575 %
+#: (the brakes act within the spin filter's time) while their quantisation move is already
+#: 0.22 % at most: left off.
+BRAKE_EVIDENCE_TIME = 0.0
 #: How long after the last a_x the input guard accepted the brake deficit still reads the
 #: bridged a_x [s]: the accelerometer bridge (:mod:`tireforce.observers.stage`) holds the
 #: last good reading's offset to the kinematics u' - v r over its anchor time
@@ -244,8 +276,8 @@ FREE_ROLL_STEER = 0.02
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
     P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
     P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD,
-    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_Y,
-) = range(43)  # fmt: skip
+    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_Y,
+) = range(45)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -261,7 +293,8 @@ S_CRR = S_SHARE + 4  # rolling-resistance evidence: deficit [N s], rolling load 
 S_AX_T = S_CRR + 2  # time of the last a_x the guard accepted [s] (NaN: none yet)
 S_AXN = S_AX_T + 1  # a_x noise: last two measured a_x (NaN: none), variance, time learnt
 S_XF = S_AXN + 4  # body force filter without hub torques: X [N] (NaN: restart), P, mean nu^2
-N_STATE = S_XF + 3
+S_EV = S_XF + 3  # low-passed slip evidence per wheel [N] (NaN: restart)
+N_STATE = S_EV + 4
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
@@ -286,6 +319,7 @@ def pack_params(
     brake_evidence_power=BRAKE_EVIDENCE_POWER,
     brake_noise_band=BRAKE_NOISE_BAND,
     torque_free_noise_time=TORQUE_FREE_NOISE_TIME,
+    brake_evidence_time=BRAKE_EVIDENCE_TIME,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
@@ -300,7 +334,8 @@ def pack_params(
     ``brake_noise_band`` [-] the deficit's dead band in accelerometer noise standard
     deviations (:data:`BRAKE_NOISE_BAND`), ``torque_free_noise_time`` [s] the innovation
     time of the body force's filter without hub torques (0: X as read;
-    :data:`TORQUE_FREE_NOISE_TIME`).
+    :data:`TORQUE_FREE_NOISE_TIME`); ``brake_evidence_time`` [s] the slip evidence's
+    low-pass (0: as read; :data:`BRAKE_EVIDENCE_TIME`).
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -318,7 +353,8 @@ def pack_params(
     if not brake_band >= 0:
         raise ValueError("brake_band must be >= 0 [m g]")
     for name, v in (("brake_noise_band", brake_noise_band),
-                    ("torque_free_noise_time", torque_free_noise_time)):  # fmt: skip
+                    ("torque_free_noise_time", torque_free_noise_time),
+                    ("brake_evidence_time", brake_evidence_time)):  # fmt: skip
         if not (v >= 0 and math.isfinite(v)):
             raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
     if not brake_evidence_power >= 1:
@@ -360,6 +396,8 @@ def pack_params(
     p[P_AXN_TAU], p[P_AXN_WARM] = AX_NOISE_TIME, AX_NOISE_WARMUP
     p[P_AXN_CLIP], p[P_AXN_PRIOR] = AX_NOISE_CLIP, AX_NOISE_PRIOR
     p[P_B_NOISE], p[P_X_TAU] = brake_noise_band, torque_free_noise_time
+    p[P_EV_TAU] = brake_evidence_time
+    p[P_CRR_RHO2] = (CRR_AX_BIAS_SD / (9.80665 * CRR_PRIOR_SD)) ** 2
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -374,6 +412,7 @@ def new_state(p) -> np.ndarray:
     st[S_AX_T] = np.nan
     st[S_AXN : S_AXN + 2] = np.nan
     st[S_XF] = np.nan
+    st[S_EV : S_EV + 4] = np.nan
     return st
 
 
@@ -455,11 +494,19 @@ def front_share(st, p, braking):
 
 @njit(cache=True)
 def rolling_coefficient(st, p):
-    """The rolling resistance coefficient in use [-]: identified evidence plus the prior."""
+    """The rolling resistance coefficient in use [-]: identified evidence plus the prior.
+
+    The posterior mean (S + c0 (rho^2 W + w0)) / ((1 + rho^2) W + w0) of the evidence S / W
+    (deficit and rolling load, [N s]) and the file's c0 of weight w0 = CRR_PRIOR m g [N s],
+    rho^2 the bias floor's share (:data:`CRR_AX_BIAS_SD`): the evidence's gain tends to
+    1 / (1 + rho^2), not 1.
+    """
     w = p[P_CRR_PRIOR] * p[P_M] * 9.80665  # prior weight [N s]
     if not math.isfinite(w):
         return p[P_CRR]
-    c = (st[S_CRR] + p[P_CRR] * w) / (st[S_CRR + 1] + w)
+    ww = st[S_CRR + 1]
+    rho2 = p[P_CRR_RHO2]
+    c = (st[S_CRR] + p[P_CRR] * (rho2 * ww + w)) / ((1.0 + rho2) * ww + w)
     return min(max(c, 0.0), CRR_MAX)
 
 
@@ -598,15 +645,40 @@ def slip_brake_evidence(st, p, u, r, d_fl, d_fr, out, ev):
 
 
 @njit(cache=True)
-def brake_by_slip(st, p, brake, u, r, d_fl, d_fr, out):
+def slip_evidence_update(st, p, u, r, d_fl, d_fr, dt, out):
+    """Low-pass the slip evidence (:func:`slip_brake_evidence`) over :data:`BRAKE_EVIDENCE_TIME`.
+
+    In place into ``st[S_EV:]`` [N]; without the GPS/INS speed above :data:`FREE_ROLL_SPEED`
+    (or ``dt`` 0, a restart) the memory starts again (NaN).
+    """
+    if not (math.isfinite(u) and u > p[P_U_FREE] and dt > 0.0):
+        for i in range(4):
+            st[S_EV + i] = math.nan
+        return
+    ev = np.empty(4)
+    slip_brake_evidence(st, p, u, r, d_fl, d_fr, out, ev)
+    g = 1.0 - math.exp(-dt / p[P_EV_TAU]) if p[P_EV_TAU] > 0.0 else 1.0
+    for i in range(4):
+        if math.isfinite(st[S_EV + i]):
+            st[S_EV + i] += g * (ev[i] - st[S_EV + i])
+        else:
+            st[S_EV + i] = ev[i]
+
+
+@njit(cache=True)
+def brake_by_slip(st, p, brake, out):
     """Take the brake force ``brake`` [N] from the wheels whose slip says they carry it.
 
-    Each wheel gives e_i min(1, brake / sum e) (:func:`slip_brake_evidence`), so a wheel
-    rolling at the slip of its hub torque takes none (a stability-control pulse on one wheel,
-    the friction brakes of an axle).
+    Each wheel gives e_i min(1, brake / sum e), e the low-passed slip evidence
+    (:func:`slip_evidence_update`), so a wheel rolling at the slip of its hub torque takes
+    none (a stability-control pulse on one wheel, the friction brakes of an axle).
     """
     ev = np.empty(4)
-    if slip_brake_evidence(st, p, u, r, d_fl, d_fr, out, ev) <= 0.0:
+    for i in range(4):
+        ev[i] = st[S_EV + i]
+        if not math.isfinite(ev[i]):
+            return
+    if ev[0] + ev[1] + ev[2] + ev[3] <= 0.0:
         return
     if p[P_EV_POW] > 1.0:
         low = min(min(ev[0], ev[1]), min(ev[2], ev[3]))
@@ -778,6 +850,8 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
             spin_sum += c_i * spin
             roll_sum += c_i * rolling * st[S_FZ + i]
             drive += st[S_TQ + i]
+        if p[P_BRAKE] > 0.5:
+            slip_evidence_update(st, p, u, r, d_fl, d_fr, dt, out)
         if ax_measured and math.isfinite(ax):
             st[S_AX_T] = t
         ax_held = math.isfinite(st[S_AX_T]) and t - st[S_AX_T] <= p[P_AX_HOLD]
@@ -798,7 +872,7 @@ def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl,
                 brake = deficit - crr * roll_sum - math.sqrt(band * band + noise * noise)
                 if brake > 0.0:
                     if math.isfinite(u) and u > p[P_U_FREE]:
-                        brake_by_slip(st, p, brake, u, r, d_fl, d_fr, out)
+                        brake_by_slip(st, p, brake, out)
                     elif body < 0.0:
                         spread_brake(st, p, brake, d_f, out)
     else:
@@ -871,6 +945,9 @@ class WheelSpinObserver:
     torque_free_noise_time : float, optional
         Innovation time of the body force's filter without hub torques [s]
         (:data:`TORQUE_FREE_NOISE_TIME`; 0: X as read).
+    brake_evidence_time : float, optional
+        Low-pass of the brake deficit's slip evidence [s] (:data:`BRAKE_EVIDENCE_TIME`; 0:
+        as read).
     """
 
     def __init__(
@@ -894,8 +971,10 @@ class WheelSpinObserver:
         brake_evidence_power: float = BRAKE_EVIDENCE_POWER,
         brake_noise_band: float = BRAKE_NOISE_BAND,
         torque_free_noise_time: float = TORQUE_FREE_NOISE_TIME,
+        brake_evidence_time: float = BRAKE_EVIDENCE_TIME,
     ):
         self.vehicle = vehicle
+        self.brake_evidence_time = brake_evidence_time
         self.brake_noise_band = brake_noise_band
         self.torque_free_noise_time = torque_free_noise_time
         self.crr_time_constant = crr_time_constant
@@ -936,6 +1015,7 @@ class WheelSpinObserver:
             self.brake_evidence_power,
             self.brake_noise_band,
             self.torque_free_noise_time,
+            self.brake_evidence_time,
         )
         self._st = new_state(self._p)
 
