@@ -368,8 +368,13 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
         torque[k] = z[TORQUE + k] if (has_torque and ok[TORQUE + k]) else math.nan
     u = z[U_GPS] if (has_u and ok[U_GPS]) else math.nan
     ow = work[28 : 28 + ws.N_OUT]
+    # the wheel-centre speeds u - r y_i of the slip ratios: a yaw rate the guard rejects (a
+    # spike gate in a steep yaw transient) bridged by the sideslip observer's, not 0 (at
+    # 0.4 rad/s and 10 m/s a yaw rate of 0 moves a front wheel's slip by ~0.02, and the
+    # brake deficit's slip evidence with it; issue 12, quantisation)
+    r_w = r if math.isfinite(r) else ss[S_R]
     ws.wheel_spin_step(sw, pw, t, omega, torque, has_torque, fz, u, ov[vl.O_AX], ov[vl.O_AY],
-                       r, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
+                       r_w, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
     fx = ow[ws.O_FX : ws.O_FX + 4]
     ol = work[42 : 42 + al.N_OUT]
     mu_in = mu if mu > 0.05 else math.nan
