@@ -32,8 +32,9 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: Keys of ``EstimatorConfig.observer_settings``: the lateral split's load exponent and the
 #: yaw-acceleration filter (:func:`tireforce.observers.axle_lateral.pack_params`), the tire's
 #: longitudinal relaxation length, the torque-free split, the friction-brake deficit, the
-#: rolling resistance's prior weight, the deficit's accelerometer-noise band and the
-#: torque-free body force's noise filter of the wheel-spin observer
+#: rolling resistance's prior weight, the deficit's accelerometer-noise band, the
+#: torque-free body force's noise filter and the slip evidence's low-pass of the wheel-spin
+#: observer
 #: (:func:`tireforce.observers.wheel_spin.pack_params`).
 OBSERVER_SETTING_KEYS = (
     "load_exponent",

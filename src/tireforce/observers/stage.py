@@ -436,8 +436,8 @@ class ObserverStage(Stage):
         ``load_exponent`` (the lateral split) and ``yaw_filter`` (the yaw-acceleration
         filter; :func:`~tireforce.observers.axle_lateral.pack_params`),
         ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit``, ``crr_prior``
-        [s], ``brake_noise_band`` [-] and ``torque_free_noise_time`` [s] (the wheel-spin
-        observer); absent: the module defaults.
+        [s], ``brake_noise_band`` [-], ``torque_free_noise_time`` [s] and
+        ``brake_evidence_time`` [s] (the wheel-spin observer); absent: the module defaults.
     tire_model : AxleTireModel, optional
         The identified axle tire; its split exponents serve ``load_exponent="identified"``.
     """
