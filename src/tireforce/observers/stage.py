@@ -368,8 +368,13 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
         torque[k] = z[TORQUE + k] if (has_torque and ok[TORQUE + k]) else math.nan
     u = z[U_GPS] if (has_u and ok[U_GPS]) else math.nan
     ow = work[28 : 28 + ws.N_OUT]
+    # the wheel-centre speeds u - r y_i of the slip ratios: a yaw rate the guard rejects (a
+    # spike gate in a steep yaw transient) bridged by the sideslip observer's, not 0 (at
+    # 0.4 rad/s and 10 m/s a yaw rate of 0 moves a front wheel's slip by ~0.02, and the
+    # brake deficit's slip evidence with it; issue 12, quantisation)
+    r_w = r if math.isfinite(r) else ss[S_R]
     ws.wheel_spin_step(sw, pw, t, omega, torque, has_torque, fz, u, ov[vl.O_AX], ov[vl.O_AY],
-                       r, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
+                       r_w, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
     fx = ow[ws.O_FX : ws.O_FX + 4]
     ol = work[42 : 42 + al.N_OUT]
     mu_in = mu if mu > 0.05 else math.nan
@@ -431,8 +436,8 @@ class ObserverStage(Stage):
         ``load_exponent`` (the lateral split) and ``yaw_filter`` (the yaw-acceleration
         filter; :func:`~tireforce.observers.axle_lateral.pack_params`),
         ``relaxation_length`` [m], ``torque_free_split``, ``brake_deficit``, ``crr_prior``
-        [s], ``brake_noise_band`` [-] and ``torque_free_noise_time`` [s] (the wheel-spin
-        observer); absent: the module defaults.
+        [s], ``brake_noise_band`` [-], ``torque_free_noise_time`` [s] and
+        ``brake_evidence_time`` [s] (the wheel-spin observer); absent: the module defaults.
     tire_model : AxleTireModel, optional
         The identified axle tire; its split exponents serve ``load_exponent="identified"``.
     """
@@ -457,6 +462,7 @@ class ObserverStage(Stage):
             "crr_prior",
             "brake_noise_band",
             "torque_free_noise_time",
+            "brake_evidence_time",
         )
         spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent", "yaw_filter") if k in settings}
