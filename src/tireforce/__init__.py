@@ -4,7 +4,14 @@ and vertical force of each tire, from an IMU, wheel speed and wheel angle sensor
 Implements LM-MMSOFNN (Wang, Li & Feng, *Machines* 2023, 11, 344) and goes beyond it.
 """
 
+from pathlib import Path as _Path
+
+from tireforce.numba_cache import invalidate_stale_cache as _invalidate_stale_cache
+
 __version__ = "0.1.0"
+
+# numba's cache checks only a kernel's own file: drop it all when any kernel source changed
+_invalidate_stale_cache(_Path(__file__).parent)
 
 __all__ = ["EstimatorConfig", "OnlineEstimator", "__version__"]
 

@@ -15,7 +15,6 @@ Public API: :func:`simulate`, :class:`SimResult`, :func:`generate_mix`,
 :func:`draw_plant`, :data:`FAMILIES`, :data:`CROSS_PLANT`.
 """
 
-from tireforce.simulator._cache import invalidate_stale_cache
 from tireforce.simulator.courses import ROAD_TYPES, ScenarioError
 from tireforce.simulator.mounting import Mounting
 from tireforce.simulator.plants import (
@@ -38,9 +37,6 @@ from tireforce.simulator.scenarios import (
 from tireforce.simulator.sensors import PRESETS as SENSOR_PRESETS
 from tireforce.simulator.sensors import SensorSpec, sensor_spec
 from tireforce.simulator.tire import TireParams, load_tire, tune_to_vehicle
-
-# before any compiled kernel is first called (numba reads its disk cache lazily)
-invalidate_stale_cache()
 
 __all__ = [
     "CROSS_PLANT",
