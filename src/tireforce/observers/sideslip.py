@@ -156,9 +156,14 @@ F_ST = F_P + N_STATES * N_STATES
 N_ST = 18  # ... nis_model, nis_model_dof, adaptive R of gyro and wheels, LP r_dot, LP delta_dot
 F_H = F_ST + N_ST
 F_PH = F_H + N_STATES
-F_A = F_PH + N_STATES
-F_B = F_A + N_STATES * N_STATES
-N_FLOAT = F_B + N_STATES * N_STATES
+F_K = F_PH + N_STATES  # work vectors of the update (gain K, D of joseph_update)
+F_D = F_K + N_STATES
+F_B = F_D + N_STATES  # work matrix of the prediction
+# gains of the sample time, kept while dt repeats: valid, dt, phi_mu, g_steer, g_steady,
+# g_gyro, g_wheel (see dt_gains)
+F_G = F_B + N_STATES * N_STATES
+N_G = 7
+N_FLOAT = F_G + N_G
 
 # ------------------------------------------------------------------ kernel output row
 (O_T, O_U, O_V, O_R, O_RDOT, O_AX, O_AY, O_BETA, O_SBETA, O_SV, O_ROLL, O_PITCH, O_BAX,
@@ -380,57 +385,57 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
 
 # ================================================================== filter kernels
 @njit(cache=True)
-def joseph_update(x, P, H, y, R, PH, A, B):
+def joseph_update(x, P, H, y, R, PH, K, D):
     """Scalar Kalman update in Joseph form (E10); returns the NIS y^2/S (NaN if skipped).
 
     S = H P H^T + R,  K = P H^T / S,  x <- x + K y,
     P <- (I - K H) P (I - K H)^T + K R K^T.
-    ``PH`` (n), ``A`` and ``B`` (n, n) are work arrays.
+
+    The Joseph product is evaluated with the rank-1 structure of I - K H (P symmetric, so
+    H P = (P H^T)^T): (I - K H) P = P - K (P H^T)^T, whose product with H^T is
+    c = P H^T - K (H P H^T), so that P <- P - K (P H^T)^T + (R K - c) K^T; then
+    symmetrised. O(n^2) instead of the O(n^3) of the two matrix products.
+    ``PH``, ``K`` and ``D`` (n) are work arrays.
     """
     n = x.shape[0]
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += P[i, j] * H[j]
+            if H[j] != 0.0:
+                acc += P[i, j] * H[j]
         PH[i] = acc
     S = R
+    hp = 0.0
     for i in range(n):
-        S += H[i] * PH[i]
+        if H[i] != 0.0:
+            S += H[i] * PH[i]
+            hp += H[i] * PH[i]
     if not (S > 0.0) or not math.isfinite(y) or not math.isfinite(S):
         return math.nan
     for i in range(n):
-        PH[i] /= S  # PH now holds K
+        K[i] = PH[i] / S
     for i in range(n):
-        x[i] += PH[i] * y
-    for i in range(n):  # A = I - K H
-        for j in range(n):
-            A[i, j] = (1.0 if i == j else 0.0) - PH[i] * H[j]
-    for i in range(n):  # B = A P
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += A[i, k] * P[k, j]
-            B[i, j] = acc
-    for i in range(n):  # P = B A^T + K R K^T
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += B[i, k] * A[j, k]
-            P[i, j] = acc + PH[i] * R * PH[j]
-    for i in range(n):
+        x[i] += K[i] * y
+    for i in range(n):  # D = R K - c,  c = (I - K H) P H^T = P H^T - K (H P H^T)
+        D[i] = R * K[i] - (PH[i] - hp * K[i])
+    for i in range(n):  # P <- P - K PH^T + D K^T, symmetrised
+        P[i, i] = P[i, i] - K[i] * PH[i] + D[i] * K[i]
         for j in range(i + 1, n):
-            m = 0.5 * (P[i, j] + P[j, i])
+            a = P[i, j] - K[i] * PH[j] + D[i] * K[j]
+            b = P[j, i] - K[j] * PH[i] + D[j] * K[i]
+            m = 0.5 * (a + b)
             P[i, j] = m
             P[j, i] = m
     return y * y / S
 
 
 @njit(cache=True)
-def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
+def predict(x, P, ax_c, ay_c, c_x, c_y, dt, phi, prm, B):
     """Prediction over ``dt`` (E2, E3): Euler step of the kinematic model and P <- F P F^T + Q dt.
 
     ``ax_c``, ``ay_c`` are the gravity-compensated accelerations before the bias (E1 without
-    b), ``c_x = 1/(1 + g k_theta)``, ``c_y = 1/(1 + g k_phi)`` their bias gains.
+    b), ``c_x = 1/(1 + g k_theta)``, ``c_y = 1/(1 + g k_phi)`` their bias gains; ``phi`` =
+    exp(-dt / tau_mu) (:func:`dt_gains`); ``B`` an (n, n) work array.
     """
     n = N_STATES
     u, v, r, rd = x[U], x[V], x[R], x[RDOT]
@@ -439,28 +444,25 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
     x[U] = u + dt * (a_x + r * v)
     x[V] = v + dt * (a_y - r * u)
     x[R] = r + dt * rd
-    for i in range(n):  # F = I + dt df/dx
-        for j in range(n):
-            A[i, j] = 1.0 if i == j else 0.0
-    A[U, V] += dt * r
-    A[U, R] += dt * v
-    A[U, B_AX] -= dt * c_x
-    A[V, U] -= dt * r
-    A[V, R] -= dt * u
-    A[V, B_AY] -= dt * c_y
-    A[R, RDOT] += dt
-    for i in range(n):  # B = F P
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += A[i, k] * P[k, j]
-            B[i, j] = acc
-    for i in range(n):  # P = B F^T
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += B[i, k] * A[j, k]
-            P[i, j] = acc
+    # F = I + dt df/dx has three non-trivial rows (U, V, R); F P F^T is written out with
+    # them, in the same order of summation as the dense product (identical results)
+    f_uv, f_ur, f_ubax = dt * r, dt * v, -dt * c_x
+    f_vu, f_vr, f_vbay = -dt * r, -dt * u, -dt * c_y
+    for j in range(n):  # B = F P (rows U, V, R; the others are P's)
+        B[U, j] = P[U, j] + f_uv * P[V, j] + f_ur * P[R, j] + f_ubax * P[B_AX, j]
+        B[V, j] = f_vu * P[U, j] + P[V, j] + f_vr * P[R, j] + f_vbay * P[B_AY, j]
+        B[R, j] = P[R, j] + dt * P[RDOT, j]
+    for j in range(n):
+        P[U, j] = B[U, j]
+        P[V, j] = B[V, j]
+        P[R, j] = B[R, j]
+    for i in range(n):  # P = B F^T (columns U, V, R)
+        bu = P[i, U] + f_uv * P[i, V] + f_ur * P[i, R] + f_ubax * P[i, B_AX]
+        bv = f_vu * P[i, U] + P[i, V] + f_vr * P[i, R] + f_vbay * P[i, B_AY]
+        br = P[i, R] + dt * P[i, RDOT]
+        P[i, U] = bu
+        P[i, V] = bv
+        P[i, R] = br
     P[U, U] += prm[P_QU] * dt
     P[V, V] += prm[P_QV] * dt
     P[R, R] += prm[P_QR] * dt
@@ -473,13 +475,32 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B):
         # friction: Ornstein-Uhlenbeck about the prior mu_0 +- sigma_0 with time constant
         # tau_mu, discretised exactly: mu <- mu_0 + phi (mu - mu_0), P_mu <- phi^2 P_mu +
         # sigma_0^2 (1 - phi^2), phi = exp(-dt / tau_mu) (the F P F^T above used phi = 1)
-        phi = math.exp(-dt / prm[P_MUTAU])
         x[MU] = prm[P_MU] + phi * (x[MU] - prm[P_MU])
         for i in range(n):
             if i != MU:
                 P[i, MU] *= phi
                 P[MU, i] *= phi
         P[MU, MU] = phi * phi * P[MU, MU] + prm[P_SMU] ** 2 * (1.0 - phi * phi)
+
+
+@njit(cache=True)
+def dt_gains(dt, prm, g):
+    """The discretisation gains of a sample time ``dt`` into ``g`` (layout ``F_G``).
+
+    g[2] = exp(-dt / tau_mu) (friction state), g[3] and g[4] = 1 - exp(-dt / tau) of the
+    steer-rate and steady-state low-passes, g[5] and g[6] those of the gyro and wheel noise
+    matching (tau and 4 tau); computed only when ``dt`` differs from the last (g[0] valid,
+    g[1] its dt), so a constant sample rate costs no exponential per sample.
+    """
+    if g[0] == 1.0 and g[1] == dt:
+        return
+    g[0] = 1.0
+    g[1] = dt
+    g[2] = math.exp(-dt / prm[P_MUTAU]) if prm[P_MUTAU] > 0.0 else 1.0
+    g[3] = 1.0 - math.exp(-dt / prm[P_TAUSTEER]) if prm[P_TAUSTEER] > 0.0 else 1.0
+    g[4] = 1.0 - math.exp(-dt / prm[P_TAUSS]) if prm[P_TAUSS] > 0.0 else 1.0
+    g[5] = 1.0 - math.exp(-dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0
+    g[6] = 1.0 - math.exp(-0.25 * dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0  # 4 tau
 
 
 @njit(cache=True)
@@ -559,7 +580,7 @@ def planar_axle_force(x, front, ay_c, c_y, ax_comp, delta, prm):
 
 @njit(cache=True)
 def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, A, B, st, corr):  # fmt: skip
+                     prm, H, PH, K, D, st, corr):  # fmt: skip
     """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
 
     Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
@@ -642,7 +663,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var * corr, PH, A, B)
+    nis = joseph_update(x, P, H, y, var * corr, PH, K, D)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
@@ -659,7 +680,7 @@ def _clamp_friction(x):
 
 
 @njit(cache=True)
-def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, A, B,
+def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, K, D,
                       st, corr, only_beyond):  # fmt: skip
     """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
 
@@ -741,7 +762,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         + (prm[P_SALPHA0] * slope) ** 2
     )
     y = force - f_model
-    nis = joseph_update(x, P, H, y, var * corr, PH, A, B)
+    nis = joseph_update(x, P, H, y, var * corr, PH, K, D)
     _clamp_friction(x)
     if math.isfinite(nis):
         st[9] += nis
@@ -811,8 +832,10 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     st = fs[F_ST : F_ST + N_ST]
     H = fs[F_H : F_H + n]
     PH = fs[F_PH : F_PH + n]
-    A = fs[F_A : F_A + n * n].reshape((n, n))
+    K = fs[F_K : F_K + n]
+    D = fs[F_D : F_D + n]
     B = fs[F_B : F_B + n * n].reshape((n, n))
+    gains = fs[F_G : F_G + N_G]
     flags = 0
     # hold the inputs that drive the model over a dropped frame
     for k, c in enumerate((AX, AY, YAW_RATE, DELTA_FL, DELTA_FL + 1)):
@@ -841,13 +864,14 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         if not (dt > 0.0 and math.isfinite(dt)):
             dt = prm[P_DT]
         dt = min(dt, prm[P_MAXDT])
-        predict(x, P, ax_c, ay_c, c_x, c_y, dt, prm, A, B)
+        dt_gains(dt, prm, gains)
+        predict(x, P, ax_c, ay_c, c_x, c_y, dt, gains[2], prm, B)
         # steer rate, first-order low-pass with a time constant in seconds, discretised
         # exactly (1 - exp(-dt / tau), the same filter at any sample rate)
-        g = 1.0 - math.exp(-dt / prm[P_TAUSTEER]) if prm[P_TAUSTEER] > 0.0 else 1.0
+        g = gains[3]
         st[8] += g * ((delta - st[7]) / dt - st[8])
         st[7] = delta
-        g = 1.0 - math.exp(-dt / prm[P_TAUSS]) if prm[P_TAUSS] > 0.0 else 1.0
+        g = gains[4]
         st[12] += g * (x[RDOT] - st[12])
         st[13] += g * (st[8] - st[13])
     st[0] = t if math.isfinite(t) else st[0] + dt
@@ -856,14 +880,14 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     st[14] = 0.0
     st[15] = 0.0
     # E4 gyro
-    g_r = 1.0 - math.exp(-dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0
-    g_w = 1.0 - math.exp(-0.25 * dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0  # 4 tau
+    dt_gains(dt, prm, gains)
+    g_r, g_w = gains[5], gains[6]  # 1 - exp(-dt / tau), 1 - exp(-dt / (4 tau))
     if math.isfinite(z[YAW_RATE]):
         _clear(H)
         H[R] = 1.0
         y = z[YAW_RATE] - x[R]
         st[16] = match_noise(st[16], y * y - P[R, R], g_r, prm[P_SGYRO] ** 2)
-        nis = joseph_update(x, P, H, y, st[16], PH, A, B)
+        nis = joseph_update(x, P, H, y, st[16], PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -896,7 +920,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[U] = math.cos(sd)
         infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
         st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_w, prm[P_SWHEEL] ** 2)
-        nis = joseph_update(x, P, H, y, st[17] * infl, PH, A, B)
+        nis = joseph_update(x, P, H, y, st[17] * infl, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -904,7 +928,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     if has_u and math.isfinite(z[U_GPS]):
         _clear(H)
         H[U] = 1.0
-        nis = joseph_update(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, A, B)
+        nis = joseph_update(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -923,7 +947,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, A, B)
+        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -936,7 +960,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         _clear(H)
         H[V] = 1.0
         sv = 0.05 + 0.1 * max(x[U], 0.0)
-        nis = joseph_update(x, P, H, -x[V], sv * sv, PH, A, B)
+        nis = joseph_update(x, P, H, -x[V], sv * sv, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -947,7 +971,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             _clear(H)
             H[MU] = 1.0
             ci = max(prm[P_MUINT] / dt, 1.0)
-            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, A, B)
+            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, K, D)
             _clamp_friction(x)
             if math.isfinite(nis):
                 st[9] += nis
@@ -958,7 +982,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             if front and not prm[P_FRONT] > 0.5:
                 continue
             dl, sr = (delta, st[8]) if front else (0.0, 0.0)
-            res = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, A, B,
+            res = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, K, D,
                                     st, corr, True)  # fmt: skip
             if res >= 0:
                 flags |= 4
@@ -968,20 +992,20 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             mu_hat = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
             sig_hat = math.sqrt(max(P[MU, MU], 0.0))
             if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu_hat, sig_hat, prm,
-                                H, PH, A, B, st, corr):  # fmt: skip
+                                H, PH, K, D, st, corr):  # fmt: skip
                 flags |= 2 if front else 1
             else:
                 flags |= 4
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
-                            prm, H, PH, A, B, st, corr):  # fmt: skip
+                            prm, H, PH, K, D, st, corr):  # fmt: skip
             flags |= 1
         else:
             flags |= 4
         if prm[P_FRONT] > 0.5:
             if axle_slip_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], mu, mu_sigma,
-                                prm, H, PH, A, B, st, corr):  # fmt: skip
+                                prm, H, PH, K, D, st, corr):  # fmt: skip
                 flags |= 2
             else:
                 flags |= 4
