@@ -149,7 +149,18 @@ S_PERS = S_JMP + N_LP
 S_TFAULT = S_PERS + 6
 S_TFAULT0 = S_TFAULT + 1  # start of the current (or last) fault episode [s]
 S_SLOPE = S_TFAULT0 + 1  # the four wheels' slip-slope windows (sources.N_SLOPE_STATE each)
-N_STATE = S_SLOPE + 4 * N_SLOPE_STATE
+# work arrays of one sample (no state; kept here so that a sample allocates nothing): the
+# filtered inputs, their fresh and jump marks (0/1), the observed marks, H, a source's
+# observation, the update's P H^T, K and D, the slope solution
+S_ZF = S_SLOPE + 4 * N_SLOPE_STATE
+S_FRESH = S_ZF + N_INPUTS
+S_JUMP = S_FRESH + N_INPUTS
+S_OBSW = S_JUMP + N_INPUTS
+S_H = S_OBSW + 4
+S_SO = S_H + 4
+S_WK = S_SO + 5
+S_SOL = S_WK + 12
+N_STATE = S_SOL + 8
 
 _BIAS = FLAG_BITS["bias_step"]
 _IMPLAUSIBLE = FLAG_BITS["implausible_input"]
@@ -391,19 +402,67 @@ def stiffness_priors(vehicle) -> np.ndarray:
     )
 
 
-@njit(cache=True)
-def _update(x, P, h, z, r, lo, hi):
-    """Scalar Kalman update in Joseph form (F3); returns the innovation."""
+@njit(cache=True, inline="always")
+def _update(x, P, h, z, r, lo, hi, wk):
+    """Scalar Kalman update in Joseph form (F3); returns the innovation.
+
+    The Joseph product is evaluated with the rank-1 structure of I - K H (P symmetric):
+    (I - K H) P = P - K (P H^T)^T, times H^T: c = P H^T - K (H P H^T), so
+    P <- P - K (P H^T)^T + (R K - c) K^T, symmetrised. ``wk`` (3 n) is a work array
+    (P H^T, K, R K - c).
+    """
     n = x.shape[0]
-    ph = P @ h
-    s = h @ ph + r
-    k = ph / s
-    innov = z - h @ x
     for i in range(n):
-        x[i] = min(max(x[i] + k[i] * innov, lo), hi)
-    a = np.eye(n) - np.outer(k, h)
-    P[:, :] = a @ P @ a.T + r * np.outer(k, k)
+        acc = 0.0
+        for j in range(n):
+            if h[j] != 0.0:
+                acc += P[i, j] * h[j]
+        wk[i] = acc  # P H^T
+    hp = 0.0
+    hx = 0.0
+    for i in range(n):
+        if h[i] != 0.0:
+            hp += h[i] * wk[i]
+            hx += h[i] * x[i]
+    s = hp + r
+    for i in range(n):
+        wk[n + i] = wk[i] / s  # K
+    innov = z - hx
+    for i in range(n):
+        x[i] = min(max(x[i] + wk[n + i] * innov, lo), hi)
+    for i in range(n):  # R K - c
+        wk[2 * n + i] = r * wk[n + i] - (wk[i] - hp * wk[n + i])
+    for i in range(n):
+        P[i, i] = P[i, i] - wk[n + i] * wk[i] + wk[2 * n + i] * wk[n + i]
+        for j in range(i + 1, n):
+            a = P[i, j] - wk[n + i] * wk[j] + wk[2 * n + i] * wk[n + j]
+            b = P[j, i] - wk[n + j] * wk[i] + wk[2 * n + j] * wk[n + i]
+            m = 0.5 * (a + b)
+            P[i, j] = m
+            P[j, i] = m
     return innov
+
+
+@njit(cache=True, inline="always")
+def _quad(P, h):
+    """H P H^T of a row ``h``."""
+    n = h.shape[0]
+    acc = 0.0
+    for i in range(n):
+        if h[i] != 0.0:
+            for j in range(n):
+                if h[j] != 0.0:
+                    acc += h[i] * P[i, j] * h[j]
+    return acc
+
+
+@njit(cache=True, inline="always")
+def _dot(h, x):
+    """H x of a row ``h``."""
+    acc = 0.0
+    for i in range(h.shape[0]):
+        acc += h[i] * x[i]
+    return acc
 
 
 @njit(cache=True)
@@ -417,7 +476,7 @@ def _wheel_correlation(i, j, r_track, r_axle):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _predict(x, P, dt, q, r_track, r_axle, var_max, mu0, prior_time):
     """Time update (F2), with the return to the prior (``prior_time``, FusionSettings)."""
     n = P.shape[0]
@@ -441,7 +500,7 @@ def _predict(x, P, dt, q, r_track, r_axle, var_max, mu0, prior_time):
                 P[j, i] *= f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _plausible(z, col, prm):
     v = z[col]
     if not math.isfinite(v):
@@ -460,7 +519,7 @@ def _plausible(z, col, prm):
     return abs(v) <= prm[P_SLIPMAX]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _persists(seen, st, i, t, persist):
     """Whether a channel has shown its bend for at least ``persist`` seconds (``st[i]``: the
     start of the current streak, NaN when none)."""
@@ -472,7 +531,7 @@ def _persists(seen, st, i, t, persist):
     return t - st[i] >= persist
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _column_sigma(z, col, prm):
     """One-sigma of a raw input column (its given sigma, else the default)."""
     if col < I_FZ:
@@ -492,31 +551,38 @@ def _sigma_or(value, default):
     return value if (math.isfinite(value) and value > 0.0) else default
 
 
-@njit(cache=True)
-def _prefilter(z, t, dt, gate, st, prm):
+@njit(cache=True, inline="always")
+def _prefilter(z, t, dt, gate, st, prm, zf, fresh, jump):
     """First-order low-pass of the force and slip inputs, fed only by plausible samples
-    while the gate is open; returns (filtered inputs, fed this sample, variance factor).
+    while the gate is open; fills ``zf`` (the filtered inputs), ``fresh`` (fed this
+    sample, 0/1) and ``jump`` (0/1) and returns the variance factor.
 
     y_k = y_{k-1} + beta (x_k - y_{k-1}), beta = 1 - exp(-dt / tau); for white input
     noise the output variance is beta / (2 - beta) of the input's (applied to the forces'
     sigmas; slip errors come from the speed estimates and are slow, so their sigmas are
     kept).
     """
-    zf = z.copy()
-    fresh = np.zeros(z.shape[0], dtype=np.bool_)
+    for i in range(z.shape[0]):
+        zf[i] = z[i]
+        fresh[i] = 0.0
+        jump[i] = 0.0
     tau = prm[P_TAULP]
     beta = 1.0 - math.exp(-dt / tau) if (tau > 0.0 and dt > 0.0) else 1.0
     speed = max(abs(z[I_SPEED]), 1.0) if math.isfinite(z[I_SPEED]) else 1.0
-    jump = np.zeros(z.shape[0], dtype=np.bool_)
+    # the force follows the slip through the tire's relaxation length (Pacejka 2012 ch.
+    # 7.2.1): the slip's time constant is the low-pass's plus sigma / u (one gain for the
+    # slip ratios, one for the slip angles)
+    tau_x = tau + prm[P_RELAXX] / speed
+    tau_y = tau + prm[P_RELAXY] / speed
+    b_x = 1.0 - math.exp(-dt / tau_x) if (tau_x > 0.0 and dt > 0.0) else 1.0
+    b_y = 1.0 - math.exp(-dt / tau_y) if (tau_y > 0.0 and dt > 0.0) else 1.0
     for i in range(N_LP):
         col = _LP_COLS[i]
         b = beta
-        if (I_KAPPA <= col < I_SFX) or col >= I_ALPHA:
-            # the force follows the slip through the tire's relaxation length (Pacejka
-            # 2012 ch. 7.2.1): the slip's time constant is the low-pass's plus sigma / u
-            relax = prm[P_RELAXX] if col < I_SFX else prm[P_RELAXY]
-            tau_s = tau + relax / speed
-            b = 1.0 - math.exp(-dt / tau_s) if (tau_s > 0.0 and dt > 0.0) else 1.0
+        if I_KAPPA <= col < I_SFX:
+            b = b_x
+        elif col >= I_ALPHA:
+            b = b_y
         if gate and _plausible(z, col, prm):
             if t - st[S_LPT + i] > 5.0 * tau or not math.isfinite(st[S_LP + i]):
                 st[S_LP + i] = z[col]  # first sample, or after a gap
@@ -527,10 +593,11 @@ def _prefilter(z, t, dt, gate, st, prm):
                 # single far sample (a spike) is kept out of the filter; when the next one
                 # is far too, the signal has moved and the filter restarts from it.
                 dev = abs(z[col] - st[S_LP + i])
-                jump[col] = dev > prm[P_BENDK] * (
+                far = dev > prm[P_BENDK] * (
                     _column_sigma(z, col, prm) + prm[P_QSREL] * abs(st[S_LP + i])
                 )
-                if not jump[col]:
+                jump[col] = 1.0 if far else 0.0
+                if not far:
                     st[S_LP + i] += b * (z[col] - st[S_LP + i])
                     st[S_JMP + i] = 0.0
                 elif st[S_JMP + i] > 0.0:
@@ -539,9 +606,9 @@ def _prefilter(z, t, dt, gate, st, prm):
                 else:
                     st[S_JMP + i] = 1.0
             st[S_LPT + i] = t
-            fresh[col] = not jump[col]
+            fresh[col] = 0.0 if jump[col] > 0.0 else 1.0
         zf[col] = st[S_LP + i]
-    return zf, fresh, jump, beta / (2.0 - beta)
+    return beta / (2.0 - beta)
 
 
 @njit(cache=True)
@@ -560,7 +627,8 @@ def effective_fault_mask(flags, mask):
 
 
 @njit(cache=True)
-def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, out, lo, hi):
+def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, out, lo, hi,
+                  wk):  # fmt: skip
     """Wheel ``w``'s point into its slip-slope window, and the window's mu (S1-S3) into the
     filter: one independent observation per ``slope_window`` seconds (the window's points
     overlap from one sample to the next)."""
@@ -572,12 +640,12 @@ def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, 
     slope_forget(sl, t, win)
     if theta <= prm[P_SLTHMAX] and y * kap >= 0.0:
         slope_update(sl, y, kap, dt_w, win, prm[P_SLFLOOR], c0)
-    sol = np.empty(8)
+    sol = st[S_SOL : S_SOL + 8]
     slope_solve(sl, c0, prm[P_SLPRIOR], prm[P_SLFLOOR], max(prm[P_TAUC] / dt, 1.0), sol)
     sl[SL_THETA] = sol[0]
     sl[SL_THETA + 1] = sol[1]
     sl[SL_THETA + 2] = sol[2]
-    so = np.empty(5)
+    so = st[S_SO : S_SO + 5]
     slope_mu_observation(sol, y_perp, sig_kap, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
                          prm[P_SLK], so)  # fmt: skip
     if so[0] == OBS_VALUE:
@@ -585,14 +653,25 @@ def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, 
         out[O_SZS + w] = so[2]
         h[:] = 0.0
         h[w] = 1.0
-        _update(x, P, h, so[1], so[2] ** 2 * max(win / dt, 1.0), lo, hi)
+        _update(x, P, h, so[1], so[2] ** 2 * max(win / dt, 1.0), lo, hi, wk)
         if so[2] <= prm[P_SINF]:
             obs[w] = 1.0
 
 
 @njit(cache=True)
+def state_views(st):
+    """The views of a fusion state ``st`` that :func:`fusion_update` takes: x, P and the
+    work arrays (zf, fresh, jump, obs, h, so, wk), made once per stream rather than per
+    sample."""
+    return (st[S_X : S_X + 4], st[S_P : S_P + 16].reshape((4, 4)),
+            st[S_ZF : S_ZF + N_INPUTS], st[S_FRESH : S_FRESH + N_INPUTS],
+            st[S_JUMP : S_JUMP + N_INPUTS], st[S_OBSW : S_OBSW + 4], st[S_H : S_H + 4],
+            st[S_SO : S_SO + 5], st[S_WK : S_WK + 12])  # fmt: skip
+
+
+@njit(cache=True)
 def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
-    """One sample of the friction fusion.
+    """One sample of the friction fusion (:func:`fusion_update` on the views of ``st``).
 
     Parameters
     ----------
@@ -611,8 +690,37 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     out : ndarray, shape (N_OUTPUTS,)
         :data:`OUTPUT_COLUMNS`.
     """
-    x = st[S_X : S_X + 4]
-    P = st[S_P : S_P + 16].reshape((4, 4))
+    fusion_update(z, t, st, st[S_X : S_X + 4], st[S_P : S_P + 16].reshape((4, 4)),
+                  st[S_ZF : S_ZF + N_INPUTS], st[S_FRESH : S_FRESH + N_INPUTS],
+                  st[S_JUMP : S_JUMP + N_INPUTS], st[S_OBSW : S_OBSW + 4], st[S_H : S_H + 4],
+                  st[S_SO : S_SO + 5], st[S_WK : S_WK + 12], prm, c_prior, fault_mask,
+                  out)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior, fault_mask,
+                  out):  # fmt: skip
+    """One sample of the friction fusion.
+
+    Parameters
+    ----------
+    z : ndarray, shape (N_INPUTS,)
+        Inputs in :data:`INPUT_COLUMNS` order.
+    t : float
+        Time [s].
+    st : ndarray, shape (N_STATE,)
+        State (updated in place).
+    prm : ndarray
+        :meth:`FusionSettings.to_array`.
+    c_prior : ndarray, shape (6,)
+        :func:`stiffness_priors`.
+    fault_mask : int
+        Flag bits that stop every update.
+    out : ndarray, shape (N_OUTPUTS,)
+        :data:`OUTPUT_COLUMNS`.
+    x, P, zf, fresh, jump, obs, h, so, wk : ndarray
+        Views of ``st`` (:func:`state_views`): the state x, P and the work arrays.
+    """
     var_max = prm[P_SIGMAX] ** 2
     lo, hi = prm[P_MUMIN], prm[P_MUMAX]
     if st[S_STARTED] == 0.0:
@@ -673,20 +781,21 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     # 100 Hz), at most fault_hold seconds; nor on a repeated time stamp
     hold = min(prm[P_FAULTHOLD], 10.0 * (st[S_TFAULT] - st[S_TFAULT0] + dt))
     gate = not fault and t - st[S_TFAULT] >= hold and math.isfinite(inflate)
-    obs = np.zeros(4)
-    h = np.zeros(4)
-    zf, fresh, jump, var_lp = _prefilter(z, t, dt, gate, st, prm)
+    for i in range(4):
+        obs[i] = 0.0
+        h[i] = 0.0
+    var_lp = _prefilter(z, t, dt, gate, st, prm, zf, fresh, jump)
     settle = prm[P_SETTLE]
     for w in range(4):
-        if jump[I_FX + w] or jump[I_FZ + w] or jump[I_KAPPA + w]:
+        if jump[I_FX + w] > 0.0 or jump[I_FZ + w] > 0.0 or jump[I_KAPPA + w] > 0.0:
             st[S_TRANS + w] = t
     for a in range(2):
-        if jump[I_FY + a] or jump[I_ALPHA + a]:
+        if jump[I_FY + a] > 0.0 or jump[I_ALPHA + a] > 0.0:
             st[S_TRANS + 4 + a] = t
     if gate:
         # ---- longitudinal sources, one per wheel (B1-B8)
         for w in range(4):
-            if not (fresh[I_FZ + w] and fresh[I_FX + w] and fresh[I_KAPPA + w]):
+            if not (fresh[I_FZ + w] > 0.0 and fresh[I_FX + w] > 0.0 and fresh[I_KAPPA + w] > 0.0):
                 continue
             if t - st[S_TRANS + w] < settle:
                 continue
@@ -699,11 +808,10 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             a = w // 2
             fz_axle = zf[I_FZ + 2 * a] + zf[I_FZ + 2 * a + 1]
             fy_a = zf[I_FY + a]
-            y_perp = fy_a / fz_axle if (fresh[I_FY + a] and fz_axle > 0.0) else 0.0
+            y_perp = fy_a / fz_axle if (fresh[I_FY + a] > 0.0 and fz_axle > 0.0) else 0.0
             sfx = z[I_SFX + w] if math.isfinite(z[I_SFX + w]) else prm[P_SFX]
             sig_y = sfx / fz * math.sqrt(var_lp)
             c = st[S_C + w]
-            so = np.empty(5)
             brush_mu_observation(
                 y, kap, c, y_perp, sig_y, _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
                 math.sqrt(st[S_VC + w]),
@@ -716,7 +824,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             if _persists(so[0] == OBS_VALUE, st, S_PERS + w, t, prm[P_PERSIST]):
                 out[O_ZX + w] = so[1]
                 out[O_SZX + w] = so[2]
-                _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
+                _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi, wk)
                 if so[2] <= prm[P_SINF]:
                     obs[w] = 1.0
             # friction circle of the wheel alone: mu_w >= |Fx_w| / Fz_w (also in sliding)
@@ -724,13 +832,13 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             if math.isfinite(so[4]):
                 bound = so[4] - prm[P_BOUNDK] * sig_y
             if x[w] < bound:
-                _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi)
+                _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi, wk)
                 obs[w] = 1.0
             # the slip-slope regression of the wheel (S1-S3)
             if prm[P_SLWIN] > 0.0:
                 sig_kap = _sigma_or(z[I_SKAP + w], prm[P_SKAPPA])
                 _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c_prior[w],
-                              obs, out, lo, hi)  # fmt: skip
+                              obs, out, lo, hi, wk)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
             mu_pess = x[w] - 2.0 * sig_w
             cn, vn = stiffness_update(
@@ -742,7 +850,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             st[S_VC + w] = vn
         # ---- lateral sources, one per axle, and the axle's friction circle
         for a in range(2):
-            if not (fresh[I_FZ + 2 * a] and fresh[I_FZ + 2 * a + 1] and fresh[I_FY + a]):
+            if not (fresh[I_FZ + 2 * a] > 0.0 and fresh[I_FZ + 2 * a + 1] > 0.0
+                    and fresh[I_FY + a] > 0.0):  # fmt: skip
                 continue
             fz_axle = zf[I_FZ + 2 * a] + zf[I_FZ + 2 * a + 1]
             fy_a = zf[I_FY + a]
@@ -751,7 +860,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             if abs(y) > prm[P_YMAX]:
                 continue
             fx_l, fx_r = zf[I_FX + 2 * a], zf[I_FX + 2 * a + 1]
-            both = fresh[I_FX + 2 * a] and fresh[I_FX + 2 * a + 1]
+            both = fresh[I_FX + 2 * a] > 0.0 and fresh[I_FX + 2 * a + 1] > 0.0
             fx_a = fx_l + fx_r if both else 0.0
             y_perp = fx_a / fz_axle
             if abs(y_perp) > prm[P_YMAX]:
@@ -762,11 +871,10 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             h[2 * a] = 0.5
             h[2 * a + 1] = 0.5
             mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
-            sig_a = math.sqrt(max(h @ P @ h, 0.0))
-            if fresh[I_ALPHA + a] and t - st[S_TRANS + 4 + a] >= settle:
+            sig_a = math.sqrt(max(_quad(P, h), 0.0))
+            if fresh[I_ALPHA + a] > 0.0 and t - st[S_TRANS + 4 + a] >= settle:
                 slip = math.tan(alpha)
                 c = st[S_C + 4 + a]
-                so = np.empty(5)
                 brush_mu_observation(
                     y, slip, c, y_perp, sig_y,
                     _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
@@ -777,7 +885,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
                 if _persists(so[0] == OBS_VALUE, st, S_PERS + 4 + a, t, prm[P_PERSIST]):
                     out[O_ZY + a] = so[1]
                     out[O_SZY + a] = so[2]
-                    _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi)
+                    _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi, wk)
                     if so[2] <= prm[P_SINF]:
                         obs[2 * a] = 1.0
                         obs[2 * a + 1] = 1.0
@@ -793,14 +901,14 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
             bound = util - prm[P_BOUNDK] * sig_y
             mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
             if mu_a < bound:
-                _update(x, P, h, bound, sig_y * sig_y * inflate, lo, hi)
+                _update(x, P, h, bound, sig_y * sig_y * inflate, lo, hi, wk)
                 obs[2 * a] = 1.0
                 obs[2 * a + 1] = 1.0
         # ---- an external source of the vehicle mu with its own sigma (e.g. SOFNN)
         mu_e, sig_e = z[I_MU_EXT], z[I_SIG_EXT]
         if math.isfinite(mu_e) and math.isfinite(sig_e) and sig_e > 0.0:
             h[:] = 0.25
-            _update(x, P, h, mu_e, sig_e * sig_e * inflate, lo, hi)
+            _update(x, P, h, mu_e, sig_e * sig_e * inflate, lo, hi, wk)
     # ---- outputs
     any_obs = False
     for w in range(4):
@@ -810,8 +918,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
     if any_obs:
         st[S_TOBS] = t
     h[:] = 0.25
-    out[O_MU] = h @ x
-    out[O_SIG] = math.sqrt(max(h @ P @ h, 0.0))
+    out[O_MU] = _dot(h, x)
+    out[O_SIG] = math.sqrt(max(_quad(P, h), 0.0))
     # observable: the gate is open, sigma is small and a tire showed mu within `recent`
     open_ = 1.0 if gate else 0.0
     out[O_OBS] = open_ * (out[O_SIG] <= prm[P_SOBS]) * (t - st[S_TOBS] <= prm[P_RECENT])
@@ -824,8 +932,8 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
         h[:] = 0.0
         h[2 * a] = 0.5
         h[2 * a + 1] = 0.5
-        out[O_MUA + a] = h @ x
-        out[O_SIGA + a] = math.sqrt(max(h @ P @ h, 0.0))
+        out[O_MUA + a] = _dot(h, x)
+        out[O_SIGA + a] = math.sqrt(max(_quad(P, h), 0.0))
     for i in range(4):
         out[O_CX + i] = st[S_C + i]
     for a in range(2):

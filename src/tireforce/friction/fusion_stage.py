@@ -1,6 +1,6 @@
 """The friction fusion and the road posterior as stages of the physics-first estimator.
 
-:class:`FusionStage` feeds :func:`tireforce.friction.fusion.fusion_kernel` with the force
+:class:`FusionStage` feeds :func:`tireforce.friction.fusion.fusion_update` with the force
 observers' Fx, Fz per wheel and Fy per axle (field ``observed``), the slip ratios and the
 sideslip observer's slip angles (``slips``), the estimated speed (``sideslip``) and the input
 guard's flags (``flags``), and writes ``friction`` = [mu, sigma, observable, 0] (the layout
@@ -53,7 +53,8 @@ from tireforce.friction.fusion import (
     S_STARTED,
     FusionSettings,
     fault_mask,
-    fusion_kernel,
+    fusion_update,
+    state_views,
     stiffness_priors,
 )
 from tireforce.observers.stage import B_FX, B_FY, B_FZ, S_U
@@ -113,14 +114,18 @@ def restart_fusion_inputs(st):
         st[S_PERS + i] = math.nan
 
 
-@njit(cache=True)
-def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, prm, c_prior, mask, z, o,
-                        fr, wheels):  # fmt: skip
-    """One sample: inputs, the fusion kernel, the ``friction`` and ``friction_wheels`` rows."""
+@njit(cache=True, inline="always")
+def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, views, prm, c_prior, mask, z,
+                        o, fr, wheels):  # fmt: skip
+    """One sample: inputs, the fusion kernel, the ``friction`` and ``friction_wheels`` rows.
+
+    ``views``: :func:`~tireforce.friction.fusion.state_views` of ``st``.
+    """
     if flags & _REINIT:
         restart_fusion_inputs(st)
     fusion_inputs(obs, slips, ss, flags, sig, z)
-    fusion_kernel(z, t, st, prm, c_prior, mask, o)
+    x, P, zf, fresh, jump, ob, h, so, wk = views
+    fusion_update(z, t, st, x, P, zf, fresh, jump, ob, h, so, wk, prm, c_prior, mask, o)
     fr[0] = o[O_MU]
     fr[1] = o[O_SIG] * scale
     fr[2] = o[O_OBS]
@@ -135,9 +140,10 @@ def fusion_stage_run_kernel(OBS, SLIPS, SS, FLAGS, T, sig, scale, st, prm, c_pri
     """:func:`fusion_stage_kernel` over every row."""
     z = np.empty(N_INPUTS)
     o = np.empty(N_OUTPUTS)
+    views = state_views(st)  # made once, not per sample
     for i in range(OBS.shape[0]):
-        fusion_stage_kernel(OBS[i], SLIPS[i], SS[i], FLAGS[i, 0], T[i, 0], sig, scale, st, prm,
-                            c_prior, mask, z, o, FR[i], WHEELS[i])  # fmt: skip
+        fusion_stage_kernel(OBS[i], SLIPS[i], SS[i], FLAGS[i, 0], T[i, 0], sig, scale, st,
+                            views, prm, c_prior, mask, z, o, FR[i], WHEELS[i])  # fmt: skip
 
 
 class FusionStage(Stage):
@@ -177,6 +183,7 @@ class FusionStage(Stage):
     def reset(self) -> None:
         """A new stream: the prior mu."""
         self.st = np.zeros(N_STATE)
+        self._views = state_views(self.st)
         self._z = np.empty(N_INPUTS)
         self._o = np.empty(N_OUTPUTS)
 
@@ -188,7 +195,8 @@ class FusionStage(Stage):
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
         return Call(fusion_stage_kernel, (s["observed"], s["slips"], s["sideslip"],
                                           First(s["flags"]), First(s["t"]), self.sig,
-                                          self.scale, self.st, self.prm, self.c_prior,
+                                          self.scale, self.st, self._views, self.prm,
+                                          self.c_prior,
                                           self.mask, self._z, self._o, s["friction"],
                                           s["friction_wheels"]))  # fmt: skip
 
