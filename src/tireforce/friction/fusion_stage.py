@@ -114,7 +114,7 @@ def restart_fusion_inputs(st):
         st[S_PERS + i] = math.nan
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, views, prm, c_prior, mask, z,
                         o, fr, wheels):  # fmt: skip
     """One sample: inputs, the fusion kernel, the ``friction`` and ``friction_wheels`` rows.
