@@ -156,7 +156,7 @@ def vehicle_geometry(vehicle) -> np.ndarray:
     return g
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def scalar_update(x, P, H, innovation, variance, work):
     """Fuse one scalar measurement: x += K e, P -= K (P H)^T, K = P H / (H P H + R) (S33).
 
@@ -188,7 +188,7 @@ def scalar_update(x, P, H, innovation, variance, work):
             P[j, i] = m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def predict(x, P, dt, prm, work2):
     """EKF prediction over ``dt`` (S30): x <- f(x), P <- F P F^T + Q dt."""
     u, v, r, rd, ax, ay = x[U], x[V], x[R], x[RDOT], x[A_X], x[A_Y]
@@ -219,7 +219,7 @@ def predict(x, P, dt, prm, work2):
     P[B_X, B_X] += prm[P_QBX] * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def wheel_speed_model(x, steer, geo, i):
     """Predicted wheel-centre speed along wheel i's heading, S21 [m/s]."""
     return wheel_centre_velocity_one(x[U], x[V], x[R], steer[i], geo[i], geo[4 + i])[0]
@@ -258,7 +258,7 @@ def initialise(x, P, z, ok, has_u, geo):
     P[B_X, B_X] = 0.25
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def update(x, P, z, ok, steer, prm, geo, H, work, slip, dt):
     """All measurement updates of one sample (S31-S33), skipping unusable channels.
 

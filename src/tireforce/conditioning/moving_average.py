@@ -80,7 +80,7 @@ def magnitude_response(freq, window: int, dt: float):
     return np.abs(h)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def ma_push(buffer, state, row):
     """Push ``row`` (one value per channel) into the ring buffer and return nothing.
 
@@ -96,7 +96,7 @@ def ma_push(buffer, state, row):
         state[1] += 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def ma_mean(buffer, state, c):
     """Mean of channel ``c`` over the samples in the buffer (exact sum, no drift)."""
     count = int(state[1])
@@ -108,7 +108,7 @@ def ma_mean(buffer, state, c):
     return s / count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def ma_push_timed(buffer, state, t, row):
     """Push a time-stamped ``row`` into the ring buffer of a timed window.
 
@@ -125,7 +125,7 @@ def ma_push_timed(buffer, state, t, row):
         state[1] += 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def ma_mean_timed(buffer, state, t, dt, span, c):
     """Mean of channel ``c`` over the samples of the last ``span`` seconds.
 
