@@ -1,9 +1,10 @@
 """The improved Levenberg–Marquardt step (design note S5–S10, §4).
 
 Quasi-Hessian Q = Σ_p Σ_k j_pkᵀ j_pk and gradient g = Σ_p Σ_k j_pkᵀ e_pk (S7–S8) are
-accumulated chunk by chunk (Wilamowski & Yu 2010): for a chunk of rows the Jacobian block is
-built analytically (S6) and ``Q += J_cᵀ J_c`` by BLAS, which is the same sum as the row-by-row
-accumulation, so the whole Jacobian is never stored (memory O(chunk·m·P + P²)).
+accumulated chunk by chunk (Wilamowski & Yu 2010): for a chunk of samples the factors of the
+analytic Jacobian (S6) are built and Q, g summed from them by BLAS (:func:`quasi_hessian`),
+which is the same sum as the row-by-row accumulation up to rounding, so the whole Jacobian is
+never stored (memory O(chunk·l·(n + m + l) + P²)).
 
 The update is written with J = ∂y/∂Φ, so ``Φ ← Φ + (Q + μI)⁻¹ Jᵀe`` (S9, A4), solved by a
 Cholesky factorisation; a failed factorisation counts as a rejected trial (more damping).
@@ -23,6 +24,7 @@ from scipy.linalg import LinAlgError, cho_factor, cho_solve
 from tireforce.sofnn._network import (
     consequent_regressors,
     forward,
+    jacobian_factors,
     output_jacobian,
     pack,
     rule_exponents_fast,
@@ -99,12 +101,18 @@ def sse(X, D, centres, widths, weights, normalized, chunk=65536) -> float:
 def quasi_hessian(X, D, centres, widths, weights, normalized, chunk=1024, with_weights=True):
     """Q, g and SSE on the given samples (S7–S8), accumulated over chunks of samples.
 
-    (A factored form, Q_θθ = Σ_t b_t ⊗ u_tᵀu_t with m× fewer flops, was tried and measured
-    slower in numpy than one BLAS ``JᵀJ`` per chunk at these sizes.)
+    Q = JᵀJ and g = Jᵀe are summed from the factors of the Jacobian
+    (:func:`~tireforce.sofnn._network.jacobian_factors`), never from its T·m rows: with
+    B_t = A_tᵀA_t (l × l), the premise block is Q_θθ[(j,·),(q,·)] = Σ_t B_tjq u_tjᵀu_tq
+    (one BLAS product per rule j over the rules q ≥ j; the lower triangle mirrored), the
+    weight block is (RᵀR) ⊗ I_m (a weight of output k moves only y_k) and the cross block
+    Σ_t R_tr a_tkq u_tq. That is m× fewer flops for Q_θθ than the rows' JᵀJ, half again by
+    the symmetry, and the rows are never written. The same sums as JᵀJ up to rounding.
+    With one output (m = 1) the rows are the samples and one BLAS ``JᵀJ`` per chunk of
+    :func:`~tireforce.sofnn._network.output_jacobian` rows is faster (measured), so that
+    is used.
 
-    ``with_weights=False`` restricts Q and g to the premise parameters [C, Σ]. (A factored
-    premise form, Q = Σ_t (A_tᵀA_t) ∘ B_tB_tᵀ with T·(2ln)² flops instead of T·m·(2ln)², was
-    tried for the linear consequents too: l small BLAS calls per chunk, slower.)
+    ``with_weights=False`` restricts Q and g to the premise parameters [C, Σ].
 
     Returns
     -------
@@ -113,6 +121,55 @@ def quasi_hessian(X, D, centres, widths, weights, normalized, chunk=1024, with_w
         Jᵀe with J = ∂y/∂Φ and e = d − y.
     sse : float
     """
+    l, n = centres.shape
+    m = weights.shape[-1]
+    if m == 1:
+        return _quasi_hessian_rows(X, D, centres, widths, weights, normalized, chunk, with_weights)
+    n2, ln = 2 * n, l * n
+    nr = weights.size // m  # weight regressors per output
+    Qpp = np.zeros((2 * ln, 2 * ln))  # premise block, rows and columns ordered (rule, c/σ, i)
+    gp = np.zeros((l, n2))
+    Qwp = np.zeros((nr * m, 2 * ln)) if with_weights else None
+    Qrr = np.zeros((nr, nr))
+    gw = np.zeros((nr, m))
+    total = 0.0
+    for a in range(0, X.shape[0], chunk):
+        A, U, R, _, Y = jacobian_factors(X[a : a + chunk], centres, widths, weights, normalized)
+        T = Y.shape[0]
+        E = D[a : a + chunk] - Y
+        U = U.reshape(T, l, n2)
+        B = np.matmul(A.transpose(0, 2, 1), A)  # (T, l, l): Σ_k a_tkj a_tkq
+        for j in range(l):
+            V = U[:, j:, :] * B[:, j, j:, None]
+            Qpp[j * n2 : (j + 1) * n2, j * n2 :] += U[:, j, :].T @ V.reshape(T, -1)
+        c = np.einsum("tkj,tk->tj", A, E)
+        gp += np.einsum("tj,tjr->jr", c, U)
+        if with_weights:
+            Qrr += R.T @ R
+            gw += R.T @ E
+            for j in range(l):
+                M = (R[:, :, None] * A[:, None, :, j]).reshape(T, nr * m)
+                Qwp[:, j * n2 : (j + 1) * n2] += M.T @ U[:, j, :]
+        total += float(np.einsum("tk,tk->", E, E))
+    lower = np.tril_indices(2 * ln, -1)
+    Qpp[lower] = Qpp.T[lower]
+    # (rule, c/σ, i) -> Φ's order [C (l×n), Σ (l×n)]
+    perm = np.arange(2 * ln).reshape(l, 2, n).transpose(1, 0, 2).ravel()
+    Qt = Qpp[np.ix_(perm, perm)]
+    gt = gp.ravel()[perm]
+    if not with_weights:
+        return Qt, gt, total
+    nw = nr * m
+    Q = np.empty((nw + 2 * ln, nw + 2 * ln))
+    Q[:nw, :nw] = np.kron(Qrr, np.eye(m))
+    Q[:nw, nw:] = Qwp[:, perm]
+    Q[nw:, :nw] = Q[:nw, nw:].T
+    Q[nw:, nw:] = Qt
+    return Q, np.concatenate([gw.ravel(), gt]), total
+
+
+def _quasi_hessian_rows(X, D, centres, widths, weights, normalized, chunk, with_weights):
+    """:func:`quasi_hessian` from the Jacobian's rows, chunk by chunk (``Q += J_cᵀJ_c``)."""
     P = 2 * centres.size + (weights.size if with_weights else 0)
     Q = np.zeros((P, P))
     g = np.zeros(P)

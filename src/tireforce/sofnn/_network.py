@@ -29,6 +29,7 @@ __all__ = [
     "consequent_regressors",
     "outputs_from_rules",
     "predict_one_linear_kernel",
+    "jacobian_factors",
     "output_jacobian",
     "predict_one_kernel",
     "rule_outputs_one_kernel",
@@ -156,6 +157,68 @@ def forward(
     return H, outputs_from_rules(H, X, weights)
 
 
+def jacobian_factors(
+    X: np.ndarray,
+    centres: np.ndarray,
+    widths: np.ndarray,
+    weights: np.ndarray,
+    normalized: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The factors of the analytic output Jacobian ∂y/∂Φ (S6, S6′).
+
+    Every premise column is a product of a (sample, output, rule) factor and a (sample, rule,
+    input) factor: ∂y_k/∂c_ij = a_kj u_ji and ∂y_k/∂σ_ij = a_kj v_ji with
+
+    - a_kj = 2 (f_jk − y_k) h_j (normalized, S6) or 2 f_jk φ_j (S6′), f_jk the rule output
+      (w_jk, or w_jk0 + Σ_i w_jki x̃_i for linear consequents);
+    - u_ji = (x_i − c_ij)/σ_ij² and v_ji = u_ji (x_i − c_ij)/σ_ij;
+
+    and the weight columns are ∂y_k/∂w_rk = R_r (R = h for constant consequents, h_j·[1, x̃]
+    for linear ones), zero for the other outputs. :func:`output_jacobian` expands them into
+    rows; the LM quasi-Hessian (:func:`tireforce.sofnn._lm.quasi_hessian`) sums them without
+    building the rows.
+
+    Returns
+    -------
+    A : ndarray, shape (T, m, l)
+        a_tkj.
+    U : ndarray, shape (T, l, 2, n)
+        ``U[:, :, 0]`` the u_tji, ``U[:, :, 1]`` the v_tji.
+    R : ndarray, shape (T, l) or (T, l(n+1))
+        Regressors of the output weights.
+    H : ndarray, shape (T, l)
+        Rule outputs (normalized or φ).
+    Y : ndarray, shape (T, m)
+        Network outputs.
+    """
+    T, n = X.shape
+    l = centres.shape[0]
+    m = weights.shape[-1]
+    diff = X[:, None, :] - centres[None, :, :]  # (T, l, n)
+    inv2 = 1.0 / (widths * widths)  # (l, n)
+    U = np.empty((T, l, 2, n))
+    q = np.multiply(diff, inv2, out=U[:, :, 0, :])  # (x − c)/σ²
+    z = -np.einsum("tli,tli->tl", q, diff)
+    H = rule_outputs(z, normalized)
+    if weights.ndim == 2:
+        R = H  # regressors of the output weights
+        Y = H @ weights
+        Ft = weights.T[None, :, :]  # f_jk = w_jk, as (1, m, l)
+    else:
+        R = consequent_regressors(H, X)
+        Y = R @ weights.reshape(-1, m)
+        Ft = rule_consequents(X, weights).transpose(0, 2, 1)  # (T, m, l)
+    if normalized:
+        # (f_jk − y_k) h_j            (S6)
+        A = (Ft - Y[:, :, None]) * H[:, None, :]  # (T, m, l)
+    else:
+        # f_jk φ_j                    (S6′)
+        A = Ft * H[:, None, :]
+    A *= 2.0
+    np.multiply(q, diff / widths, out=U[:, :, 1, :])  # (x − c)²/σ³
+    return A, U, R, H, Y
+
+
 def output_jacobian(
     X: np.ndarray,
     centres: np.ndarray,
@@ -166,10 +229,10 @@ def output_jacobian(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Analytic output Jacobian ∂y/∂Φ (S6, S6′), one row per (sample, output).
 
-    With f_jk the rule output (w_jk, or w_jk0 + Σ_i w_jki x̃_i for linear consequents):
-    ∂y_k/∂c_ij = 2 (f_jk − y_k) h_j (x_i − c_ij)/σ_ij² (normalized; 2 f_jk φ_j (…) without
-    normalization), ∂y_k/∂σ_ij = the same × (x_i − c_ij)/σ_ij, ∂y_k/∂w_jk = h_j (constant)
-    or ∂y_k/∂w_jki = h_j x̃_i (linear, x̃_0 = 1).
+    The rows expanded from :func:`jacobian_factors`: ∂y_k/∂c_ij = 2 (f_jk − y_k) h_j
+    (x_i − c_ij)/σ_ij² (normalized; 2 f_jk φ_j (…) without normalization), ∂y_k/∂σ_ij =
+    the same × (x_i − c_ij)/σ_ij, ∂y_k/∂w_jk = h_j (constant) or ∂y_k/∂w_jki = h_j x̃_i
+    (linear, x̃_0 = 1).
 
     Parameters
     ----------
@@ -189,26 +252,7 @@ def output_jacobian(
     T, n = X.shape
     l = centres.shape[0]
     m = weights.shape[-1]
-    diff = X[:, None, :] - centres[None, :, :]  # (T, l, n)
-    inv2 = 1.0 / (widths * widths)  # (l, n)
-    q = diff * inv2  # (x − c)/σ²
-    z = -np.einsum("tli,tli->tl", q, diff)
-    H = rule_outputs(z, normalized)
-    if weights.ndim == 2:
-        R = H  # regressors of the output weights
-        Y = H @ weights
-        Ft = weights.T[None, :, :]  # f_jk = w_jk, as (1, m, l)
-    else:
-        R = consequent_regressors(H, X)
-        Y = R @ weights.reshape(-1, m)
-        Ft = rule_consequents(X, weights).transpose(0, 2, 1)  # (T, m, l)
-    if normalized:
-        # (f_jk − y_k) h_j            (S6)
-        A = (Ft - Y[:, :, None]) * H[:, None, :]  # (T, m, l)
-    else:
-        # f_jk φ_j                    (S6′)
-        A = Ft * H[:, None, :]
-    A *= 2.0
+    A, U, R, H, Y = jacobian_factors(X, centres, widths, weights, normalized)
     nw = weights.size if with_weights else 0
     ln = l * n
     J = np.empty((T, m, nw + 2 * ln))
@@ -219,8 +263,8 @@ def output_jacobian(
             J_w[:, k, :, k] = R  # ∂y_k/∂w = h_j (·x̃_i), zero for the other outputs
     J_c = J[:, :, nw : nw + ln].reshape(T, m, l, n)
     J_s = J[:, :, nw + ln :].reshape(T, m, l, n)
-    np.multiply(A[:, :, :, None], q[:, None, :, :], out=J_c)  # 2A(x − c)/σ²
-    np.multiply(J_c, (diff / widths)[:, None, :, :], out=J_s)  # 2A(x − c)²/σ³
+    np.multiply(A[:, :, :, None], U[:, None, :, 0, :], out=J_c)  # 2A(x − c)/σ²
+    np.multiply(A[:, :, :, None], U[:, None, :, 1, :], out=J_s)  # 2A(x − c)²/σ³
     return J.reshape(T * m, nw + 2 * ln), H, Y
 
 

@@ -76,7 +76,10 @@ class SOFNNRegressor(RegressorMixin, BaseEstimator, SOFNNNetwork):
             self._in_limit = True
             try:
                 self._init_state(X, Y, y_1d)
-                Xs, Ys = self._x_scale.forward(X), self._y_scale.forward(Y)
+                # C order: a row of Xs is then one contiguous sample (the numba kernels of
+                # _step get one array layout, compiled once)
+                Xs = np.ascontiguousarray(self._x_scale.forward(X))
+                Ys = np.ascontiguousarray(self._y_scale.forward(Y))
                 for _ in range(int(self.n_passes)):
                     for t in range(Xs.shape[0]):
                         self._step(Xs[t], Ys[t])
@@ -117,7 +120,8 @@ class SOFNNRegressor(RegressorMixin, BaseEstimator, SOFNNNetwork):
             try:
                 if first:
                     self._init_state(X, Y, y_1d)
-                Xs, Ys = self._x_scale.forward(X), self._y_scale.forward(Y)
+                Xs = np.ascontiguousarray(self._x_scale.forward(X))
+                Ys = np.ascontiguousarray(self._y_scale.forward(Y))
                 for t in range(Xs.shape[0]):
                     self._step(Xs[t], Ys[t])
             finally:
