@@ -127,7 +127,12 @@ class OnlineEstimator:
             raise TireforceError("the estimator is not trained: call fit() or load a model")
 
     # ------------------------------------------------------------------ training
-    def fit(self, datasets: Sequence[pd.DataFrame], progress: Callable | None = None):
+    def fit(
+        self,
+        datasets: Sequence[pd.DataFrame],
+        progress: Callable | None = None,
+        workers: int = 1,
+    ):
         """Train the mu module and the per-road force modules (:class:`Trainer`).
 
         Parameters
@@ -137,6 +142,8 @@ class OnlineEstimator:
             continuous recording.
         progress : callable, optional
             ``progress(done, total)``.
+        workers : int, optional
+            Processes for the independent module fits (the same model for any number).
 
         Returns
         -------
@@ -144,7 +151,7 @@ class OnlineEstimator:
         """
         if isinstance(datasets, pd.DataFrame):
             datasets = [datasets]
-        self._use(Trainer(self.vehicle, self.config).fit(datasets, progress))
+        self._use(Trainer(self.vehicle, self.config, workers).fit(datasets, progress))
         return self
 
     def add_road_type(self, name: str, mu: float, datasets: Sequence[pd.DataFrame]):

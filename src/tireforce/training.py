@@ -11,8 +11,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
@@ -130,11 +133,16 @@ class Trainer:
     ----------
     vehicle : VehicleParams
     config : EstimatorConfig
+    workers : int, optional
+        Processes for the force modules' fits (independent of each other, each with its
+        own seed): 1 (default) fits them one after another in this process; more gives the
+        same modules (:func:`fit_modules`).
     """
 
-    def __init__(self, vehicle, config: EstimatorConfig) -> None:
+    def __init__(self, vehicle, config: EstimatorConfig, workers: int = 1) -> None:
         self.vehicle = vehicle
         self.config = config
+        self.workers = int(workers)
 
     # ------------------------------------------------------------------ helpers
     def _make_learner(self, k: int, *, mu: bool = False):
@@ -337,6 +345,7 @@ class Trainer:
             else [(n, r) for r, n in enumerate(names)]
         )
         k_seed = 1
+        jobs = []  # (module, X, Y): independent fits, run after the loop (in parallel or not)
         for set_name, r in groups:
             rows_l = []
             for (_OUT, _BASE, _truth, keep), lab in zip(prepared, labels, strict=True):
@@ -383,10 +392,8 @@ class Trainer:
                 ok = np.all(np.isfinite(Yd), axis=1)
                 mod = self._force_module(f"{set_name}/{d}", d, layout, k_seed, set_name)
                 k_seed += 1
-                mod.fit(Xd[ok], Yd[ok])
-                modules[mod.name] = mod
+                jobs.append((mod, Xd[ok], Yd[ok]))
                 set_modules.append(mod.name)
-                tick()
             sets.append(
                 {
                     "name": set_name,
@@ -396,6 +403,8 @@ class Trainer:
                     "n_samples": n_rows,
                 }
             )
+        for mod in fit_modules(jobs, self.workers, tick):
+            modules[mod.name] = mod
         # --- training ranges, history, metadata ----------------------------------------
         ranges, metadata = _ranges_and_metadata(cfg, sets, counts, prepared, layout, datasets)
         metadata = {
@@ -667,6 +676,53 @@ class Trainer:
         )
 
 
+def _fit_job(job):
+    mod, X, Y = job
+    return mod.fit(X, Y)
+
+
+def fit_modules(jobs, workers: int = 1, done: Callable | None = None) -> list[Module]:
+    """Fit independent modules, here or over ``workers`` processes; the same models either way.
+
+    Each fit depends only on its own module (learner seed included), inputs and targets, and
+    the learners train with one BLAS thread, so the result does not depend on where or in
+    which order the modules are fitted. Processes are forked on Linux (nothing to import or
+    compile again), spawned elsewhere; the largest fits are submitted first.
+
+    Parameters
+    ----------
+    jobs : sequence of (Module, ndarray, ndarray)
+        Module, inputs (n, d) and targets (n, m).
+    workers : int
+        Processes; 1 fits in this process, in order.
+    done : callable, optional
+        Called once after each fit.
+
+    Returns
+    -------
+    list of Module
+        The fitted modules, in the order of ``jobs`` (with ``workers`` > 1 copies fitted in
+        the other processes; the modules of ``jobs`` stay unfitted).
+    """
+    jobs = list(jobs)
+    if int(workers) <= 1 or len(jobs) <= 1:
+        out = []
+        for job in jobs:
+            out.append(_fit_job(job))
+            if done is not None:
+                done()
+        return out
+    ctx = get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    order = sorted(range(len(jobs)), key=lambda i: -jobs[i][1].shape[0] * jobs[i][1].shape[1] ** 2)
+    with ProcessPoolExecutor(max_workers=min(int(workers), len(jobs)), mp_context=ctx) as ex:
+        futures = {i: ex.submit(_fit_job, jobs[i]) for i in order}
+        for fut in as_completed(futures.values()):
+            fut.result()
+            if done is not None:
+                done()
+        return [futures[i].result() for i in range(len(jobs))]
+
+
 def _ranges_and_metadata(cfg, sets, counts, prepared, layout, datasets) -> tuple[dict, dict]:
     """Per used feature the range seen in training, and the metadata every fit records.
 
@@ -754,4 +810,11 @@ def dataset_hash(datasets: Sequence[pd.DataFrame]) -> str:
     return h.hexdigest()
 
 
-__all__ = ["FittedModel", "Trainer", "check_stream", "dataset_hash", "learn_sample"]
+__all__ = [
+    "FittedModel",
+    "Trainer",
+    "check_stream",
+    "dataset_hash",
+    "fit_modules",
+    "learn_sample",
+]

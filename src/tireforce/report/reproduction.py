@@ -179,7 +179,7 @@ def run_reproduction(
     config_changes : dict, optional
         Changes to the default :class:`tireforce.pipeline.EstimatorConfig` of tireforce.
     workers : int
-        Processes for the simulation of the mixes.
+        Processes for the simulation of the mixes and for the module fits of each training.
     note : callable, optional
         ``note(message)`` at each phase (progress text).
     progress_factory : callable, optional
@@ -250,7 +250,9 @@ def run_reproduction(
         cfg = dataclasses.replace(base_cfg, seed=seed)
         note(f"seed {seed}: training tireforce on {len(train)} runs")
         t0 = time.perf_counter()
-        model = OnlineEstimator(config=cfg).fit(train, progress=prog(f"training (seed {seed})"))
+        model = OnlineEstimator(config=cfg).fit(
+            train, progress=prog(f"training (seed {seed})"), workers=workers
+        )
         timings["train_tireforce"] += time.perf_counter() - t0
         if i == 0:
             history = dict(getattr(model, "training_history_", {}) or {})
@@ -259,7 +261,7 @@ def run_reproduction(
             note(f"seed {seed}: training the physics-first estimator (the default)")
             t0 = time.perf_counter()
             estimators[PHYSICS_FIRST] = OnlineEstimator(config=EstimatorConfig(seed=seed)).fit(
-                train
+                train, workers=workers
             )
             timings["train_physics_first"] += time.perf_counter() - t0
         if "dugoff-mu" in baselines:  # Dugoff on this model's mu: depends on the seed
@@ -278,7 +280,7 @@ def run_reproduction(
                 continue  # the ablation equals the default configuration
             note(f"seed {seed}: training {name}")
             t0 = time.perf_counter()
-            estimators[name] = OnlineEstimator(config=acfg).fit(train)
+            estimators[name] = OnlineEstimator(config=acfg).fit(train, workers=workers)
             timings["train_ablations"] += time.perf_counter() - t0
         note(f"seed {seed}: estimating and scoring {len(test_sets)} unseen runs")
         t0 = time.perf_counter()
