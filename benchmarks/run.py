@@ -41,7 +41,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "bench.json"
-SPEED = ("simulator", "sofnn", "estimator", "io", "fleet", "soak")
+SPEED = ("simulator", "sofnn", "estimator", "training", "io", "fleet", "soak")
 STUDIES = ("observers", "sideslip", "friction", "integrate", "reproduction")
 ENV_KEYS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
