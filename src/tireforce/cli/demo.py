@@ -54,7 +54,9 @@ def register(app: typer.Typer) -> None:
         seeds: Annotated[
             int, typer.Option("--seeds", help="Training seeds to average (the paper uses 5).")
         ] = 1,
-        workers: Annotated[int, typer.Option("--workers", help="Simulation processes.")] = 2,
+        workers: Annotated[
+            int, typer.Option("--workers", help="Processes for the simulation and the module fits.")
+        ] = 2,
     ) -> None:
         from tireforce.report import write_report
         from tireforce.report.reproduction import run_reproduction
