@@ -124,9 +124,7 @@ def file_rolling_resistance(vehicles):
     return simulate(sc, vehicle=vehicles["table4"], seed=7).data
 
 
-def test_an_accelerometer_bias_is_not_read_as_rolling_resistance(
-    file_rolling_resistance, vehicles
-):
+def test_an_accelerometer_bias_is_not_read_as_rolling_resistance(file_rolling_resistance, vehicles):
     # A constant a_x bias b enters the cruising balance as m b: read as rolling resistance
     # in full it would move every wheel's Fx by about m b / 4 (here 0.1 m/s^2 on 1500 kg:
     # 38 N). Measured 2026-12-20 over the last 10 s against the truth: RMSE 8.1 / 8.1 / 5.6 /

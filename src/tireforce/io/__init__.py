@@ -60,6 +60,7 @@ def __getattr__(name: str):
     globals()[name] = value
     return value
 
+
 #: Suffix -> reader kind of :func:`load_input`.
 INPUT_KINDS = {
     ".parquet": "table",

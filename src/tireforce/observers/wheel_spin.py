@@ -732,8 +732,9 @@ def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
 
 
 @njit(cache=True)
-def wheel_spin_step(st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out,
-                    ax_measured=True):
+def wheel_spin_step(
+    st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out, ax_measured=True
+):
     """One sample of the longitudinal observer, in place (module docstring).
 
     Parameters
