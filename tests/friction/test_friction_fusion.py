@@ -165,3 +165,18 @@ def test_stage_flags_observable_only_where_the_reported_sigma_is_small(vehicle):
     ref = FrictionFusion(vehicle, sigma_scale=SIGMA_SCALE).run(inp)
     np.testing.assert_array_equal(obs, ref["mu_observable"].to_numpy())
     np.testing.assert_allclose(fr[:, 0], ref["mu"].to_numpy(), atol=1e-9)
+
+
+def test_the_shipped_input_sigmas_are_the_committed_calibration():
+    """The stage's constants are the ones benchmarks/bench_friction.py measured on the
+    validation runs (results/friction.json, pipeline_calibration), to 10 %."""
+    import json
+    from pathlib import Path
+
+    from tireforce.friction.fusion_stage import INPUT_SIGMAS, SIGMA_SCALE
+
+    doc = json.loads((Path(__file__).parents[2] / "results" / "friction.json").read_text())
+    cal = doc["pipeline_calibration"]
+    for key, value in INPUT_SIGMAS.items():
+        assert abs(value / cal["input_sigmas"][key] - 1.0) <= 0.1, key
+    assert SIGMA_SCALE == cal["sigma_scale"]

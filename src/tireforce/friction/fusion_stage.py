@@ -70,9 +70,11 @@ _REINIT = FLAG_BITS["reinitialise"]
 #: RMS errors; the least scale whose 1-sigma band covers >= 68 % and 2-sigma band >= 90 %).
 #: The former values (256 N, 157 N, 0.045, 0.019 rad; scale 1.75) were the errors of other
 #: inputs (PhysObs forces, the networks mode's slips), up to 9 times too large here: the
-#: slip-ratio sigma alone kept every longitudinal point below its significance.
-INPUT_SIGMAS = {"fx": 40.0, "fy": 69.0, "slip_ratio": 0.0052, "slip_angle": 0.0136}
-SIGMA_SCALE = 0.9
+#: slip-ratio sigma alone kept every longitudinal point below its significance. Re-measured
+#: after the sideslip observer gained its friction state (the slip-angle error fell from
+#: 0.0136 to 0.0033 rad); a test holds these to the committed calibration.
+INPUT_SIGMAS = {"fx": 40.0, "fy": 65.0, "slip_ratio": 0.0048, "slip_angle": 0.0033}
+SIGMA_SCALE = 1.0
 
 
 @njit(cache=True)
