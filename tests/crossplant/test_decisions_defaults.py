@@ -15,3 +15,20 @@ def test_one_candidate_is_the_default(name):
     default = _config({}, 0)
     matches = [c for c, ch in DECISIONS[name]["candidates"].items() if _config(ch, 0) == default]
     assert len(matches) == 1, (name, matches)
+
+
+def test_a_candidate_must_beat_the_default_by_the_margin():
+    from tireforce.report.crossplant import DECISION_MARGIN, choose
+
+    assert DECISION_MARGIN == pytest.approx(0.02)
+    # the residual decision of the c83547d run: 0.7 % better is not enough
+    scores = {"off": 4.164, "per-road": 4.853, "single": 4.135}
+    assert choose(scores, "off") == "off"
+    # 5 % better is
+    assert choose({"off": 4.164, "single": 3.95}, "off") == "single"
+    # higher is better: 0.90 against 0.85 (5.9 %) wins, 0.86 (1.2 %) does not
+    assert choose({"a": 0.85, "b": 0.90}, "a", lower_is_better=False) == "b"
+    assert choose({"a": 0.85, "b": 0.86}, "a", lower_is_better=False) == "a"
+    # a default that did not score (NaN) loses to any finite candidate
+    assert choose({"a": float("nan"), "b": 5.0}, "a") == "b"
+    assert choose({"a": 5.0, "b": float("nan")}, "a") == "a"

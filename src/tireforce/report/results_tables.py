@@ -125,15 +125,17 @@ def view_scalars(doc: dict[str, Any], split: str) -> str:
 def view_decisions(doc: dict[str, Any], _arg: str = "") -> str:
     """The design choices decided on validation, with their scores."""
     lines = [
-        "| choice | what | criterion (validation, seed 0) | scores | default | chosen |",
+        "| choice | what | criterion (validation, seed 0) | scores | default | chosen "
+        "(beats the default by the margin) |",
         "|---|---|---|---|---|---|",
     ]
     for name, d in doc["decisions"].items():
         direction = "lower is better" if d["lower_is_better"] else "higher is better"
         scores = ", ".join(f"{k}: {_f(v, 4)}" for k, v in d["validation_scores"].items())
+        margin = f" ({100 * d['margin']:g} %)" if "margin" in d else ""
         lines.append(
             f"| `{name}` | {d['what']} | {d['criterion']} ({direction}) | {scores} | "
-            f"{d['default']} | **{d['chosen']}** |"
+            f"{d['default']} | **{d['chosen']}**{margin} |"
         )
     return "\n".join(lines) + "\n"
 
