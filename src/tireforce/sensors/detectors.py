@@ -72,7 +72,9 @@ Detectors (all windows and time constants in seconds; flag bits of
     un-named by the same evidence the other way round (a car spinning at the limit,
     a_y far below u r, reads like g for longer than ``ay_confirm``); the a_y test weighs
     its evidence over ``ay_unit_tau``, longer than a fast transient's moments of a_y
-    crossing zero ahead of u r. While the car runs straight
+    crossing zero ahead of u r, and each sample's share is clipped (``ay_unit_clip``: in a
+    steep yaw transient at the limit g a_y crosses u r for a few samples, whose ratio is
+    unbounded). While the car runs straight
     the kinematic relation reads 0 = 0 in both units; there a_y's own noise, which drops
     by the factor g against a_x's, names g (:func:`_ay_noise_scale`: a_y converted and
     flagged until a cornering names it on the kinematics, or the noise comes back;
@@ -204,8 +206,9 @@ C = N_CHANNELS
     P_AXLE_R,
     P_BETA_MAX,
     P_LOCK_TORQUE,
-) = range(62)
-P_FLOOR = 62  # innovation-std floor per channel (C)
+    P_AY_CLIP,
+) = range(63)
+P_FLOOR = 63  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
@@ -384,6 +387,21 @@ class DetectorSettings:
         this much cornering that reads as g, longer than the moments where a_y crosses
         zero while u r does not yet (the sideslip rate of a fast transient at the limit
         is a g-like residual for a few samples) [s].
+    ay_unit_clip : float
+        Most evidence one sample adds to the a_y unit test's CUSUM (nats, before the
+        ``ay_evidence`` drift; :func:`_ay_unit`). In a steep yaw transient at the limit the
+        car yaws while its velocity barely turns (v_dot near -0.9 u r) and g a_y crosses
+        u r: there the ratio of one sample is unbounded (6-7 nats against the floor of the
+        residuals), and a tenth of a second of such samples named a clean a_y g. Clipped,
+        naming g takes ``ay_unit_tau`` / (clip - ln ``ay_evidence``) seconds of g-like
+        samples at least (0.15 s); a g reading while cornering gives 2-4 nats a sample
+        (the m/s^2 residual 0.9 u r against v_dot), and the switch itself is seen at
+        once by the ratio-step test (:func:`_ay_ratio_step`). Chosen on the validation and
+        training runs of the four plant families (50/100/200 Hz, clean and CAN-quantised):
+        3 nats left 14 falsely named rows on validation, 2.5 and 2 none; 2 for the margin
+        (of a_y switched to g at 30/50/70 % of the validation runs, 744 corrupt rows stay
+        valid past the latency against 638 unclipped, the same 142 of 144 switches named
+        within 1 s; every switch while cornering still within 0.1 s) [-].
     ay_confirm : float
         A suspected g reading of a_y is excluded this long before it is taken as g and
         converted (a car sliding out at the limit reads like g for a moment) [s].
@@ -473,6 +491,7 @@ class DetectorSettings:
     tau_bias: float = 0.1
     straight_settle: float = 0.5
     ay_unit_tau: float = 0.2
+    ay_unit_clip: float = 2.0
     cusum_drift: float = 0.22
     cusum_threshold: float = 0.12
     cusum_clip: float = 1.0
@@ -576,6 +595,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_TAU_BIAS] = s.tau_bias
     ds[P_STRAIGHT] = s.straight_settle
     ds[P_AY_TAU] = s.ay_unit_tau
+    ds[P_AY_CLIP] = s.ay_unit_clip
     ds[P_CUSUM_K] = s.cusum_drift
     ds[P_CUSUM_H] = s.cusum_threshold
     ds[P_CUSUM_CLIP] = s.cusum_clip
@@ -1072,6 +1092,7 @@ def _unit_test(
     confirm,
     latch,
     tau,
+    clip,
     t,
     dt,
     ds,
@@ -1081,7 +1102,8 @@ def _unit_test(
     ``e_as`` and ``e_other`` are this sample's residuals of the kinematic relation with
     the channel read as given and read in the other unit. Over the ``excited`` samples a
     CUSUM (Page 1954) sums the log-likelihood ratio ln((e_as^2 + eps) / (e_other^2 +
-    eps)) less ln(``evidence``), per ``tau`` seconds (``ds[st]``); the other unit is
+    eps)), clipped to ``clip`` nats, less ln(``evidence``), per ``tau`` seconds
+    (``ds[st]``); the other unit is
     suspected (``ds[st + 1]`` = 1, at ``ds[st + 2]``) when the sum passes 1 and the other
     reading is physically plausible (``plausible_other``, the caller's check), confirmed
     (2) once it has stayed so ``confirm`` seconds, and a suspicion is cleared the same way
@@ -1095,6 +1117,7 @@ def _unit_test(
         llr = math.log((e_as * e_as + eps) / (e_other * e_other + eps))
         if named:
             llr = -llr
+        llr = min(llr, clip)
         ds[st] = max(0.0, ds[st] + (llr - math.log(evidence)) * dt / tau)
     confirmed = latch and ds[st + 1] >= 2.0  # latched: units do not switch back by themselves
     if ds[st] > 1.0 and not confirmed and (plausible_as if named else plausible_other):
@@ -1144,6 +1167,7 @@ def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
         0.0,
         True,
         ds[P_TAU_UNIT],
+        math.inf,
         t,
         dt,
         ds,
@@ -1182,6 +1206,7 @@ def _ay_unit(ay, ur, t, dt, ds):
         ds[P_AY_CONFIRM],
         False,
         ds[P_AY_TAU],
+        ds[P_AY_CLIP],
         t,
         dt,
         ds,
