@@ -74,7 +74,8 @@ def test_no_false_brakes_from_accelerometer_noise(noisy_serpentine):
 
 def test_torque_free_split_filters_the_accelerometer_noise(noisy_serpentine):
     # measured 2026-12-19 (no hub torques): RMSE 23.9 / 24.1 / 24.3 / 24.4 N with the body
-    # force filtered, 35.3 / 35.6 / 35.2 / 35.3 N as read
+    # force filtered, 35.3 / 35.6 / 35.2 / 35.3 N as read (2026-12-20, with the filter's
+    # significance margin: 6.1 / 5.6 / 6.2 / 7.2 N)
     df, vehicle = noisy_serpentine
     truth = forces_of(df, "fx")
     filtered, _ = _torque_free_fx(df, vehicle)

@@ -50,7 +50,8 @@ come from the vehicle file (``wheel_inertia``, documented default 1.2 kg m^2;
 
 Without hub torques the body equation sum Fx = m a_x + rho c_d A u|u|/2 =: X (S17 at small
 steer, a_x the planar acceleration) gives the sum (filtered against the accelerometer's
-noise, :data:`TORQUE_FREE_NOISE_TIME`); two splits over the wheels (observer setting
+noise, :data:`TORQUE_FREE_NOISE_TIME`, its random walk adapted only where the innovations'
+excess is significant, :data:`TORQUE_FREE_NOISE_MARGIN`); two splits over the wheels (observer setting
 ``torque_free_split``):
 
 ``"torque-share"`` (the default, chosen on validation runs): the spin equation still holds per
@@ -258,6 +259,20 @@ BRAKE_NOISE_BAND = 2.0
 #: 0.05 / 0.1 / 0.2 / 0.5 s, no set worse (mtig710 10.05 % alike, real-test 13.03 -> 12.32
 #: %). 0: X as read.
 TORQUE_FREE_NOISE_TIME = 0.1
+#: The random walk of that filter is adapted only where the innovations' excess is
+#: significant: the mean square over TORQUE_FREE_NOISE_TIME (an exponential mean, gain
+#: g = dt / tau) of white innovations of variance s^2 + P has a standard deviation of about
+#: (s^2 + P) sqrt(dt / tau), so q dt = max(mean nu^2 - (s^2 + P)(1 + k sqrt(dt / tau)), 0)
+#: with k = TORQUE_FREE_NOISE_MARGIN [-] (0: the plain matching above). Without the
+#: margin the mean square's own scatter over ~10 samples reads as a random walk, the gain
+#: stays near 0.3 and only about half of the noise is filtered. Chosen on the torque-free
+#: bench's validation runs (benchmarks/torque_free_fx.py, sedan-mf / randomised seed 0,
+#: mean Fx NRMS without hub torques, 100 Hz; the same runs at 50 Hz in brackets):
+#: k = 0 / 1 / 2 / 3 / 5 / 8 / 12 / 20: sedan-mf 17.39 (18.01) / 17.09 / 16.85 / 16.65 /
+#: 16.50 (16.90) / 16.50 / 16.18 (16.68) / 16.30 %, randomised 24.09 (24.22) / 24.08 /
+#: 24.07 / 24.07 / 24.07 (24.33) / 24.09 / 24.11 (24.53) / 24.18 % (the innovations of the
+#: ride model's coloured a_x are correlated, so the nominal k is large).
+TORQUE_FREE_NOISE_MARGIN = 12.0
 #: Forgetting time constant of the rolling-radius estimate [s].
 RADIUS_TIME_CONSTANT = 20.0
 #: Weight of the nominal radius in the estimate [s of free rolling].
@@ -276,8 +291,8 @@ FREE_ROLL_STEER = 0.02
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
     P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
     P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD,
-    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_Y,
-) = range(45)  # fmt: skip
+    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_X_SIG, P_Y,
+) = range(46)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
@@ -320,6 +335,7 @@ def pack_params(
     brake_noise_band=BRAKE_NOISE_BAND,
     torque_free_noise_time=TORQUE_FREE_NOISE_TIME,
     brake_evidence_time=BRAKE_EVIDENCE_TIME,
+    torque_free_noise_margin=TORQUE_FREE_NOISE_MARGIN,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
@@ -335,7 +351,9 @@ def pack_params(
     deviations (:data:`BRAKE_NOISE_BAND`), ``torque_free_noise_time`` [s] the innovation
     time of the body force's filter without hub torques (0: X as read;
     :data:`TORQUE_FREE_NOISE_TIME`); ``brake_evidence_time`` [s] the slip evidence's
-    low-pass (0: as read; :data:`BRAKE_EVIDENCE_TIME`).
+    low-pass (0: as read; :data:`BRAKE_EVIDENCE_TIME`); ``torque_free_noise_margin`` [-]
+    the significance of that filter's random-walk adaptation
+    (:data:`TORQUE_FREE_NOISE_MARGIN`; 0: plain covariance matching).
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -354,6 +372,7 @@ def pack_params(
         raise ValueError("brake_band must be >= 0 [m g]")
     for name, v in (("brake_noise_band", brake_noise_band),
                     ("torque_free_noise_time", torque_free_noise_time),
+                    ("torque_free_noise_margin", torque_free_noise_margin),
                     ("brake_evidence_time", brake_evidence_time)):  # fmt: skip
         if not (v >= 0 and math.isfinite(v)):
             raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
@@ -397,6 +416,7 @@ def pack_params(
     p[P_AXN_CLIP], p[P_AXN_PRIOR] = AX_NOISE_CLIP, AX_NOISE_PRIOR
     p[P_B_NOISE], p[P_X_TAU] = brake_noise_band, torque_free_noise_time
     p[P_EV_TAU] = brake_evidence_time
+    p[P_X_SIG] = torque_free_noise_margin
     p[P_CRR_RHO2] = (CRR_AX_BIAS_SD / (9.80665 * CRR_PRIOR_SD)) ** 2
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
@@ -550,13 +570,15 @@ def ax_noise(st, p):
 
 
 @njit(cache=True)
-def adaptive_mean(st, k, y, s, dt, tau):
+def adaptive_mean(st, k, y, s, dt, tau, margin=0.0):
     """Filter ``y`` as a random walk seen through white noise ``s`` (in place; returns it).
 
     State ``st[k : k + 3]``: the estimate, its variance P and the innovations' mean square
     over ``tau`` [s]. A scalar Kalman filter whose random walk's increment variance q dt is
     matched to the innovations: E[nu^2] = P + q dt + s^2, so q dt = max(mean nu^2 - s^2 - P,
-    0) (covariance matching, Mehra 1972). ``st[k]`` NaN or ``dt`` 0 (a restart): the
+    0) (covariance matching, Mehra 1972), less ``margin`` [-] standard deviations of that
+    mean square, (s^2 + P) margin sqrt(dt / tau) (:data:`TORQUE_FREE_NOISE_MARGIN`: a
+    random walk only where the excess is significant). ``st[k]`` NaN or ``dt`` 0 (a restart): the
     estimate starts at ``y``. ``s`` 0: the estimate is ``y``.
     """
     r = s * s
@@ -565,7 +587,8 @@ def adaptive_mean(st, k, y, s, dt, tau):
         return y
     nu = y - st[k]
     st[k + 2] += (1.0 - math.exp(-dt / tau)) * (nu * nu - st[k + 2])
-    qdt = max(st[k + 2] - r - st[k + 1], 0.0)
+    base = r + st[k + 1]  # the innovations' variance without a random walk
+    qdt = max(st[k + 2] - base * (1.0 + margin * math.sqrt(dt / tau)), 0.0)
     pm = st[k + 1] + qdt
     gain = pm / (pm + r) if pm + r > 0.0 else 1.0
     st[k] += gain * nu
@@ -879,7 +902,9 @@ def wheel_spin_step(
     else:
         total = p[P_M] * (ax if math.isfinite(ax) else 0.0) + p[P_CDA] * speed * abs(speed)
         if p[P_X_TAU] > 0.0:  # the accelerometer's noise filtered (TORQUE_FREE_NOISE_TIME)
-            total = adaptive_mean(st, S_XF, total, p[P_M] * ax_noise(st, p), dt, p[P_X_TAU])
+            total = adaptive_mean(
+                st, S_XF, total, p[P_M] * ax_noise(st, p), dt, p[P_X_TAU], p[P_X_SIG]
+            )
         fz_sum = 0.0
         for i in range(4):
             fz_sum += max(st[S_FZ + i], 0.0)
@@ -949,6 +974,10 @@ class WheelSpinObserver:
     brake_evidence_time : float, optional
         Low-pass of the brake deficit's slip evidence [s] (:data:`BRAKE_EVIDENCE_TIME`; 0:
         as read).
+    torque_free_noise_margin : float, optional
+        Significance of the body force filter's random-walk adaptation without hub torques,
+        in standard deviations of the innovations' mean square [-]
+        (:data:`TORQUE_FREE_NOISE_MARGIN`; 0: plain covariance matching).
     """
 
     def __init__(
@@ -973,8 +1002,10 @@ class WheelSpinObserver:
         brake_noise_band: float = BRAKE_NOISE_BAND,
         torque_free_noise_time: float = TORQUE_FREE_NOISE_TIME,
         brake_evidence_time: float = BRAKE_EVIDENCE_TIME,
+        torque_free_noise_margin: float = TORQUE_FREE_NOISE_MARGIN,
     ):
         self.vehicle = vehicle
+        self.torque_free_noise_margin = torque_free_noise_margin
         self.brake_evidence_time = brake_evidence_time
         self.brake_noise_band = brake_noise_band
         self.torque_free_noise_time = torque_free_noise_time
@@ -1017,6 +1048,7 @@ class WheelSpinObserver:
             self.brake_noise_band,
             self.torque_free_noise_time,
             self.brake_evidence_time,
+            self.torque_free_noise_margin,
         )
         self._st = new_state(self._p)
 
