@@ -8,8 +8,11 @@ force observer (:class:`tireforce.observers.ForceObserver`) for each torque-free
 floor without them. ``with-torque`` is the default observer with the torques (the friction
 brakes the hub torques lack from the body balance, the rolling resistance identified),
 ``with-hub-torque-only`` the same without those two. ``ratio`` is the torque-free default's
-mean NRMS over the with-torque one (issue 15's recovery goal: 1.5x). Designs are chosen on
-the validation groups; the test groups and the CommonRoad foreign plant are reported only.
+mean NRMS over the with-torque one (issue 15's recovery goal: 1.5x).
+``torque-share-plain-filter`` is the default with the body force filter's plain covariance
+matching (no significance margin: ``TORQUE_FREE_NOISE_MARGIN`` 0 in
+:mod:`tireforce.observers.wheel_spin`). Designs are chosen on the validation groups; the test
+groups and the CommonRoad foreign plant are reported only.
 
     python -m benchmarks.torque_free_fx --out results/torque_free_fx.json
 """
@@ -37,6 +40,10 @@ DESIGNS = {
     "load-slip": {"torque_free_split": "load-slip"},
     "load-only": {"torque_free_split": "load-slip", "split_slip_ratio": 0.0},
     "torque-share-prior": {"torque_free_split": "torque-share", "share_prior": 1e9},
+    "torque-share-plain-filter": {
+        "torque_free_split": "torque-share",
+        "torque_free_noise_margin": 0.0,
+    },
     "torque-share": {"torque_free_split": "torque-share"},
 }
 

@@ -820,7 +820,12 @@ def wheel_spin_step(
                 o = S_RF + i * rf.N_STATE
                 v = max(abs(st[o + rf.X]) * r_i, 1.0)
                 tau_t = iw * v / (r_i * r_i * p[P_CX]) + p[P_SIGMA] / v
-                st[S_LAG + i] += (1.0 - math.exp(-dt / tau_t)) * (f_t - st[S_LAG + i])
+                # the torque linear between its samples (first-order hold): the lag's exact
+                # step, so its phase does not depend on the sample rate
+                f_prev = st[S_LAG + i] + st[S_H + i]
+                slope_tau = (f_t - f_prev) * tau_t / dt
+                a = math.exp(-dt / tau_t)
+                st[S_LAG + i] = f_t - slope_tau + (st[S_LAG + i] - f_prev + slope_tau) * a
                 h = f_t - st[S_LAG + i]
                 rate_input = (h - st[S_H + i]) * r_i / iw  # [rad/s^2]
                 st[S_H + i] = h
