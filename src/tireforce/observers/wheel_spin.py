@@ -9,7 +9,8 @@ and is 0 at rest)
 
 with dω/dt from a Kalman filter on (ω, dω/dt) (:mod:`tireforce.observers.rate_filter`). That
 filter is the random-walk Fx filter of S36 written in the spin speed, driven by the torque
-input: the tire force follows a change of the hub torque through a first-order lag of
+input: the tire force follows a change of the hub torque (linear between its samples,
+:func:`lag_step`) through a first-order lag of
 time constant tau_t = I_w v / (R^2 C_x) + sigma_x / v (the wheel-tire mode of the spin
 equation with Fx = C_x kappa, plus the tire's longitudinal relaxation length sigma_x over the
 speed v; Pacejka 2012, sec. 7.2), so the part of the torque the tire has not yet taken,
@@ -755,6 +756,19 @@ def torque_share_split(st, p, total, u, r, ay, d_fl, d_fr, dt, out):
 
 
 @njit(cache=True)
+def lag_step(y, f_prev, f, dt, tau):
+    """One exact step of the first-order lag y' = (f - y) / tau, f linear over the step.
+
+    The input goes from ``f_prev`` to ``f`` linearly over ``dt`` [s] (a first-order hold
+    of the sampled torque): with s = (f - f_prev) / dt and a = exp(-dt / tau),
+    y(dt) = f - s tau + (y - f_prev + s tau) a. A constant input gives the held step
+    f + (y - f) a; the lag's phase does not depend on the sample rate.
+    """
+    s_tau = (f - f_prev) * tau / dt
+    return f - s_tau + (y - f_prev + s_tau) * math.exp(-dt / tau)
+
+
+@njit(cache=True)
 def wheel_spin_step(
     st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out, ax_measured=True
 ):
@@ -820,12 +834,8 @@ def wheel_spin_step(
                 o = S_RF + i * rf.N_STATE
                 v = max(abs(st[o + rf.X]) * r_i, 1.0)
                 tau_t = iw * v / (r_i * r_i * p[P_CX]) + p[P_SIGMA] / v
-                # the torque linear between its samples (first-order hold): the lag's exact
-                # step, so its phase does not depend on the sample rate
-                f_prev = st[S_LAG + i] + st[S_H + i]
-                slope_tau = (f_t - f_prev) * tau_t / dt
-                a = math.exp(-dt / tau_t)
-                st[S_LAG + i] = f_t - slope_tau + (st[S_LAG + i] - f_prev + slope_tau) * a
+                f_prev = st[S_LAG + i] + st[S_H + i]  # the last sample's T/R
+                st[S_LAG + i] = lag_step(st[S_LAG + i], f_prev, f_t, dt, tau_t)
                 h = f_t - st[S_LAG + i]
                 rate_input = (h - st[S_H + i]) * r_i / iw  # [rad/s^2]
                 st[S_H + i] = h
