@@ -109,6 +109,17 @@ def test_model_with_torques_runs_without_them(model, test_run):
     assert s.outcome == "ok", s.outcome
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 2026-12-20: no-torque recovery 2.55x (Fx fl NRMS 6.9 % against 2.7 % "
+    "with the hub torques); the accelerometer's noise and bias in m a_x, common to the four "
+    "wheels, are what the torque-free split lacks (issue 15's goal 1.5x)",
+)
+def test_no_torque_recovery_within_goal(model, test_run):
+    s = _score(model, test_run, "no_torque")
+    assert s.recovery <= 1.5, (s.recovery, s.extra)
+
+
 def test_reversing_rows_are_flagged_invalid(model, test_run):
     clean, _ = test_run
     inj = FAULTS["reversing"].inject(clean, np.random.default_rng(0))
