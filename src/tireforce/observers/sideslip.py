@@ -581,6 +581,49 @@ def planar_axle_force(x, front, ay_c, c_y, ax_comp, delta, prm):
     return force, dF_drd, dF_dbay, dF_day, max(fz, 0.05 * m * GRAVITY)
 
 
+@njit(cache=True, inline="always")
+def axle_kinematic_slip(x, front, ay_c, c_y, delta, steer_rate, prm, H):
+    """Kinematic slip angle of the axle centre (S22), its relaxation lag, and d alpha_lag / dx.
+
+    alpha_r = -atan((v - b r)/u), alpha_f = delta - atan((v + a r)/u); the tire force follows
+    the slip through the lag tau = sigma_relax / max(u, 1) (Pacejka 2012, sec. 7.2.1), so it
+    sees alpha_lag = alpha - tau alpha_dot, with alpha_dot from the kinematics: v_dot = a_y -
+    r u (E2), a_y = ay_c - c_y b_ay, and r_dot (front: plus the steer rate). ``H`` is cleared
+    and receives d alpha_lag / dx (the u, v, r, r_dot and b_ay entries; tau held constant).
+
+    Returns
+    -------
+    tuple of float
+        (alpha [rad], tau [s], alpha_dot [rad/s]).
+    """
+    a, b = prm[P_A], prm[P_B]
+    u = x[U]
+    rd = x[RDOT]
+    if front:
+        w = x[V] + a * x[R]
+        alpha = delta - math.atan2(w, u)
+    else:
+        w = x[V] - b * x[R]
+        alpha = -math.atan2(w, u)
+    den = u * u + w * w
+    _clear(H)
+    H[U] = w / den
+    H[V] = -u / den
+    H[R] = (-a if front else b) * u / den
+    ui = 1.0 / max(u, 1.0)
+    tau = prm[P_RELAX] * ui
+    v_dot = (ay_c - c_y * x[B_AY]) - x[R] * u
+    if front:
+        alpha_dot = steer_rate - (v_dot + a * rd) * ui
+        H[RDOT] += tau * a * ui
+    else:
+        alpha_dot = -(v_dot - b * rd) * ui
+        H[RDOT] -= tau * b * ui
+    H[R] -= tau  # d(tau alpha_dot)/dr = tau u / u
+    H[B_AY] -= tau * c_y * ui
+    return alpha, tau, alpha_dot
+
+
 @njit(cache=True)
 def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
                      prm, H, PH, K, D, st, corr):  # fmt: skip
@@ -588,10 +631,6 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
 
     Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
     """
-    a, b = prm[P_A], prm[P_B]
-    u = x[U]
-    a_y = ay_c - c_y * x[B_AY]
-    rd = x[RDOT]
     force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
                                                            prm)  # fmt: skip
     adapt = prm[P_ADAPT] > 0.5
@@ -621,21 +660,12 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         sig_mu = 0.5 * abs(math.atan(t_lo) - math.atan(t_meas))
     alpha_meas = math.atan(t_meas)
     da_dF = dt_dF / (1.0 + t_meas * t_meas)
-    # kinematic slip angle of the axle centre (S22) and its Jacobian
-    if front:
-        w = x[V] + a * x[R]
-        alpha = delta - math.atan2(w, u)
-    else:
-        w = x[V] - b * x[R]
-        alpha = -math.atan2(w, u)
-    den = u * u + w * w
-    _clear(H)
-    # pseudo-measurement 0 = alpha_meas(r_dot, b_ay) - alpha(x): H = d alpha/dx - d alpha_meas/dx
-    H[U] = w / den
-    H[V] = -u / den
-    H[R] = (-a if front else b) * u / den
-    H[RDOT] = -da_dF * dF_drd
-    H[B_AY] = -da_dF * dF_dbay
+    # pseudo-measurement 0 = alpha_meas(r_dot, b_ay) + tau alpha_dot - alpha(x): the tire
+    # force follows the slip through the relaxation lag (Pacejka 2012, sec. 7.2.1), so the
+    # force-implied slip is the lagged one; H = d alpha_lag/dx - d alpha_meas/dx
+    alpha, tau, alpha_dot = axle_kinematic_slip(x, front, ay_c, c_y, delta, steer_rate, prm, H)
+    H[RDOT] += -da_dF * dF_drd
+    H[B_AY] += -da_dF * dF_dbay
     # brush inverse: t = 3 F_peak z / (s C) with z free of s, so d t / d s = -t / s
     H[S_C] = t_meas / (scale * (1.0 + t_meas * t_meas)) if adapt else 0.0
     # variance of the slip measurement (module docstring)
@@ -643,20 +673,6 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
     util = abs(force) / (d * mu * fz)
     sig_u = prm[P_SUTIL] * util * util * abs(force)
     var_f = sig_f * sig_f + sig_u * sig_u + (dF_day * prm[P_SAY]) ** 2
-    # tire relaxation (Pacejka 2012, sec. 7.2.1): the force follows the slip through a lag
-    # tau = sigma_relax / u, so the force-implied slip is the lagged one, alpha - tau alpha_dot;
-    # alpha_dot from the kinematics: v_dot = a_y - r u (E2) and r_dot
-    ui = 1.0 / max(u, 1.0)
-    tau = prm[P_RELAX] * ui
-    v_dot = a_y - x[R] * u
-    if front:
-        alpha_dot = steer_rate - (v_dot + a * rd) * ui
-        H[RDOT] += tau * a * ui
-    else:
-        alpha_dot = -(v_dot - b * rd) * ui
-        H[RDOT] -= tau * b * ui
-    H[R] -= tau  # d(tau alpha_dot)/dr = tau u / u
-    H[B_AY] -= tau * c_y * ui
     alpha_meas += tau * alpha_dot
     var = (
         da_dF * da_dF * var_f
@@ -695,10 +711,6 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     (flag ``saturated``); with ``only_beyond`` it returns -1 without fusing unless the
     relaxed kinematic slip is at or beyond the model's peak at the state's mu.
     """
-    a, b = prm[P_A], prm[P_B]
-    u = x[U]
-    a_y = ay_c - c_y * x[B_AY]
-    rd = x[RDOT]
     force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
                                                            prm)  # fmt: skip
     adapt = prm[P_ADAPT] > 0.5
@@ -710,28 +722,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     peak = d * mu * fz
     form, shc, she = int(prm[P_FORM]), prm[P_SHC], prm[P_SHE]
     # kinematic slip of the axle centre (S22), its relaxation lag and d alpha_lag / dx (in H)
-    if front:
-        w = x[V] + a * x[R]
-        alpha = delta - math.atan2(w, u)
-    else:
-        w = x[V] - b * x[R]
-        alpha = -math.atan2(w, u)
-    den = u * u + w * w
-    _clear(H)
-    H[U] = w / den
-    H[V] = -u / den
-    H[R] = (-a if front else b) * u / den
-    ui = 1.0 / max(u, 1.0)
-    tau = prm[P_RELAX] * ui
-    v_dot = a_y - x[R] * u
-    if front:
-        alpha_dot = steer_rate - (v_dot + a * rd) * ui
-        H[RDOT] += tau * a * ui
-    else:
-        alpha_dot = -(v_dot - b * rd) * ui
-        H[RDOT] -= tau * b * ui
-    H[R] -= tau
-    H[B_AY] -= tau * c_y * ui
+    alpha, tau, alpha_dot = axle_kinematic_slip(x, front, ay_c, c_y, delta, steer_rate, prm, H)
     alpha_lag = alpha - tau * alpha_dot
     t = math.tan(alpha_lag)
     f_model = axle_force(t, stiff, peak, form, shc, she)
