@@ -91,7 +91,12 @@ def front_stages(vehicle, config, tire_model=None) -> list:
         if tire_model is None:
             raise ValueError("physics mode needs the sideslip observer's axle tire model")
         measurement = config.observer_settings.get("sideslip_measurement", "force")
-        settings = SideslipSettings(measurement=measurement)
+        blend = {  # the force/slip blend of the axle measurement, when the config sets it
+            k: float(config.observer_settings[f"sideslip_{k}"])
+            for k in ("peak_gate", "peak_band")
+            if f"sideslip_{k}" in config.observer_settings
+        }
+        settings = SideslipSettings(measurement=measurement, **blend)
         stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT))
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages

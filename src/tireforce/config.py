@@ -35,7 +35,10 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: rolling resistance's prior weight, the deficit's accelerometer-noise band, the
 #: torque-free body force's noise filter and the slip evidence's low-pass of the wheel-spin
 #: observer
-#: (:func:`tireforce.observers.wheel_spin.pack_params`).
+#: (:func:`tireforce.observers.wheel_spin.pack_params`); the sideslip observer's axle
+#: measurement form and its force/slip blend (``sideslip_peak_gate``, ``sideslip_peak_band``:
+#: :class:`tireforce.observers.sideslip.SideslipSettings` ``peak_gate``, ``peak_band``;
+#: absent, its defaults).
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
@@ -44,6 +47,8 @@ OBSERVER_SETTING_KEYS = (
     "crr_prior",
     "yaw_filter",
     "sideslip_measurement",
+    "sideslip_peak_gate",
+    "sideslip_peak_band",
     "brake_noise_band",
     "torque_free_noise_time",
     "brake_evidence_time",

@@ -45,17 +45,23 @@ front axle force   the same for the front axle                                 (
 friction input     mu = mu_in, variance sigma_in^2 max(1, T_in / dt)            (E12)
 =================  ==========================================================  ==========
 
-``measurement="force"`` (default): the friction is a state and each axle is fused, per
-sample, either as E7f/E8f or as E7/E8. E7f/E8f compare the tire model's force at the
-relaxed kinematic slip alpha_lag = alpha - tau alpha_dot with the planar force: towards and
-beyond the peak dF/d alpha -> 0 and dF/d mu -> d F_z, so an axle at its peak informs the
-friction instead of being skipped. It is used only where the model puts the kinematic slip
-near the peak at the state's friction, |dF/d F_peak| >= ``peak_gate`` (brush: 3 z^2 -
-2 z^3, z = C |t| / (3 F_peak); 0.5 is 87.5 % of the peak): in the mid range the curvature
-of the identified form would otherwise be read as friction (on the compact validation
-plant a force form everywhere gave 0.55 deg RMSE against 0.06). Elsewhere E7/E8 run at the
-state's friction mu_hat +- sigma_mu, so the other axle's slip is read at the friction the
-saturated one showed (kinematic integration carries v while neither is fused). E7f's
+``measurement="force"`` (default): the friction is a state and each axle's planar force is
+fused, per sample, in two forms that share its information: E7f/E8f with variance R_f / w
+and E7/E8 with R_s / (1 - w), so that it counts once (w I_f + (1 - w) I_s). E7f/E8f compare
+the tire model's force at the relaxed kinematic slip alpha_lag = alpha - tau alpha_dot with
+the planar force: towards and beyond the peak dF/d alpha -> 0 and dF/d mu -> d F_z, so an
+axle at its peak informs the friction instead of being skipped. Its share w rises with the
+model's friction sensitivity g = |dF/d F_peak| at the kinematic slip and the state's
+friction (brush: 3 z^2 - 2 z^3, z = C |t| / (3 F_peak)) as a smoothstep from 0 at
+``peak_gate - peak_band`` = 0.5 (87.5 % of the peak) to 1 at ``peak_gate + peak_band`` =
+0.9 (:func:`force_form_weight`): below, the curvature of the identified form would be read
+as friction (on the compact validation plant a force form everywhere gave 0.55 deg RMSE
+against 0.06), and a hard switch at 0.5 (the former design, ``peak_band`` 0) turned
+rounding noise that flips it into jumps of v (issue 12's CAN quantisation; the blend keeps
+innovations and gains continuous in the planar force; band chosen on validation runs, see
+``peak_band``). E7/E8 run at the state's friction mu_hat +- sigma_mu, so the other axle's
+slip is read at the friction the saturated one showed (kinematic integration carries v
+while neither is fused). E7f's
 variance is E7's terms mapped by dF/d alpha, the stiffness term by dF/dC (forward
 differences, either form). A friction estimate given as input (E12) is correlated over
 T_in = ``friction_input_time``. The friction state is the axle model's effective peak, a
@@ -147,8 +153,8 @@ DESIGNS = ("brush", "kinematic")
  P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
 P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
-P_MEAS, P_MUTAU, P_MUINT, P_FGATE = 63, 64, 65, 66
-N_PARAMS = 67
+P_MEAS, P_MUTAU, P_MUINT, P_FGATE, P_FBAND = 63, 64, 65, 66, 67
+N_PARAMS = 68
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0
@@ -207,8 +213,17 @@ class SideslipSettings:
     friction_time_constant : float
         ``force``: time constant of the friction state's return to its prior [s].
     peak_gate : float
-        ``force``: an axle is fused as a force (E7f/E8f) when |dF / dF_peak| of the model at
-        its kinematic slip reaches this, else as a slip (E7/E8) [-].
+        ``force``: centre of the blend of the two forms of an axle's measurement: at
+        |dF / dF_peak| = ``peak_gate`` of the model at its kinematic slip the force form
+        (E7f/E8f) and the slip form (E7/E8) carry half of the information each [-].
+    peak_band : float
+        ``force``: half width of that blend in |dF / dF_peak|: the force form's share w
+        rises as a smoothstep from 0 at ``peak_gate - peak_band`` to 1 at ``peak_gate +
+        peak_band`` (:func:`force_form_weight`); 0 is a hard switch at ``peak_gate`` [-].
+        The default 0.7 +- 0.2 (from the former switch at 0.5 to 0.9) was chosen on
+        validation runs (seed 0's sedan-mf validation runs and bench_sideslip's compact
+        plant; beta RMSE and the beta moved by CAN quantisation) among 0.5 +- 0.1 ... 0.5,
+        0.55 +- 0.05, 0.6 +- 0.1, 0.625 +- 0.125, 0.65 +- 0.15 and 0.75 +- 0.25.
     friction_input_time : float
         ``force``: correlation time of a friction input (its variance is scaled by this
         time over dt, so 50, 100 and 200 Hz count it alike) [s].
@@ -289,7 +304,8 @@ class SideslipSettings:
     measurement: str = "force"  # see the class docstring
     friction_time_constant: float = 10.0
     friction_input_time: float = 1.0
-    peak_gate: float = 0.5
+    peak_gate: float = 0.7
+    peak_band: float = 0.2
     q_u: float = 0.02
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
@@ -380,7 +396,7 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
     p[P_FORM], p[P_SHC], p[P_SHE] = FORMS.index(model.form), model.shape_c, model.shape_e
     p[P_MEAS] = 1.0 if s.measurement == "force" and s.design == "brush" else 0.0
     p[P_MUTAU], p[P_MUINT] = s.friction_time_constant, s.friction_input_time
-    p[P_FGATE] = s.peak_gate
+    p[P_FGATE], p[P_FBAND] = s.peak_gate, s.peak_band
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -626,9 +642,11 @@ def axle_kinematic_slip(x, front, ay_c, c_y, delta, steer_rate, prm, H):
 
 @njit(cache=True)
 def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, K, D, st, corr):  # fmt: skip
+                     prm, H, PH, K, D, st, corr, weight):  # fmt: skip
     """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
 
+    ``weight`` in (0, 1] is the share of the axle's information this form carries (its
+    variance is divided by it; 1 - w of :func:`force_form_weight` beside the force form).
     Returns 1 if fused, 0 if skipped (saturated), and adds the NIS to ``st``.
     """
     force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
@@ -682,7 +700,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var * corr, PH, K, D)
+    nis = joseph_update(x, P, H, y, var * corr / weight, PH, K, D)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
@@ -698,18 +716,41 @@ def _clamp_friction(x):
     x[MU] = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
 
 
+@njit(cache=True, inline="always")
+def force_form_weight(sensitivity, gate, band):
+    """Share of an axle's information fused in the force form (E7f/E8f) [-].
+
+    The planar force is one measurement; fused in two forms, the force form with variance
+    R_f / w and the slip form with R_s / (1 - w), it counts once (information w I_f +
+    (1 - w) I_s). w rises with the model's friction sensitivity g = |dF / dF_peak| at the
+    kinematic slip as a smoothstep, w = s^2 (3 - 2 s), s = (g - gate + band) / (2 band)
+    clipped to [0, 1], so the innovations and gains of both forms are continuous in the
+    state and the planar force; ``band`` 0: the hard switch w = 1 for g >= gate, else 0.
+    """
+    if band <= 0.0:
+        return 1.0 if sensitivity >= gate else 0.0
+    s = min(max((sensitivity - gate + band) / (2.0 * band), 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
 @njit(cache=True)
 def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, K, D,
-                      st, corr, only_beyond):  # fmt: skip
+                      st, corr, blend):  # fmt: skip
     """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
 
     0 = F_model(alpha_lag(x), s_C C(F_z), d mu F_z) - F_planar(a_y, r_dot, b_ay): the tire
     model's force at the relaxed kinematic slip alpha_lag = alpha - tau alpha_dot, with the
     friction mu a state, against the planar-equation axle force. In the linear range it
     informs v (slope C), beyond the peak only mu (dF/dmu = d F_z), so the update never has
-    to be skipped. Returns 1 when fused and 2 when also beyond the peak at the state's mu
-    (flag ``saturated``); with ``only_beyond`` it returns -1 without fusing unless the
-    relaxed kinematic slip is at or beyond the model's peak at the state's mu.
+    to be skipped. With ``blend`` the variance is divided by the force form's share w of
+    the axle's information (:func:`force_form_weight` of |dF / dF_peak| at the relaxed
+    kinematic slip and the state's mu), without it w = 1.
+
+    Returns
+    -------
+    tuple
+        (status, w): status 1 when fused, 2 when also beyond the peak at the state's mu
+        (flag ``saturated``), 0 when the update failed, -1 when not fused because w = 0.
     """
     force, dF_drd, dF_dbay, dF_day, fz = planar_axle_force(x, front, ay_c, c_y, ax_comp, delta,
                                                            prm)  # fmt: skip
@@ -733,8 +774,9 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
     eps = 1e-6
     dF_dC = (axle_force(t, stiff * (1.0 + eps), peak, form, shc, she) - f_model) / (stiff * eps)
     dF_dP = (axle_force(t, stiff, peak * (1.0 + eps), form, shc, she) - f_model) / (peak * eps)
-    if only_beyond and abs(dF_dP) < prm[P_FGATE]:
-        return -1
+    w = force_form_weight(abs(dF_dP), prm[P_FGATE], prm[P_FBAND]) if blend else 1.0
+    if not w > 0.0:
+        return -1, 0.0
     H[MU] = dF_dP * d * fz if MU_RANGE[0] < x[MU] < MU_RANGE[1] else 0.0
     H[S_C] = dF_dC * c_base if adapt else 0.0
     H[RDOT] -= dF_drd
@@ -756,15 +798,15 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         + (prm[P_SALPHA0] * slope) ** 2
     )
     y = force - f_model
-    nis = joseph_update(x, P, H, y, var * corr, PH, K, D)
+    nis = joseph_update(x, P, H, y, var * corr / w, PH, K, D)
     _clamp_friction(x)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
         st[14] += nis
         st[15] += 1.0
-        return 2 if abs(dF_dP) > 0.5 else 1
-    return 0
+        return (2 if abs(dF_dP) > 0.5 else 1), w
+    return 0, w
 
 
 @njit(cache=True)
@@ -970,36 +1012,38 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             if math.isfinite(nis):
                 st[9] += nis
                 st[10] += 1.0
-        # E7/E8 at the friction state (mu_hat +- sigma_mu); an axle beyond its peak at
-        # mu_hat - k sigma_mu is fused as a force instead (E7f/E8f), which informs mu
+        # each axle's planar force in two forms, its information split between them by the
+        # force form's share w (near the peak: E7f/E8f, which informs mu) and 1 - w (E7/E8
+        # at the friction state, mu_hat +- sigma_mu); flag "saturated" where w >= 1/2
         for front in (False, True):
             if front and not prm[P_FRONT] > 0.5:
                 continue
             dl, sr = (delta, st[8]) if front else (0.0, 0.0)
-            res = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, K, D,
-                                    st, corr, True)  # fmt: skip
-            if res >= 0:
+            res, w = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, K,
+                                       D, st, corr, True)  # fmt: skip
+            if res > 0:
+                flags |= 2 if front else 1
+            if w >= 0.5:
                 flags |= 4
-                if res > 0:
-                    flags |= 2 if front else 1
+            if w >= 1.0:
                 continue
             mu_hat = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
             sig_hat = math.sqrt(max(P[MU, MU], 0.0))
             if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu_hat, sig_hat, prm,
-                                H, PH, K, D, st, corr):  # fmt: skip
+                                H, PH, K, D, st, corr, 1.0 - w):  # fmt: skip
                 flags |= 2 if front else 1
             else:
                 flags |= 4
     else:
         # E7 rear, E8 front axle slip from the tire model
         if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
-                            prm, H, PH, K, D, st, corr):  # fmt: skip
+                            prm, H, PH, K, D, st, corr, 1.0):  # fmt: skip
             flags |= 1
         else:
             flags |= 4
         if prm[P_FRONT] > 0.5:
             if axle_slip_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], mu, mu_sigma,
-                                prm, H, PH, K, D, st, corr):  # fmt: skip
+                                prm, H, PH, K, D, st, corr, 1.0):  # fmt: skip
                 flags |= 2
             else:
                 flags |= 4

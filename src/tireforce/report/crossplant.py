@@ -115,10 +115,19 @@ DECISIONS: dict[str, dict[str, Any]] = {
     },
     "sideslip_measurement": {
         "what": "sideslip observer: each axle's tire model fused as a force (the friction a "
-        "filter state, informed beyond the peak) or as the slip the planar force implies at "
-        "the assumed friction 0.85 +- 0.3 (skipped beyond that peak)",
+        "filter state, informed beyond the peak) blended smoothly with the slip form by the "
+        "friction sensitivity |dF/dF_peak| (0 below 0.5, all force from 0.9), the same with "
+        "the former hard switch at 0.5, or only as the slip the planar force implies at the "
+        "assumed friction 0.85 +- 0.3 (skipped beyond that peak)",
         "candidates": {
             "force": {"observer_settings": {"sideslip_measurement": "force"}},
+            "force, hard switch": {
+                "observer_settings": {
+                    "sideslip_measurement": "force",
+                    "sideslip_peak_gate": 0.5,
+                    "sideslip_peak_band": 0.0,
+                }
+            },
             "slip": {"observer_settings": {"sideslip_measurement": "slip"}},
         },
         "criterion": "nrms:fy",
