@@ -226,7 +226,7 @@ def implied_load_exponent(vehicle) -> float:
     return float(min(max(p, 0.0), 1.0))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def split_axle(j, fz, alpha, alpha0, load_exponent, capacity, share):
     """The shares of axle ``j``'s two wheels (0 front, 1 rear) in ``share``, in place.
 
@@ -251,7 +251,7 @@ def split_axle(j, fz, alpha, alpha0, load_exponent, capacity, share):
         share[i1] = 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def axle_split(fz, alpha, alpha0, load_exponent, capacity, share):
     """Each wheel's share of its axle's lateral force (module docstring), in place.
 
@@ -266,14 +266,14 @@ def axle_split(fz, alpha, alpha0, load_exponent, capacity, share):
         split_axle(j, fz, alpha, alpha0, load_exponent, capacity, share)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def utilisation_exponent(load_exponent, eta):
     """The split's exponent at grip utilisation ``eta``: p + (1 - p) min(eta, 1)^2 [-]."""
     e = min(max(eta, 0.0), 1.0)
     return load_exponent + (1.0 - load_exponent) * e * e
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def slip_utilisation(force, tan_alpha, stiffness):
     """Grip utilisation |F| / F_peak of an axle from its force and slip, without mu [-].
 
@@ -294,7 +294,7 @@ def slip_utilisation(force, tan_alpha, stiffness):
     return 1.0 - w * w * w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def planar_axle_forces(share, fx, steer, ay, rdot, m, iz, x, y, fy):
     """Solve S18-S19 for the two axle forces and write Fy per wheel [N] into ``fy``.
 
@@ -341,14 +341,14 @@ def planar_axle_forces(share, fx, steer, ay, rdot, m, iz, x, y, fy):
     fy[3] = share[3] * rear
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def planar_axle_forces_rows(share, fx, steer, ay, rdot, m, iz, x, y, fy):
     """:func:`planar_axle_forces` for every row of (n, 4) arrays."""
     for k in range(ay.shape[0]):
         planar_axle_forces(share[k], fx[k], steer[k], ay[k], rdot[k], m, iz, x, y, fy[k])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def yaw_rate_step(st, p, r, t):
     """One step of the yaw-acceleration filter (two-model or single, :func:`pack_params`).
 
@@ -367,7 +367,7 @@ def yaw_rate_step(st, p, r, t):
     return used, st[S_RF + rf.XDOT]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, work):
     """One sample of the lateral observer, in place.
 
@@ -454,7 +454,7 @@ def axle_lateral_step(st, p, t, ay, r, d_fl, d_fr, fx, fz, alpha, mu_est, out, w
     out[O_MISSING] = 1.0 if missing else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def axle_lateral_run(st, p, T, AY, R, DFL, DFR, FX, FZ, ALPHA, MU, OUT):
     """:func:`axle_lateral_step` over every row (the batch path: the same kernel)."""
     work = np.empty(16)

@@ -44,7 +44,7 @@ X, XDOT, P00, P01, P11, STARTED, T_LAST = range(7)
 N_STATE = 7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rate_kf_step(state, z, t, q, s, rate_input=0.0):
     """One predict/update of the (x, dx/dt) filter of one channel, in place.
 
@@ -84,7 +84,7 @@ def rate_kf_step(state, z, t, q, s, rate_input=0.0):
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def start(state, z, t, q, s):
     """Start a channel at sample ``z`` (rate 0, one second of the rate's random walk)."""
     state[X] = z
@@ -96,7 +96,7 @@ def start(state, z, t, q, s):
     state[T_LAST] = t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def predict_update(state, z, dt, q, s, rate_input=0.0):
     """Predict a started channel over ``dt`` [s] and update it with ``z``, in place.
 
@@ -138,7 +138,7 @@ N_IMM_STATE = 2 * N_STATE + 6
 NOISE_FLOOR = 1.0 / 16.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def update_noise(state, z, t, s_prior, noise_time):
     """Update the two-model filter's measurement-noise density from second differences.
 
@@ -162,7 +162,7 @@ def update_noise(state, z, t, s_prior, noise_time):
     return max(state[IMM_NOISE], NOISE_FLOOR * s_prior)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def imm_rate_step(state, z, t, tau_fast, tau_slow, s_prior, sojourn, noise_time):
     """One step of the two-model (fast/slow) IMM filter of one channel, in place.
 
@@ -235,7 +235,7 @@ def imm_rate_step(state, z, t, tau_fast, tau_slow, s_prior, sojourn, noise_time)
     return True, x, v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def mix(fast, slow, w_fast_f, w_fast_s):
     """The IMM interaction, in place: each model restarts from its mixture of both.
 
@@ -258,7 +258,7 @@ def mix(fast, slow, w_fast_f, w_fast_s):
         target[P11] = w * (pf[2] + df1 * df1) + (1.0 - w) * (ps[2] + ds1 * ds1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def imm_output(state):
     """The probability-weighted estimate and rate of the two-model filter."""
     mu = state[IMM_MU]

@@ -181,7 +181,7 @@ B_T = B_OFF + 2
 N_BRIDGE = B_T + 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def accelerometer_reading(a_x, a_y, roll, pitch):
     """What the body-fixed accelerometer reads for planar accelerations a_x, a_y [m/s^2].
 
@@ -195,7 +195,7 @@ def accelerometer_reading(a_x, a_y, roll, pitch):
     return ax_m, ay_m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ride_accelerations(sv, pv, x, ax_m, ay_m, tmp, fs, acc):
     """Heave, roll and pitch accelerations of the ride model at rest in the pose ``x``.
 
@@ -252,7 +252,7 @@ def ride_equilibrium(sv, pv, ax_m, ay_m, fs):
     sv[vl.S_Z], sv[vl.S_PHI], sv[vl.S_TH] = x[0], x[1], x[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def restart_observers(sv, sw, sl, sb):
     """The guard's ``reinitialise``: the observers' filters start again from this sample.
 
@@ -271,7 +271,7 @@ def restart_observers(sv, sw, sl, sb):
     sb[B_OFF] = sb[B_OFF + 1] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def kinematic_accelerations(ss, r, t, sb, pb):
     """Planar a_x = u' - v r and a_y = v' + u r from the sideslip state [m/s^2].
 
@@ -288,7 +288,7 @@ def kinematic_accelerations(ss, r, t, sb, pb):
     return u_dot - ss[S_V] * r, v_dot + ss[S_U] * r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bridged(reading, usable, kinematic, sb, j, fade):
     """One accelerometer axis: the reading, or its bridge (offset ``sb[j]`` faded)."""
     if usable:

@@ -92,7 +92,7 @@ def pack_params(vehicle, accel_time_constant: float = ACCEL_TIME_CONSTANT) -> np
     return p
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def corner_forces(st, p, fs):
     """Spring, damper and anti-roll-bar force at each corner on the sprung mass [N] (up +)."""
     a, b, tf, tr = p[P_A], p[P_B], p[P_TF], p[P_TR]
@@ -111,7 +111,7 @@ def corner_forces(st, p, fs):
     fs[3] += p[P_ARBR] / tr * st[S_PHI]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def ride_substep(st, p, ax, ay, h, fs):
     """Advance heave, roll and pitch by ``h`` [s] (semi-implicit Euler), inputs held."""
     corner_forces(st, p, fs)
@@ -131,7 +131,7 @@ def ride_substep(st, p, ax, ay, h, fs):
     st[S_TH] += h * st[S_THD]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def vertical_load_step(st, p, t, ax_m, ay_m, out, fs):
     """One sample of the vertical-load observer, in place (see the module docstring).
 
@@ -206,7 +206,7 @@ def vertical_load_step(st, p, t, ax_m, ay_m, out, fs):
     out[O_AY] = ay
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def vertical_load_run(st, p, T, AX, AY, OUT):
     """:func:`vertical_load_step` over every row (the batch path: the same kernel)."""
     fs = np.empty(4)

@@ -640,13 +640,13 @@ def reset_state(ds):
     ds[S_GAP_T] = -math.inf
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _gain(dt, tau):
     """EMA gain 1 - exp(-dt / tau) of a time constant in seconds."""
     return 1.0 - math.exp(-dt / tau)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _sample_time(t, ds):
     """Update the nominal sample time; return (dt, flags) of this row."""
     flags = 0
@@ -670,7 +670,7 @@ def _sample_time(t, ds):
     return dt, flags
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _innovation(i, v, usable, dt, ds):
     """Innovation of channel i against its alpha-beta prediction, in innovation stds
     (0 where there is none: unusable, first sample)."""
@@ -680,7 +680,7 @@ def _innovation(i, v, usable, dt, ds):
     return e / max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _shared(nu, j, c):
     """+1/-1 where the normalised innovation nu[j] passes c with that sign, else 0."""
     if nu[j] > c:
@@ -690,7 +690,7 @@ def _shared(nu, j, c):
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _corroborated(i, nu, ds):
     """Whether a jump of channel i is shared by the channels that see the same motion.
 
@@ -724,7 +724,7 @@ def _corroborated(i, nu, ds):
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _lateral_consistent(nu, ds):
     """Whether this sample's jumps of a_y and the yaw rate are of one motion's size.
 
@@ -742,7 +742,7 @@ def _lateral_consistent(nu, ds):
     return e_ay >= c * u_er and c * e_ay <= u_er
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _gate_channel(i, v, usable, t, dt, ds, corroborated):
     """Stuck check and innovation gate of channel i; return its flag bits.
 
@@ -844,7 +844,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
     return flags
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _median4(x, m):
     """Median of the first m values of x (m in 1..4), x is sorted in place."""
     for a in range(1, m):
@@ -859,7 +859,7 @@ def _median4(x, m):
     return 0.5 * (x[m // 2 - 1] + x[m // 2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _wheel_geometry(k, z, ok, ds):
     """Position from the CG (x forward, y left) and road-wheel steer angle of wheel k.
 
@@ -880,7 +880,7 @@ def _wheel_geometry(k, z, ok, ds):
     return x, y, delta
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
     """Wheel-speed consistency (lock / spin / dropout); returns (flags, v_ref, n_ok).
 
@@ -969,7 +969,7 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
     return flags, v_ref, n_ok
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _reference_spread(work, ok, v_ref, gps):
     """How far the wheels disagree with the speed reference of the bias test [m/s].
 
@@ -995,7 +995,7 @@ def _reference_spread(work, ok, v_ref, gps):
     return spread
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds):
     """Two-sided CUSUM of one residual against its baseline; returns True in alarm."""
     k = ds[P_CUSUM_K]
@@ -1026,7 +1026,7 @@ def _cusum(res, base_idx, cp_idx, cn_idx, alarm_idx, mean_idx, eligible, dt, ds)
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bias_lowpass(x, first, g, s1, s2, ds):
     """Two first-order low-pass stages of gain g in series (``ds[s1]``, ``ds[s2]``)."""
     if first:
@@ -1037,7 +1037,7 @@ def _bias_lowpass(x, first, g, s1, s2, ds):
         ds[s2] += g * (ds[s1] - ds[s2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bias_reference_rate(v_ref, first, g, dt, ds):
     """d/dt of the reference speed through the two low-pass stages of a_x's residual.
 
@@ -1053,13 +1053,13 @@ def _bias_reference_rate(v_ref, first, g, dt, ds):
     return (ds[S_VLP2] - ds[S_VLP_PREV]) / dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ema(ds, idx, value, a):
     """One EMA step of ds[idx] towards value with gain a."""
     ds[idx] += a * (value - ds[idx])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unit_test(
     e_as,
     e_other,
@@ -1106,7 +1106,7 @@ def _unit_test(
     return ds[st + 1]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
     """Steer angle in rad or degrees, from the yaw-rate kinematics (:func:`_unit_test`).
 
@@ -1150,7 +1150,7 @@ def _steer_unit(r_kin, yaw, v, ay, ax_lp, t, dt, ds):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ay_unit(ay, ur, t, dt, ds):
     """a_y in m/s^2 or g, from a_y = u r + v_dot (:func:`_unit_test`).
 
@@ -1188,7 +1188,7 @@ def _ay_unit(ay, ur, t, dt, ds):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     """a_y read in g, from its noise: the sample-to-sample noise drops by the factor g.
 
@@ -1281,7 +1281,7 @@ def _ay_noise_scale(ay, ax, ay_ok, ax_ok, ur, t, dt, ds):
     return ds[S_NS_SUSPECT] > 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ay_ratio_step(ay, usable, t, dt, ds):
     """a_y read in g from the sample it switches: a step by the factor 1/g.
 
@@ -1324,7 +1324,7 @@ def _ay_ratio_step(ay, usable, t, dt, ds):
         ds[S_RATIO_CUSUM] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def detector_kernel(z, t, ok, present, ds, work):
     """Run every detector on one sample; clear ``ok`` of what they exclude.
 

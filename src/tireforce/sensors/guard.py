@@ -124,7 +124,7 @@ class GuardSettings:
         return asdict(self)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def guard_kernel(values, present, t, lo, hi, check_stale, stale_time, last_value, run_start, ok):
     """Check one sample in place; return the fault flag bits.
 
