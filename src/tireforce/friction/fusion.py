@@ -79,6 +79,7 @@ from tireforce.friction.sources import (
     slope_update,
     stiffness_update,
 )
+from tireforce.observers._linalg import hph
 from tireforce.params.vehicle import GRAVITY
 from tireforce.types import FLAG_BITS
 
@@ -405,7 +406,7 @@ def stiffness_priors(vehicle) -> np.ndarray:
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _update(x, P, h, z, r, lo, hi, wk):
     """Scalar Kalman update in Joseph form (F3); returns the innovation.
 
@@ -446,20 +447,7 @@ def _update(x, P, h, z, r, lo, hi, wk):
     return innov
 
 
-@njit(cache=True, inline="always")
-def _quad(P, h):
-    """H P H^T of a row ``h``."""
-    n = h.shape[0]
-    acc = 0.0
-    for i in range(n):
-        if h[i] != 0.0:
-            for j in range(n):
-                if h[j] != 0.0:
-                    acc += h[i] * P[i, j] * h[j]
-    return acc
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dot(h, x):
     """H x of a row ``h``."""
     acc = 0.0
@@ -479,7 +467,7 @@ def _wheel_correlation(i, j, r_track, r_axle):
     return c
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _predict(x, P, dt, q, r_track, r_axle, var_max, mu0, prior_time):
     """Time update (F2), with the return to the prior (``prior_time``, FusionSettings)."""
     n = P.shape[0]
@@ -503,7 +491,7 @@ def _predict(x, P, dt, q, r_track, r_axle, var_max, mu0, prior_time):
                 P[j, i] *= f
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _plausible(z, col, prm):
     v = z[col]
     if not math.isfinite(v):
@@ -522,7 +510,7 @@ def _plausible(z, col, prm):
     return abs(v) <= prm[P_SLIPMAX]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _persists(seen, st, i, t, persist):
     """Whether a channel has shown its bend for at least ``persist`` seconds (``st[i]``: the
     start of the current streak, NaN when none)."""
@@ -534,7 +522,7 @@ def _persists(seen, st, i, t, persist):
     return t - st[i] >= persist
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _column_sigma(z, col, prm):
     """One-sigma of a raw input column (its given sigma, else the default)."""
     if col < I_FZ:
@@ -554,7 +542,7 @@ def _sigma_or(value, default):
     return value if (math.isfinite(value) and value > 0.0) else default
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _prefilter(z, t, dt, gate, st, prm, zf, fresh, jump):
     """First-order low-pass of the force and slip inputs, fed only by plausible samples
     while the gate is open; fills ``zf`` (the filtered inputs), ``fresh`` (fed this
@@ -630,6 +618,57 @@ def effective_fault_mask(flags, mask):
 
 
 @njit(cache=True)
+def _observed(obs, h):
+    """Mark the wheels of measurement row ``h`` (its non-zero entries) as observed."""
+    for i in range(h.shape[0]):
+        if h[i] != 0.0:
+            obs[i] = 1.0
+
+
+@njit(cache=True)
+def _bound_update(x, P, h, bound, r, obs, lo, hi, wk):
+    """A friction-circle bound ``h x >= bound`` (variance ``r``) into the filter; the
+    wheels of ``h`` observed."""
+    _update(x, P, h, bound, r, lo, hi, wk)
+    _observed(obs, h)
+
+
+@njit(cache=True)
+def _brush_source(j, y, slip, y_perp, sig_y, sig_slip, inflate, t, st, x, P, h, so, obs, out,
+                  o_z, o_sz, prm, lo, hi, wk):  # fmt: skip
+    """Source ``j`` (wheel 0-3: longitudinal, 4 + axle: lateral): its brush-model mu
+    observation (B1-B8, into ``so``) into the filter along row ``h`` once it persists.
+
+    ``y`` the force over the load [-], ``slip`` the slip ratio or tan(slip angle) and
+    ``sig_slip`` its sigma, ``y_perp`` the perpendicular force over the load [-], ``sig_y``
+    the sigma of ``y``; the observation and its sigma go to ``out[o_z]``, ``out[o_sz]``
+    and the wheels of ``h`` are observed when the sigma is at most ``sigma_informative``.
+    """
+    brush_mu_observation(
+        y, slip, st[S_C + j], y_perp, sig_y, sig_slip, math.sqrt(st[S_VC + j]),
+        prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], prm[P_SLIDE], prm[P_SLIDESIG], so,
+    )  # fmt: skip
+    if _persists(so[0] == OBS_VALUE, st, S_PERS + j, t, prm[P_PERSIST]):
+        out[o_z] = so[1]
+        out[o_sz] = so[2]
+        _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi, wk)
+        if so[2] <= prm[P_SINF]:
+            _observed(obs, h)
+
+
+@njit(cache=True)
+def _stiffness_source(j, y, slip, mu_pess, sig_y, sig_slip, inflate, st, prm):
+    """Source ``j``'s stiffness (state ``S_C + j``, variance ``S_VC + j``) from the point
+    (``slip``, ``y``) where the tire is linear even for the pessimistic mu ``mu_pess``."""
+    cn, vn = stiffness_update(
+        st[S_C + j], st[S_VC + j], y, slip, mu_pess, prm[P_THLIN],
+        math.sqrt(sig_y * sig_y * inflate), 3.0 * sig_slip,
+    )  # fmt: skip
+    st[S_C + j] = cn
+    st[S_VC + j] = vn
+
+
+@njit(cache=True)
 def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, out, lo, hi,
                   wk):  # fmt: skip
     """Wheel ``w``'s point into its slip-slope window, and the window's mu (S1-S3) into the
@@ -700,7 +739,7 @@ def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
                   out)  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior, fault_mask,
                   out):  # fmt: skip
     """One sample of the friction fusion.
@@ -814,43 +853,24 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             y_perp = fy_a / fz_axle if (fresh[I_FY + a] > 0.0 and fz_axle > 0.0) else 0.0
             sfx = z[I_SFX + w] if math.isfinite(z[I_SFX + w]) else prm[P_SFX]
             sig_y = sfx / fz * math.sqrt(var_lp)
-            c = st[S_C + w]
-            brush_mu_observation(
-                y, kap, c, y_perp, sig_y, _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
-                math.sqrt(st[S_VC + w]),
-                prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK],
-                prm[P_SLIDE], prm[P_SLIDESIG], so,
-            )  # fmt: skip
+            sig_kap = _sigma_or(z[I_SKAP + w], prm[P_SKAPPA])
             h[:] = 0.0
             h[w] = 1.0
             sig_w = math.sqrt(P[w, w])
-            if _persists(so[0] == OBS_VALUE, st, S_PERS + w, t, prm[P_PERSIST]):
-                out[O_ZX + w] = so[1]
-                out[O_SZX + w] = so[2]
-                _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi, wk)
-                if so[2] <= prm[P_SINF]:
-                    obs[w] = 1.0
+            _brush_source(w, y, kap, y_perp, sig_y, sig_kap, inflate, t, st, x, P, h, so, obs,
+                          out, O_ZX + w, O_SZX + w, prm, lo, hi, wk)  # fmt: skip
             # friction circle of the wheel alone: mu_w >= |Fx_w| / Fz_w (also in sliding)
             bound = abs(y) - prm[P_BOUNDK] * sig_y
             if math.isfinite(so[4]):
                 bound = so[4] - prm[P_BOUNDK] * sig_y
             if x[w] < bound:
-                _update(x, P, h, bound, (sig_y * sig_y) * inflate, lo, hi, wk)
-                obs[w] = 1.0
+                _bound_update(x, P, h, bound, (sig_y * sig_y) * inflate, obs, lo, hi, wk)
             # the slip-slope regression of the wheel (S1-S3)
             if prm[P_SLWIN] > 0.0:
-                sig_kap = _sigma_or(z[I_SKAP + w], prm[P_SKAPPA])
                 _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c_prior[w],
                               obs, out, lo, hi, wk)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
-            mu_pess = x[w] - 2.0 * sig_w
-            cn, vn = stiffness_update(
-                c, st[S_VC + w], y, kap, mu_pess, prm[P_THLIN],
-                math.sqrt(sig_y * sig_y * inflate),
-                3.0 * _sigma_or(z[I_SKAP + w], prm[P_SKAPPA]),
-            )  # fmt: skip
-            st[S_C + w] = cn
-            st[S_VC + w] = vn
+            _stiffness_source(w, y, kap, x[w] - 2.0 * sig_w, sig_y, sig_kap, inflate, st, prm)
         # ---- lateral sources, one per axle, and the axle's friction circle
         for a in range(2):
             if not (fresh[I_FZ + 2 * a] > 0.0 and fresh[I_FZ + 2 * a + 1] > 0.0
@@ -874,39 +894,20 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             h[2 * a] = 0.5
             h[2 * a + 1] = 0.5
             mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
-            sig_a = math.sqrt(max(_quad(P, h), 0.0))
+            sig_a = math.sqrt(max(hph(P, h), 0.0))
             if fresh[I_ALPHA + a] > 0.0 and t - st[S_TRANS + 4 + a] >= settle:
                 slip = math.tan(alpha)
-                c = st[S_C + 4 + a]
-                brush_mu_observation(
-                    y, slip, c, y_perp, sig_y,
-                    _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
-                    math.sqrt(st[S_VC + 4 + a]),
-                    prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK],
-                prm[P_SLIDE], prm[P_SLIDESIG], so,
-                )  # fmt: skip
-                if _persists(so[0] == OBS_VALUE, st, S_PERS + 4 + a, t, prm[P_PERSIST]):
-                    out[O_ZY + a] = so[1]
-                    out[O_SZY + a] = so[2]
-                    _update(x, P, h, so[1], so[2] ** 2 * inflate, lo, hi, wk)
-                    if so[2] <= prm[P_SINF]:
-                        obs[2 * a] = 1.0
-                        obs[2 * a + 1] = 1.0
-                cn, vn = stiffness_update(
-                    c, st[S_VC + 4 + a], y, slip, mu_a - 2.0 * sig_a, prm[P_THLIN],
-                    math.sqrt(sig_y * sig_y * inflate),
-                    3.0 * _sigma_or(z[I_SALP + a], prm[P_SALPHA]),
-                )  # fmt: skip
-                st[S_C + 4 + a] = cn
-                st[S_VC + 4 + a] = vn
+                sig_alp = _sigma_or(z[I_SALP + a], prm[P_SALPHA])
+                _brush_source(4 + a, y, slip, y_perp, sig_y, sig_alp, inflate, t, st, x, P, h,
+                              so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
+                _stiffness_source(4 + a, y, slip, mu_a - 2.0 * sig_a, sig_y, sig_alp, inflate, st,
+                                  prm)  # fmt: skip
             # friction circle of the axle: mu_a >= sqrt(Fx_a^2 + Fy_a^2) / Fz_a
             util = math.sqrt(y * y + y_perp * y_perp)
             bound = util - prm[P_BOUNDK] * sig_y
             mu_a = 0.5 * (x[2 * a] + x[2 * a + 1])
             if mu_a < bound:
-                _update(x, P, h, bound, sig_y * sig_y * inflate, lo, hi, wk)
-                obs[2 * a] = 1.0
-                obs[2 * a + 1] = 1.0
+                _bound_update(x, P, h, bound, sig_y * sig_y * inflate, obs, lo, hi, wk)
         # ---- an external source of the vehicle mu with its own sigma (e.g. SOFNN)
         mu_e, sig_e = z[I_MU_EXT], z[I_SIG_EXT]
         if math.isfinite(mu_e) and math.isfinite(sig_e) and sig_e > 0.0:
@@ -922,7 +923,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
         st[S_TOBS] = t
     h[:] = 0.25
     out[O_MU] = _dot(h, x)
-    out[O_SIG] = math.sqrt(max(_quad(P, h), 0.0))
+    out[O_SIG] = math.sqrt(max(hph(P, h), 0.0))
     # observable: the gate is open, sigma is small and a tire showed mu within `recent`
     open_ = 1.0 if gate else 0.0
     out[O_OBS] = open_ * (out[O_SIG] <= prm[P_SOBS]) * (t - st[S_TOBS] <= prm[P_RECENT])
@@ -936,7 +937,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
         h[2 * a] = 0.5
         h[2 * a + 1] = 0.5
         out[O_MUA + a] = _dot(h, x)
-        out[O_SIGA + a] = math.sqrt(max(_quad(P, h), 0.0))
+        out[O_SIGA + a] = math.sqrt(max(hph(P, h), 0.0))
     for i in range(4):
         out[O_CX + i] = st[S_C + i]
     for a in range(2):

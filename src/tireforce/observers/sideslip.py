@@ -111,6 +111,7 @@ from numba import njit
 
 from tireforce.contract import WHEELS
 from tireforce.errors import TireforceError
+from tireforce.observers._linalg import hph
 from tireforce.observers.axle_tire import (
     FORMS,
     AxleTireModel,
@@ -387,7 +388,7 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
 
 
 # ================================================================== filter kernels
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def joseph_update(x, P, H, y, R, PH, K, D):
     """Scalar Kalman update in Joseph form (E10); returns the NIS y^2/S (NaN if skipped).
 
@@ -432,7 +433,7 @@ def joseph_update(x, P, H, y, R, PH, K, D):
     return y * y / S
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def predict(x, P, ax_c, ay_c, c_x, c_y, dt, phi, prm, B):
     """Prediction over ``dt`` (E2, E3): Euler step of the kinematic model and P <- F P F^T + Q dt.
 
@@ -486,7 +487,7 @@ def predict(x, P, ax_c, ay_c, c_x, c_y, dt, phi, prm, B):
         P[MU, MU] = phi * phi * P[MU, MU] + prm[P_SMU] ** 2 * (1.0 - phi * phi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def dt_gains(dt, prm, g):
     """The discretisation gains of a sample time ``dt`` into ``g`` (layout ``F_G``).
 
@@ -506,7 +507,7 @@ def dt_gains(dt, prm, g):
     g[6] = 1.0 - math.exp(-0.25 * dt / prm[P_TAUR]) if prm[P_TAUR] > 0.0 else 0.0  # 4 tau
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
     """First component of S21 for one wheel: (u - r y_i) cos(delta) + (v + r x_i) sin(delta).
 
@@ -516,19 +517,7 @@ def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
     return (u - r * y_i) * math.cos(steer) + (v + r * x_i) * math.sin(steer)
 
 
-@njit(cache=True, inline="always")
-def hph(P, H):
-    """H P H^T of a measurement row."""
-    n = H.shape[0]
-    acc = 0.0
-    for i in range(n):
-        if H[i] != 0.0:
-            for j in range(n):
-                acc += H[i] * P[i, j] * H[j]
-    return acc
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def match_noise(r_hat, sample, gain, r_nominal):
     """Covariance matching of a measurement variance (Mehra 1972; Myers & Tapley 1976).
 
@@ -541,13 +530,13 @@ def match_noise(r_hat, sample, gain, r_nominal):
     return min(max(r, 0.01 * r_nominal), 100.0 * r_nominal)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clear(H):
     for i in range(H.shape[0]):
         H[i] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def planar_axle_force(x, front, ay_c, c_y, ax_comp, delta, prm):
     """Planar-equation axle lateral force (S17-S19, longitudinal forces neglected) and load.
 
@@ -676,7 +665,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clamp_friction(x):
     """Project the friction state into :data:`MU_RANGE` (a constrained-KF projection)."""
     x[MU] = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
