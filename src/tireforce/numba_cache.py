@@ -1,9 +1,9 @@
 """Keep numba's on-disk cache honest.
 
 numba's ``cache=True`` checks only the source file of the function it compiled, not the
-modules it calls or inlines (``inline="always"``), so an edit of a callee would leave a
-stale compiled caller in place (with another callee's state layout: wrong indices, not an
-error). This guard hashes every kernel source of the package (each module that uses numba)
+modules of the kernels it calls (their compiled code is linked into the caller's cached
+object, inlined or not), so an edit of a callee would leave a stale compiled caller in
+place (with another callee's state layout: wrong indices, not an error). This guard hashes every kernel source of the package (each module that uses numba)
 on ``import tireforce`` and drops all cached objects, the generated stage chains'
 (:mod:`tireforce.chain`) included, when any of them changed.
 """
