@@ -138,8 +138,14 @@ def brush_mu_observation(
     theta = brush_theta_from_ratio(rho)
     h = brush_mu_sensitivity(theta)
     sig_cs2 = (abs(slip) * sigma_c) ** 2 + (c * sigma_slip) ** 2
+    var_rho = (sigma_y * sigma_y + rho * rho * sig_cs2) / (cs * cs) + model_error * model_error
     if theta >= 1.0:  # full sliding (B9): mu = |y| / r_slide, and mu >= |y|
         bound = math.sqrt(ay * ay + yp2)
+        if 1.0 / 3.0 - rho < n_sigma * math.sqrt(var_rho):
+            # past the brush peak only within the stiffness' and the inputs' uncertainty
+            # (a stiffness learned too high reads as sliding): the utilisation bound alone
+            out[4] = bound
+            return
         mu_eff = ay / sliding_ratio
         mu = math.sqrt(mu_eff * mu_eff + yp2)
         var_eff = (sigma_y / sliding_ratio) ** 2 + (mu_eff * sliding_sigma / sliding_ratio) ** 2
@@ -150,7 +156,6 @@ def brush_mu_observation(
         out[4] = bound
         return
     # significance of the bend: 1 - rho against the sigma of rho (noise + model shape)
-    var_rho = (sigma_y * sigma_y + rho * rho * sig_cs2) / (cs * cs) + model_error * model_error
     if h < h_min or (1.0 - rho) < n_sigma * math.sqrt(var_rho):
         return
     mu_eff = cs / (3.0 * theta)
@@ -166,12 +171,16 @@ def brush_mu_observation(
 
 
 @njit(cache=True)
-def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, slip_min):
+def stiffness_update(c, var_c, y, slip, mu_estimate, mu_pessimistic, theta_linear, sigma_y,
+                     slip_min):  # fmt: skip
     """One Kalman update of the normalised slip stiffness c where the tire is linear.
 
-    The measurement is y = c s (1 - theta + theta^2/3) (B1 divided through), linearised
-    at the current c; it is used only when theta, computed with a pessimistic (low) mu, is
-    below ``theta_linear`` and |s| >= ``slip_min``.
+    The measurement is |y| = c |s| g(theta), g = 1 - theta + theta^2/3 (B1 divided
+    through), with theta = c |s| / (3 mu) at the filter's current mu (the small bend the
+    tire has even there is taken out; at a pessimistic mu it would be over-corrected and c
+    read too high, which reads as a bend, a low mu, further up the curve). It is used only
+    where the tire is linear even for a pessimistic (low) mu, theta(mu_pessimistic) <=
+    ``theta_linear``, and |s| >= ``slip_min``.
 
     Parameters
     ----------
@@ -179,10 +188,12 @@ def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, s
         Prior stiffness [-] and its variance.
     y, slip : float
         Normalised force [-] and slip [-].
+    mu_estimate : float
+        The filter's mu, for the bend correction g [-].
     mu_pessimistic : float
         A low mu for the linearity test [-].
     theta_linear : float
-        Largest theta counted as linear [-].
+        Largest theta (at the pessimistic mu) counted as linear [-].
     sigma_y : float
         One-sigma of y [-].
     slip_min : float
@@ -196,9 +207,9 @@ def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, s
     s = abs(slip)
     if not (math.isfinite(y) and math.isfinite(s)) or s < slip_min or y * slip < 0.0:
         return c, var_c
-    theta = c * s / (3.0 * max(mu_pessimistic, 0.05))
-    if theta > theta_linear:
+    if c * s / (3.0 * max(mu_pessimistic, 0.05)) > theta_linear:
         return c, var_c
+    theta = min(c * s / (3.0 * max(mu_estimate, 0.05)), 1.0)
     g = 1.0 - theta + theta * theta / 3.0
     h = s * g  # dy/dc at fixed theta-shape (small-theta linearisation)
     r = sigma_y * sigma_y
@@ -208,11 +219,24 @@ def stiffness_update(c, var_c, y, slip, mu_pessimistic, theta_linear, sigma_y, s
     return c_new, var_new
 
 
+@njit(cache=True)
+def stiffness_sigma(c, var_c, c_prior):
+    """One-sigma of a learned stiffness as the sources use it [-]: its filter variance and
+    its distance from the vehicle file's value in quadrature, sqrt(var_c + (c - c_prior)^2).
+
+    A stiffness learned far from the data sheet is evidence that the channel is not the
+    tire the file describes (another tire, or a slip estimate with a scale error): the
+    bend read against it is then as uncertain as that distance, rather than as the filter's
+    variance, which shrinks with every sample whether the model fits or not.
+    """
+    return math.sqrt(max(var_c, 0.0) + (c - c_prior) ** 2)
+
+
 #: Layout of one wheel's slip-slope state (:func:`slope_update`): the information matrix
 #: Phi^T W Phi (3 x 3, row-major), Phi^T W y (3), the robust residual scale [-], the time
-#: of the last update [s] (NaN: none yet), the last estimate (a, b, d).
-SL_R, SL_RY, SL_SCALE, SL_T, SL_THETA = 0, 9, 12, 13, 14
-N_SLOPE_STATE = 17
+#: of the last update [s] (NaN: none yet), the last estimate (a, b, d) and the variance of a.
+SL_R, SL_RY, SL_SCALE, SL_T, SL_THETA, SL_VAR_A = 0, 9, 12, 13, 14, 17
+N_SLOPE_STATE = 18
 #: E[min(|z|, k)] of a standard normal z at the Huber constant k = 1.5: the robust scale is
 #: the mean clipped absolute residual over this [-].
 _CLIPPED_ABS_MEAN = 0.7392709732776608
@@ -374,6 +398,8 @@ def slope_mu_observation(sol, y_perp, sigma_slip, model_error, h_min, y_min, n_s
 
 __all__ = [
     "N_SLOPE_STATE",
+    "SL_THETA",
+    "SL_VAR_A",
     "OBS_LOWER_BOUND",
     "OBS_NONE",
     "OBS_VALUE",
@@ -386,5 +412,6 @@ __all__ = [
     "slope_reset",
     "slope_solve",
     "slope_update",
+    "stiffness_sigma",
     "stiffness_update",
 ]
