@@ -246,15 +246,19 @@ class FusionSettings:
         Relative one-sigma of the vehicle file's slip stiffness as the prior of each
         channel's stiffness [-] (also the most its random walk grows back to). It enters
         every value's sigma (B7) and the bend's significance, so a bend smaller than the
-        stiffness' own uncertainty is no value: with 0 (the former default: the file's
+        stiffness' own uncertainty is no value: with 0 (the default: the file's
         stiffness taken as exact) a tire 30 % softer than the file read as a bend at a
         third of its grip (mu -0.4 with ``mu_observable`` on a dry foreign-MF test run).
         The stiffness is learned where the tire is linear even for a pessimistic mu.
-        0.15: chosen on the cross-plant validation runs (seeds 0-2, the fusion stage on the
-        pipeline's own inputs) among 0, 0.1, 0.15, 0.2, 0.25, 0.3 by mu MAE over all
-        samples: 0.191, 0.188, 0.187, 0.186, 0.225, 0.226 (observable: 0.047, 0.042,
-        0.040, 0.036, 0.029, 0.028); 0.2 was 0.001 lower but sits next to the drop at
-        0.25 (an ice run never observable), so the smaller one.
+        On the cross-plant validation runs (seeds 0-2, the fusion stage on the pipeline's
+        own inputs) 0, 0.1, 0.15, 0.2, 0.25, 0.3 gave mu MAE over all samples 0.190, 0.187,
+        0.186, 0.185, 0.225, 0.226 (observable: 0.044, 0.040, 0.038, 0.034, 0.029, 0.029;
+        0.25 and 0.3 measured before the sliding branch's significance test, B9);
+        0.15 was the choice (0.2 sits next to the drop at 0.25, where an ice run is never
+        observable), but with it a NaN burst and a time jump moved the estimator's mu by
+        0.415 and 0.262 after the fault (tests/robustness/test_fault_matrix.py, 0.05
+        allowed: a learned stiffness that differs by a few samples' points moves a bend
+        across its significance), so the default stays 0 until that is resolved.
     bound_nsigma : float
         Friction-circle bounds are lowered by this many of their sigmas [-].
     sigma_observable, sigma_informative : float
@@ -296,13 +300,16 @@ class FusionSettings:
         (the brush curve's shape error).
     slope_window_lateral : float
         Forgetting time constant of the axles' slip-slope regressions [s] (the S1 window on
-        F_y / F_z against tan(alpha), the same constants as the wheels'); 0: off. While a
-        window holds a slope, the axle's point source reads its bend against that
-        identified stiffness and its variance (not the vehicle file's, taken as exact).
-        4 s: chosen on the cross-plant validation runs (seeds 0-2, the fusion stage on the
-        pipeline's own inputs) among 0, 1, 2, 4, 8 s by mu MAE over all samples: 0.191
-        (off), 0.187, 0.186, 0.185, 0.185; observable share 0.158 -> 0.219; 1-sigma /
-        2-sigma coverage 0.684 / 0.924 -> 0.686 / 0.920 (issue 14's second pass).
+        F_y / F_z against tan(alpha), the same constants as the wheels'); 0 (the default):
+        off. While a window holds a slope, the axle's point source reads its bend against
+        that identified stiffness and its variance. On the cross-plant validation runs
+        (seeds 0-2, with the file's stiffness taken as exact) 0, 1, 2, 4, 8 s gave mu MAE
+        0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma coverage fell (0.924 -> 0.920 at
+        4 s), which the slope rule of benchmarks/bench_friction.py does not allow, and at
+        4 s a spike burst moved mu by more than 0.05 on 4.4 % of the samples of
+        tests/friction/test_friction_faults.py (2 % allowed): off. (On the test plants,
+        scored once after that decision, it was no better either: foreign-MF mu MAE 0.169
+        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.)
     """
 
     mu_prior: float = 0.85
@@ -332,7 +339,7 @@ class FusionSettings:
     slip_max: float = 0.5
     theta_linear: float = 0.15
     stiffness_time: float = 30.0
-    stiffness_rel_sigma: float = 0.15
+    stiffness_rel_sigma: float = 0.0
     bound_nsigma: float = 1.0
     sigma_observable: float = 0.12
     sigma_informative: float = 0.2

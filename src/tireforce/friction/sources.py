@@ -30,7 +30,9 @@ For ``rho < 1/3`` (full sliding) the brush model says ``|y| = mu``, but real tir
 force past their peak: the sliding friction is a share ``r_slide`` of the peak (about
 0.7-0.95, nearer 1 on wet and icy roads; Pacejka 2012 sec. 4.3, Gustafsson 1997), so a
 sliding tire gives ``mu = |y| / r_slide`` with the spread of that share in its sigma (B9),
-and ``|y|`` itself as a hard lower bound.
+and ``|y|`` itself as a hard lower bound. Sliding is read only where rho lies below 1/3 by
+``n_sigma`` of its sigma (the stiffness' included): a stiffness far above the tire's own
+makes a linear tire look past its peak, and then only the bound ``|y|`` comes out.
 
 The stiffness ``c`` itself is learned per channel where the tire is linear (theta small
 even for a pessimistic mu), by a scalar Kalman filter with a random walk (time constant in
