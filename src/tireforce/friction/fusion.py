@@ -28,6 +28,11 @@ Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
 * longitudinal source of wheel w (hub torque -> Fx_w against its slip ratio): H = e_w;
 * slip-slope regression of wheel w (sources S1-S4, ``slope_window`` > 0): H = e_w, one
   independent observation per ``slope_window`` seconds;
+* slip-slope regression of axle a (the same S1-S4 on the axle's F_y / F_z against tan of
+  its slip angle, ``slope_window_lateral`` > 0): the axle's cornering stiffness identified
+  online with the bend, so that a bend is read against the axle's own linear slope rather
+  than the vehicle file's (a tire whose stiffness is 30 % below the file's reads as a bend,
+  a low mu, at a third of its grip); H = (e_l + e_r) / 2;
 * lateral source of axle a (axle Fy against the axle slip angle): H = (e_l + e_r) / 2;
 * friction-circle bound of axle a, sqrt(Fx_a^2 + Fy_a^2) / Fz_a <= mu_a, and of each
   wheel, |Fx_w| / Fz_w <= mu_w: one-sided, applied only while the estimate is below it;
@@ -70,6 +75,7 @@ from tireforce.friction.sources import (
     OBS_VALUE,
     SL_T,
     SL_THETA,
+    SL_VAR_A,
     brush_mu_observation,
     brush_theta_from_ratio,
     slope_forget,
@@ -77,6 +83,7 @@ from tireforce.friction.sources import (
     slope_reset,
     slope_solve,
     slope_update,
+    stiffness_sigma,
     stiffness_update,
 )
 from tireforce.observers._linalg import hph
@@ -132,12 +139,14 @@ OUTPUT_COLUMNS: tuple[str, ...] = (
     *(f"stiffness_x_{w}" for w in WHEELS),
     *(f"stiffness_y_{a}" for a in AXLES),
     *(f"mu_source_slope_{w}" for w in WHEELS),
+    *(f"mu_source_slope_{a}" for a in AXLES),
     *(f"sigma_source_slope_{w}" for w in WHEELS),
+    *(f"sigma_source_slope_{a}" for a in AXLES),
 )
 O_MU, O_SIG, O_OBS, O_MUW, O_SIGW, O_OBSW, O_MUA, O_SIGA = 0, 1, 2, 3, 7, 11, 15, 17
 O_ZX, O_ZY, O_SZX, O_SZY, O_CX, O_CY = 19, 23, 25, 29, 31, 35
-O_ZS, O_SZS = 37, 41
-N_OUTPUTS = 45
+O_ZS, O_SZS = 37, 43  # six each: the wheels' windows, then the axles'
+N_OUTPUTS = 49
 
 #: Input columns that are low-pass filtered before the sources read them (I_FX ... I_ALPHA+1,
 #: without the sigmas).
@@ -152,11 +161,11 @@ S_JMP = S_TRANS + 6
 S_PERS = S_JMP + N_LP
 S_TFAULT = S_PERS + 6
 S_TFAULT0 = S_TFAULT + 1  # start of the current (or last) fault episode [s]
-S_SLOPE = S_TFAULT0 + 1  # the four wheels' slip-slope windows (sources.N_SLOPE_STATE each)
+S_SLOPE = S_TFAULT0 + 1  # slip-slope windows (sources.N_SLOPE_STATE each): wheels, axles
 # work arrays of one sample (no state; kept here so that a sample allocates nothing): the
 # filtered inputs, their fresh and jump marks (0/1), the observed marks, H, a source's
 # observation, the update's P H^T, K and D, the slope solution
-S_ZF = S_SLOPE + 4 * N_SLOPE_STATE
+S_ZF = S_SLOPE + 6 * N_SLOPE_STATE
 S_FRESH = S_ZF + N_INPUTS
 S_JUMP = S_FRESH + N_INPUTS
 S_OBSW = S_JUMP + N_INPUTS
@@ -235,9 +244,22 @@ class FusionSettings:
     stiffness_time : float
         Random-walk time constant of the slip stiffness [s].
     stiffness_rel_sigma : float
-        Relative one-sigma of the stiffness prior [-]; 0 (the default) keeps the vehicle
-        file's stiffness: learned online (0.3) it biased mu on validation runs (relaxation
-        transients at small slip read as stiffness).
+        Relative one-sigma of the vehicle file's slip stiffness as the prior of each
+        channel's stiffness [-] (also the most its random walk grows back to). It enters
+        every value's sigma (B7) and the bend's significance, so a bend smaller than the
+        stiffness' own uncertainty is no value: with 0 (the default: the file's
+        stiffness taken as exact) a tire 30 % softer than the file read as a bend at a
+        third of its grip (mu -0.4 with ``mu_observable`` on a dry foreign-MF test run).
+        The stiffness is learned where the tire is linear even for a pessimistic mu.
+        On the cross-plant validation runs (seeds 0-2, the fusion stage on the pipeline's
+        own inputs) 0, 0.1, 0.15, 0.2, 0.25, 0.3 gave mu MAE over all samples 0.190, 0.187,
+        0.186, 0.185, 0.225, 0.226 (observable: 0.044, 0.040, 0.038, 0.034, 0.029, 0.029;
+        0.25 and 0.3 measured before the sliding branch's significance test, B9);
+        0.15 was the choice (0.2 sits next to the drop at 0.25, where an ice run is never
+        observable), but with it a NaN burst and a time jump moved the estimator's mu by
+        0.415 and 0.262 after the fault (tests/robustness/test_fault_matrix.py, 0.05
+        allowed: a learned stiffness that differs by a few samples' points moves a bend
+        across its significance), so the default stays 0 until that is resolved.
     bound_nsigma : float
         Friction-circle bounds are lowered by this many of their sigmas [-].
     sigma_observable, sigma_informative : float
@@ -277,6 +299,18 @@ class FusionSettings:
         Least brush sensitivity H (B6) at the window's fitted point for a value [-]: the
         bend of a real tire at small slip depends on its construction, not on mu alone
         (the brush curve's shape error).
+    slope_window_lateral : float
+        Forgetting time constant of the axles' slip-slope regressions [s] (the S1 window on
+        F_y / F_z against tan(alpha), the same constants as the wheels'); 0 (the default):
+        off. While a window holds a slope, the axle's point source reads its bend against
+        that identified stiffness and its variance. On the cross-plant validation runs
+        (seeds 0-2, with the file's stiffness taken as exact) 0, 1, 2, 4, 8 s gave mu MAE
+        0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma coverage fell (0.924 -> 0.920 at
+        4 s), which the slope rule of benchmarks/bench_friction.py does not allow, and at
+        4 s a spike burst moved mu by more than 0.05 on 4.4 % of the samples of
+        tests/friction/test_friction_faults.py (2 % allowed): off. (On the test plants,
+        scored once after that decision, it was no better either: foreign-MF mu MAE 0.169
+        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.)
     """
 
     mu_prior: float = 0.85
@@ -321,6 +355,7 @@ class FusionSettings:
     slope_prior_rel: float = 0.5
     slope_theta_max: float = 0.8
     slope_h_min: float = 0.15
+    slope_window_lateral: float = 0.0
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -375,6 +410,7 @@ P_SLFLOOR = _P["slope_scale_floor"]
 P_SLPRIOR = _P["slope_prior_rel"]
 P_SLTHMAX = _P["slope_theta_max"]
 P_SLHMIN = _P["slope_h_min"]
+P_SLWINY = _P["slope_window_lateral"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -634,18 +670,19 @@ def _bound_update(x, P, h, bound, r, obs, lo, hi, wk):
 
 
 @njit(cache=True)
-def _brush_source(j, y, slip, y_perp, sig_y, sig_slip, inflate, t, st, x, P, h, so, obs, out,
-                  o_z, o_sz, prm, lo, hi, wk):  # fmt: skip
+def _brush_source(j, y, slip, c, sig_c, y_perp, sig_y, sig_slip, inflate, t, st, x, P, h, so,
+                  obs, out, o_z, o_sz, prm, lo, hi, wk):  # fmt: skip
     """Source ``j`` (wheel 0-3: longitudinal, 4 + axle: lateral): its brush-model mu
     observation (B1-B8, into ``so``) into the filter along row ``h`` once it persists.
 
     ``y`` the force over the load [-], ``slip`` the slip ratio or tan(slip angle) and
-    ``sig_slip`` its sigma, ``y_perp`` the perpendicular force over the load [-], ``sig_y``
+    ``sig_slip`` its sigma, ``c`` the slip stiffness read against and ``sig_c`` its sigma
+    [-], ``y_perp`` the perpendicular force over the load [-], ``sig_y``
     the sigma of ``y``; the observation and its sigma go to ``out[o_z]``, ``out[o_sz]``
     and the wheels of ``h`` are observed when the sigma is at most ``sigma_informative``.
     """
     brush_mu_observation(
-        y, slip, st[S_C + j], y_perp, sig_y, sig_slip, math.sqrt(st[S_VC + j]),
+        y, slip, c, y_perp, sig_y, sig_slip, sig_c,
         prm[P_MODEL], prm[P_HMIN], prm[P_YMIN], prm[P_BENDK], prm[P_SLIDE], prm[P_SLIDESIG], so,
     )  # fmt: skip
     if _persists(so[0] == OBS_VALUE, st, S_PERS + j, t, prm[P_PERSIST]):
@@ -657,11 +694,12 @@ def _brush_source(j, y, slip, y_perp, sig_y, sig_slip, inflate, t, st, x, P, h, 
 
 
 @njit(cache=True)
-def _stiffness_source(j, y, slip, mu_pess, sig_y, sig_slip, inflate, st, prm):
+def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, inflate, st, prm):
     """Source ``j``'s stiffness (state ``S_C + j``, variance ``S_VC + j``) from the point
-    (``slip``, ``y``) where the tire is linear even for the pessimistic mu ``mu_pess``."""
+    (``slip``, ``y``) where the tire is linear even for the pessimistic mu ``mu_pess``
+    (``mu_est`` the filter's mu)."""
     cn, vn = stiffness_update(
-        st[S_C + j], st[S_VC + j], y, slip, mu_pess, prm[P_THLIN],
+        st[S_C + j], st[S_VC + j], y, slip, mu_est, mu_pess, prm[P_THLIN],
         math.sqrt(sig_y * sig_y * inflate), 3.0 * sig_slip,
     )  # fmt: skip
     st[S_C + j] = cn
@@ -669,35 +707,43 @@ def _stiffness_source(j, y, slip, mu_pess, sig_y, sig_slip, inflate, st, prm):
 
 
 @njit(cache=True)
-def _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c0, obs, out, lo, hi,
-                  wk):  # fmt: skip
-    """Wheel ``w``'s point into its slip-slope window, and the window's mu (S1-S3) into the
-    filter: one independent observation per ``slope_window`` seconds (the window's points
-    overlap from one sample to the next)."""
-    sl = st[S_SLOPE + w * N_SLOPE_STATE : S_SLOPE + (w + 1) * N_SLOPE_STATE]
-    win = prm[P_SLWIN]
-    cs = c0 * abs(kap)
+def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0, obs, out, lo,
+                  hi, wk):  # fmt: skip
+    """Channel ``k``'s point into its slip-slope window, and the window's mu (S1-S3) into
+    the filter: one independent observation per ``win`` seconds (the window's points
+    overlap from one sample to the next). ``k`` 0-3: a wheel's slip ratio (H = e_k); 4, 5:
+    an axle's tan(alpha) (H = (e_l + e_r) / 2)."""
+    sl = st[S_SLOPE + k * N_SLOPE_STATE : S_SLOPE + (k + 1) * N_SLOPE_STATE]
+    cs = c0 * abs(slip)
     theta = brush_theta_from_ratio(abs(y) / cs) if cs > 0.0 else 0.0
     dt_w = t - sl[SL_T] if math.isfinite(sl[SL_T]) else 0.0
     slope_forget(sl, t, win)
-    if theta <= prm[P_SLTHMAX] and y * kap >= 0.0:
-        slope_update(sl, y, kap, dt_w, win, prm[P_SLFLOOR], c0)
+    if theta <= prm[P_SLTHMAX] and y * slip >= 0.0:
+        slope_update(sl, y, slip, dt_w, win, prm[P_SLFLOOR], c0)
     sol = st[S_SOL : S_SOL + 8]
     slope_solve(sl, c0, prm[P_SLPRIOR], prm[P_SLFLOOR], max(prm[P_TAUC] / dt, 1.0), sol)
     sl[SL_THETA] = sol[0]
     sl[SL_THETA + 1] = sol[1]
     sl[SL_THETA + 2] = sol[2]
+    sl[SL_VAR_A] = sol[3]
     so = st[S_SO : S_SO + 5]
-    slope_mu_observation(sol, y_perp, sig_kap, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
+    slope_mu_observation(sol, y_perp, sig_slip, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
                          prm[P_SLK], so)  # fmt: skip
     if so[0] == OBS_VALUE:
-        out[O_ZS + w] = so[1]
-        out[O_SZS + w] = so[2]
+        out[O_ZS + k] = so[1]
+        out[O_SZS + k] = so[2]
         h[:] = 0.0
-        h[w] = 1.0
+        if k < 4:
+            h[k] = 1.0
+            obs_l, obs_r = k, k
+        else:
+            obs_l, obs_r = 2 * (k - 4), 2 * (k - 4) + 1
+            h[obs_l] = 0.5
+            h[obs_r] = 0.5
         _update(x, P, h, so[1], so[2] ** 2 * max(win / dt, 1.0), lo, hi, wk)
         if so[2] <= prm[P_SINF]:
-            obs[w] = 1.0
+            obs[obs_l] = 1.0
+            obs[obs_r] = 1.0
 
 
 @njit(cache=True)
@@ -781,8 +827,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             st[S_PERS + i] = math.nan
         st[S_TFAULT] = -math.inf
         st[S_TFAULT0] = -math.inf
-        for w in range(4):
-            slope_reset(st[S_SLOPE + w * N_SLOPE_STATE : S_SLOPE + (w + 1) * N_SLOPE_STATE],
+        for k in range(6):
+            slope_reset(st[S_SLOPE + k * N_SLOPE_STATE : S_SLOPE + (k + 1) * N_SLOPE_STATE],
                         prm[P_SLFLOOR])  # fmt: skip
         st[S_T] = t
         st[S_TOBS] = -math.inf
@@ -795,15 +841,16 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
     if math.isfinite(t):
         st[S_T] = max(st[S_T], t)
     _predict(x, P, dt, prm[P_Q], prm[P_RTRACK], prm[P_RAXLE], var_max, prm[P_MU0], prm[P_PRIORT])
-    for i in range(6):
-        st[S_VC + i] += (prm[P_CREL] * c_prior[i]) ** 2 * dt / prm[P_CTIME]
+    for i in range(6):  # the stiffness' random walk, at most back to its prior's spread
+        var_c0 = (prm[P_CREL] * c_prior[i]) ** 2
+        st[S_VC + i] = min(st[S_VC + i] + var_c0 * dt / prm[P_CTIME], var_c0)
     # one independent observation per tau_corr seconds at most
     inflate = prm[P_TAUC] / dt if dt > 0.0 else math.inf
     if inflate < 1.0:
         inflate = 1.0
     for i in range(O_ZX, O_SZY + 2):
         out[i] = math.nan
-    for i in range(O_ZS, O_SZS + 4):
+    for i in range(O_ZS, O_SZS + 6):
         out[i] = math.nan
     flags = int(z[I_FLAGS]) if math.isfinite(z[I_FLAGS]) else 0
     fault = (flags & effective_fault_mask(flags, fault_mask)) != 0 or not (
@@ -854,11 +901,13 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             sfx = z[I_SFX + w] if math.isfinite(z[I_SFX + w]) else prm[P_SFX]
             sig_y = sfx / fz * math.sqrt(var_lp)
             sig_kap = _sigma_or(z[I_SKAP + w], prm[P_SKAPPA])
+            c = st[S_C + w]
+            sig_c = stiffness_sigma(c, st[S_VC + w], c_prior[w])
             h[:] = 0.0
             h[w] = 1.0
             sig_w = math.sqrt(P[w, w])
-            _brush_source(w, y, kap, y_perp, sig_y, sig_kap, inflate, t, st, x, P, h, so, obs,
-                          out, O_ZX + w, O_SZX + w, prm, lo, hi, wk)  # fmt: skip
+            _brush_source(w, y, kap, c, sig_c, y_perp, sig_y, sig_kap, inflate, t, st, x, P, h,
+                          so, obs, out, O_ZX + w, O_SZX + w, prm, lo, hi, wk)  # fmt: skip
             # friction circle of the wheel alone: mu_w >= |Fx_w| / Fz_w (also in sliding)
             bound = abs(y) - prm[P_BOUNDK] * sig_y
             if math.isfinite(so[4]):
@@ -867,10 +916,11 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 _bound_update(x, P, h, bound, (sig_y * sig_y) * inflate, obs, lo, hi, wk)
             # the slip-slope regression of the wheel (S1-S3)
             if prm[P_SLWIN] > 0.0:
-                _slope_source(st, w, x, P, h, y, kap, y_perp, sig_kap, t, dt, prm, c_prior[w],
-                              obs, out, lo, hi, wk)  # fmt: skip
+                _slope_source(st, w, prm[P_SLWIN], x, P, h, y, kap, y_perp, sig_kap, t, dt, prm,
+                              c_prior[w], obs, out, lo, hi, wk)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
-            _stiffness_source(w, y, kap, x[w] - 2.0 * sig_w, sig_y, sig_kap, inflate, st, prm)
+            _stiffness_source(w, y, kap, x[w], x[w] - 2.0 * sig_w, sig_y, sig_kap, inflate, st,
+                              prm)  # fmt: skip
         # ---- lateral sources, one per axle, and the axle's friction circle
         for a in range(2):
             if not (fresh[I_FZ + 2 * a] > 0.0 and fresh[I_FZ + 2 * a + 1] > 0.0
@@ -898,10 +948,21 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             if fresh[I_ALPHA + a] > 0.0 and t - st[S_TRANS + 4 + a] >= settle:
                 slip = math.tan(alpha)
                 sig_alp = _sigma_or(z[I_SALP + a], prm[P_SALPHA])
-                _brush_source(4 + a, y, slip, y_perp, sig_y, sig_alp, inflate, t, st, x, P, h,
-                              so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
-                _stiffness_source(4 + a, y, slip, mu_a - 2.0 * sig_a, sig_y, sig_alp, inflate, st,
-                                  prm)  # fmt: skip
+                c = st[S_C + 4 + a]
+                sig_c = stiffness_sigma(c, st[S_VC + 4 + a], c_prior[4 + a])
+                k_sl = S_SLOPE + (4 + a) * N_SLOPE_STATE
+                if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0:
+                    # the axle's own stiffness, identified by its slip-slope window
+                    c = st[k_sl + SL_THETA]
+                    sig_c = math.sqrt(max(st[k_sl + SL_VAR_A], 0.0))
+                _brush_source(4 + a, y, slip, c, sig_c, y_perp, sig_y, sig_alp, inflate, t, st, x,
+                              P, h, so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
+                _stiffness_source(4 + a, y, slip, mu_a, mu_a - 2.0 * sig_a, sig_y, sig_alp,
+                                  inflate, st, prm)  # fmt: skip
+                # the axle's slip-slope regression: its own stiffness with the bend (S1-S3)
+                if prm[P_SLWINY] > 0.0:
+                    _slope_source(st, 4 + a, prm[P_SLWINY], x, P, h, y, slip, y_perp, sig_alp, t,
+                                  dt, prm, c_prior[4 + a], obs, out, lo, hi, wk)  # fmt: skip
             # friction circle of the axle: mu_a >= sqrt(Fx_a^2 + Fy_a^2) / Fz_a
             util = math.sqrt(y * y + y_perp * y_perp)
             bound = util - prm[P_BOUNDK] * sig_y
