@@ -207,8 +207,11 @@ C = N_CHANNELS
     P_BETA_MAX,
     P_LOCK_TORQUE,
     P_AY_CLIP,
-) = range(63)
-P_FLOOR = 63  # innovation-std floor per channel (C)
+    P_WSLIP,
+    P_WACC,
+    P_WSLIP_HOLD,
+) = range(66)
+P_FLOOR = 66  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
@@ -289,7 +292,8 @@ S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay
 # signal's own change per sample, which is no noise; :func:`_ay_noise_scale`)
 S_NS_AY_TREND, S_NS_AX_TREND = S_RATIO_CUSUM + 1, S_RATIO_CUSUM + 2
 S_TLAST = S_NS_AX_TREND + 1  # time stamp of the last usable value (C)
-N_DETECTOR = S_TLAST + C
+S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
+N_DETECTOR = S_WSLIP + 4
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration.
 W_NU = 8
@@ -339,6 +343,21 @@ class DetectorSettings:
         to ~0.24 (an ESC or traction-control cycle on ice, validation runs); beyond
         0.3 a wheel runs away into a lock or a spin, which must be explained by the
         brake or the drive.
+    slip_active : float
+        A wheel whose usable speed is apart from its centre's by more than this share of
+        it (at least of ``bias_speed``) slips beyond the linear range of its force-slip
+        curve: for ``slip_hold`` seconds after, its spike gate is at least ``slip_mu``'s
+        one-sample swing (:func:`_wheel_gate_floor`) [-].
+    slip_hold : float
+        How long a wheel counts as slipping after it last did: an ABS or traction-control
+        cycle swings the wheel through the car's speed twice a period (~0.1 s on the
+        validation runs) [s].
+    slip_mu : float
+        Road friction of the swing bound of a slipping wheel (a dry road's peak): its
+        acceleration swings by at most the motor torque plus the tire's friction torque
+        at the heavier static wheel load, over the spin inertia (1826 rad/s^2 for
+        Table 4: 18 rad/s in one sample at 100 Hz, 37 at 50 Hz, below the dead sensor of
+        :mod:`test_guard_wheel_lock_50hz`) [-].
     lock_mu : float
         Road friction of the most slippery road (ice): a negative hub torque is braking
         evidence for a lock only when it exceeds the tire's friction torque there,
@@ -525,6 +544,9 @@ class DetectorSettings:
     yaw_corroborate: float = 0.5
     sideslip_max: float = 0.2
     lock_mu: float = 0.1
+    slip_active: float = 0.05
+    slip_hold: float = 0.2
+    slip_mu: float = 1.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -576,6 +598,15 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     # brake than the vehicle file states [rad/s^2]
     tire_torque = 1.5 * vehicle.weight / 2.0 * vehicle.wheel_radius
     ds[P_SPIN_UP] = (vehicle.motor_torque_max + tire_torque) / vehicle.wheel_inertia
+    # the swing of a slipping wheel's acceleration in an ABS or traction-control cycle
+    # (:func:`_wheel_gate_floor`): the motor torque plus the tire's friction torque on a
+    # dry road (``slip_mu``) at the heavier static wheel load, over the spin inertia
+    # [rad/s^2]
+    fz_static = vehicle.weight * max(vehicle.a, vehicle.b) / (2.0 * vehicle.wheelbase)
+    swing = vehicle.motor_torque_max + s.slip_mu * fz_static * vehicle.wheel_radius
+    ds[P_WACC] = swing / vehicle.wheel_inertia
+    ds[P_WSLIP] = s.slip_active
+    ds[P_WSLIP_HOLD] = s.slip_hold
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -645,6 +676,7 @@ def reset_state(ds):
         ds[S_TLAST + i] = math.nan
         ds[S_PREP + i] = 0.2  # prior: a repeat is not rare until the channel shows it is
     for k in range(4):
+        ds[S_WSLIP + k] = -math.inf
         ds[S_WAGREE + k] = math.nan
         ds[S_WPREV + k] = math.nan
         ds[S_WPREV_T + k] = math.nan
@@ -763,12 +795,13 @@ def _lateral_consistent(nu, ds):
 
 
 @njit(cache=True, inline="always")
-def _gate_channel(i, v, usable, t, dt, ds, corroborated):
+def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     """Stuck check and innovation gate of channel i; return its flag bits.
 
     ``corroborated``: the jump is shared by the channels that see the same motion
     (:func:`_corroborated`), so it is accepted however large and the predictor re-locks
-    on it.
+    on it. ``bound_min``: the gate is at least this wide, in the channel's unit
+    (:func:`_wheel_gate_floor`; 0 for the others).
     """
     flags = 0
     if not usable:
@@ -809,7 +842,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
     pred = ds[S_LEVEL + i] + ds[S_TREND + i] * dt
     e = v - pred
     sigma = max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
-    bound = ds[P_GATE] * sigma
+    bound = max(ds[P_GATE] * sigma, bound_min)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
     if abs(e) > bound and warm and corroborated:
@@ -862,6 +895,27 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated):
     ee = min(e * e, bound * bound) if warm else e * e
     ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (ee - ds[S_VAR + i])
     return flags
+
+
+@njit(cache=True, inline="always")
+def _wheel_gate_floor(k, t, dt, ds):
+    """Least width of wheel k's spike gate [rad/s]: its physical one-sample change while
+    it slips, else 0.
+
+    A wheel that rolls with the car is held to the body's speed by the tire's slip
+    stiffness and changes by little more than its noise per sample. A wheel beyond the
+    linear range of its force-slip curve (its last usable speed apart from its centre's by
+    more than ``slip_active`` of it, :func:`_wheels`) is held by nothing but the torques on
+    it: an ABS or traction-control cycle swings it by hundreds of rad/s^2 (8 rad/s from
+    sample to sample at 100 Hz on the validation runs), faster the sharper the tire's
+    peak (the brush tire's). There a change is a spike only beyond what the brake or motor
+    plus the largest tire torque can do to the wheel's inertia in one sample
+    (``P_WACC`` dt); a sensor that drops to 0 from speed still exceeds it, and the wheel
+    check (:func:`_wheels`) judges the rest on the same physics.
+    """
+    if not t - ds[S_WSLIP + k] < ds[P_WSLIP_HOLD]:
+        return 0.0
+    return ds[P_WACC] * dt
 
 
 @njit(cache=True, inline="always")
@@ -957,6 +1011,11 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
                 ds[S_WJUMP + k] = 1.0
         if not ok[OMEGA + k]:
             continue
+        # slipping beyond the force-slip curve's linear range (the next sample's spike
+        # gate, :func:`_wheel_gate_floor`); the unmeasured sideslip's slack is left out
+        slip = abs(dev) > ds[P_WSLIP] * max(abs(v_exp), ds[P_BIAS_SPEED])
+        if slip:
+            ds[S_WSLIP + k] = t
         if abs(dev) <= band:
             ds[S_WPREV + k] = w
             ds[S_WPREV_T + k] = t
@@ -1404,7 +1463,8 @@ def detector_kernel(z, t, ok, present, ds, work):
         if linked:
             ds[trans] = tt
         ringing = tt - ds[trans] < ds[P_TRANSIENT]
-        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing)
+        floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if i >= OMEGA and i < OMEGA + 4 else 0.0
+        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor)
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
