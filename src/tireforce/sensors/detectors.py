@@ -26,7 +26,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     as a genuine step and the predictor re-locks (the yaw rate's and a_y's on the slope
     of their last two readings: a steep yaw or lateral ramp is no step of the level). The
     yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane change's
-    yaw acceleration by several gyro noise stds.
+    yaw acceleration by several gyro noise stds. A wheel that slips beyond the linear
+    range of its force-slip curve (``slip_active``, held ``slip_hold``) swings in an ABS or
+    traction-control cycle by far more than its noise: its gate is then at least its
+    physical one-sample swing (:func:`_wheel_gate_floor`), its variance does not learn
+    the swing, and its jumps corroborate no other channel's.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -723,13 +727,16 @@ def _sample_time(t, ds):
 
 
 @njit(cache=True, inline="always")
-def _innovation(i, v, usable, dt, ds):
+def _innovation(i, v, usable, dt, ds, bound_min):
     """Innovation of channel i against its alpha-beta prediction, in innovation stds
-    (0 where there is none: unusable, first sample)."""
+    (0 where there is none: unusable, first sample); the std at least ``bound_min`` over
+    the gate (a slipping wheel's swing, :func:`_wheel_gate_floor`: its motion corroborates
+    no other channel's jump)."""
     if not usable or ds[S_N] < 1.0 or not math.isfinite(v):
         return 0.0
     e = v - (ds[S_LEVEL + i] + ds[S_TREND + i] * dt)
-    return e / max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
+    sigma = max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i], bound_min / ds[P_GATE])
+    return e / sigma
 
 
 @njit(cache=True, inline="always")
@@ -842,7 +849,12 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     pred = ds[S_LEVEL + i] + ds[S_TREND + i] * dt
     e = v - pred
     sigma = max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
-    bound = max(ds[P_GATE] * sigma, bound_min)
+    # the variance does not learn while the gate is held open (``bound_min``: a slipping
+    # wheel's swing is motion, not the sensor's noise, and would open the gate for
+    # ``tau_sigma`` after the wheel rolls again)
+    learn = _gain(dt, ds[P_TAU_SIGMA]) if bound_min == 0.0 else 0.0
+    stat = ds[P_GATE] * sigma
+    bound = max(stat, bound_min)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
     if abs(e) > bound and warm and corroborated:
@@ -878,7 +890,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         ds[S_LEVEL + i] = v
         slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
         ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
-        ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (bound * bound - ds[S_VAR + i])
+        ds[S_VAR + i] += learn * (stat * stat - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
     if rejecting and t - ds[S_REJECT + i] >= ds[P_SPIKE_MAX]:
@@ -892,8 +904,8 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     b = a * a / (2.0 - a)  # alpha-beta filter, critically damped pair
     ds[S_LEVEL + i] = pred + a * e
     ds[S_TREND + i] += b * e / dt
-    ee = min(e * e, bound * bound) if warm else e * e
-    ds[S_VAR + i] += _gain(dt, ds[P_TAU_SIGMA]) * (ee - ds[S_VAR + i])
+    ee = min(e * e, stat * stat) if warm else e * e
+    ds[S_VAR + i] += learn * (ee - ds[S_VAR + i])
     return flags
 
 
@@ -1449,7 +1461,9 @@ def detector_kernel(z, t, ok, present, ds, work):
     nu = work[W_NU : W_NU + C]
     for i in range(C):
         gated = ds[P_GATED + i] != 0.0 and present[i]
-        nu[i] = _innovation(i, z[i], ok[i], dt, ds) if gated else 0.0
+        wheel = i >= OMEGA and i < OMEGA + 4
+        floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if wheel else 0.0
+        nu[i] = _innovation(i, z[i], ok[i], dt, ds, floor) if gated else 0.0
     # ---- a_y switching to g: a step by the factor 1/g against its own prediction (before
     # the gate moves the predictor)
     if present[AY] and ds[P_GATED + AY] != 0.0:
