@@ -75,3 +75,16 @@ def test_batch_equals_step_through_a_slip_cycle(cycling):
     df, _ = cycling
     i = int(np.flatnonzero(df["true_slip_ratio_fl"].abs().to_numpy() > 0.05)[0])
     assert_batch_equals_step(df.iloc[max(0, i - 200) : i + 200].reset_index(drop=True))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 15: on sedan-mf-validation-s0-003 (100 Hz, clean) 132 of 1943 rows (6.8 %) "
+    "still carry a spike flag, 99 of them a_x's (an a_x oscillating with the wheels' cycle was "
+    "seen on randomised-validation-s0-003; not analysed further): only the wheels' gate is widened",
+)
+def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows():
+    r = plant_mix("sedan-mf", "validation", 4)[3]
+    df = r.simulate().data
+    _, flags, _, _ = guard_flags(df, r.plant.vehicle_file)
+    assert np.count_nonzero(flags & SPIKE) <= 0.02 * len(df)
