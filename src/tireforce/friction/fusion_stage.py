@@ -72,9 +72,11 @@ _REINIT = FLAG_BITS["reinitialise"]
 #: inputs (PhysObs forces, the networks mode's slips), up to 9 times too large here: the
 #: slip-ratio sigma alone kept every longitudinal point below its significance. Re-measured
 #: after the sideslip observer gained its friction state (the slip-angle error fell from
-#: 0.0136 to 0.0033 rad); a test holds these to the committed calibration.
-INPUT_SIGMAS = {"fx": 40.0, "fy": 65.0, "slip_ratio": 0.0048, "slip_angle": 0.0033}
-SIGMA_SCALE = 1.0
+#: 0.0136 to 0.0033 rad), and again after the guard's wheel-slip gate and the first-order
+#: hold of the torque lag (slip ratio 0.0048 -> 0.0043, scale 1.0 -> 0.95); a test holds
+#: these to the committed calibration.
+INPUT_SIGMAS = {"fx": 41.0, "fy": 65.0, "slip_ratio": 0.0043, "slip_angle": 0.0031}
+SIGMA_SCALE = 0.95
 
 
 @njit(cache=True)
