@@ -299,9 +299,12 @@ S_TLAST = S_NS_AX_TREND + 1  # time stamp of the last usable value (C)
 S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
 N_DETECTOR = S_WSLIP + 4
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
-#: innovation of every channel (C) for the spike gate's corroboration.
+#: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
+#: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
+#: corroborate a jump of a_x (:func:`_corroborated`).
 W_NU = 8
-N_DETECTOR_WORK = W_NU + C
+W_NU_WHEEL = W_NU + C
+N_DETECTOR_WORK = W_NU_WHEEL + 4
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -750,7 +753,7 @@ def _shared(nu, j, c):
 
 
 @njit(cache=True)
-def _corroborated(i, nu, ds):
+def _corroborated(i, nu, nu_wheel, ds):
     """Whether a jump of channel i is shared by the channels that see the same motion.
 
     ``nu`` holds this sample's normalised innovations (:func:`_innovation`). A spike is
@@ -760,13 +763,18 @@ def _corroborated(i, nu, ds):
     speeds, a wheel speed by two of a_x and the other wheels, each by more than
     ``corroborate`` of its own stds with the same sign; the yaw rate by a_y and a_y by
     the yaw rate beyond the gate itself (forward driving: a_y and r share their sign).
+
+    a_x is corroborated by the wheels' innovations in their own stds (``nu_wheel``), not
+    widened by a slipping wheel's swing (:func:`_wheel_gate_floor`): a brake or ABS cycle
+    that swings the wheels moves the body's a_x with them. A slipping wheel's swing
+    corroborates no other wheel.
     """
     c = ds[P_CORROB]
     sgn = 1 if nu[i] > 0.0 else -1
     if i == AX:
         n = 0
         for k in range(4):
-            if _shared(nu, OMEGA + k, c) == sgn:
+            if _shared(nu_wheel, k, c) == sgn:
                 n += 1
         return n >= 2
     if i >= OMEGA and i < OMEGA + 4:
@@ -1459,11 +1467,14 @@ def detector_kernel(z, t, ok, present, ds, work):
     tt = t if math.isfinite(t) else ds[S_TPREV]
     # ---- spikes and stuck channels
     nu = work[W_NU : W_NU + C]
+    nu_wheel = work[W_NU_WHEEL : W_NU_WHEEL + 4]
     for i in range(C):
         gated = ds[P_GATED + i] != 0.0 and present[i]
         wheel = i >= OMEGA and i < OMEGA + 4
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if wheel else 0.0
         nu[i] = _innovation(i, z[i], ok[i], dt, ds, floor) if gated else 0.0
+        if wheel:
+            nu_wheel[i - OMEGA] = _innovation(i, z[i], ok[i], dt, ds, 0.0) if gated else 0.0
     # ---- a_y switching to g: a step by the factor 1/g against its own prediction (before
     # the gate moves the predictor)
     if present[AY] and ds[P_GATED + AY] != 0.0:
@@ -1473,7 +1484,7 @@ def detector_kernel(z, t, ok, present, ds, work):
             continue
         # a_x + wheels and yaw rate + a_y: a corroborated jump starts a transient
         trans = S_TRANS_Y if i == YAW_RATE or i == AY else S_TRANS_X
-        linked = _corroborated(i, nu, ds) and abs(nu[i]) > ds[P_GATE]
+        linked = _corroborated(i, nu, nu_wheel, ds) and abs(nu[i]) > ds[P_GATE]
         if linked:
             ds[trans] = tt
         ringing = tt - ds[trans] < ds[P_TRANSIENT]
