@@ -88,3 +88,24 @@ def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows():
     df = r.simulate().data
     _, flags, _, _ = guard_flags(df, r.plant.vehicle_file)
     assert np.count_nonzero(flags & SPIKE) <= 0.02 * len(df)
+
+
+def test_a_real_ax_step_beside_slipping_wheels_is_no_spike():
+    """On sedan-foreign-mf-test-s0-003 (a test run of the cross-plant protocol; found in its
+    quantisation report, nothing chosen on it) a_x steps from -1.50 to +0.09 m/s^2 at 9.46 s
+    while the front wheels slip. With the accelerations quantised to 0.035 m/s^2 the gate
+    called that real step a spike when the slipping wheels' widened innovations could not
+    corroborate it, and the bridged a_x moved Fx fr by 2 kN. The run is clean: an a_x
+    exclusion near 9.46 s is a false alarm in either version of the input."""
+    from tireforce.report.crossplant import RUNS
+    from tireforce.report.quantisation import LEVELS, column_steps, quantise
+    from tireforce.sensors.guard import AX
+
+    r = plant_mix("sedan-foreign-mf", "test", RUNS["test"], seed=0)[3]
+    assert r.name == "sedan-foreign-mf-test-s0-003"
+    df = r.simulate().data
+    steps = column_steps(list(LEVELS.values())[-1], r.plant.vehicle_file.wheel_radius)
+    for data in (df, quantise(df, {c: steps[c] for c in ("ax", "ay")})):
+        t, flags, ok, z = guard_flags(data, r.plant.vehicle_file)
+        near = (t > 9.40) & (t < 9.55)
+        assert ok[near, AX].all(), t[near][~ok[near, AX]]
