@@ -759,29 +759,10 @@ def state_views(st):
 
 @njit(cache=True)
 def fusion_kernel(z, t, st, prm, c_prior, fault_mask, out):
-    """One sample of the friction fusion (:func:`fusion_update` on the views of ``st``).
-
-    Parameters
-    ----------
-    z : ndarray, shape (N_INPUTS,)
-        Inputs in :data:`INPUT_COLUMNS` order.
-    t : float
-        Time [s].
-    st : ndarray, shape (N_STATE,)
-        State (updated in place).
-    prm : ndarray
-        :meth:`FusionSettings.to_array`.
-    c_prior : ndarray, shape (6,)
-        :func:`stiffness_priors`.
-    fault_mask : int
-        Flag bits that stop every update.
-    out : ndarray, shape (N_OUTPUTS,)
-        :data:`OUTPUT_COLUMNS`.
-    """
-    fusion_update(z, t, st, st[S_X : S_X + 4], st[S_P : S_P + 16].reshape((4, 4)),
-                  st[S_ZF : S_ZF + N_INPUTS], st[S_FRESH : S_FRESH + N_INPUTS],
-                  st[S_JUMP : S_JUMP + N_INPUTS], st[S_OBSW : S_OBSW + 4], st[S_H : S_H + 4],
-                  st[S_SO : S_SO + 5], st[S_WK : S_WK + 12], prm, c_prior, fault_mask,
+    """One sample of the friction fusion: :func:`fusion_update` (its parameters) on the
+    views of ``st`` (:func:`state_views`)."""
+    x, P, zf, fresh, jump, obs, h, so, wk = state_views(st)
+    fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior, fault_mask,
                   out)  # fmt: skip
 
 

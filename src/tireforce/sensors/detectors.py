@@ -1473,8 +1473,9 @@ def detector_kernel(z, t, ok, present, ds, work):
         wheel = i >= OMEGA and i < OMEGA + 4
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if wheel else 0.0
         nu[i] = _innovation(i, z[i], ok[i], dt, ds, floor) if gated else 0.0
-        if wheel:
-            nu_wheel[i - OMEGA] = _innovation(i, z[i], ok[i], dt, ds, 0.0) if gated else 0.0
+        if wheel:  # in the wheel's own std: the same innovation unless its gate is widened
+            nu_wheel[i - OMEGA] = (_innovation(i, z[i], ok[i], dt, ds, 0.0)
+                                   if gated and floor > 0.0 else nu[i])  # fmt: skip
     # ---- a_y switching to g: a step by the factor 1/g against its own prediction (before
     # the gate moves the predictor)
     if present[AY] and ds[P_GATED + AY] != 0.0:
