@@ -124,8 +124,10 @@ def test_the_stiffness_is_learned_where_the_tire_is_linear():
     c, var = c_file, (0.15 * c_file) ** 2
     for k in np.tile(np.linspace(0.002, 0.005, 7), 30):
         fx, _ = magic_formula(k, 0.0, fz, 0.85, tire)
-        c, var = stiffness_update(c, var, float(fx) / fz, k, 0.85, 0.8, 0.15, 0.01, 0.003)
+        c, var = stiffness_update(c, var, float(fx) / fz, k, 0.85, 0.8, 0.15, 0.01, 0.0, 0.003,
+                                  0.6 * c_file, 1.4 * c_file)  # fmt: skip
     assert abs(c / c_true - 1.0) <= 0.04
     assert abs(c / c_file - 1.0) > 0.08  # it moved off the file's value
     fx, _ = magic_formula(0.1, 0.0, fz, 0.85, tire)
-    assert stiffness_update(c, var, float(fx) / fz, 0.1, 0.85, 0.8, 0.15, 0.01, 0.003) == (c, var)
+    assert stiffness_update(c, var, float(fx) / fz, 0.1, 0.85, 0.8, 0.15, 0.01, 0.0, 0.003,
+                            0.6 * c_file, 1.4 * c_file) == (c, var)  # fmt: skip

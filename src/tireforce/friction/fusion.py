@@ -161,7 +161,8 @@ S_JMP = S_TRANS + 6
 S_PERS = S_JMP + N_LP
 S_TFAULT = S_PERS + 6
 S_TFAULT0 = S_TFAULT + 1  # start of the current (or last) fault episode [s]
-S_SLOPE = S_TFAULT0 + 1  # slip-slope windows (sources.N_SLOPE_STATE each): wheels, axles
+S_TCLEARN = S_TFAULT0 + 1  # the stiffnesses learn from this time on [s]
+S_SLOPE = S_TCLEARN + 1  # slip-slope windows (sources.N_SLOPE_STATE each): wheels, axles
 # work arrays of one sample (no state; kept here so that a sample allocates nothing): the
 # filtered inputs, their fresh and jump marks (0/1), the observed marks, H, a source's
 # observation, the update's P H^T, K and D, the slope solution
@@ -258,8 +259,31 @@ class FusionSettings:
         0.15 was the choice (0.2 sits next to the drop at 0.25, where an ice run is never
         observable), but with it a NaN burst and a time jump moved the estimator's mu by
         0.415 and 0.262 after the fault (tests/robustness/test_fault_matrix.py, 0.05
-        allowed: a learned stiffness that differs by a few samples' points moves a bend
-        across its significance), so the default stays 0 until that is resolved.
+        allowed). The cause: each stiffness update took the slip as exact, so its gain was
+        near 1 and one sample set the stiffness (front axle 8.46 -> 6.95 in one sample of
+        the sideslip observer's transient 1.25 s after the NaN burst, 8.46 -> 9.78 after
+        the time jump's reinitialisation; 1.00 -> 1.27 x the file's in the warm-up of a
+        foreign-MF validation run), and a bend read against it moved mu for the rest of
+        the file; on the CommonRoad plant it rose to 1.94 x the file's (1.43 in a replay of
+        cr-mb-brake-turn-70, seed 0, on the stage's inputs) and read its linear tires as
+        bent (19 % of that run's samples observable, mu MAE 0.42 there). Now the slip's error is in every update (errors in
+        variables, :func:`~tireforce.friction.sources.stiffness_update`), one point per
+        ``stiffness_corr_time``, none for ``stiffness_hold`` after a fault or the start,
+        and the stiffness stays within ``stiffness_band``.
+    stiffness_corr_time : float
+        Correlation time of the slip estimate's error: at most one independent stiffness
+        point per this many seconds [s]. 1 s: the integral time scale of the axle slip
+        angles' error on the sedan-mf validation runs (seed 0) was 0.5-2.0 s (that of the
+        slip ratios 0.01-3 s).
+    stiffness_hold : float
+        No stiffness update for this long after the stream's start and after every fault
+        row (a reinitialisation's included): the observers' warm-up and transients [s].
+    stiffness_band : float
+        The learned stiffness stays within this relative distance of the vehicle file's
+        (an assumption, not fitted: inflation pressure, wear, temperature and another make
+        of the same size move a passenger tire's slip stiffness by tens of per cent, not by
+        a factor of 2; the foreign plants' true axle stiffnesses are 0.78-1.10 x the file's
+        on the validation runs) [-].
     bound_nsigma : float
         Friction-circle bounds are lowered by this many of their sigmas [-].
     sigma_observable, sigma_informative : float
@@ -341,6 +365,9 @@ class FusionSettings:
     theta_linear: float = 0.15
     stiffness_time: float = 30.0
     stiffness_rel_sigma: float = 0.0
+    stiffness_corr_time: float = 1.0
+    stiffness_hold: float = 2.0
+    stiffness_band: float = 0.4
     bound_nsigma: float = 1.0
     sigma_observable: float = 0.12
     sigma_informative: float = 0.2
@@ -396,6 +423,9 @@ P_SLIPMAX = _P["slip_max"]
 P_THLIN = _P["theta_linear"]
 P_CTIME = _P["stiffness_time"]
 P_CREL = _P["stiffness_rel_sigma"]
+P_CCORR = _P["stiffness_corr_time"]
+P_CHOLD = _P["stiffness_hold"]
+P_CBAND = _P["stiffness_band"]
 P_BOUNDK = _P["bound_nsigma"]
 P_SOBS = _P["sigma_observable"]
 P_SINF = _P["sigma_informative"]
@@ -694,13 +724,23 @@ def _brush_source(j, y, slip, c, sig_c, y_perp, sig_y, sig_slip, inflate, t, st,
 
 
 @njit(cache=True)
-def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, inflate, st, prm):
+def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, t, dt, st, prm, c0):
     """Source ``j``'s stiffness (state ``S_C + j``, variance ``S_VC + j``) from the point
     (``slip``, ``y``) where the tire is linear even for the pessimistic mu ``mu_pess``
-    (``mu_est`` the filter's mu)."""
+    (``mu_est`` the filter's mu; ``c0`` the vehicle file's stiffness).
+
+    Not before ``S_TCLEARN`` (``stiffness_hold`` seconds after the stream's start and after
+    every fault row: the observers' warm-up and transients); one independent point per
+    ``stiffness_corr_time`` seconds (the slip estimate's error is slow); the stiffness kept
+    within ``stiffness_band`` of ``c0``."""
+    if t < st[S_TCLEARN] or not (dt > 0.0):
+        return
+    decorrelate = max(prm[P_CCORR] / dt, 1.0)
+    band = prm[P_CBAND]
     cn, vn = stiffness_update(
         st[S_C + j], st[S_VC + j], y, slip, mu_est, mu_pess, prm[P_THLIN],
-        math.sqrt(sig_y * sig_y * inflate), 3.0 * sig_slip,
+        sig_y * math.sqrt(decorrelate), sig_slip * math.sqrt(decorrelate), 3.0 * sig_slip,
+        (1.0 - band) * c0, (1.0 + band) * c0,
     )  # fmt: skip
     st[S_C + j] = cn
     st[S_VC + j] = vn
@@ -808,6 +848,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             st[S_PERS + i] = math.nan
         st[S_TFAULT] = -math.inf
         st[S_TFAULT0] = -math.inf
+        st[S_TCLEARN] = t + prm[P_CHOLD]  # the observers' warm-up
         for k in range(6):
             slope_reset(st[S_SLOPE + k * N_SLOPE_STATE : S_SLOPE + (k + 1) * N_SLOPE_STATE],
                         prm[P_SLFLOOR])  # fmt: skip
@@ -846,6 +887,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
         if st[S_TFAULT] < t - dt - 1e-9:  # also at the first fault (-inf)
             st[S_TFAULT0] = t  # a new fault episode (the previous sample was clean)
         st[S_TFAULT] = t
+        st[S_TCLEARN] = t + prm[P_CHOLD]
     # no update on a fault, nor after it while the observers' transients die out: for ten
     # times the episode's length (an isolated, rejected spike costs a tenth of a second at
     # 100 Hz), at most fault_hold seconds; nor on a repeated time stamp
@@ -900,8 +942,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 _slope_source(st, w, prm[P_SLWIN], x, P, h, y, kap, y_perp, sig_kap, t, dt, prm,
                               c_prior[w], obs, out, lo, hi, wk)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
-            _stiffness_source(w, y, kap, x[w], x[w] - 2.0 * sig_w, sig_y, sig_kap, inflate, st,
-                              prm)  # fmt: skip
+            _stiffness_source(w, y, kap, x[w], x[w] - 2.0 * sig_w, sig_y, sig_kap, t, dt, st,
+                              prm, c_prior[w])  # fmt: skip
         # ---- lateral sources, one per axle, and the axle's friction circle
         for a in range(2):
             if not (fresh[I_FZ + 2 * a] > 0.0 and fresh[I_FZ + 2 * a + 1] > 0.0
@@ -938,8 +980,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                     sig_c = math.sqrt(max(st[k_sl + SL_VAR_A], 0.0))
                 _brush_source(4 + a, y, slip, c, sig_c, y_perp, sig_y, sig_alp, inflate, t, st, x,
                               P, h, so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
-                _stiffness_source(4 + a, y, slip, mu_a, mu_a - 2.0 * sig_a, sig_y, sig_alp,
-                                  inflate, st, prm)  # fmt: skip
+                _stiffness_source(4 + a, y, slip, mu_a, mu_a - 2.0 * sig_a, sig_y, sig_alp, t,
+                                  dt, st, prm, c_prior[4 + a])  # fmt: skip
                 # the axle's slip-slope regression: its own stiffness with the bend (S1-S3)
                 if prm[P_SLWINY] > 0.0:
                     _slope_source(st, 4 + a, prm[P_SLWINY], x, P, h, y, slip, y_perp, sig_alp, t,

@@ -174,7 +174,7 @@ def brush_mu_observation(
 
 @njit(cache=True)
 def stiffness_update(c, var_c, y, slip, mu_estimate, mu_pessimistic, theta_linear, sigma_y,
-                     slip_min):  # fmt: skip
+                     sigma_slip, slip_min, c_lo, c_hi):  # fmt: skip
     """One Kalman update of the normalised slip stiffness c where the tire is linear.
 
     The measurement is |y| = c |s| g(theta), g = 1 - theta + theta^2/3 (B1 divided
@@ -182,7 +182,17 @@ def stiffness_update(c, var_c, y, slip, mu_estimate, mu_pessimistic, theta_linea
     tire has even there is taken out; at a pessimistic mu it would be over-corrected and c
     read too high, which reads as a bend, a low mu, further up the curve). It is used only
     where the tire is linear even for a pessimistic (low) mu, theta(mu_pessimistic) <=
-    ``theta_linear``, and |s| >= ``slip_min``.
+    ``theta_linear``, and where the slip is informative, |s| >= ``slip_min``.
+
+    Both variables carry an error (errors in variables): a slip error ds moves the point
+    along the curve's slope, dy = c (1 - theta)^2 ds, so the measurement variance is
+    sigma_y^2 + (c (1 - theta)^2 sigma_s)^2. At small slip the slip's relative error
+    dominates (0.003 rad on a slip angle of 0.01 rad is 30 %): without it one sample set c
+    (on a foreign-MF validation run the first point moved the front axle's c by 27 %, in
+    the observers' warm-up), so a few samples of an observer's transient after a fault, or
+    of its warm-up, decided the stiffness for the rest of a drive. The posterior is kept in ``[c_lo, c_hi]`` (a physically plausible band
+    about the vehicle file's value, :class:`~tireforce.friction.fusion.FusionSettings`
+    ``stiffness_band``).
 
     Parameters
     ----------
@@ -197,9 +207,13 @@ def stiffness_update(c, var_c, y, slip, mu_estimate, mu_pessimistic, theta_linea
     theta_linear : float
         Largest theta (at the pessimistic mu) counted as linear [-].
     sigma_y : float
-        One-sigma of y [-].
+        One-sigma of y [-] (the successive samples' correlation included).
+    sigma_slip : float
+        One-sigma of the slip [-] (the successive samples' correlation included).
     slip_min : float
         Least |slip| [-].
+    c_lo, c_hi : float
+        Band of the stiffness [-].
 
     Returns
     -------
@@ -214,9 +228,10 @@ def stiffness_update(c, var_c, y, slip, mu_estimate, mu_pessimistic, theta_linea
     theta = min(c * s / (3.0 * max(mu_estimate, 0.05)), 1.0)
     g = 1.0 - theta + theta * theta / 3.0
     h = s * g  # dy/dc at fixed theta-shape (small-theta linearisation)
-    r = sigma_y * sigma_y
+    slope = c * (1.0 - theta) ** 2  # dy/ds of the brush curve (B1)
+    r = sigma_y * sigma_y + (slope * sigma_slip) ** 2
     k = var_c * h / (h * h * var_c + r)
-    c_new = c + k * (abs(y) - h * c)
+    c_new = min(max(c + k * (abs(y) - h * c), c_lo), c_hi)
     var_new = (1.0 - k * h) * var_c
     return c_new, var_new
 
