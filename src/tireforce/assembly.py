@@ -28,6 +28,7 @@ from tireforce.conditioning.conditioner import (
 from tireforce.forces.features import BASE_NAMES, feature_indices, module_inputs
 from tireforce.forces.physics_stage import PhysicsForceStage, ResidualBank
 from tireforce.forces.stage import DIRECTIONS, ForceBank, ForceStage
+from tireforce.friction.fusion import FusionSettings
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
@@ -236,7 +237,7 @@ def physics_model_stages(vehicle, config, model) -> list:
     if fusion:  # mu from the tires, the road as a posterior
         friction = [
             ObserverStage(vehicle, False, config.observer_settings, model.tire_model),
-            FusionStage(vehicle),
+            FusionStage(vehicle, FusionSettings(**config.fusion_settings)),
             PosteriorRoadStage(protos),
         ]
     else:  # the SOFNN mu module, its gate and the hysteresis classifier

@@ -180,6 +180,11 @@ class EstimatorConfig:
         (:class:`tireforce.observers.stage.ObserverStage`, keys
         :data:`OBSERVER_SETTING_KEYS`); default :data:`OBSERVER_DEFAULTS` (decided on
         validation); a key left out takes the observer module's own default.
+    fusion_settings : dict
+        ``physics`` mode with the ``fusion`` friction source: fields of
+        :class:`tireforce.friction.fusion.FusionSettings` that differ from its defaults
+        (numbers; e.g. ``{"stiffness_rel_sigma": 0.15}``, the learned slip stiffness); empty
+        (default): its defaults.
     """
 
     feature_set: str = "extended"
@@ -213,6 +218,7 @@ class EstimatorConfig:
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
     friction_source: str | None = None
     observer_settings: Mapping[str, Any] = field(default_factory=lambda: dict(OBSERVER_DEFAULTS))
+    fusion_settings: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -273,6 +279,16 @@ class EstimatorConfig:
         if unknown:
             raise ValueError(f"unknown observer setting(s) {unknown}: {OBSERVER_SETTING_KEYS}")
         object.__setattr__(self, "observer_settings", dict(self.observer_settings))
+        from tireforce.friction.fusion import FusionSettings
+
+        known = {f.name for f in dataclasses.fields(FusionSettings)}
+        unknown = sorted(set(self.fusion_settings) - known)
+        if unknown:
+            raise ValueError(f"unknown fusion setting(s) {unknown}: {sorted(known)}")
+        for k, v in self.fusion_settings.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise TypeError(f"fusion_settings.{k} must be a number, got {v!r:.40}")
+        object.__setattr__(self, "fusion_settings", dict(self.fusion_settings))
         if self.force_prior not in (None, *PRIOR_KINDS):
             raise ValueError(f"force_prior must be one of {PRIOR_KINDS} or None")
 

@@ -431,6 +431,7 @@ class Trainer:
     # ------------------------------------------------------------------ physics first
     def _fusion_stream(self, front, observed) -> dict:
         """mu from the tires over a recording (the estimator's fusion stage)."""
+        from tireforce.friction.fusion import FusionSettings
         from tireforce.friction.fusion_stage import FusionStage
 
         n = len(observed)
@@ -438,7 +439,7 @@ class Trainer:
         S["observed"] = observed
         S["friction"] = np.zeros((n, 4))
         S["friction_wheels"] = np.zeros((n, 4))
-        FusionStage(self.vehicle).run(S)
+        FusionStage(self.vehicle, FusionSettings(**self.config.fusion_settings)).run(S)
         return S
 
     def _observe(self, front, friction, df, tire_model=None) -> np.ndarray:

@@ -56,9 +56,10 @@ def test_brush_tire_mu_is_observed_close_to_the_truth():
     strict=True,
     reason="the brush tire's slip stiffness at small slip is below the vehicle file's (rear "
     "axle 8.9-10.8 against 12.5 per rad on this family's validation runs, lower on ice): the "
-    "bend reads early, mu is low by 0.062 on the observable samples (goal <= 0.05); learning "
-    "the stiffness online (stiffness_rel_sigma 0.3) halves it here but lost observability "
-    "on the sedan-mf validation runs, so it is not the default",
+    "bend reads early, mu is low by 0.062 on the observable samples (goal <= 0.05); with the "
+    "stiffness learned online (errors-in-variables update) it is 0.061 at stiffness_rel_sigma "
+    "0.15 and 0.038 at 0.3, but at 0.3 this family's dry and snow validation runs are never "
+    "observable (measured 2026-12-20, seed 0), so it is not the default",
 )
 def test_brush_tire_mu_mae_over_observable_samples_meets_the_goal():
     df, out, _, keep = _brush_ice_run()

@@ -269,7 +269,19 @@ class FusionSettings:
         bent (19 % of that run's samples observable, mu MAE 0.42 there). Now the slip's error is in every update (errors in
         variables, :func:`~tireforce.friction.sources.stiffness_update`), one point per
         ``stiffness_corr_time``, none for ``stiffness_hold`` after a fault or the start,
-        and the stiffness stays within ``stiffness_band``.
+        and the stiffness stays within ``stiffness_band``. Measured again with that update
+        (the stage on the pipeline's own inputs, validation splits, seeds 0-2; 0 / 0.1 /
+        0.15 / 0.2): sedan-mf mu MAE over all samples 0.178 / 0.176 / 0.176 / 0.175,
+        observable 0.046 / 0.041 / 0.037 / 0.032, road right when observable 0.85 / 0.97 /
+        0.97 / 0.95; but sedan-foreign-mf 0.220 / 0.222 / 0.266 / 0.271 (observable 0.084
+        / 0.087 / 0.090 / 0.098: its ice run's bends, 1 - rho about 0.28, are no longer
+        significant against a 15 % stiffness spread, and the linear region where the
+        stiffness could be learned is too narrow there, so mu holds the prior) and
+        sedan-brush 0.160 / 0.160 / 0.157 / 0.162 (observable 0.083 / 0.079 / 0.061 /
+        0.052). The cross-plant protocol's decision ``friction_stiffness`` (seed 0's
+        sedan-mf validation runs, a trained estimator) scored mu MAE 0.1199 (file) against
+        0.1164 (0.15). The default stays 0: learned, mu is no better on the other tire
+        families' validation runs.
     stiffness_corr_time : float
         Correlation time of the slip estimate's error: at most one independent stiffness
         point per this many seconds [s]. 1 s: the integral time scale of the axle slip
