@@ -92,6 +92,18 @@ def pack_params(vehicle, accel_time_constant: float = ACCEL_TIME_CONSTANT) -> np
     return p
 
 
+def pitch_gradient(p) -> float:
+    """The ride model's steady pitch per unit a_x [rad / (m/s^2)] (nose down positive: < 0).
+
+    At rest in pitch, 0 = -m_s a_x h_s + m_s g h_s theta - 2 (k_f a^2 + k_r b^2) theta
+    (small angles; the anti-roll bars take no pitch), so theta / a_x = -m_s h_s /
+    (2 (k_f a^2 + k_r b^2) - m_s g h_s). ``p``: :func:`pack_params`.
+    """
+    ms, hs = p[P_MS], p[P_HS]
+    k_pitch = 2.0 * (p[P_KF] * p[P_A] ** 2 + p[P_KR] * p[P_B] ** 2)
+    return -ms * hs / (k_pitch - ms * p[P_G] * hs)
+
+
 @njit(cache=True)
 def corner_forces(st, p, fs):
     """Spring, damper and anti-roll-bar force at each corner on the sprung mass [N] (up +)."""
@@ -289,4 +301,10 @@ class VerticalLoadObserver:
         return f"VerticalLoadObserver(accel_time_constant={self.accel_time_constant})"
 
 
-__all__ = ["ACCEL_TIME_CONSTANT", "VerticalLoadObserver", "pack_params", "vertical_load_step"]
+__all__ = [
+    "ACCEL_TIME_CONSTANT",
+    "VerticalLoadObserver",
+    "pack_params",
+    "pitch_gradient",
+    "vertical_load_step",
+]
