@@ -31,6 +31,7 @@ from tireforce.forces.stage import DIRECTIONS, ForceBank, ForceStage
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
+from tireforce.observers.mass import MassStage
 from tireforce.observers.sideslip import SideslipSettings
 from tireforce.observers.stage import ObserverStage, SideslipStage
 from tireforce.outputs import OutputStage
@@ -73,7 +74,7 @@ class Layout:
 
 
 def front_stages(vehicle, config, tire_model=None) -> list:
-    """Input guard, conditioning, (physics mode: the sideslip observer) and kinematics.
+    """Input guard, conditioning, (physics mode: the mass and sideslip observers) and kinematics.
 
     Parameters
     ----------
@@ -97,14 +98,16 @@ def front_stages(vehicle, config, tire_model=None) -> list:
             if f"sideslip_{k}" in config.observer_settings
         }
         settings = SideslipSettings(measurement=measurement, **blend)
-        stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT))
+        # the loaded mass (observer setting ``mass_observer``; off: the file's mass)
+        stages.append(MassStage(vehicle, bool(config.observer_settings.get("mass_observer", True))))
+        stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT, mass_input=True))
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages
 
 
 def n_front(config) -> int:
     """Number of :func:`front_stages` of a configuration."""
-    return 4 if config.estimator_mode == "physics" else 3
+    return 5 if config.estimator_mode == "physics" else 3
 
 
 def set_present(stages, names) -> None:
@@ -113,9 +116,9 @@ def set_present(stages, names) -> None:
     guard.set_present(names)
     torque = bool(guard.present[TORQUE : TORQUE + 4].all())
     for s in stages:
-        if isinstance(s, ConditioningStage | SideslipStage | ObserverStage):
+        if isinstance(s, ConditioningStage | SideslipStage | ObserverStage | MassStage):
             s.has_u = bool(guard.present[U_GPS])
-        if isinstance(s, ObserverStage):
+        if isinstance(s, ObserverStage | MassStage):
             s.has_torque = torque
 
 
@@ -235,13 +238,13 @@ def physics_model_stages(vehicle, config, model) -> list:
     fusion = config.friction_kind == "fusion"
     if fusion:  # mu from the tires, the road as a posterior
         friction = [
-            ObserverStage(vehicle, False, config.observer_settings, model.tire_model),
+            ObserverStage(vehicle, False, config.observer_settings, model.tire_model, True),
             FusionStage(vehicle),
             PosteriorRoadStage(protos),
         ]
     else:  # the SOFNN mu module, its gate and the hysteresis classifier
         friction = [
-            ObserverStage(vehicle, True, config.observer_settings, model.tire_model),
+            ObserverStage(vehicle, True, config.observer_settings, model.tire_model, True),
             friction_stage(
                 vehicle, config, layout, model.modules["mu"], model.sigma_table, model.metadata
             ),

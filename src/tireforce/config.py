@@ -38,7 +38,8 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: (:func:`tireforce.observers.wheel_spin.pack_params`); the sideslip observer's axle
 #: measurement form and its force/slip blend (``sideslip_peak_gate``, ``sideslip_peak_band``:
 #: :class:`tireforce.observers.sideslip.SideslipSettings` ``peak_gate``, ``peak_band``;
-#: absent, its defaults).
+#: absent, its defaults); ``mass_observer`` (bool): the loaded mass identified online
+#: (:mod:`tireforce.observers.mass`) or the vehicle file's.
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
@@ -52,6 +53,7 @@ OBSERVER_SETTING_KEYS = (
     "brake_noise_band",
     "torque_free_noise_time",
     "brake_evidence_time",
+    "mass_observer",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -77,6 +79,10 @@ OBSERVER_DEFAULTS = {
     # implies at the assumed friction ("slip"), :class:`tireforce.observers.sideslip.SideslipSettings`
     "sideslip_measurement": "force",
     "brake_noise_band": 2.0,
+    # the loaded mass identified online from the hub torques in traction, read by the
+    # sideslip and force observers (:mod:`tireforce.observers.mass`; decision ``mass``);
+    # False: the vehicle file's mass
+    "mass_observer": True,
 }
 
 

@@ -72,6 +72,12 @@ SIDESLIP_COLUMNS: tuple[str, ...] = (
     *(f"alpha_{w}" for w in WHEELS),
 )
 
+#: Columns the physics-first estimator adds after :data:`SIDESLIP_COLUMNS`: the loaded mass
+#: m_hat [kg] and its standard deviation [kg] (:mod:`tireforce.observers.mass`; the
+#: vehicle file's mass and the prior's sigma where the observer is off or the drive had no
+#: traction).
+MASS_COLUMNS: tuple[str, ...] = ("mass", "mass_sigma")
+
 
 @njit(cache=True)
 def outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status):
@@ -134,18 +140,18 @@ def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, used, REP, STATUS):
 
 #: Layout of the per-sample row :meth:`OutputStage.estimate` reads (one ``tolist``): time,
 #: mu, sigma, observable, ltr, confidence, flags, checked road, road, decided road, then
-#: the sideslip state (beta, its sigma, v) and the four slip angles.
+#: the sideslip state (beta, its sigma, v), the four slip angles, the mass and its sigma.
 E_T, E_MU, E_SIG, E_OBS, E_LTR, E_CONF, E_FLAGS, E_BEST, E_ROAD, E_DECIDED = range(10)
-E_BETA, E_SBETA, E_V, E_ALPHA = 10, 11, 12, 13
-N_ESTIMATE_ROW = 17
+E_BETA, E_SBETA, E_V, E_ALPHA, E_MASS, E_SMASS = 10, 11, 12, 13, 17, 18
+N_ESTIMATE_ROW = 19
 
 
 @njit(cache=True)
 def outputs_step_kernel(cond, base, fr, road, fx, fy, fz, best, prm, used, rep, status,
-                        force_flags, decided, ss, slips, row, forces):  # fmt: skip
+                        force_flags, decided, ss, slips, row, forces, mass):  # fmt: skip
     """:func:`outputs_kernel` of one sample, the force flags OR-ed into the flags (pass a
-    zero ``force_flags``, ``decided``, ``ss`` and ``slips`` where the stages have none), the
-    :data:`N_ESTIMATE_ROW` row of the ``Estimate`` and its forces (3, 4) [N]."""
+    zero ``force_flags``, ``decided``, ``ss``, ``slips`` and ``mass`` where the stages have
+    none), the :data:`N_ESTIMATE_ROW` row of the ``Estimate`` and its forces (3, 4) [N]."""
     outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status)
     for k in range(4):
         forces[0, k] = fx[k]
@@ -167,6 +173,8 @@ def outputs_step_kernel(cond, base, fr, road, fx, fy, fz, best, prm, used, rep, 
     row[E_V] = ss[S_V]
     for k in range(4):
         row[E_ALPHA + k] = slips[4 + k]
+    row[E_MASS] = mass[0]
+    row[E_SMASS] = mass[1]
 
 
 class OutputStage(Stage):
@@ -231,7 +239,7 @@ class OutputStage(Stage):
         if road_decided:  # the road posterior: "unknown" (-1) while nothing is observable
             self.reads = (*self.reads, "road_decided")
         if sideslip:  # the physics-first stages: their flags and the sideslip state
-            self.reads = (*self.reads, "force_flags", "sideslip", "slips")
+            self.reads = (*self.reads, "force_flags", "sideslip", "slips", "mass")
         self._unchecked = np.full(1, -1, np.int64)
         self._no_flags = np.zeros(1, np.int64)  # the stand-ins of fields a stage list lacks
         self._zero = np.zeros(12)
@@ -268,6 +276,7 @@ class OutputStage(Stage):
             s["slips"] if self.sideslip else zero,
             self._row,
             self._forces,
+            s["mass"] if self.sideslip else zero,
         ))  # fmt: skip
 
     def run(self, S) -> None:
@@ -309,6 +318,8 @@ class OutputStage(Stage):
                 "alpha_fr": row[E_ALPHA + 1],
                 "alpha_rl": row[E_ALPHA + 2],
                 "alpha_rr": row[E_ALPHA + 3],
+                "mass": row[E_MASS],
+                "mass_sigma": row[E_SMASS],
             }
         else:
             extra = {"mu_confidence": row[E_CONF], "road_physics": names[int(row[E_BEST])]}
@@ -352,10 +363,12 @@ class OutputStage(Stage):
             cols["v"] = ss[:, S_V]
             for k, w in enumerate(WHEELS):
                 cols[f"alpha_{w}"] = S["slips"][:, 4 + k]
+            cols["mass"] = S["mass"][:, 0]
+            cols["mass_sigma"] = S["mass"][:, 1]
         out = pd.DataFrame(cols, index=index)
         out["road_type"] = out["road_type"].astype(str)
         out["road_physics"] = out["road_physics"].astype(str)
         return out
 
 
-__all__ = ["PREDICT_COLUMNS", "SIDESLIP_COLUMNS", "OutputStage", "outputs_kernel"]
+__all__ = ["MASS_COLUMNS", "PREDICT_COLUMNS", "SIDESLIP_COLUMNS", "OutputStage", "outputs_kernel"]

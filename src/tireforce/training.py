@@ -445,11 +445,11 @@ class Trainer:
         """The force observers over a recording, as the estimator runs them: the friction
         estimate one sample late (``friction`` None: no feedback, the fusion), hub torques
         when the recording has all four; ``tire_model`` the identified axle tire."""
-        S = {k: front[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+        S = {k: front[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips", "mass")}
         S["friction"] = np.zeros((len(df), 4)) if friction is None else friction
         S["observed"] = np.zeros((len(df), N_OBSERVED))
         stage = ObserverStage(self.vehicle, friction is not None, self.config.observer_settings,
-                              tire_model)  # fmt: skip
+                              tire_model, mass_input=True)  # fmt: skip
         stage.has_u = "u" in df.columns
         stage.has_torque = all(f"torque_{w}" in df.columns for w in WHEELS)
         stage.run(S)

@@ -11,7 +11,7 @@ import pytest
 
 from tireforce.contract import ESTIMATE_COLUMNS
 from tireforce.errors import DataContractError, ModelFileError, OutputExistsError, TireforceError
-from tireforce.outputs import SIDESLIP_COLUMNS
+from tireforce.outputs import MASS_COLUMNS, SIDESLIP_COLUMNS
 from tireforce.pipeline import PREDICT_COLUMNS, EstimatorConfig, OnlineEstimator
 from tireforce.types import FLAG_BITS, Estimate
 
@@ -30,10 +30,11 @@ def test_predict_has_contract_columns_and_no_nan(trained, toy):
     est, _ = trained
     df = toy(700, seed=11, mu=0.6)
     p = est.predict(df)
-    # the physics-first default adds the sideslip state after the common columns
-    assert list(p.columns) == list(PREDICT_COLUMNS) + list(SIDESLIP_COLUMNS)
+    # the physics-first default adds the sideslip state and the mass after the common columns
+    extra = list(SIDESLIP_COLUMNS) + list(MASS_COLUMNS)
+    assert list(p.columns) == list(PREDICT_COLUMNS) + extra
     assert set(ESTIMATE_COLUMNS) <= set(p.columns)
-    assert np.isfinite(p[NUMERIC + list(SIDESLIP_COLUMNS)].to_numpy(dtype=float)).all()
+    assert np.isfinite(p[NUMERIC + extra].to_numpy(dtype=float)).all()
     # the road posterior says "unknown" while no tire shows mu
     assert set(p["road_type"]) <= {*est.road_names, "unknown"}
     # the mu module, and one residual per direction and road over the observers
@@ -275,7 +276,7 @@ def test_physics_single_set_batch_equals_step(trained, toy):
     df = toy(400, seed=24)
     batch = est.predict(df)
     stream = _stream(est, df)
-    cols = NUMERIC + list(SIDESLIP_COLUMNS)
+    cols = NUMERIC + list(SIDESLIP_COLUMNS) + list(MASS_COLUMNS)
     np.testing.assert_allclose(
         stream[cols].to_numpy(float), batch[cols].to_numpy(float), atol=1e-9, rtol=0
     )

@@ -106,6 +106,10 @@ P_K1, P_K2 = 18, 19
 # and the noise estimate's time constant [s]
 P_TAU_FAST, P_TAU_SLOW, P_SOJOURN, P_NOISE_TIME = 20, 21, 22, 23
 N_PARAM = 24
+#: Slots proportional to the mass (:func:`tireforce.observers.mass.scale_slots`): m and the
+#: yaw inertia I_z of the planar equations (the payload's inertia follows its mass: I_z
+#: scaled with m, the radius of gyration kept).
+MASS_SLOTS = np.array([P_M, P_IZ], dtype=np.int64)
 #: ``load_exponent`` value of the split by the identified tire (:func:`pack_params`).
 IDENTIFIED = "identified"
 # state: yaw-rate filter (the two-model layout; the single filter uses its fast slot), held

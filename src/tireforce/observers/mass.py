@@ -75,7 +75,6 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
-from tireforce.observers import vertical_load as vl
 from tireforce.observers.wheel_spin import CRR_AX_BIAS_SD, CRR_PRIOR_SD
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, DELTA_FL, OMEGA, TORQUE, U_GPS, YAW_RATE
@@ -160,6 +159,8 @@ def pack_params(vehicle, adapt: bool = True) -> np.ndarray:
     adapt : bool
         False: the estimate stays the file's mass with the prior's sigma (the observer off).
     """
+    from tireforce.observers import vertical_load as vl  # it reads this module's slots
+
     p = np.zeros(N_PARAM)
     m0 = float(vehicle.mass)
     p[P_M0] = m0

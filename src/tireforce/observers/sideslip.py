@@ -156,6 +156,11 @@ P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
 P_MEAS, P_MUTAU, P_MUINT, P_FGATE, P_FBAND = 63, 64, 65, 66, 67
 N_PARAMS = 68
+#: Slots proportional to the mass (:func:`tireforce.observers.mass.scale_slots`): m and the
+#: yaw inertia of the planar axle forces and axle loads (the payload's inertia follows its
+#: mass). The stage reads the mass observer's estimate of the sample
+#: (:class:`tireforce.observers.stage.SideslipStage`).
+MASS_SLOTS = np.array([P_M, P_IZ], dtype=np.int64)
 
 # ------------------------------------------------------------------ packed float state layout
 F_X = 0

@@ -36,6 +36,9 @@ from tireforce.observers import axle_lateral as al
 from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
 from tireforce.observers import wheel_spin as ws
+from tireforce.observers.mass import scale_slots
+from tireforce.observers.sideslip import MASS_SLOTS as SIDESLIP_MASS_SLOTS
+from tireforce.observers.sideslip import P_M as SIDESLIP_P_M
 from tireforce.observers.sideslip import (
     F_ST,
     N_FLOAT,
@@ -83,12 +86,16 @@ N_OBSERVED = len(OBSERVED_FIELDS)
 
 
 @njit(cache=True)
-def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out):
+def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out, mass, prm0):
     """One guarded sample through the sideslip observer; fills ``out`` (``SIDESLIP_FIELDS``).
 
     On the guard's ``reinitialise`` (a time gap, the drive-off after a standstill) the
-    observer starts again from this sample (u from GPS or the wheels, v = 0).
+    observer starts again from this sample (u from GPS or the wheels, v = 0). ``mass``: the
+    mass observer's [m_hat, sigma] of this sample [kg]; the mass slots of ``prm``
+    (:data:`tireforce.observers.sideslip.MASS_SLOTS`) are refreshed from the file's
+    ``prm0`` by m_hat / m_0 (:func:`tireforce.observers.mass.scale_slots`).
     """
+    scale_slots(prm, prm0, SIDESLIP_MASS_SLOTS, mass[0] / prm0[SIDESLIP_P_M])
     for c in range(z.shape[0]):
         zbuf[c] = z[c] if ok[c] else math.nan
     if flags & _REINIT:
@@ -103,13 +110,13 @@ def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out):
 
 
 @njit(cache=True)
-def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT):
-    """:func:`sideslip_stage_kernel` over every row."""
+def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT, MASS, prm0):
+    """:func:`sideslip_stage_kernel` over every row (``MASS`` one row: every sample's)."""
     zbuf = np.empty(Z.shape[1])
     row = np.empty(N_OUT)
     for i in range(Z.shape[0]):
         sideslip_stage_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], has_u, prm, fs, zbuf, row,
-                              OUT[i])  # fmt: skip
+                              OUT[i], MASS[min(i, MASS.shape[0] - 1)], prm0)  # fmt: skip
 
 
 class SideslipStage(Stage):
@@ -123,17 +130,28 @@ class SideslipStage(Stage):
     settings : SideslipSettings, optional
     dt : float
         Nominal sample time, used only for a missing time stamp [s].
+    mass_input : bool
+        Read the mass observer's estimate of the sample (field ``mass``,
+        :class:`tireforce.observers.mass.MassStage`, an earlier stage): the planar axle
+        forces and axle loads take m_hat and the yaw inertia scaled with it. False: the
+        vehicle file's mass.
     """
 
     name = "sideslip"
     reads = ("z", "ok", "t", "flags")
     writes = {"sideslip": (N_SIDESLIP, float)}
 
-    def __init__(self, vehicle, model, settings: SideslipSettings | None = None, dt=0.01):
+    def __init__(self, vehicle, model, settings: SideslipSettings | None = None, dt=0.01,
+                 mass_input: bool = False):  # fmt: skip
         self.vehicle = vehicle
         self.model = model
         self.settings = settings if settings is not None else SideslipSettings()
         self.prm = parameter_array(vehicle, model, self.settings, float(dt))
+        self.prm0 = self.prm.copy()  # the file's mass slots (refreshed from m_hat)
+        self.mass_input = bool(mass_input)
+        if self.mass_input:
+            self.reads = (*self.reads, "mass")
+        self._file_mass = np.array([[float(vehicle.mass), 0.0]])  # the stand-in: m_0
         self.has_u = False
         self.reset()
 
@@ -149,14 +167,17 @@ class SideslipStage(Stage):
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        mass = s["mass"] if self.mass_input else self._file_mass[0]
         return Call(sideslip_stage_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
                                             self.has_u, self.prm, self.fs, self._zbuf,
-                                            self._row, s["sideslip"]))  # fmt: skip
+                                            self._row, s["sideslip"], mass,
+                                            self.prm0))  # fmt: skip
 
     def run(self, S) -> None:
         """A recording."""
+        mass = np.ascontiguousarray(S["mass"]) if self.mass_input else self._file_mass
         sideslip_stage_run_kernel(S["z"], S["ok"], S["t"], S["flags"], self.has_u, self.prm,
-                                  self.fs, S["sideslip"])  # fmt: skip
+                                  self.fs, S["sideslip"], mass, self.prm0)  # fmt: skip
 
 
 # ---------------------------------------------------------------------- force observers
@@ -299,8 +320,27 @@ def _bridged(reading, usable, kinematic, sb, j, fade):
 
 
 @njit(cache=True)
+def refresh_mass(mass, pv, pw, pl, p0):
+    """The force observers' mass-dependent parameters for the estimate ``mass`` [kg], in place.
+
+    The one place where the observers read the mass observer's m_hat
+    (:mod:`tireforce.observers.mass`): from the file's parameters ``p0`` = (pv0, pw0, pl0)
+    concatenated, the ride model's sprung mass, inertias and static loads
+    (:func:`tireforce.observers.vertical_load.refresh_mass`), the wheel-spin balance's m
+    (:data:`tireforce.observers.wheel_spin.MASS_SLOTS`) and the planar equations' m and yaw
+    inertia (:data:`tireforce.observers.axle_lateral.MASS_SLOTS`) scale by m_hat / m_0.
+    """
+    nv, nw = pv.shape[0], pw.shape[0]
+    pw0 = p0[nv : nv + nw]
+    ratio = mass[0] / pw0[ws.P_M]
+    vl.refresh_mass(pv, p0[:nv], ratio)
+    scale_slots(pw, pw0, ws.MASS_SLOTS, ratio)
+    scale_slots(pl, p0[nv + nw :], al.MASS_SLOTS, ratio)
+
+
+@njit(cache=True)
 def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, pl, pb, sv, sw,
-                    sl, sb, work, out):  # fmt: skip
+                    sl, sb, work, out, mass, p0):  # fmt: skip
     """One sample through the vertical, longitudinal and lateral observers (in that order).
 
     Parameters
@@ -327,6 +367,10 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
         their states.
     work : ndarray, shape (N_OBS_WORK,)
     out : ndarray, shape (N_OBSERVED,)
+    mass : ndarray, shape (N_MASS,)
+        The mass observer's [m_hat, sigma] of this sample [kg] (:func:`refresh_mass`).
+    p0 : ndarray
+        The file's ``pv``, ``pw``, ``pl`` concatenated.
 
     Notes
     -----
@@ -336,6 +380,7 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
     (:func:`accelerometer_reading`), so the ride model neither holds a stale value nor
     rings when the channel comes back. Bridged rows are ``missing`` in ``observed``.
     """
+    refresh_mass(mass, pv, pw, pl, p0)
     if flags & _REINIT:
         restart_observers(sv, sw, sl, sb)
     at_rest = (flags & _STAND) != 0
@@ -396,12 +441,14 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
 
 @njit(cache=True)
 def observer_run_kernel(Z, OK, T, FLAGS, SS, SLIPS, MU, has_u, has_torque, pv, pw, pl, pb, sv,
-                        sw, sl, sb, OUT):  # fmt: skip
-    """:func:`observer_kernel` over every row (``MU`` already the previous sample's)."""
+                        sw, sl, sb, OUT, MASS, p0):  # fmt: skip
+    """:func:`observer_kernel` over every row (``MU`` already the previous sample's; ``MASS``
+    one row: every sample's)."""
     work = np.empty(N_OBS_WORK)
     for i in range(Z.shape[0]):
         observer_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i], SLIPS[i, 4:8], MU[i], has_u,
-                        has_torque, pv, pw, pl, pb, sv, sw, sl, sb, work, OUT[i])  # fmt: skip
+                        has_torque, pv, pw, pl, pb, sv, sw, sl, sb, work, OUT[i],
+                        MASS[min(i, MASS.shape[0] - 1)], p0)  # fmt: skip
 
 
 def bridge_params(
@@ -440,6 +487,10 @@ class ObserverStage(Stage):
         ``brake_evidence_time`` [s] (the wheel-spin observer); absent: the module defaults.
     tire_model : AxleTireModel, optional
         The identified axle tire; its split exponents serve ``load_exponent="identified"``.
+    mass_input : bool
+        Read the mass observer's estimate of the sample (field ``mass``,
+        :class:`tireforce.observers.mass.MassStage`, an earlier stage;
+        :func:`refresh_mass`). False: the vehicle file's mass.
     """
 
     name = "observer"
@@ -448,11 +499,15 @@ class ObserverStage(Stage):
     writes = {"observed": (N_OBSERVED, float)}
 
     def __init__(self, vehicle, friction_feedback: bool = True, settings=None,
-                 tire_model=None) -> None:  # fmt: skip
+                 tire_model=None, mass_input: bool = False) -> None:  # fmt: skip
         self.vehicle = vehicle
         self.friction_feedback = bool(friction_feedback)
         if not self.friction_feedback:  # a friction stage that reads the observed forces
             self.delayed_reads = ()
+        self.mass_input = bool(mass_input)
+        if self.mass_input:
+            self.reads = (*self.reads, "mass")
+        self._file_mass = np.array([[float(vehicle.mass), 0.0]])  # the stand-in: m_0
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
         spin_keys = (
@@ -469,6 +524,7 @@ class ObserverStage(Stage):
         self.pw = ws.pack_params(vehicle, **spin)
         self.pl = al.pack_params(vehicle, **lateral, tire_model=tire_model)
         self.pb = bridge_params()
+        self.p0 = np.concatenate([self.pv, self.pw, self.pl])  # the file's (refresh_mass)
         self.has_u = False
         self.has_torque = False
         self.reset()
@@ -495,7 +551,9 @@ class ObserverStage(Stage):
                                       s["sideslip"], s["slips"][4:8], mu, self.has_u,
                                       self.has_torque, self.pv, self.pw, self.pl, self.pb,
                                       self.sv, self.sw, self.sl, self.sb, self._work,
-                                      s["observed"]))  # fmt: skip
+                                      s["observed"],
+                                      s["mass"] if self.mass_input else self._file_mass[0],
+                                      self.p0))  # fmt: skip
 
     def run(self, S, mu_first: float = 0.0) -> None:
         """A recording; the friction column shifted by one row (``mu_first`` before row 0)."""
@@ -507,7 +565,9 @@ class ObserverStage(Stage):
                             np.ascontiguousarray(S["sideslip"]),
                             np.ascontiguousarray(S["slips"]), mu, self.has_u, self.has_torque,
                             self.pv, self.pw, self.pl, self.pb, self.sv, self.sw, self.sl,
-                            self.sb, S["observed"])  # fmt: skip
+                            self.sb, S["observed"],
+                            np.ascontiguousarray(S["mass"]) if self.mass_input
+                            else self._file_mass, self.p0)  # fmt: skip
 
 
 def observed_features(obs: np.ndarray, vehicle) -> np.ndarray:

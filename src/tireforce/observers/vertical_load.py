@@ -35,6 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.observers.mass import scale_slots, sprung_ratio
 from tireforce.params import load_vehicle
 from tireforce.params.vehicle import GRAVITY
 from tireforce.physics import static_loads
@@ -53,6 +54,11 @@ _DT_MAX = 0.1
     P_KF, P_KR, P_CF, P_CR, P_ARBF, P_ARBR, P_G, P_TAU, P_FZ0, P_FZ1, P_FZ2, P_FZ3,
 ) = range(25)  # fmt: skip
 N_PARAM = 25
+#: Slots proportional to the sprung mass (the payload is sprung, at the sprung CG's height,
+#: and its inertias follow its mass) and to the whole mass (the static loads):
+#: :func:`refresh_mass`.
+SPRUNG_MASS_SLOTS = np.array([P_MS, P_IXX, P_IYY], dtype=np.int64)
+TOTAL_MASS_SLOTS = np.array([P_FZ0, P_FZ1, P_FZ2, P_FZ3], dtype=np.int64)
 # state
 S_AX, S_AY, S_Z, S_ZD, S_PHI, S_PHID, S_TH, S_THD, S_STARTED, S_TLAST = range(10)
 N_STATE = 10
@@ -90,6 +96,22 @@ def pack_params(vehicle, accel_time_constant: float = ACCEL_TIME_CONSTANT) -> np
     p[P_TAU] = accel_time_constant
     p[P_FZ0 : P_FZ0 + 4] = static_loads(vehicle)
     return p
+
+
+@njit(cache=True)
+def refresh_mass(p, base, ratio):
+    """The ride model's parameters for the mass ``ratio`` m_hat / m_0 [-], in place.
+
+    From the file's parameters ``base`` (:func:`pack_params`): the sprung mass and its roll
+    and pitch inertias by (m_hat - 4 m_us) / (m_0 - 4 m_us) (the payload is sprung and sits
+    at the sprung CG's height, so h_s and h_phi stay; the parallel-axis terms m_s h^2 scale
+    with m_s), the static loads by the ratio (the CG stays where the file puts it). The
+    load transfer's terms m_s a_y h / T and the springs' response scale with them. Ratio 1:
+    exactly ``base``.
+    """
+    m0 = base[P_MS] + 4.0 * base[P_MUS]
+    scale_slots(p, base, SPRUNG_MASS_SLOTS, sprung_ratio(ratio, m0, 4.0 * base[P_MUS]))
+    scale_slots(p, base, TOTAL_MASS_SLOTS, ratio)
 
 
 def pitch_gradient(p) -> float:

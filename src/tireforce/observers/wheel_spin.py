@@ -295,6 +295,9 @@ FREE_ROLL_STEER = 0.02
     P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_X_SIG, P_Y,
 ) = range(46)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
+#: Slots proportional to the mass (:func:`tireforce.observers.mass.scale_slots`): m of the
+#: body's x balance, and the front axle's share m b / l of the steer term.
+MASS_SLOTS = np.array([P_M, P_FRONT_MASS], dtype=np.int64)
 # state: 4 rate filters, held torques (4), radius sums (4 x 2), held Fz (4), held u
 S_RF = 0
 S_TQ = 4 * rf.N_STATE

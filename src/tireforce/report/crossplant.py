@@ -167,6 +167,17 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fx",
         "lower_is_better": True,
     },
+    "mass": {
+        "what": "the loaded mass identified online from the hub torques in traction (a Kalman "
+        "filter on the mass and an offset, prior the file's mass +-10 %, bounds 0.9-1.4 x), "
+        "read by the sideslip and force observers, or the vehicle file's mass",
+        "candidates": {
+            "on": {"observer_settings": {"mass_observer": True}},
+            "off": {"observer_settings": {"mass_observer": False}},
+        },
+        "criterion": "mean_nrms",
+        "lower_is_better": True,
+    },
     "spin_rolling": {
         "what": "Fx (hub torques): the rolling resistance identified online while cruising "
         "(the vehicle file's value a 5 s prior), or the vehicle file's value kept",
