@@ -32,12 +32,13 @@ the wheel-speed quantisation does not enter through a differentiation.
 θ = [m, c_0] is a Kalman filter's state (a random walk: m :data:`MASS_WALK`, c_0
 :data:`OFFSET_WALK`), updated by the samples the physics can use (:func:`mass_step`):
 
-* drive: the hub torques drive the car, sum_i T_i / R > :data:`FORCE_MIN` m_0 g. Braking
+* drive: the hub torques drive the car, sum_i T_i > 0, and a sample that informs the mass
+  carries a significant drive force, sum_i T_i / R > :data:`FORCE_MIN` m_0 g. Braking
   samples are not used: hub motors report their own torque only (our plants: the friction
   brakes are not in T), and a blend of regeneration and unreported friction braking reads
   as a lighter car; a driving torque has no such unreported part. Cruising samples (a_x
-  about 0, y the rolling resistance and the accelerometer's bias times m) pin c_0, the
-  traction samples then the slope m;
+  about 0, y the rolling resistance, the drag's error and the accelerometer's bias times
+  m) pin c_0, the traction samples then the slope m;
 * the wheels roll (their speeds, less the yaw rate's r y_i, agree within :data:`SLIP_MAX`
   of the speed), the steer and the lateral
   acceleration are small (:data:`STEER_MAX`, :data:`LATERAL_MAX`), the car moves (speed
@@ -51,11 +52,12 @@ the wheel-speed quantisation does not enter through a differentiation.
   :data:`GATE_SIGMAS` of its spread (theta's uncertainty and a sample's model error
   :data:`MODEL_ERROR`): an unreported brake pulse in traction reads as a heavier car.
 
-A sample of the drive's traction, x > :data:`TRACTION_MIN`, updates m and c_0 (H = [x, 1]);
-a cruising one (smaller x) updates c_0 only, m a consider parameter (Schmidt's filter:
-its uncertainty enters the innovation's variance, its estimate is not moved): where x
-varies by little more than the accelerometer's noise, a slope fitted through it is
-attenuated towards 0 (errors in the variables), which would read as a lighter car.
+A sample of the drive's traction, x > :data:`TRACTION_MIN`, measures m x + c_0 (H = [x, 1]);
+a cruising one (smaller x) measures c_0 alone, y - m_hat x = c_0 + e (H = [0, 1], the
+variance of e raised by x^2 P_mm): where x varies by little more than the accelerometer's
+noise, a slope fitted through it would be attenuated towards 0 (errors in the variables)
+and read as a lighter car. m still follows a cruise's c_0 through their covariance (a
+traction phase before the cruise has tied them).
 
 The prior: m_0 with the relative standard deviation :data:`PRIOR_SIGMA` and the bounds
 :data:`MASS_BOUNDS` (relative to m_0), both from what a passenger car carries, not from a
@@ -97,9 +99,10 @@ MASS_BOUNDS = (0.90, 1.40)
 FILTER_TIME = 0.1
 #: The filters must have run on usable inputs for this many time constants [-].
 SETTLE_TIMES = 3.0
-#: Smallest drive force sum_i T_i / R a sample must carry, as a fraction of the file's
-#: weight [-] (0.01: the motors drive the car; a cruise at 15 m/s takes about 0.025).
-FORCE_MIN = 0.01
+#: Smallest drive force sum_i T_i / R a sample that informs the mass must carry, as a
+#: fraction of the file's weight [-] (0.05: a_x about 0.5 m/s^2, where the torque's share
+#: of the balance dwarfs the rolling resistance's uncertainty).
+FORCE_MIN = 0.05
 #: Largest spread of the wheels' circumferential speeds ω_i R + r y_i (the yaw rate's
 #: part taken out), relative to the speed [-]: a wheel that spins up, or one braked by a
 #: torque the hub motor does not report (a stability-control pulse), rolls apart.
@@ -306,7 +309,7 @@ def _update(st, p, t, flags, z, ok, has_u):
     x = st[S_X]
     if st[S_SETTLED] < p[P_SETTLE]:
         return
-    if not (speed > p[P_UMIN] and drive > p[P_FMIN]):
+    if not (speed > p[P_UMIN] and drive > 0.0):
         return
     if hi - lo > p[P_SLIP] * speed or abs(d) > p[P_DMAX] or abs(z[AY]) > p[P_AYMAX]:
         return
@@ -323,7 +326,7 @@ def _update(st, p, t, flags, z, ok, has_u):
     s_inst = x * x * st[S_P11] + 2.0 * x * st[S_P12] + st[S_P22] + p[P_SY] ** 2
     if nu * nu > p[P_GATE] ** 2 * s_inst:
         return
-    traction = x > p[P_XMIN]
+    traction = x > p[P_XMIN] and drive > p[P_FMIN]
     theta_update(st, x, y, p[P_SY] ** 2 * p[P_TC] / dt, traction)
     st[S_M] = min(max(st[S_M], p[P_MLO]), p[P_MHI])
     if traction:
@@ -331,24 +334,27 @@ def _update(st, p, t, flags, z, ok, has_u):
 
 
 @njit(cache=True)
-def theta_update(st, x, y, rk, mass_too):
+def theta_update(st, x, y, rk, traction):
     """Kalman update of theta = [m, c_0] by y = m x + c_0 + e, var(e) = ``rk`` [N^2].
 
-    H = [x, 1], S = H P H^T + R, K = P H^T / S; ``mass_too`` False: K_m = 0 (m a consider
-    parameter, Schmidt's filter). P by the Joseph form, P <- (I - K H) P (I - K H)^T +
-    K R K^T, valid for the suboptimal gain too.
+    ``traction``: H = [x, 1]; else the sample measures c_0 alone, H = [0, 1], with the
+    innovation y - m_hat x - c_0 and var(e) + x^2 P_mm (module docstring). S = H P H^T +
+    R, K = P H^T / S, P by the Joseph form P <- (I - K H) P (I - K H)^T + K R K^T.
     """
     p11, p12, p22 = st[S_P11], st[S_P12], st[S_P22]
-    ph1 = p11 * x + p12
-    ph2 = p12 * x + p22
-    s = x * ph1 + ph2 + rk
-    k1 = ph1 / s if mass_too else 0.0
+    h1 = x if traction else 0.0
+    if not traction:
+        rk += x * x * p11
+    ph1 = p11 * h1 + p12
+    ph2 = p12 * h1 + p22
+    s = h1 * ph1 + ph2 + rk
+    k1 = ph1 / s
     k2 = ph2 / s
     nu = y - (st[S_M] * x + st[S_C])
     st[S_M] += k1 * nu
     st[S_C] += k2 * nu
-    # A = I - K H = [[1 - k1 x, -k1], [-k2 x, 1 - k2]]
-    a11, a12, a21, a22 = 1.0 - k1 * x, -k1, -k2 * x, 1.0 - k2
+    # A = I - K H = [[1 - k1 h1, -k1], [-k2 h1, 1 - k2]]
+    a11, a12, a21, a22 = 1.0 - k1 * h1, -k1, -k2 * h1, 1.0 - k2
     b11 = a11 * p11 + a12 * p12  # A P
     b12 = a11 * p12 + a12 * p22
     b21 = a21 * p11 + a22 * p12

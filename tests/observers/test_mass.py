@@ -1,0 +1,199 @@
+"""The loaded-mass observer against the simulator's true plant mass.
+
+The estimator is given the vehicle file (Table 4's 1412 kg); the simulated car carries a
+payload (its mass and inertias x 1.15). Expectations come from the plant, not from the
+observer's equations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tireforce.assembly import NOMINAL_DT, run_recording, set_present
+from tireforce.observers import mass as M
+from tireforce.observers.mass import MassStage
+from tireforce.params import load_vehicle
+from tireforce.sensors.stage import InputGuardStage
+from tireforce.simulator import Scenario, simulate
+
+PAYLOAD = 1.15
+
+
+@pytest.fixture(scope="module")
+def cars():
+    file = load_vehicle()
+    k = PAYLOAD
+    plant = file.replace(
+        name="loaded",
+        mass=k * file.mass,
+        yaw_inertia=k * file.yaw_inertia,
+        roll_inertia=k * file.roll_inertia,
+        pitch_inertia=k * file.pitch_inertia,
+    )
+    return file, plant
+
+
+def _traction(plant, seed=5):
+    """A straight run with two traction phases (1.5 and 0.8 m/s^2) between cruises."""
+    sc = Scenario(
+        name="mass-traction",
+        duration=16.0,
+        speed_kmh=50.0,
+        speed=[
+            {"kind": "hold", "duration": 3.0},
+            {"kind": "accel", "accel": 1.5, "duration": 3.0},
+            {"kind": "hold", "duration": 3.0},
+            {"kind": "accel", "accel": 0.8, "duration": 3.0},
+            {"kind": "hold"},
+        ],
+    )
+    return simulate(sc, vehicle=plant, seed=seed).data
+
+
+@pytest.fixture(scope="module")
+def traction_run(cars):
+    return _traction(cars[1])
+
+
+@pytest.fixture(scope="module")
+def cruise_run(cars):
+    sc = Scenario(name="mass-cruise", duration=12.0, speed_kmh=80.0)
+    return simulate(sc, vehicle=cars[1], seed=6).data
+
+
+def _mass_track(file, df, step=False):
+    """m_hat, sigma per sample [kg] of the guard and the mass stage over a recording."""
+    stages = [InputGuardStage(dt=NOMINAL_DT, vehicle=file), MassStage(file)]
+    if not step:
+        return run_recording(stages, df)["mass"]
+    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner
+    from tireforce.stage import allocate
+
+    for s in stages:
+        s.reset()
+    Z, T, present = Conditioner.sensor_arrays(df)
+    set_present(stages, present)
+    s1 = allocate(stages, None, INPUT_FIELDS)
+    out = np.empty((len(T), M.N_MASS))
+    for k in range(len(T)):
+        s1["z"][:] = Z[k]
+        s1["t_in"][0] = T[k]
+        for st in stages:
+            st.step(s1)
+        out[k] = s1["mass"]
+    return out
+
+
+def test_converges_to_the_plant_mass_in_traction(cars, traction_run):
+    file, plant = cars
+    m = _mass_track(file, traction_run)
+    m_hat, sigma = m[-1]
+    # the file is 15 % light; after two traction phases within 3 % of the plant's mass ...
+    assert abs(m_hat - plant.mass) < 0.03 * plant.mass, (m_hat, plant.mass)
+    # ... and the sigma shrank from the prior's and covers the error within 3 sigma
+    assert sigma < 0.5 * M.PRIOR_SIGMA * file.mass
+    assert abs(m_hat - plant.mass) < 3.0 * sigma
+    # before the first traction phase it is the prior
+    t = traction_run["t"].to_numpy()
+    assert m[t < 3.0, 0] == pytest.approx(file.mass, abs=1e-9)
+
+
+def test_a_drive_without_traction_keeps_the_prior(cars, cruise_run):
+    file, _ = cars
+    m = _mass_track(file, cruise_run)
+    np.testing.assert_array_equal(m[:, 0], file.mass)
+    sigma0 = M.PRIOR_SIGMA * file.mass
+    assert np.all(m[:, 1] >= sigma0 - 1e-9)
+    assert np.all(m[:, 1] <= 1.001 * sigma0)  # only the (slow) random walk
+
+
+def test_batch_equals_step(cars, traction_run):
+    file, _ = cars
+    df = traction_run.iloc[::2].reset_index(drop=True)  # 50 Hz as well
+    batch = _mass_track(file, df)
+    step = _mass_track(file, df, step=True)
+    np.testing.assert_allclose(step, batch, atol=1e-9, rtol=0)
+
+
+def test_observer_off_is_the_file(cars, traction_run):
+    file, _ = cars
+    stages = [InputGuardStage(dt=NOMINAL_DT, vehicle=file), MassStage(file, adapt=False)]
+    m = run_recording(stages, traction_run)["mass"]
+    np.testing.assert_array_equal(m[:, 0], file.mass)
+    np.testing.assert_array_equal(m[:, 1], M.PRIOR_SIGMA * file.mass)
+
+
+def test_nan_burst_and_ax_spike_do_not_move_it(cars, traction_run):
+    """0.3 s of NaN in a_x and the torques mid-traction, and one a_x spike of 5 m/s^2: the
+    final m_hat moves by less than 1 % of the file's mass."""
+    file, _ = cars
+    clean = _mass_track(file, traction_run)[-1, 0]
+    df = traction_run.copy()
+    t = df["t"].to_numpy()
+    burst = (t >= 4.0) & (t < 4.3)
+    for c in ("ax", "torque_fl", "torque_fr", "torque_rl", "torque_rr"):
+        df.loc[burst, c] = math.nan
+    k = int(np.searchsorted(t, 10.0))
+    df.loc[k, "ax"] = df.loc[k, "ax"] + 5.0
+    faulted = _mass_track(file, df)
+    assert np.isfinite(faulted).all()
+    assert abs(faulted[-1, 0] - clean) < 0.01 * file.mass, (faulted[-1, 0], clean)
+
+
+def test_braking_with_motor_torques_only_is_not_a_lighter_car(cars):
+    """Our plants' hub torques lack the friction brakes: a hard braking phase must not move
+    the estimate (the drive gate), nor its sigma beyond the random walk."""
+    file, plant = cars
+    sc = Scenario(
+        name="mass-brake",
+        duration=10.0,
+        speed_kmh=80.0,
+        speed=[{"kind": "hold", "duration": 3.0}, {"kind": "brake", "decel": 5.0,
+                                                   "duration": 3.0}, {"kind": "hold"}],
+    )  # fmt: skip
+    df = simulate(sc, vehicle=plant, seed=7).data
+    m = _mass_track(file, df)
+    np.testing.assert_array_equal(m[:, 0], file.mass)
+
+
+def test_commonroad_plant_torques_with_brakes():
+    """The CommonRoad multi-body plant (its torques include the brakes; the estimator has its
+    data sheet): on its accelerating sweep the estimate stays within the bounds and moves
+    toward the plant's mass, never away by more than the prior's sigma."""
+    pytest.importorskip("vehiclemodels")
+    from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
+
+    file = vehicle_file()
+    run = next(r for r in FOREIGN_RUNS if "accel" in r.name)
+    df = simulate_foreign(run, seed=0)
+    m = _mass_track(file, df)
+    lo, hi = M.MASS_BOUNDS
+    assert np.all((m[:, 0] >= lo * file.mass) & (m[:, 0] <= hi * file.mass))
+    # the data sheet is the plant's mass: the estimate stays within its final 3 sigma of it
+    assert abs(m[-1, 0] - file.mass) < 3.0 * m[-1, 1]
+    assert m[-1, 1] <= M.PRIOR_SIGMA * file.mass * 1.001
+
+
+def test_refresh_scales_the_observers(cars):
+    """The ride model's static loads follow m_hat (sum = m_hat g), the planar equations' m and
+    I_z by the ratio; ratio 1 is exactly the file's parameters."""
+    from tireforce.observers import axle_lateral as al
+    from tireforce.observers import vertical_load as vl
+    from tireforce.observers import wheel_spin as ws
+    from tireforce.observers.stage import refresh_mass
+
+    file, _ = cars
+    pv, pw, pl = vl.pack_params(file), ws.pack_params(file), al.pack_params(file)
+    p0 = np.concatenate([pv, pw, pl])
+    refresh_mass(np.array([1.2 * file.mass, 0.0]), pv, pw, pl, p0)
+    g = 9.80665
+    assert pv[vl.P_FZ0 : vl.P_FZ0 + 4].sum() == pytest.approx(1.2 * file.mass * g, rel=1e-9)
+    assert pv[vl.P_MS] == pytest.approx(1.2 * file.mass - 4 * file.unsprung_mass, rel=1e-12)
+    assert pw[ws.P_M] == pytest.approx(1.2 * file.mass, rel=1e-12)
+    assert pl[al.P_IZ] == pytest.approx(1.2 * file.yaw_inertia, rel=1e-12)
+    refresh_mass(np.array([file.mass, 0.0]), pv, pw, pl, p0)
+    np.testing.assert_array_equal(np.concatenate([pv, pw, pl]), p0)
+
