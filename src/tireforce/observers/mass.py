@@ -120,8 +120,13 @@ SPEED_MIN = 3.0
 #: how long it stays correlated [s] (unmodelled drag of the tires in a turn, the yaw
 #: acceleration's part of the front lateral force, the IMU's offset from the CG): the
 #: measurement variance of a sample of length dt is (MODEL_ERROR m_0 g)^2 MODEL_ERROR_TIME
-#: / dt.
-MODEL_ERROR = 0.01
+#: / dt. Chosen on the validation runs of seed 0 (4 each of sedan-mf, sedan-foreign-mf,
+#: sedan-brush, randomised; the 8 with traction, against the plants' masses; the file's
+#: mass is 9.1 % off on them on average): MODEL_ERROR 0.01 / 0.005 with 0.5 s gave a mean
+#: |error| of 4.1 / 3.2 % (worst 8.7 / 7.6 %) and an RMS of error / sigma of 0.91 / 1.15;
+#: 0.2 s or a prior sigma of 0.15 made sigma overconfident (RMS 1.1-1.7) and the worst
+#: run worse.
+MODEL_ERROR = 0.005
 MODEL_ERROR_TIME = 0.5
 #: Random walk of the mass: (fraction of m_0)^2 per second [1/s] (the payload does not
 #: change while driving: 1 % in 10 minutes).

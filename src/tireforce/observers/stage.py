@@ -21,6 +21,13 @@ Both read the input guard's flags (:data:`tireforce.types.FLAG_BITS`): on ``rein
 alone, Fy 0); an accelerometer axis the guard rejects is bridged by the kinematics of the
 sideslip state, a_x = u' - v r, a_y = v' + u r (:func:`kinematic_accelerations`).
 
+Both read the loaded mass of the sample (field ``mass``, written by the earlier
+:class:`tireforce.observers.mass.MassStage`; ``mass_input``): the sideslip observer's planar
+axle forces and axle loads, the ride model's sprung mass, inertias and static loads, the
+wheel-spin x balance's m and the planar axle equations' m and yaw inertia scale with m_hat /
+m_0 (:func:`refresh_mass`; each module's ``MASS_SLOTS``). The mass stage reads only the
+guarded sensors, so there is no loop and no delay.
+
 Both call one compiled per-sample kernel in ``step`` and ``run`` (batch == step).
 """
 
