@@ -91,8 +91,9 @@ def test_converges_to_the_plant_mass_in_traction(cars, traction_run):
     file, plant = cars
     m = _mass_track(file, traction_run)
     m_hat, sigma = m[-1]
-    # the file is 15 % light; after two traction phases within 3 % of the plant's mass ...
-    assert abs(m_hat - plant.mass) < 0.03 * plant.mass, (m_hat, plant.mass)
+    # the file is 13 % light; after two traction phases within 2.5 % of the plant's mass
+    # (seeds 5-8: -1.0 to -1.1 %, the prior at the file's mass still pulls a little) ...
+    assert abs(m_hat - plant.mass) < 0.025 * plant.mass, (m_hat, plant.mass)
     # ... and the sigma shrank from the prior's and covers the error within 3 sigma
     assert sigma < 0.5 * M.PRIOR_SIGMA * file.mass
     assert abs(m_hat - plant.mass) < 3.0 * sigma
@@ -127,10 +128,12 @@ def test_observer_off_is_the_file(cars, traction_run):
 
 
 def test_nan_burst_and_ax_spike_do_not_move_it(cars, traction_run):
-    """0.3 s of NaN in a_x and the torques mid-traction, and one a_x spike of 5 m/s^2: the
-    final m_hat moves by less than 1 % of the file's mass."""
+    """0.3 s of NaN in a_x and the torques mid-traction, and one a_x spike of 5 m/s^2 in the
+    second: m_hat moves by less than 0.5 % of the file's mass at any sample (measured:
+    0.08 %; the filters restart after the burst, the guard and the gates take the spike)."""
     file, _ = cars
-    clean = _mass_track(file, traction_run)[-1, 0]
+    clean_track = _mass_track(file, traction_run)
+    clean = clean_track[-1, 0]
     df = traction_run.copy()
     t = df["t"].to_numpy()
     burst = (t >= 4.0) & (t < 4.3)
@@ -140,7 +143,8 @@ def test_nan_burst_and_ax_spike_do_not_move_it(cars, traction_run):
     df.loc[k, "ax"] = df.loc[k, "ax"] + 5.0
     faulted = _mass_track(file, df)
     assert np.isfinite(faulted).all()
-    assert abs(faulted[-1, 0] - clean) < 0.01 * file.mass, (faulted[-1, 0], clean)
+    assert abs(faulted[-1, 0] - clean) < 0.005 * file.mass, (faulted[-1, 0], clean)
+    assert np.max(np.abs(faulted[:, 0] - clean_track[:, 0])) < 0.005 * file.mass
 
 
 def test_braking_with_motor_torques_only_is_not_a_lighter_car(cars):
@@ -161,8 +165,9 @@ def test_braking_with_motor_torques_only_is_not_a_lighter_car(cars):
 
 def test_commonroad_plant_torques_with_brakes():
     """The CommonRoad multi-body plant (its torques include the brakes; the estimator has its
-    data sheet): on its accelerating sweep the estimate stays within the bounds and moves
-    toward the plant's mass, never away by more than the prior's sigma."""
+    data sheet, whose mass is the plant's): on its accelerating sweep the estimate stays
+    within the bounds and near the plant's mass; its other runs have no usable traction
+    and keep the prior."""
     pytest.importorskip("vehiclemodels")
     from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
 
@@ -172,7 +177,9 @@ def test_commonroad_plant_torques_with_brakes():
     m = _mass_track(file, df)
     lo, hi = M.MASS_BOUNDS
     assert np.all((m[:, 0] >= lo * file.mass) & (m[:, 0] <= hi * file.mass))
-    # the data sheet is the plant's mass: the estimate stays within its final 3 sigma of it
+    # the data sheet is the plant's mass: the estimate stays within 5 % and its final
+    # 3 sigma of it (measured: -2.7 %, 1.3 sigma: the file's drag is not the plant's)
+    assert abs(m[-1, 0] - file.mass) < 0.05 * file.mass
     assert abs(m[-1, 0] - file.mass) < 3.0 * m[-1, 1]
     assert m[-1, 1] <= M.PRIOR_SIGMA * file.mass * 1.001
 
