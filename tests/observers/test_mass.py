@@ -203,4 +203,3 @@ def test_refresh_scales_the_observers(cars):
     assert pl[al.P_IZ] == pytest.approx(1.2 * file.yaw_inertia, rel=1e-12)
     refresh_mass(np.array([file.mass, 0.0]), pv, pw, pl, p0)
     np.testing.assert_array_equal(np.concatenate([pv, pw, pl]), p0)
-

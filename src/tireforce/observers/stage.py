@@ -44,8 +44,6 @@ from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
 from tireforce.observers import wheel_spin as ws
 from tireforce.observers.mass import scale_slots
-from tireforce.observers.sideslip import MASS_SLOTS as SIDESLIP_MASS_SLOTS
-from tireforce.observers.sideslip import P_M as SIDESLIP_P_M
 from tireforce.observers.sideslip import (
     F_ST,
     N_FLOAT,
@@ -60,6 +58,8 @@ from tireforce.observers.sideslip import (
     parameter_array,
     sideslip_kernel,
 )
+from tireforce.observers.sideslip import MASS_SLOTS as SIDESLIP_MASS_SLOTS
+from tireforce.observers.sideslip import P_M as SIDESLIP_P_M
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, DELTA_FL, N_CHANNELS, OMEGA, TORQUE, U_GPS, YAW_RATE
 from tireforce.stage import Stage
