@@ -203,3 +203,25 @@ def test_refresh_scales_the_observers(cars):
     assert pl[al.P_IZ] == pytest.approx(1.2 * file.yaw_inertia, rel=1e-12)
     refresh_mass(np.array([file.mass, 0.0]), pv, pw, pl, p0)
     np.testing.assert_array_equal(np.concatenate([pv, pw, pl]), p0)
+
+
+def test_drawn_wide_spread_plants():
+    """Drawn plants of the wide spread (the randomised family's training runs of seed 2: none
+    used to choose the observer's constants): every run whose traction moved the estimate is
+    within 3 sigma and 5 % of its plant's mass, and their mean error is less than half the
+    file's (measured: 1.3 % against 9.5 % over 4 runs); the others keep the prior."""
+    from tireforce.simulator.plants import plant_mix
+
+    errs, file_errs = [], []
+    for r in plant_mix("randomised", "train", 8, seed=2):
+        file, true = r.plant.vehicle_file, r.plant.vehicle.mass
+        m_hat, sigma = _mass_track(file, r.simulate().data)[-1]
+        if m_hat == file.mass:  # no traction: the prior and its sigma
+            assert sigma >= M.PRIOR_SIGMA * file.mass - 1e-9
+            continue
+        assert abs(m_hat - true) < 3.0 * sigma, (r.name, m_hat, true, sigma)
+        assert abs(m_hat - true) < 0.05 * true, (r.name, m_hat, true)
+        errs.append(abs(m_hat - true) / true)
+        file_errs.append(abs(file.mass - true) / true)
+    assert len(errs) >= 3
+    assert np.mean(errs) < 0.5 * np.mean(file_errs), (errs, file_errs)
