@@ -26,6 +26,10 @@ The accelerations come from the accelerometer: low-passed (time constant ``accel
 a_x = (a_x,m + g sin(theta)) / cos(theta), a_y = (a_y,m - g sin(phi) cos(theta)) / cos(phi),
 with the model's own roll and pitch of the previous sample (causal). Those planar accelerations
 are outputs too: the lateral and longitudinal observers use them.
+
+The payload: the estimator refreshes the sprung mass, its inertias and the static loads from
+the mass observer's estimate (:func:`refresh_mass`, :mod:`tireforce.observers.mass`); the
+payload sits at the sprung CG's height, so h_s and h_phi stay the file's.
 """
 
 from __future__ import annotations
