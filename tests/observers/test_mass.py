@@ -36,12 +36,13 @@ def cars():
     return file, plant
 
 
-def _traction(plant, seed=5):
+def _traction(plant, seed=5, rate=100.0):
     """A straight run with two traction phases (1.5 and 0.8 m/s^2) between cruises."""
     sc = Scenario(
         name="mass-traction",
         duration=16.0,
         speed_kmh=50.0,
+        output_rate=rate,
         speed=[
             {"kind": "hold", "duration": 3.0},
             {"kind": "accel", "accel": 1.5, "duration": 3.0},
@@ -225,3 +226,15 @@ def test_drawn_wide_spread_plants():
         file_errs.append(abs(file.mass - true) / true)
     assert len(errs) >= 3
     assert np.mean(errs) < 0.5 * np.mean(file_errs), (errs, file_errs)
+
+
+@pytest.mark.parametrize("rate", [50.0, 200.0])
+def test_the_sample_rate_does_not_matter(cars, traction_run, rate):
+    """The filters and the measurement noise are in seconds: at 50 and 200 Hz the estimate is
+    as close to the plant's mass (measured: -1.6 / -0.7 %) and its sigma within 5 % of the
+    100 Hz one."""
+    file, plant = cars
+    ref = _mass_track(file, traction_run)[-1]
+    m_hat, sigma = _mass_track(file, _traction(plant, rate=rate))[-1]
+    assert abs(m_hat - plant.mass) < 0.025 * plant.mass, (rate, m_hat)
+    assert sigma == pytest.approx(ref[1], rel=0.05)
