@@ -112,7 +112,7 @@ def _stage_record(df, vehicle, trainer, tire_model):
     from tireforce.assembly import front_stages, run_recording
 
     S = run_recording(front_stages(vehicle, trainer.config, tire_model), df)
-    front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+    front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips", "mass")}
     rec = {k: S[k] for k in ("slips", "sideslip", "flags", "t")}
     rec["observed"] = trainer._observe(front, None, df, tire_model)
     return rec
