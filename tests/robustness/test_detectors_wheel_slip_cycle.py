@@ -77,17 +77,35 @@ def test_batch_equals_step_through_a_slip_cycle(cycling):
     assert_batch_equals_step(df.iloc[max(0, i - 200) : i + 200].reset_index(drop=True))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 15: on sedan-mf-validation-s0-003 (100 Hz, clean) 132 of 1943 rows (6.8 %) "
-    "still carry a spike flag, 99 of them a_x's (an a_x oscillating with the wheels' cycle was "
-    "seen on randomised-validation-s0-003; not analysed further): only the wheels' gate is widened",
+@pytest.mark.parametrize(
+    "rate",
+    [
+        pytest.param(
+            50.0,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="issue 15: at 50 Hz 45 of 972 rows still flagged, 34 of them a_y's "
+                "(the slalom's a_y ramps of ~30 m/s^3 at the limit, which the level + trend "
+                "predictor lags by several noise stds; not analysed further)",
+            ),
+        ),
+        100.0,
+        200.0,
+    ],
 )
-def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows():
+def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows(rate):
+    """sedan-mf-validation-s0-003: a stability control pulses one wheel's brake at a time
+    on ice (truth: ``true_brake_torque_*``), and a_x follows that wheel's tire force by up
+    to 0.9 m/s^2 in a sample, which two wheels never corroborate. 124 of 1943 rows (93 of
+    them a_x's) carried a spike flag at 100 Hz, 89 of 972 at 50 Hz, 206 of 3885 at 200 Hz,
+    before one wheel's tire corroborated a_x (:func:`tireforce.sensors.detectors._tire_link`);
+    38 / 45 / 50 after (a_x 2 / 2 / 0; at 50 Hz a strict xfail). The run is clean: every flag is a false alarm."""
+    from tireforce.faults import resample
+
     r = plant_mix("sedan-mf", "validation", 4)[3]
-    df = r.simulate().data
+    df = resample(r.simulate().data, rate)
     _, flags, _, _ = guard_flags(df, r.plant.vehicle_file)
-    assert np.count_nonzero(flags & SPIKE) <= 0.02 * len(df)
+    assert np.count_nonzero(flags & SPIKE) <= 0.02 * len(df), int(np.count_nonzero(flags & SPIKE))
 
 
 def test_a_real_ax_step_beside_slipping_wheels_is_no_spike():

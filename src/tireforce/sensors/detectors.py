@@ -30,7 +30,11 @@ Detectors (all windows and time constants in seconds; flag bits of
     range of its force-slip curve (``slip_active``, held ``slip_hold``) swings in an ABS or
     traction-control cycle by far more than its noise: its gate is then at least its
     physical one-sample swing (:func:`_wheel_gate_floor`), its variance does not learn
-    the swing, and its jumps corroborate no other channel's.
+    the swing, and its jumps corroborate no other channel's. One wheel corroborates a_x,
+    and a_x one wheel, when both jumps are one tire force's change
+    (:func:`_tire_link`: a_x's at most the linear force-slip response to the wheel's
+    slip change; the wheel's may lead by a sample): a stability control brakes one wheel.
+    The innovation variance learns innovations clipped to ``sigma_clip`` stds.
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
@@ -214,8 +218,11 @@ C = N_CHANNELS
     P_WSLIP,
     P_WACC,
     P_WSLIP_HOLD,
-) = range(66)
-P_FLOOR = 66  # innovation-std floor per channel (C)
+    P_SIGMA_CLIP,
+    P_LONG_GAIN,
+    P_LONG_RATIO,
+) = range(69)
+P_FLOOR = 69  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
@@ -297,7 +304,10 @@ S_RATIO_CUSUM = S_STRAIGHT_T + 1  # CUSUM of the a_y ratio-step test (:func:`_ay
 S_NS_AY_TREND, S_NS_AX_TREND = S_RATIO_CUSUM + 1, S_RATIO_CUSUM + 2
 S_TLAST = S_NS_AX_TREND + 1  # time stamp of the last usable value (C)
 S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
-N_DETECTOR = S_WSLIP + 4
+# the wheels' innovations of the previous sample in their own stds (:func:`_corroborated`:
+# a wheel's speed leads the body's a_x by up to a sample when its brake is applied or let go)
+S_NUW_PREV = S_WSLIP + 4
+N_DETECTOR = S_NUW_PREV + 4
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -359,6 +369,21 @@ class DetectorSettings:
         How long a wheel counts as slipping after it last did: an ABS or traction-control
         cycle swings the wheel through the car's speed twice a period (~0.1 s on the
         validation runs) [s].
+    sigma_clip : float
+        The innovation variance learns each accepted innovation clipped to this many
+        innovation stds [-]: clipped at the gate itself, every spike just inside it added
+        up to 25 variances' worth and widened the gate for the next (at 50 Hz, where
+        a_x's innovation std is largest against a 10-sigma spike, 92 of 320 injected
+        spikes passed on the validation runs). Chosen on the validation runs (50/100/200
+        Hz): 3 left the most spikes out but raised clean alarms on the foreign-MF sedan
+        above the gate's clip; 4 lowered both against 5.
+    long_corroborate : float
+        A jump of a_x and one wheel's speed (this sample or, for a_x, the one before) are
+        one tire force's change when a_x's is at most this many times the linear
+        force-slip response to the wheel's, C_x R d_omega / (m u) (:func:`_tire_link`): a
+        stability control's pulse on one wheel or an ABS cycle, which two wheels never
+        corroborate. 1: the linear tire is the bound (its force changes by less beyond
+        the linear range) [-]; 0 turns the link off.
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -554,6 +579,8 @@ class DetectorSettings:
     slip_active: float = 0.05
     slip_hold: float = 0.2
     slip_mu: float = 1.0
+    sigma_clip: float = 4.0
+    long_corroborate: float = 1.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -614,6 +641,12 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_WACC] = swing / vehicle.wheel_inertia
     ds[P_WSLIP] = s.slip_active
     ds[P_WSLIP_HOLD] = s.slip_hold
+    ds[P_SIGMA_CLIP] = s.sigma_clip
+    # the body's a_x change per unit of one wheel's speed change at speed u: the tire's
+    # linear force-slip response C_x R d_omega / u over the mass (:func:`_corroborated`)
+    # [m^2/s^2 per (rad/s) ... times 1/u]
+    ds[P_LONG_GAIN] = vehicle.longitudinal_stiffness * vehicle.wheel_radius / vehicle.mass
+    ds[P_LONG_RATIO] = s.long_corroborate
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -754,7 +787,8 @@ def _shared(nu, j, c):
 
 @njit(cache=True)
 def _corroborated(i, nu, nu_wheel, ds):
-    """Whether a jump of channel i is shared by the channels that see the same motion.
+    """Whether a jump of channel i is shared by the channels that see the same motion:
+    2 by several (a transient of them all), 1 by one wheel's tire (:func:`_tire_link`), 0 not.
 
     ``nu`` holds this sample's normalised innovations (:func:`_innovation`). A spike is
     one channel's: a braking onset moves a_x and the wheel speeds together (the brake
@@ -776,19 +810,57 @@ def _corroborated(i, nu, nu_wheel, ds):
         for k in range(4):
             if _shared(nu_wheel, k, c) == sgn:
                 n += 1
-        return n >= 2
+        if n >= 2:
+            return 2
+        # one wheel's tire (its speed leads a_x by up to a sample: this one or the last)
+        for k in range(4):
+            if _tire_link(nu[AX], nu_wheel[k], k, ds) or _tire_link(
+                nu[AX], ds[S_NUW_PREV + k], k, ds
+            ):
+                return 1
+        return 0
     if i >= OMEGA and i < OMEGA + 4:
         n = 1 if _shared(nu, AX, c) == sgn else 0
         for k in range(4):
             if OMEGA + k != i and _shared(nu, OMEGA + k, c) == sgn:
                 n += 1
-        return n >= 2
+        if n >= 2:
+            return 2
+        # a_x alone must pass the gate itself (as the lateral pair's one channel)
+        link = abs(nu[AX]) > ds[P_GATE] and _tire_link(nu[AX], nu_wheel[i - OMEGA], i - OMEGA, ds)
+        return 1 if link else 0
     # one corroborating channel alone must pass the gate itself (a clean a_y passes
     # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
     if i == YAW_RATE or i == AY:
         other = AY if i == YAW_RATE else YAW_RATE
-        return _shared(nu, other, ds[P_GATE]) == sgn and _lateral_consistent(nu, ds)
-    return False
+        return 2 if _shared(nu, other, ds[P_GATE]) == sgn and _lateral_consistent(nu, ds) else 0
+    return 0
+
+
+@njit(cache=True)
+def _tire_link(nu_ax, nu_w, k, ds):
+    """Whether a jump of a_x and one of wheel k's speed are one tire force's change.
+
+    A brake applied to or let go of one wheel (a stability control's pulse, an ABS cycle)
+    moves that wheel's speed and, through its tire force, the body's a_x. The force
+    changes by at most the linear force-slip response to the slip change, C_x R d_omega /
+    u (C_x the vehicle file's longitudinal stiffness; beyond the linear range by less):
+    linked when both jumps share their sign beyond ``corroborate`` of their own stds and
+    a_x's [m/s^2] is at most ``long_corroborate`` times that response. A spike of a_x
+    asks a wheel to jump with it by at least its own size in that response, a spike of a
+    wheel asks a_x to jump with it. ``long_corroborate`` 0 turns the link off.
+    """
+    c = ds[P_CORROB]
+    ratio = ds[P_LONG_RATIO]
+    u = abs(ds[S_VLP2])
+    if ratio <= 0.0 or u < ds[P_BIAS_SPEED] or nu_ax * nu_w <= 0.0:
+        return False
+    if abs(nu_ax) <= c or abs(nu_w) <= c:
+        return False
+    e_ax = abs(nu_ax) * max(math.sqrt(ds[S_VAR + AX]), ds[P_FLOOR + AX])
+    i = OMEGA + k
+    e_w = abs(nu_w) * max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
+    return e_ax <= ratio * ds[P_LONG_GAIN] * e_w / u
 
 
 @njit(cache=True)
@@ -862,6 +934,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     # ``tau_sigma`` after the wheel rolls again)
     learn = _gain(dt, ds[P_TAU_SIGMA]) if bound_min == 0.0 else 0.0
     stat = ds[P_GATE] * sigma
+    clip = ds[P_SIGMA_CLIP] * sigma
     bound = max(stat, bound_min)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
@@ -898,7 +971,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         ds[S_LEVEL + i] = v
         slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
         ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
-        ds[S_VAR + i] += learn * (stat * stat - ds[S_VAR + i])
+        ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
     if rejecting and t - ds[S_REJECT + i] >= ds[P_SPIKE_MAX]:
@@ -912,7 +985,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     b = a * a / (2.0 - a)  # alpha-beta filter, critically damped pair
     ds[S_LEVEL + i] = pred + a * e
     ds[S_TREND + i] += b * e / dt
-    ee = min(e * e, stat * stat) if warm else e * e
+    ee = min(e * e, clip * clip) if warm else e * e
     ds[S_VAR + i] += learn * (ee - ds[S_VAR + i])
     return flags
 
@@ -1485,7 +1558,8 @@ def detector_kernel(z, t, ok, present, ds, work):
             continue
         # a_x + wheels and yaw rate + a_y: a corroborated jump starts a transient
         trans = S_TRANS_Y if i == YAW_RATE or i == AY else S_TRANS_X
-        linked = _corroborated(i, nu, nu_wheel, ds) and abs(nu[i]) > ds[P_GATE]
+        shared = _corroborated(i, nu, nu_wheel, ds)
+        linked = shared > 0 and abs(nu[i]) > ds[P_GATE]
         if linked:
             ds[trans] = tt
         ringing = tt - ds[trans] < ds[P_TRANSIENT]
@@ -1494,6 +1568,8 @@ def detector_kernel(z, t, ok, present, ds, work):
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
+    for k in range(4):
+        ds[S_NUW_PREV + k] = nu_wheel[k]
     # ---- filtered a_x (for the brake evidence of the wheel check)
     if ok[AX]:
         if ds[S_N] < 1.0:
