@@ -1088,6 +1088,7 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         x, y, delta = _wheel_geometry(k, z, ok, ds)
         v_exp, _ = wheel_centre_velocity_one(v_ref, 0.0, r, delta, x, y)
         dev = w * radius - v_exp
+        dev_raw = dev
         # the unmeasured lateral velocity: |v| up to sideslip_max |u| moves a steered
         # wheel's speed by |v sin(delta)|
         slack = ds[P_BETA_MAX] * abs(v_ref * math.sin(delta))
@@ -1105,8 +1106,11 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         if not ok[OMEGA + k]:
             continue
         # slipping beyond the force-slip curve's linear range (the next sample's spike
-        # gate, :func:`_wheel_gate_floor`); the unmeasured sideslip's slack is left out
-        slip = abs(dev) > ds[P_WSLIP] * max(abs(v_exp), ds[P_BIAS_SPEED])
+        # gate, :func:`_wheel_gate_floor`), judged on the deviation before the unmeasured
+        # sideslip's slack: a steered wheel that a stability control brakes on ice leaves
+        # its linear range (~1 % slip there) long before its deviation passes the slack
+        # and 5 % (sedan-foreign-mf-train-s0-003: the gate held its first swings back)
+        slip = abs(dev_raw) > ds[P_WSLIP] * max(abs(v_exp), ds[P_BIAS_SPEED])
         if slip:
             ds[S_WSLIP + k] = t
         if abs(dev) <= band:
