@@ -307,7 +307,8 @@ S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
 # the wheels' innovations of the previous sample in their own stds (:func:`_corroborated`:
 # a wheel's speed leads the body's a_x by up to a sample when its brake is applied or let go)
 S_NUW_PREV = S_WSLIP + 4
-N_DETECTOR = S_NUW_PREV + 4
+S_TRANS_AXSGN = S_NUW_PREV + 4  # sign of the a_x jump a single wheel's tire linked, 0 if several
+N_DETECTOR = S_TRANS_AXSGN + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -376,7 +377,9 @@ class DetectorSettings:
         a_x's innovation std is largest against a 10-sigma spike, 92 of 320 injected
         spikes passed on the validation runs). Chosen on the validation runs (50/100/200
         Hz): 3 left the most spikes out but raised clean alarms on the foreign-MF sedan
-        above the gate's clip; 4 lowered both against 5.
+        above the gate's clip; 4 lowered both against 5. a_x and the wheels only: the
+        lateral pair's innovations (``P_SLOPE``) carry its steep ramps' lag, and clipped
+        they let more yaw spikes in the steepest yaw transients through.
     long_corroborate : float
         A jump of a_x and one wheel's speed (this sample or, for a_x, the one before) are
         one tire force's change when a_x's is at most this many times the linear
@@ -934,7 +937,9 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     # ``tau_sigma`` after the wheel rolls again)
     learn = _gain(dt, ds[P_TAU_SIGMA]) if bound_min == 0.0 else 0.0
     stat = ds[P_GATE] * sigma
-    clip = ds[P_SIGMA_CLIP] * sigma
+    # the lateral pair's innovations carry its steep ramps' lag, not noise: its variance
+    # learns up to the gate (``sigma_clip``: a_x and the wheels)
+    clip = (ds[P_SIGMA_CLIP] if ds[P_SLOPE + i] == 0.0 else ds[P_GATE]) * sigma
     bound = max(stat, bound_min)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
@@ -1566,7 +1571,14 @@ def detector_kernel(z, t, ok, present, ds, work):
         linked = shared > 0 and abs(nu[i]) > ds[P_GATE]
         if linked:
             ds[trans] = tt
+            # after one wheel's tire (a brake pulse's ramp) a_x rings on in the sign of its
+            # jump only (the tire link's a_x and wheel jumps share it): a spike of either
+            # sign in the ringing would pass unchecked
+            if trans == S_TRANS_X:
+                ds[S_TRANS_AXSGN] = 0.0 if shared == 2 else (1.0 if nu[i] > 0.0 else -1.0)
         ringing = tt - ds[trans] < ds[P_TRANSIENT]
+        if ringing and i == AX and not linked and ds[S_TRANS_AXSGN] * nu[i] < 0.0:
+            ringing = False
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if i >= OMEGA and i < OMEGA + 4 else 0.0
         f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor)
         if f > 0:
