@@ -99,7 +99,7 @@ def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows(rate)
     to 0.9 m/s^2 in a sample, which two wheels never corroborate. 124 of 1943 rows (93 of
     them a_x's) carried a spike flag at 100 Hz, 89 of 972 at 50 Hz, 206 of 3885 at 200 Hz,
     before one wheel's tire corroborated a_x (:func:`tireforce.sensors.detectors._tire_link`);
-    37 / 41 / 49 after (a_x 9 / 8 / 8; at 50 Hz a strict xfail). The run is clean: every flag is a false alarm."""
+    37 / 41 / 47 after (a_x 9 / 8 / 8; at 50 Hz a strict xfail). The run is clean: every flag is a false alarm."""
     from tireforce.faults import resample
 
     r = plant_mix("sedan-mf", "validation", 4)[3]

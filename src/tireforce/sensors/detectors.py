@@ -221,8 +221,9 @@ C = N_CHANNELS
     P_SIGMA_CLIP,
     P_LONG_GAIN,
     P_LONG_RATIO,
-) = range(69)
-P_FLOOR = 69  # innovation-std floor per channel (C)
+    P_LONG_SHARE,
+) = range(70)
+P_FLOOR = 70  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
@@ -387,6 +388,12 @@ class DetectorSettings:
         stability control's pulse on one wheel or an ABS cycle, which two wheels never
         corroborate. 1: the linear tire is the bound (its force changes by less beyond
         the linear range) [-]; 0 turns the link off.
+    long_share : float
+        A wheel's jump is its tire's (corroborated by a_x alone) only when a_x's jump is
+        at least this share of the linear response to it (:func:`_tire_link`): a spike of
+        a wheel moves no body, while a stability control's brake onset on ice moved a_x
+        by about a third of it (sedan-foreign-mf-train-s0-003). Chosen on the validation
+        and training runs: 0.1-0.3 alike in clean alarms and injected spikes; 0.2 [-].
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -584,6 +591,7 @@ class DetectorSettings:
     slip_mu: float = 1.0
     sigma_clip: float = 4.0
     long_corroborate: float = 1.0
+    long_share: float = 0.2
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -650,6 +658,7 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     # [m^2/s^2 per (rad/s) ... times 1/u]
     ds[P_LONG_GAIN] = vehicle.longitudinal_stiffness * vehicle.wheel_radius / vehicle.mass
     ds[P_LONG_RATIO] = s.long_corroborate
+    ds[P_LONG_SHARE] = s.long_share
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -804,7 +813,8 @@ def _corroborated(i, nu, nu_wheel, ds):
     a_x is corroborated by the wheels' innovations in their own stds (``nu_wheel``), not
     widened by a slipping wheel's swing (:func:`_wheel_gate_floor`): a brake or ABS cycle
     that swings the wheels moves the body's a_x with them. A slipping wheel's swing
-    corroborates no other wheel.
+    corroborates no other wheel. One wheel and a_x corroborate each other when their
+    jumps are one tire force's change (:func:`_tire_link`).
     """
     c = ds[P_CORROB]
     sgn = 1 if nu[i] > 0.0 else -1
@@ -817,8 +827,8 @@ def _corroborated(i, nu, nu_wheel, ds):
             return 2
         # one wheel's tire (its speed leads a_x by up to a sample: this one or the last)
         for k in range(4):
-            if _tire_link(nu[AX], nu_wheel[k], k, ds) or _tire_link(
-                nu[AX], ds[S_NUW_PREV + k], k, ds
+            if _tire_link(nu[AX], nu_wheel[k], k, 0.0, ds) or _tire_link(
+                nu[AX], ds[S_NUW_PREV + k], k, 0.0, ds
             ):
                 return 1
         return 0
@@ -829,9 +839,9 @@ def _corroborated(i, nu, nu_wheel, ds):
                 n += 1
         if n >= 2:
             return 2
-        # a_x alone must pass the gate itself (as the lateral pair's one channel)
-        link = abs(nu[AX]) > ds[P_GATE] and _tire_link(nu[AX], nu_wheel[i - OMEGA], i - OMEGA, ds)
-        return 1 if link else 0
+        # its own tire: a_x jumps with it by a share of its linear response
+        k = i - OMEGA
+        return 1 if _tire_link(nu[AX], nu_wheel[k], k, ds[P_LONG_SHARE], ds) else 0
     # one corroborating channel alone must pass the gate itself (a clean a_y passes
     # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
     if i == YAW_RATE or i == AY:
@@ -841,7 +851,7 @@ def _corroborated(i, nu, nu_wheel, ds):
 
 
 @njit(cache=True)
-def _tire_link(nu_ax, nu_w, k, ds):
+def _tire_link(nu_ax, nu_w, k, least, ds):
     """Whether a jump of a_x and one of wheel k's speed are one tire force's change.
 
     A brake applied to or let go of one wheel (a stability control's pulse, an ABS cycle)
@@ -849,9 +859,10 @@ def _tire_link(nu_ax, nu_w, k, ds):
     changes by at most the linear force-slip response to the slip change, C_x R d_omega /
     u (C_x the vehicle file's longitudinal stiffness; beyond the linear range by less):
     linked when both jumps share their sign beyond ``corroborate`` of their own stds and
-    a_x's [m/s^2] is at most ``long_corroborate`` times that response. A spike of a_x
-    asks a wheel to jump with it by at least its own size in that response, a spike of a
-    wheel asks a_x to jump with it. ``long_corroborate`` 0 turns the link off.
+    a_x's [m/s^2] is at most ``long_corroborate`` times that response and at least
+    ``least`` times it. A spike of a_x asks a wheel to jump with it by at least its own
+    size in that response, a spike of a wheel asks a_x to jump with it by ``least``
+    (``long_share``) of its response. ``long_corroborate`` 0 turns the link off.
     """
     c = ds[P_CORROB]
     ratio = ds[P_LONG_RATIO]
@@ -863,7 +874,8 @@ def _tire_link(nu_ax, nu_w, k, ds):
     e_ax = abs(nu_ax) * max(math.sqrt(ds[S_VAR + AX]), ds[P_FLOOR + AX])
     i = OMEGA + k
     e_w = abs(nu_w) * max(math.sqrt(ds[S_VAR + i]), ds[P_FLOOR + i])
-    return e_ax <= ratio * ds[P_LONG_GAIN] * e_w / u
+    response = ds[P_LONG_GAIN] * e_w / u
+    return least * response <= e_ax <= ratio * response
 
 
 @njit(cache=True)
