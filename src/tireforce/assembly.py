@@ -32,6 +32,7 @@ from tireforce.friction.fusion import FusionSettings
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
+from tireforce.observers.lever_arm import LeverArmStage
 from tireforce.observers.sideslip import SideslipSettings
 from tireforce.observers.stage import ObserverStage, SideslipStage
 from tireforce.outputs import OutputStage
@@ -74,7 +75,8 @@ class Layout:
 
 
 def front_stages(vehicle, config, tire_model=None) -> list:
-    """Input guard, conditioning, (physics mode: the sideslip observer) and kinematics.
+    """Input guard, conditioning, (physics mode: the sideslip observer and the IMU lever arm)
+    and kinematics.
 
     Parameters
     ----------
@@ -99,13 +101,15 @@ def front_stages(vehicle, config, tire_model=None) -> list:
         }
         settings = SideslipSettings(measurement=measurement, **blend)
         stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT))
+        # the accelerometer moved to the CG for every later stage (z rewritten in place)
+        stages.append(LeverArmStage(vehicle, config.imu_lever_arm))
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages
 
 
 def n_front(config) -> int:
     """Number of :func:`front_stages` of a configuration."""
-    return 4 if config.estimator_mode == "physics" else 3
+    return 5 if config.estimator_mode == "physics" else 3
 
 
 def set_present(stages, names) -> None:

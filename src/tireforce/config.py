@@ -12,6 +12,7 @@ from tireforce.forces.features import FEATURE_SETS
 from tireforce.forces.priors import PRIOR_KINDS
 from tireforce.friction.gate import FrictionSettings
 from tireforce.friction.physics import SaturationSettings
+from tireforce.observers.lever_arm import LEVER_ARM_MODES
 from tireforce.road.classifier import DEFAULT_ROAD_TYPES, RoadSettings
 
 #: Learner keyword defaults of the estimator (``EstimatorConfig.learner_params`` overrides
@@ -185,6 +186,12 @@ class EstimatorConfig:
         :class:`tireforce.friction.fusion.FusionSettings` that differ from its defaults
         (numbers; e.g. ``{"stiffness_rel_sigma": 0.15}``, the learned slip stiffness); empty
         (default): its defaults.
+    imu_lever_arm : {"none", "file", "identified"}
+        ``physics`` mode: the accelerometer's lever arm from the CG
+        (:mod:`tireforce.observers.lever_arm`): not compensated (``"none"``, the default
+        until the cross-plant decision ``imu_lever_arm`` says otherwise), compensated with
+        the vehicle file's ``imu_x``, ``imu_y`` (``"file"``), or identified online with the
+        file's values as the prior (``"identified"``).
     """
 
     feature_set: str = "extended"
@@ -219,6 +226,7 @@ class EstimatorConfig:
     friction_source: str | None = None
     observer_settings: Mapping[str, Any] = field(default_factory=lambda: dict(OBSERVER_DEFAULTS))
     fusion_settings: Mapping[str, Any] = field(default_factory=dict)
+    imu_lever_arm: str = "none"
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -272,6 +280,8 @@ class EstimatorConfig:
             raise ValueError("friction_source must be 'fusion', 'gate' or None")
         if self.friction_source == "fusion" and self.estimator_mode != "physics":
             raise ValueError("friction_source='fusion' needs mode='physics'")
+        if self.imu_lever_arm not in LEVER_ARM_MODES:
+            raise ValueError(f"imu_lever_arm must be one of {LEVER_ARM_MODES}")
         if int(self.residual_stride) < 1:
             raise ValueError("residual_stride must be >= 1")
         object.__setattr__(self, "residual_learner_params", dict(self.residual_learner_params))

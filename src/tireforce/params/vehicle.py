@@ -48,6 +48,9 @@ CONTRACT_KEYS = (
 #: A vehicle parameter more than this many times its Table 4 / documented default is refused
 #: (a unit mistake or a corrupted file; a 40 t truck is 28 times the default mass).
 PLAUSIBLE_RATIO = 1000.0
+#: An IMU position ``imu_x``, ``imu_y``, ``imu_z`` farther than this from the CG is refused [m]
+#: (as the simulator's mounting, :class:`tireforce.simulator.mounting.Mounting`).
+IMU_OFFSET_MAX = 2.0
 
 
 class VehicleParameterError(TireforceError, ValueError):
@@ -166,6 +169,18 @@ class VehicleParams:
     brake_torque_max: float = _p(2500.0, "N m", "maximum brake torque per wheel")
     steer_angle_max: float = _p(0.6, "rad", "maximum road-wheel steer angle")
     steering_ratio: float = _p(16.0, "-", "steering-wheel to road-wheel angle ratio")
+    # --- where the IMU sits (optional; default at the CG) ---------------------------------
+    imu_x: float = _p(
+        0.0, "m", "IMU position from the CG, forward (ISO 8855); 0: at the CG", positive=False
+    )
+    imu_y: float = _p(0.0, "m", "IMU position from the CG, left; 0: at the CG", positive=False)
+    imu_z: float = _p(
+        0.0,
+        "m",
+        "IMU position from the CG, up; 0: at the CG (documented only: roll and pitch rates "
+        "are not measured, so it is not compensated)",
+        positive=False,
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -194,6 +209,12 @@ class VehicleParams:
                 )
             # store plain floats so the dataclass is hashable and JSON friendly
             object.__setattr__(self, f.name, float(value))
+        for key in ("imu_x", "imu_y", "imu_z"):
+            if abs(getattr(self, key)) > IMU_OFFSET_MAX:
+                raise VehicleParameterError(
+                    f"vehicle key {key!r} = {getattr(self, key)!r} m: an IMU more than "
+                    f"{IMU_OFFSET_MAX:g} m from the CG: check the units"
+                )
         if self.a + self.b <= 0:  # pragma: no cover - a, b > 0 already; kept for clarity
             raise VehicleParameterError("wheelbase a + b must be positive")
         if self.cg_height >= min(self.track_front, self.track_rear):

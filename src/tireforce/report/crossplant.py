@@ -144,6 +144,17 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "nrms:fy",
         "lower_is_better": True,
     },
+    "imu_lever_arm": {
+        "what": "accelerations: the accelerometer taken as at the CG, or its lever arm (x from "
+        "sustained cornering, y from yaw transients, against the wheels' u' - v r) identified "
+        "online within +-1 m / +-0.5 m and compensated before the force observers",
+        "candidates": {
+            "none": {"imu_lever_arm": "none"},
+            "identified": {"imu_lever_arm": "identified"},
+        },
+        "criterion": "nrms:fy",
+        "lower_is_better": True,
+    },
     "spin_relaxation": {
         "what": "Fx (hub torques): the tire takes a torque change through the wheel-tire mode "
         "and a longitudinal relaxation length of 0.15 m, or through the wheel-tire mode alone "

@@ -1,0 +1,340 @@
+"""The IMU's lever arm: the accelerometer is not at the CG.
+
+An accelerometer at ``rho = (x, y, z)`` from the CG (ISO 8855 body axes: x forward, y left,
+z up) measures the specific force at that point of the rigid body (Titterton & Weston,
+*Strapdown Inertial Navigation Technology*, 2nd ed. 2004, eq. 3.37: ``f_P = f_CG +
+w_dot x rho + w x (w x rho)``). With the yaw rate r and the yaw acceleration r_dot, and
+neglecting the roll and pitch rates (not measured; the z offset enters only through them,
+so it is not compensated), its planar components are::
+
+    a_x,imu = a_x,cg - r_dot y - r^2 x                                         (L1)
+    a_y,imu = a_y,cg + r_dot x - r^2 y                                         (L2)
+
+:func:`cg_accelerations` inverts L1/L2 (the one implementation of the relation).
+
+**Where the offset comes from** (``EstimatorConfig.imu_lever_arm``):
+
+* ``"none"``: no compensation (the accelerometer taken as at the CG);
+* ``"file"``: the vehicle file's ``imu_x``, ``imu_y`` [m] (documented default 0: at the CG);
+* ``"identified"``: x and y identified online, the file's values the prior mean.
+
+**Identification.** The longitudinal channel carries both offsets against references the
+wheels give: with the sideslip observer's u (pinned by the wheel speeds) and v, L1 reads
+``a_x,imu - (u' - v r) = -x r^2 - y r_dot + b`` (b: the accelerometer's bias plus the
+misalignment's share of gravity, slowly varying). Every term goes through the same
+first-order low-pass LP of time constant ``tau`` (the regression is linear, so the relation
+holds for the filtered signals), and the derivatives come out of the filter itself without
+differencing: LP(u') = (u - LP(u)) / tau, LP(r_dot) = (r - LP(r)) / tau. A three-state Kalman
+filter on theta = (x, y, b) (random walks; x and y slow, b faster) takes one scalar update
+per sample::
+
+    z = LP(a_x,imu) - (u - LP(u)) / tau + LP(v r),   H = (-LP(r^2), -(r - LP(r)) / tau, 1)
+
+with variance (sigma_e^2 + sigma_v^2 LP(r^2)) tau / dt (the filtered samples are correlated
+over tau, so 50, 100 and 200 Hz count the same information; sigma_v: the error of the
+sideslip observer's v, entering through v r). The lateral channel is not used: its x r_dot
+term is confounded with v' (the lateral acceleration of the CG is not known without the
+accelerometer itself). x is informed by sustained cornering (r^2), y by yaw transients.
+The estimate is clamped to a plausible band (:data:`X_BAND`, :data:`Y_BAND`), is updated
+only above ``min_speed`` and is frozen ``hold`` seconds after every row the input guard
+flags (a channel it rejects, a restart, standstill): a NaN burst or a spike does not reach it.
+
+The yaw acceleration of the compensation comes from a rate filter on the gyro
+(:func:`tireforce.observers.rate_filter.rate_kf_step`, time constant
+:data:`RATE_TIME_CONSTANT`).
+
+All kernels are numba ``njit(cache=True)`` functions on preallocated arrays; ``step`` and
+``run`` of :class:`LeverArmStage` call the same per-sample kernel (batch == step).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tireforce.chain import Call, First
+from tireforce.observers import rate_filter as rf
+from tireforce.sensors.guard import AX, AY, YAW_RATE
+from tireforce.stage import Stage
+from tireforce.types import FLAG_BITS
+
+_REINIT = FLAG_BITS["reinitialise"]
+_STAND = FLAG_BITS["standstill"]
+
+#: Modes of :attr:`tireforce.config.EstimatorConfig.imu_lever_arm`.
+LEVER_ARM_MODES = ("none", "file", "identified")
+#: Plausible band of the identified offsets [m]: an IMU in a passenger car's cabin or tunnel
+#: lies within about a metre of the CG lengthwise and half a metre sideways.
+X_BAND = 1.0
+Y_BAND = 0.5
+#: Prior standard deviations of x, y [m] and of the bias b [m/s^2].
+PRIOR_SIGMA_X = 0.4
+PRIOR_SIGMA_Y = 0.2
+PRIOR_SIGMA_B = 0.1
+#: Random-walk intensities: x and y drift by 0.02 m in 100 s [m^2/s], b by 0.03 m/s^2 in
+#: 10 s [m^2/s^5] (a bias that moves with temperature and the misalignment's gravity share).
+Q_XY = 0.02**2 / 100.0
+Q_B = 0.03**2 / 10.0
+#: Time constant of the regression's low-pass [s].
+LOWPASS_TIME = 0.5
+#: Error of the wheel-speed reference u' [m/s^2] and of the observer's v [m/s].
+SIGMA_E = 0.05
+SIGMA_V = 0.1
+#: No update below this speed [m/s] nor within ``HOLD`` seconds of a flagged row.
+MIN_SPEED = 5.0
+HOLD = 2.0
+#: Rate filter of the gyro for r_dot [s], and the gyro's noise density [rad^2/s].
+RATE_TIME_CONSTANT = 0.03
+GYRO_NOISE_DENSITY = 0.003**2 * 0.01
+
+# parameters
+P_MODE, P_X0, P_Y0, P_SX, P_SY, P_SB, P_QXY, P_QB = range(8)
+P_TAU, P_SE, P_SV, P_UMIN, P_HOLD, P_XB, P_YB, P_QR, P_SR = range(8, 17)
+N_PARAMS = 17
+MODE_NONE, MODE_FILE, MODE_IDENTIFIED = 0.0, 1.0, 2.0
+# state: theta (3), P (9), low-passes a_x, u, r, r^2, v r (5), lp started at, last t,
+# last flagged t, rate filter
+S_TH = 0
+S_P = 3
+S_LP = 12
+L_AX, L_U, L_R, L_R2, L_VR = range(5)
+S_LP_T0 = 17
+S_T = 18
+S_FLAG_T = 19
+S_RF = 20
+N_STATE = S_RF + rf.N_STATE
+#: Layout of the ``lever_arm`` field: the offsets used [m], their sigmas [m], r_dot [rad/s^2].
+LEVER_ARM_FIELDS = ("imu_x", "imu_y", "imu_x_sigma", "imu_y_sigma", "yaw_acceleration")
+N_FIELDS = len(LEVER_ARM_FIELDS)
+
+
+@njit(cache=True)
+def cg_accelerations(ax_imu, ay_imu, r, r_dot, x, y):
+    """Planar accelerations at the CG from an accelerometer at (x, y) [m] (inverse of L1/L2).
+
+    Parameters
+    ----------
+    ax_imu, ay_imu : float
+        Accelerometer reading [m/s^2].
+    r, r_dot : float
+        Yaw rate [rad/s] and yaw acceleration [rad/s^2].
+    x, y : float
+        IMU position from the CG, forward and left [m].
+
+    Returns
+    -------
+    (float, float)
+        a_x,cg = a_x,imu + r_dot y + r^2 x, a_y,cg = a_y,imu - r_dot x + r^2 y [m/s^2].
+    """
+    r2 = r * r
+    return ax_imu + r_dot * y + r2 * x, ay_imu - r_dot * x + r2 * y
+
+
+@njit(cache=True)
+def initialise(st, prm):
+    """A new stream: theta at the prior (the file's offsets, bias 0), filters not started."""
+    st[:] = 0.0
+    st[S_TH] = prm[P_X0]
+    st[S_TH + 1] = prm[P_Y0]
+    st[S_P + 0] = prm[P_SX] ** 2
+    st[S_P + 4] = prm[P_SY] ** 2
+    st[S_P + 8] = prm[P_SB] ** 2
+    st[S_LP_T0] = math.nan
+    st[S_T] = math.nan
+    st[S_FLAG_T] = math.nan
+
+
+@njit(cache=True)
+def _kf_update(st, h, y, r, prm):
+    """Scalar update of theta (standard form, P symmetrised), then the band."""
+    P = st[S_P : S_P + 9].reshape((3, 3))
+    ph = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            ph[i] += P[i, j] * h[j]
+    s = r
+    for i in range(3):
+        s += h[i] * ph[i]
+    if not s > 0:
+        return
+    for i in range(3):
+        st[S_TH + i] += ph[i] * y / s
+    for i in range(3):
+        for j in range(3):
+            P[i, j] -= ph[i] * ph[j] / s
+    for i in range(3):
+        for j in range(i + 1, 3):
+            m = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = m
+            P[j, i] = m
+        if P[i, i] < 1e-12:
+            P[i, i] = 1e-12
+    st[S_TH] = min(max(st[S_TH], -prm[P_XB]), prm[P_XB])
+    st[S_TH + 1] = min(max(st[S_TH + 1], -prm[P_YB]), prm[P_YB])
+
+
+@njit(cache=True)
+def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
+    """One guarded sample: identify (mode ``identified``) and compensate z[AX], z[AY] in place.
+
+    Parameters
+    ----------
+    z : ndarray, shape (N_CHANNELS,)
+        Sensor sample; its accelerometer axes become the CG's (where the guard accepts them
+        and the yaw rate is usable).
+    ok : ndarray of bool
+        The guard's usable-channel mask.
+    t : float
+        Time stamp [s].
+    flags : int
+        The guard's flag bits.
+    u, v : float
+        The sideslip observer's speed and lateral velocity of this sample [m/s].
+    prm : ndarray, shape (N_PARAMS,)
+    st : ndarray, shape (N_STATE,)
+    out : ndarray, shape (N_FIELDS,)
+    """
+    mode = prm[P_MODE]
+    r = z[YAW_RATE] if ok[YAW_RATE] else math.nan
+    if flags & _REINIT:
+        st[S_RF + rf.STARTED] = 0.0
+        st[S_LP_T0] = math.nan
+    rf.rate_kf_step(st[S_RF : S_RF + rf.N_STATE], r, t, prm[P_QR], prm[P_SR])
+    r_dot = st[S_RF + rf.XDOT] if st[S_RF + rf.STARTED] > 0.5 else 0.0
+    flagged = (
+        (flags & (_REINIT | _STAND)) != 0
+        or not (ok[AX] and ok[YAW_RATE])
+        or not (math.isfinite(u) and math.isfinite(v) and math.isfinite(t))
+    )
+    if flagged and math.isfinite(t):
+        st[S_FLAG_T] = t
+    if mode == MODE_IDENTIFIED and math.isfinite(t):
+        dt = t - st[S_T] if math.isfinite(st[S_T]) else math.nan
+        lp = st[S_LP : S_LP + 5]
+        if flagged:  # the low-passes restart after the flagged rows
+            st[S_LP_T0] = math.nan
+        elif not (dt > 0.0) or dt > rf.DT_MAX or not math.isfinite(st[S_LP_T0]):
+            lp[L_AX], lp[L_U], lp[L_R] = z[AX], u, r  # (re)start from this sample
+            lp[L_R2], lp[L_VR] = r * r, v * r
+            st[S_LP_T0] = t
+        else:
+            tau = prm[P_TAU]
+            # the bias (and x, y, slowly) drift
+            st[S_P + 0] += prm[P_QXY] * dt
+            st[S_P + 4] += prm[P_QXY] * dt
+            st[S_P + 8] += prm[P_QB] * dt
+            a = 1.0 - math.exp(-dt / tau)
+            lp[L_AX] += a * (z[AX] - lp[L_AX])
+            lp[L_U] += a * (u - lp[L_U])
+            lp[L_R] += a * (r - lp[L_R])
+            lp[L_R2] += a * (r * r - lp[L_R2])
+            lp[L_VR] += a * (v * r - lp[L_VR])
+            settled = t - st[S_LP_T0] >= 3.0 * tau
+            clear = not (t - st[S_FLAG_T] < prm[P_HOLD])  # NaN (never flagged): clear
+            if settled and clear and u >= prm[P_UMIN]:
+                h = np.empty(3)
+                h[0] = -lp[L_R2]
+                h[1] = -(r - lp[L_R]) / tau
+                h[2] = 1.0
+                y = lp[L_AX] - (u - lp[L_U]) / tau + lp[L_VR]
+                for i in range(3):
+                    y -= h[i] * st[S_TH + i]
+                var = (prm[P_SE] ** 2 + prm[P_SV] ** 2 * lp[L_R2]) * max(1.0, tau / dt)
+                _kf_update(st, h, y, var, prm)
+        st[S_T] = t
+    x = st[S_TH] if mode != MODE_NONE else 0.0
+    yoff = st[S_TH + 1] if mode != MODE_NONE else 0.0
+    if mode != MODE_NONE and math.isfinite(r) and ok[AX] and ok[AY]:
+        z[AX], z[AY] = cg_accelerations(z[AX], z[AY], r, r_dot, x, yoff)
+    out[0] = x
+    out[1] = yoff
+    out[2] = math.sqrt(st[S_P + 0]) if mode == MODE_IDENTIFIED else 0.0
+    out[3] = math.sqrt(st[S_P + 4]) if mode == MODE_IDENTIFIED else 0.0
+    out[4] = r_dot
+
+
+@njit(cache=True)
+def lever_arm_run_kernel(Z, OK, T, FLAGS, SS, prm, st, OUT):
+    """:func:`lever_arm_kernel` over every row (``SS``: the sideslip field, u and v first)."""
+    for i in range(Z.shape[0]):
+        lever_arm_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i, 0], SS[i, 1], prm, st, OUT[i])
+
+
+def parameter_array(vehicle, mode: str) -> np.ndarray:
+    """Parameters of :func:`lever_arm_kernel` for ``mode`` (:data:`LEVER_ARM_MODES`)."""
+    if mode not in LEVER_ARM_MODES:
+        raise ValueError(f"imu_lever_arm must be one of {LEVER_ARM_MODES}, got {mode!r}")
+    p = np.zeros(N_PARAMS)
+    p[P_MODE] = float(LEVER_ARM_MODES.index(mode))
+    x0, y0 = float(vehicle.imu_x), float(vehicle.imu_y)
+    p[P_X0] = min(max(x0, -X_BAND), X_BAND) if mode == "identified" else x0
+    p[P_Y0] = min(max(y0, -Y_BAND), Y_BAND) if mode == "identified" else y0
+    p[P_SX], p[P_SY], p[P_SB] = PRIOR_SIGMA_X, PRIOR_SIGMA_Y, PRIOR_SIGMA_B
+    p[P_QXY], p[P_QB] = Q_XY, Q_B
+    p[P_TAU], p[P_SE], p[P_SV] = LOWPASS_TIME, SIGMA_E, SIGMA_V
+    p[P_UMIN], p[P_HOLD] = MIN_SPEED, HOLD
+    p[P_XB], p[P_YB] = X_BAND, Y_BAND
+    p[P_QR] = rf.intensity_for(RATE_TIME_CONSTANT, GYRO_NOISE_DENSITY)
+    p[P_SR] = GYRO_NOISE_DENSITY
+    return p
+
+
+class LeverArmStage(Stage):
+    """The accelerometer moved to the CG (module docstring); runs after the sideslip stage.
+
+    Reads the guarded sample and the sideslip state (u, v), rewrites ``z``'s accelerometer
+    axes in place as the CG's, so every later stage (the force observers, the friction
+    sources) reads the CG's accelerations, and writes ``lever_arm``
+    (:data:`LEVER_ARM_FIELDS`).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        ``imu_x``, ``imu_y``: the file's IMU position (mode ``file``) or the prior mean
+        (mode ``identified``) [m].
+    mode : {"none", "file", "identified"}
+    """
+
+    name = "lever_arm"
+    reads = ("z", "ok", "t", "flags", "sideslip")
+    writes = {"lever_arm": (N_FIELDS, float)}
+
+    def __init__(self, vehicle, mode: str = "identified") -> None:
+        self.vehicle = vehicle
+        self.mode = mode
+        self.prm = parameter_array(vehicle, mode)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: the offsets at their prior."""
+        self.st = np.zeros(N_STATE)
+        initialise(self.st, self.prm)
+
+    def step(self, s) -> None:
+        """One sample (:meth:`step_call`'s kernel call)."""
+        self.step_call(s)()
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        ss = s["sideslip"]
+        return Call(lever_arm_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
+                                       First(ss), First(ss[1:]), self.prm, self.st,
+                                       s["lever_arm"]))  # fmt: skip
+
+    def run(self, S) -> None:
+        """A recording."""
+        lever_arm_run_kernel(S["z"], S["ok"], S["t"], S["flags"],
+                             np.ascontiguousarray(S["sideslip"]), self.prm, self.st,
+                             S["lever_arm"])  # fmt: skip
+
+
+__all__ = [
+    "LEVER_ARM_FIELDS",
+    "LEVER_ARM_MODES",
+    "LeverArmStage",
+    "cg_accelerations",
+    "lever_arm_kernel",
+    "parameter_array",
+]
