@@ -25,19 +25,30 @@ misalignment's share of gravity, slowly varying). Every term goes through the sa
 first-order low-pass LP of time constant ``tau`` (the regression is linear, so the relation
 holds for the filtered signals), and the derivatives come out of the filter itself without
 differencing: LP(u') = (u - LP(u)) / tau, LP(r_dot) = (r - LP(r)) / tau. A three-state Kalman
-filter on theta = (x, y, b) (random walks; x and y slow, b faster) takes one scalar update
-per sample::
+filter on theta = (x, y, b) (random walks) takes one scalar update per sample::
 
     z = LP(a_x,imu) - (u - LP(u)) / tau + LP(v r),   H = (-LP(r^2), -(r - LP(r)) / tau, 1)
 
-with variance (sigma_e^2 + sigma_v^2 LP(r^2)) tau / dt (the filtered samples are correlated
-over tau, so 50, 100 and 200 Hz count the same information; sigma_v: the error of the
-sideslip observer's v, entering through v r). The lateral channel is not used: its x r_dot
-term is confounded with v' (the lateral acceleration of the CG is not known without the
-accelerometer itself). x is informed by sustained cornering (r^2), y by yaw transients.
-The estimate is clamped to a plausible band (:data:`X_BAND`, :data:`Y_BAND`), is updated
-only above ``min_speed`` and is frozen ``hold`` seconds after every row the input guard
-flags (a channel it rejects, a restart, standstill): a NaN burst or a spike does not reach it.
+with variance (sigma_e^2 + LP(sigma_v^2 r^2)) tau / dt (the filtered samples are correlated
+over tau, so 50, 100 and 200 Hz count the same information; sigma_v = max(u sigma_beta,
+:data:`SIGMA_V`): the error of the sideslip observer's v, from its own sideslip sigma,
+entering through v r). The estimate is clamped to a plausible band (:data:`X_BAND`,
+:data:`Y_BAND`), is updated only above ``min_speed`` and is frozen ``hold`` seconds after
+every row the input guard flags (a channel it rejects, a restart, standstill): a NaN burst
+or a spike does not reach it.
+
+**Only y is identified** (x's prior sigma :data:`PRIOR_SIGMA_X` is 0: x stays at the vehicle
+file's value). y enters through r_dot, which yaw transients make large; x only through
+r^2, which is small on ordinary runs (0.03 rad^2/s^2 RMS on a 90 km/h serpentine: x r^2 is
+0.01 m/s^2 for x = 0.4 m), and the reference u' carries the wheel radius's error on a car
+the file does not describe exactly (u 0.3-0.5 m/s off on the foreign validation plants),
+whose share of u' correlates with r^2 (cornering drag slows the car). Measured on
+``sedan-foreign-mf`` plants with the IMU at x = -0.40 m: x came out +0.67 +- 0.33 and
++0.47 +- 0.26 on the two serpentines (-0.05 and +0.07 with the true u), y +0.13 and +0.10
+for 0.12. The lateral channel (a_y,imu - (v' + u r) = x r_dot - y r^2 + roll's gravity + b)
+carries x well with the true v (-0.43 to -0.54 for -0.40) but not with the observer's v,
+which the same accelerometer drives (-1.0 for -0.16 and -1.3 for -0.40 on two of eleven
+validation runs), so it is not used either.
 
 The yaw acceleration of the compensation comes from a rate filter on the gyro
 (:func:`tireforce.observers.rate_filter.rate_kf_step`, time constant
@@ -56,6 +67,7 @@ from numba import njit
 
 from tireforce.chain import Call, First
 from tireforce.observers import rate_filter as rf
+from tireforce.observers.stage import S_SBETA, S_U, S_V
 from tireforce.sensors.guard import AX, AY, YAW_RATE
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
@@ -69,19 +81,23 @@ LEVER_ARM_MODES = ("none", "file", "identified")
 #: lies within about a metre of the CG lengthwise and half a metre sideways.
 X_BAND = 1.0
 Y_BAND = 0.5
-#: Prior standard deviations of x, y [m] and of the bias b [m/s^2].
-PRIOR_SIGMA_X = 0.4
+#: Prior standard deviations of x, y [m] and of the bias b [m/s^2]. x's is 0: x is not
+#: identified (see the module docstring: measured unobservable from these references), it
+#: stays at the vehicle file's value.
+PRIOR_SIGMA_X = 0.0
 PRIOR_SIGMA_Y = 0.2
 PRIOR_SIGMA_B = 0.1
-#: Random-walk intensities: x and y drift by 0.02 m in 100 s [m^2/s], b by 0.03 m/s^2 in
-#: 10 s [m^2/s^5] (a bias that moves with temperature and the misalignment's gravity share).
+#: Random-walk intensities: y drifts by 0.02 m in 100 s [m^2/s] (x by as much when its prior
+#: sigma is not 0), b by 0.03 m/s^2 in 10 s [m^2/s^5] (a bias that moves with temperature
+#: and the misalignment's gravity share).
 Q_XY = 0.02**2 / 100.0
 Q_B = 0.03**2 / 10.0
 #: Time constant of the regression's low-pass [s].
 LOWPASS_TIME = 0.5
-#: Error of the wheel-speed reference u' [m/s^2] and of the observer's v [m/s].
+#: Error of the wheel-speed reference u' [m/s^2] and the least error of the observer's v
+#: [m/s] (its own u sigma_beta when larger).
 SIGMA_E = 0.05
-SIGMA_V = 0.1
+SIGMA_V = 0.05
 #: No update below this speed [m/s] nor within ``HOLD`` seconds of a flagged row.
 MIN_SPEED = 5.0
 HOLD = 2.0
@@ -94,16 +110,17 @@ P_MODE, P_X0, P_Y0, P_SX, P_SY, P_SB, P_QXY, P_QB = range(8)
 P_TAU, P_SE, P_SV, P_UMIN, P_HOLD, P_XB, P_YB, P_QR, P_SR = range(8, 17)
 N_PARAMS = 17
 MODE_NONE, MODE_FILE, MODE_IDENTIFIED = 0.0, 1.0, 2.0
-# state: theta (3), P (9), low-passes a_x, u, r, r^2, v r (5), lp started at, last t,
-# last flagged t, rate filter
+# state: theta (3), P (9), low-passes a_x, u, r, r^2, v r, (sigma_v r)^2 (6), lp started
+# at, last t, last flagged t, rate filter
 S_TH = 0
 S_P = 3
 S_LP = 12
-L_AX, L_U, L_R, L_R2, L_VR = range(5)
-S_LP_T0 = 17
-S_T = 18
-S_FLAG_T = 19
-S_RF = 20
+L_AX, L_U, L_R, L_R2, L_VR, L_VAR = range(6)
+N_LP = 6
+S_LP_T0 = S_LP + N_LP
+S_T = S_LP_T0 + 1
+S_FLAG_T = S_T + 1
+S_RF = S_FLAG_T + 1
 N_STATE = S_RF + rf.N_STATE
 #: Layout of the ``lever_arm`` field: the offsets used [m], their sigmas [m], r_dot [rad/s^2].
 LEVER_ARM_FIELDS = ("imu_x", "imu_y", "imu_x_sigma", "imu_y_sigma", "yaw_acceleration")
@@ -147,36 +164,34 @@ def initialise(st, prm):
 
 
 @njit(cache=True)
-def _kf_update(st, h, y, r, prm):
-    """Scalar update of theta (standard form, P symmetrised), then the band."""
+def _kf_update(st, h0, h1, h2, y, r, prm):
+    """Scalar update of theta with H = (h0, h1, h2) (P symmetrised), then the band."""
     P = st[S_P : S_P + 9].reshape((3, 3))
-    ph = np.zeros(3)
-    for i in range(3):
-        for j in range(3):
-            ph[i] += P[i, j] * h[j]
-    s = r
-    for i in range(3):
-        s += h[i] * ph[i]
+    ph0 = P[0, 0] * h0 + P[0, 1] * h1 + P[0, 2] * h2
+    ph1 = P[1, 0] * h0 + P[1, 1] * h1 + P[1, 2] * h2
+    ph2 = P[2, 0] * h0 + P[2, 1] * h1 + P[2, 2] * h2
+    s = r + h0 * ph0 + h1 * ph1 + h2 * ph2
     if not s > 0:
         return
+    st[S_TH] += ph0 * y / s
+    st[S_TH + 1] += ph1 * y / s
+    st[S_TH + 2] += ph2 * y / s
+    P[0, 0] -= ph0 * ph0 / s
+    P[0, 1] -= ph0 * ph1 / s
+    P[0, 2] -= ph0 * ph2 / s
+    P[1, 1] -= ph1 * ph1 / s
+    P[1, 2] -= ph1 * ph2 / s
+    P[2, 2] -= ph2 * ph2 / s
+    P[1, 0], P[2, 0], P[2, 1] = P[0, 1], P[0, 2], P[1, 2]
     for i in range(3):
-        st[S_TH + i] += ph[i] * y / s
-    for i in range(3):
-        for j in range(3):
-            P[i, j] -= ph[i] * ph[j] / s
-    for i in range(3):
-        for j in range(i + 1, 3):
-            m = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = m
-            P[j, i] = m
-        if P[i, i] < 1e-12:
-            P[i, i] = 1e-12
+        if P[i, i] < 0.0:
+            P[i, i] = 0.0
     st[S_TH] = min(max(st[S_TH], -prm[P_XB]), prm[P_XB])
     st[S_TH + 1] = min(max(st[S_TH + 1], -prm[P_YB]), prm[P_YB])
 
 
 @njit(cache=True)
-def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
+def lever_arm_kernel(z, ok, t, flags, u, v, sbeta, prm, st, out):
     """One guarded sample: identify (mode ``identified``) and compensate z[AX], z[AY] in place.
 
     Parameters
@@ -192,6 +207,8 @@ def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
         The guard's flag bits.
     u, v : float
         The sideslip observer's speed and lateral velocity of this sample [m/s].
+    sbeta : float
+        Its sideslip's sigma [rad] (v's error is about u sbeta).
     prm : ndarray, shape (N_PARAMS,)
     st : ndarray, shape (N_STATE,)
     out : ndarray, shape (N_FIELDS,)
@@ -206,23 +223,26 @@ def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
     flagged = (
         (flags & (_REINIT | _STAND)) != 0
         or not (ok[AX] and ok[YAW_RATE])
-        or not (math.isfinite(u) and math.isfinite(v) and math.isfinite(t))
+        or not (math.isfinite(u) and math.isfinite(v) and math.isfinite(sbeta))
+        or not math.isfinite(t)
     )
+    var_v = (max(prm[P_SV], u * sbeta) * r) ** 2
     if flagged and math.isfinite(t):
         st[S_FLAG_T] = t
     if mode == MODE_IDENTIFIED and math.isfinite(t):
         dt = t - st[S_T] if math.isfinite(st[S_T]) else math.nan
-        lp = st[S_LP : S_LP + 5]
+        lp = st[S_LP : S_LP + N_LP]
         if flagged:  # the low-passes restart after the flagged rows
             st[S_LP_T0] = math.nan
         elif not (dt > 0.0) or dt > rf.DT_MAX or not math.isfinite(st[S_LP_T0]):
             lp[L_AX], lp[L_U], lp[L_R] = z[AX], u, r  # (re)start from this sample
-            lp[L_R2], lp[L_VR] = r * r, v * r
+            lp[L_R2], lp[L_VR], lp[L_VAR] = r * r, v * r, var_v
             st[S_LP_T0] = t
         else:
             tau = prm[P_TAU]
             # the bias (and x, y, slowly) drift
-            st[S_P + 0] += prm[P_QXY] * dt
+            if prm[P_SX] > 0.0:
+                st[S_P + 0] += prm[P_QXY] * dt
             st[S_P + 4] += prm[P_QXY] * dt
             st[S_P + 8] += prm[P_QB] * dt
             a = 1.0 - math.exp(-dt / tau)
@@ -231,23 +251,25 @@ def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
             lp[L_R] += a * (r - lp[L_R])
             lp[L_R2] += a * (r * r - lp[L_R2])
             lp[L_VR] += a * (v * r - lp[L_VR])
+            lp[L_VAR] += a * (var_v - lp[L_VAR])
             settled = t - st[S_LP_T0] >= 3.0 * tau
             clear = not (t - st[S_FLAG_T] < prm[P_HOLD])  # NaN (never flagged): clear
             if settled and clear and u >= prm[P_UMIN]:
-                h = np.empty(3)
-                h[0] = -lp[L_R2]
-                h[1] = -(r - lp[L_R]) / tau
-                h[2] = 1.0
+                h0 = -lp[L_R2]
+                h1 = -(r - lp[L_R]) / tau
                 y = lp[L_AX] - (u - lp[L_U]) / tau + lp[L_VR]
-                for i in range(3):
-                    y -= h[i] * st[S_TH + i]
-                var = (prm[P_SE] ** 2 + prm[P_SV] ** 2 * lp[L_R2]) * max(1.0, tau / dt)
-                _kf_update(st, h, y, var, prm)
+                y -= h0 * st[S_TH] + h1 * st[S_TH + 1] + st[S_TH + 2]
+                var = (prm[P_SE] ** 2 + lp[L_VAR]) * max(1.0, tau / dt)
+                _kf_update(st, h0, h1, 1.0, y, var, prm)
         st[S_T] = t
     x = st[S_TH] if mode != MODE_NONE else 0.0
     yoff = st[S_TH + 1] if mode != MODE_NONE else 0.0
-    if mode != MODE_NONE and math.isfinite(r) and ok[AX] and ok[AY]:
-        z[AX], z[AY] = cg_accelerations(z[AX], z[AY], r, r_dot, x, yoff)
+    if mode != MODE_NONE and math.isfinite(r):
+        ax_cg, ay_cg = cg_accelerations(z[AX], z[AY], r, r_dot, x, yoff)
+        if ok[AX]:
+            z[AX] = ax_cg
+        if ok[AY]:
+            z[AY] = ay_cg
     out[0] = x
     out[1] = yoff
     out[2] = math.sqrt(st[S_P + 0]) if mode == MODE_IDENTIFIED else 0.0
@@ -257,9 +279,10 @@ def lever_arm_kernel(z, ok, t, flags, u, v, prm, st, out):
 
 @njit(cache=True)
 def lever_arm_run_kernel(Z, OK, T, FLAGS, SS, prm, st, OUT):
-    """:func:`lever_arm_kernel` over every row (``SS``: the sideslip field, u and v first)."""
+    """:func:`lever_arm_kernel` over every row (``SS``: the sideslip field)."""
     for i in range(Z.shape[0]):
-        lever_arm_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i, 0], SS[i, 1], prm, st, OUT[i])
+        lever_arm_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i, S_U], SS[i, S_V],
+                         SS[i, S_SBETA], prm, st, OUT[i])  # fmt: skip
 
 
 def parameter_array(vehicle, mode: str) -> np.ndarray:
@@ -320,7 +343,8 @@ class LeverArmStage(Stage):
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
         ss = s["sideslip"]
         return Call(lever_arm_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
-                                       First(ss), First(ss[1:]), self.prm, self.st,
+                                       First(ss[S_U:]), First(ss[S_V:]),
+                                       First(ss[S_SBETA:]), self.prm, self.st,
                                        s["lever_arm"]))  # fmt: skip
 
     def run(self, S) -> None:
