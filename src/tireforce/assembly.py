@@ -100,9 +100,15 @@ def front_stages(vehicle, config, tire_model=None) -> list:
             if f"sideslip_{k}" in config.observer_settings
         }
         settings = SideslipSettings(measurement=measurement, **blend)
+        # the accelerometer moved to the CG for every later stage (z rewritten in place):
+        # with the file's position before the sideslip observer, identified after it (the
+        # identification reads its u and v)
+        lever = LeverArmStage(vehicle, config.imu_lever_arm)
+        if config.imu_lever_arm != "identified":
+            stages.append(lever)
         stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT))
-        # the accelerometer moved to the CG for every later stage (z rewritten in place)
-        stages.append(LeverArmStage(vehicle, config.imu_lever_arm))
+        if config.imu_lever_arm == "identified":
+            stages.append(lever)
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages
 

@@ -189,9 +189,10 @@ class EstimatorConfig:
     imu_lever_arm : {"none", "file", "identified"}
         ``physics`` mode: the accelerometer's lever arm from the CG
         (:mod:`tireforce.observers.lever_arm`): not compensated (``"none"``, the default
-        until the cross-plant decision ``imu_lever_arm`` says otherwise), compensated with
-        the vehicle file's ``imu_x``, ``imu_y`` (``"file"``), or identified online with the
-        file's values as the prior (``"identified"``).
+        kept by the cross-plant decision ``imu_lever_arm`` on validation runs), compensated
+        with the vehicle file's ``imu_x``, ``imu_y`` (``"file"``), or with ``imu_y``
+        identified online, the file's value its prior, and the file's ``imu_x``
+        (``"identified"``).
     """
 
     feature_set: str = "extended"

@@ -39,20 +39,20 @@ or a spike does not reach it.
 
 **Only y is identified** (x's prior sigma :data:`PRIOR_SIGMA_X` is 0: x stays at the vehicle
 file's value). y enters through r_dot, which yaw transients make large; x only through
-r^2, which is small on ordinary runs (0.03 rad^2/s^2 RMS on a 90 km/h serpentine: x r^2 is
-0.01 m/s^2 for x = 0.4 m), and the reference u' carries the wheel radius's error on a car
-the file does not describe exactly (u 0.3-0.5 m/s off on the foreign validation plants),
-whose share of u' correlates with r^2 (cornering drag slows the car). Measured on
-``sedan-foreign-mf`` plants with the IMU at x = -0.40 m: x came out +0.67 +- 0.33 and
-+0.47 +- 0.26 on the two serpentines (-0.05 and +0.07 with the true u), y +0.13 and +0.10
-for 0.12. The lateral channel (a_y,imu - (v' + u r) = x r_dot - y r^2 + roll's gravity + b)
-carries x well with the true v (-0.43 to -0.54 for -0.40) but not with the observer's v,
-which the same accelerometer drives (-1.0 for -0.16 and -1.3 for -0.40 on two of eleven
-validation runs), so it is not used either.
+r^2, which is small on ordinary runs (a few hundredths of a m/s^2 for x = 0.4 m), and
+the reference u' carries the wheel radius's error on a car the file does not describe
+exactly, whose share of u' correlates with r^2 (cornering drag slows the car). The lateral channel
+(a_y,imu - (v' + u r) = x r_dot - y r^2 + roll's gravity + b) carries x with the true v but
+not with the observer's v, which the same accelerometer drives, so it is not used either.
+``python -m benchmarks.lever_arm`` measures x from the longitudinal channel with the
+observer's and with the true u and v (``results/lever_arm.json``).
 
 The yaw acceleration of the compensation comes from a rate filter on the gyro
 (:func:`tireforce.observers.rate_filter.rate_kf_step`, time constant
-:data:`RATE_TIME_CONSTANT`).
+:data:`RATE_TIME_CONSTANT`, the smallest error against the true r_dot among 0.02-0.2 s on
+``sedan-mf`` validation runs). With the file's position the stage runs before the sideslip
+observer (every observer reads the CG's accelerations); identifying, after it (it reads
+the observer's u and v), so the sideslip observer reads the raw accelerometer.
 
 All kernels are numba ``njit(cache=True)`` functions on preallocated arrays; ``step`` and
 ``run`` of :class:`LeverArmStage` call the same per-sample kernel (batch == step).
@@ -67,7 +67,7 @@ from numba import njit
 
 from tireforce.chain import Call, First
 from tireforce.observers import rate_filter as rf
-from tireforce.observers.stage import S_SBETA, S_U, S_V
+from tireforce.observers.stage import N_SIDESLIP, S_SBETA, S_U, S_V
 from tireforce.sensors.guard import AX, AY, YAW_RATE
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
@@ -285,8 +285,11 @@ def lever_arm_run_kernel(Z, OK, T, FLAGS, SS, prm, st, OUT):
                          SS[i, S_SBETA], prm, st, OUT[i])  # fmt: skip
 
 
-def parameter_array(vehicle, mode: str) -> np.ndarray:
-    """Parameters of :func:`lever_arm_kernel` for ``mode`` (:data:`LEVER_ARM_MODES`)."""
+def parameter_array(vehicle, mode: str, prior_sigma_x: float = PRIOR_SIGMA_X) -> np.ndarray:
+    """Parameters of :func:`lever_arm_kernel` for ``mode`` (:data:`LEVER_ARM_MODES`).
+
+    ``prior_sigma_x`` [m] > 0 identifies x too (``benchmarks/lever_arm.py`` measures it).
+    """
     if mode not in LEVER_ARM_MODES:
         raise ValueError(f"imu_lever_arm must be one of {LEVER_ARM_MODES}, got {mode!r}")
     p = np.zeros(N_PARAMS)
@@ -294,7 +297,9 @@ def parameter_array(vehicle, mode: str) -> np.ndarray:
     x0, y0 = float(vehicle.imu_x), float(vehicle.imu_y)
     p[P_X0] = min(max(x0, -X_BAND), X_BAND) if mode == "identified" else x0
     p[P_Y0] = min(max(y0, -Y_BAND), Y_BAND) if mode == "identified" else y0
-    p[P_SX], p[P_SY], p[P_SB] = PRIOR_SIGMA_X, PRIOR_SIGMA_Y, PRIOR_SIGMA_B
+    if not prior_sigma_x >= 0:
+        raise ValueError(f"prior_sigma_x must be >= 0 [m], got {prior_sigma_x!r}")
+    p[P_SX], p[P_SY], p[P_SB] = float(prior_sigma_x), PRIOR_SIGMA_Y, PRIOR_SIGMA_B
     p[P_QXY], p[P_QB] = Q_XY, Q_B
     p[P_TAU], p[P_SE], p[P_SV] = LOWPASS_TIME, SIGMA_E, SIGMA_V
     p[P_UMIN], p[P_HOLD] = MIN_SPEED, HOLD
@@ -305,9 +310,10 @@ def parameter_array(vehicle, mode: str) -> np.ndarray:
 
 
 class LeverArmStage(Stage):
-    """The accelerometer moved to the CG (module docstring); runs after the sideslip stage.
+    """The accelerometer moved to the CG (module docstring).
 
-    Reads the guarded sample and the sideslip state (u, v), rewrites ``z``'s accelerometer
+    Reads the guarded sample and, to identify the position, the sideslip state (u, v; the
+    stage then runs after the sideslip observer, else before it), rewrites ``z``'s accelerometer
     axes in place as the CG's, so every later stage (the force observers, the friction
     sources) reads the CG's accelerations, and writes ``lever_arm``
     (:data:`LEVER_ARM_FIELDS`).
@@ -328,6 +334,9 @@ class LeverArmStage(Stage):
         self.vehicle = vehicle
         self.mode = mode
         self.prm = parameter_array(vehicle, mode)
+        if mode != "identified":  # a fixed position needs no sideslip state: it can run first
+            self.reads = ("z", "ok", "t", "flags")
+        self._no_state = np.full(N_SIDESLIP, math.nan)
         self.reset()
 
     def reset(self) -> None:
@@ -341,7 +350,7 @@ class LeverArmStage(Stage):
 
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
-        ss = s["sideslip"]
+        ss = s["sideslip"] if "sideslip" in self.reads else self._no_state
         return Call(lever_arm_kernel, (s["z"], s["ok"], First(s["t"]), First(s["flags"]),
                                        First(ss[S_U:]), First(ss[S_V:]),
                                        First(ss[S_SBETA:]), self.prm, self.st,
@@ -349,8 +358,11 @@ class LeverArmStage(Stage):
 
     def run(self, S) -> None:
         """A recording."""
-        lever_arm_run_kernel(S["z"], S["ok"], S["t"], S["flags"],
-                             np.ascontiguousarray(S["sideslip"]), self.prm, self.st,
+        if "sideslip" in self.reads:
+            ss = np.ascontiguousarray(S["sideslip"])
+        else:
+            ss = np.broadcast_to(self._no_state, (len(S["z"]), N_SIDESLIP))
+        lever_arm_run_kernel(S["z"], S["ok"], S["t"], S["flags"], ss, self.prm, self.st,
                              S["lever_arm"])  # fmt: skip
 
 

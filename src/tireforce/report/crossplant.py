@@ -145,9 +145,9 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "lower_is_better": True,
     },
     "imu_lever_arm": {
-        "what": "accelerations: the accelerometer taken as at the CG, or its lever arm (x from "
-        "sustained cornering, y from yaw transients, against the wheels' u' - v r) identified "
-        "online within +-1 m / +-0.5 m and compensated before the force observers",
+        "what": "accelerations: the accelerometer taken as at the CG, or its lateral lever arm "
+        "y identified online from yaw transients (against the wheels' u' - v r, within "
+        "+-0.5 m; x stays the vehicle file's) and compensated before the force observers",
         "candidates": {
             "none": {"imu_lever_arm": "none"},
             "identified": {"imu_lever_arm": "identified"},
