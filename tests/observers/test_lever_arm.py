@@ -177,3 +177,11 @@ def test_kernel_leaves_rejected_axes_alone():
     out = np.empty(5)
     lever_arm_kernel(z, ok, 0.0, 0, 20.0, 0.0, 0.01, prm, st, out)
     assert z[AX] == 1.0 and z[AY] == 1.0
+
+
+def test_mode_none_leaves_the_accelerometer_alone(setting):
+    """The default: z as the guard passed it (the estimate as before the stage existed)."""
+    veh, tm, df, _ = setting
+    z = _front(veh.replace(imu_x=-0.4, imu_y=0.1), tm, df, "none")["z"]
+    raw = df[["ax", "ay"]].to_numpy()
+    np.testing.assert_array_equal(z[:, [AX, AY]], raw)

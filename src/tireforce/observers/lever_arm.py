@@ -122,7 +122,8 @@ S_T = S_LP_T0 + 1
 S_FLAG_T = S_T + 1
 S_RF = S_FLAG_T + 1
 N_STATE = S_RF + rf.N_STATE
-#: Layout of the ``lever_arm`` field: the offsets used [m], their sigmas [m], r_dot [rad/s^2].
+#: Layout of the ``lever_arm`` field: the offsets used [m], their sigmas [m], r_dot [rad/s^2]
+#: (all 0 in mode ``none``).
 LEVER_ARM_FIELDS = ("imu_x", "imu_y", "imu_x_sigma", "imu_y_sigma", "yaw_acceleration")
 N_FIELDS = len(LEVER_ARM_FIELDS)
 
@@ -214,6 +215,10 @@ def lever_arm_kernel(z, ok, t, flags, u, v, sbeta, prm, st, out):
     out : ndarray, shape (N_FIELDS,)
     """
     mode = prm[P_MODE]
+    if mode == MODE_NONE:  # the accelerometer taken as at the CG: nothing to do
+        for k in range(out.shape[0]):
+            out[k] = 0.0
+        return
     r = z[YAW_RATE] if ok[YAW_RATE] else math.nan
     if flags & _REINIT:
         st[S_RF + rf.STARTED] = 0.0
