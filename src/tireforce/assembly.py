@@ -32,6 +32,7 @@ from tireforce.friction.fusion import FusionSettings
 from tireforce.friction.fusion_stage import FusionStage, PosteriorRoadStage
 from tireforce.friction.stage import FrictionStage
 from tireforce.kinematics.stage import KinematicsStage
+from tireforce.observers.lever_arm import LeverArmStage
 from tireforce.observers.mass import MassStage
 from tireforce.observers.sideslip import SideslipSettings
 from tireforce.observers.stage import ObserverStage, SideslipStage
@@ -75,7 +76,8 @@ class Layout:
 
 
 def front_stages(vehicle, config, tire_model=None) -> list:
-    """Input guard, conditioning, (physics mode: the mass and sideslip observers) and kinematics.
+    """Input guard, conditioning, (physics mode: the IMU lever arm and the mass and sideslip
+    observers) and kinematics.
 
     Parameters
     ----------
@@ -99,16 +101,24 @@ def front_stages(vehicle, config, tire_model=None) -> list:
             if f"sideslip_{k}" in config.observer_settings
         }
         settings = SideslipSettings(measurement=measurement, **blend)
+        # the accelerometer moved to the CG for every later stage (z rewritten in place):
+        # with the file's position before the mass and sideslip observers, identified after
+        # the sideslip observer (the identification reads its u and v)
+        lever = LeverArmStage(vehicle, config.imu_lever_arm)
+        if config.imu_lever_arm != "identified":
+            stages.append(lever)
         # the loaded mass (observer setting ``mass_observer``; off: the file's mass)
         stages.append(MassStage(vehicle, bool(config.observer_settings.get("mass_observer", True))))
         stages.append(SideslipStage(vehicle, tire_model, settings, dt=NOMINAL_DT, mass_input=True))
+        if config.imu_lever_arm == "identified":
+            stages.append(lever)
     stages.append(KinematicsStage(vehicle, sideslip=physics))
     return stages
 
 
 def n_front(config) -> int:
     """Number of :func:`front_stages` of a configuration."""
-    return 5 if config.estimator_mode == "physics" else 3
+    return 6 if config.estimator_mode == "physics" else 3
 
 
 def set_present(stages, names) -> None:
