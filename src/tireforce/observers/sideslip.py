@@ -1024,16 +1024,15 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             else:
                 flags |= 4
     else:
-        # E7 rear, E8 front axle slip from the tire model
-        if axle_slip_update(x, P, False, ay_c, c_y, ax_comp, 0.0, 0.0, mu, mu_sigma,
-                            prm, H, PH, K, D, st, corr, 1.0):  # fmt: skip
-            flags |= 1
-        else:
-            flags |= 4
-        if prm[P_FRONT] > 0.5:
-            if axle_slip_update(x, P, True, ay_c, c_y, ax_comp, delta, st[8], mu, mu_sigma,
+        # E7 rear, E8 front axle slip from the tire model (``front`` a runtime flag, as
+        # above: one compiled axle_slip_update for both axles and both forms)
+        for front in (False, True):
+            if front and not prm[P_FRONT] > 0.5:
+                continue
+            dl, sr = (delta, st[8]) if front else (0.0, 0.0)
+            if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu, mu_sigma,
                                 prm, H, PH, K, D, st, corr, 1.0):  # fmt: skip
-                flags |= 2
+                flags |= 2 if front else 1
             else:
                 flags |= 4
     # outputs
