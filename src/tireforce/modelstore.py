@@ -381,20 +381,22 @@ def _load_physics(model_dir: Path, manifest, path, physics: bool):
 
 def _try_estimate(model, path) -> None:
     """Build the stages and estimate one made-up sample: settings that parse but cannot
-    be used (a string where a number belongs) are refused here, not mid-stream."""
-    from tireforce.assembly import estimator_stages, set_present
-    from tireforce.conditioning.conditioner import INPUT_FIELDS
-    from tireforce.stage import allocate
+    be used (a string where a number belongs) are refused here, not mid-stream.
 
+    The sample goes through the stages' ``run`` (a one-row recording): the batch kernels
+    that ``predict`` runs next, over the same per-sample kernels as ``step``. Stepping it
+    instead compiled (or loaded) every per-sample kernel at each load, which a batch
+    estimate never calls; a stream compiles them at its first sample.
+    """
+    from tireforce.assembly import estimator_stages, run_recording
+    from tireforce.sensors.guard import CHANNELS, REQUIRED
+
+    sample = {"t": np.zeros(1), **{CHANNELS[i]: np.ones(1) for i in REQUIRED}}
     try:  # an overflow on the way (a huge number in the file) refuses the model too
         with warnings.catch_warnings(), np.errstate(over="raise", invalid="raise"):
             warnings.simplefilter("error", RuntimeWarning)
             stages = estimator_stages(model.vehicle, model.config, model)
-            set_present(stages, ())
-            s = allocate(stages, None, INPUT_FIELDS)
-            s["z"][:] = 1.0
-            for st in stages:
-                st.step(s)
+            run_recording(stages, sample)
     except (
         RuntimeWarning,
         TypeError,
