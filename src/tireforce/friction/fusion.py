@@ -86,7 +86,7 @@ from tireforce.friction.sources import (
     stiffness_sigma,
     stiffness_update,
 )
-from tireforce.observers._linalg import hph
+from tireforce.observers._linalg import hph, joseph_update
 from tireforce.params.vehicle import GRAVITY
 from tireforce.types import FLAG_BITS
 
@@ -444,42 +444,19 @@ def stiffness_priors(vehicle) -> np.ndarray:
 
 @njit(cache=True)
 def _update(x, P, h, z, r, lo, hi, wk):
-    """Scalar Kalman update in Joseph form (F3); returns the innovation.
-
-    The Joseph product is evaluated with the rank-1 structure of I - K H (P symmetric):
-    (I - K H) P = P - K (P H^T)^T, times H^T: c = P H^T - K (H P H^T), so
-    P <- P - K (P H^T)^T + (R K - c) K^T, symmetrised. ``wk`` (3 n) is a work array
-    (P H^T, K, R K - c).
+    """Scalar Kalman update in Joseph form (F3, :func:`~tireforce.observers._linalg.joseph_update`)
+    of the measurement ``z`` = h x, the state then clipped to [lo, hi]; returns the
+    innovation. ``wk`` (3 n) is a work array (P H^T, K, R K - c).
     """
     n = x.shape[0]
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            if h[j] != 0.0:
-                acc += P[i, j] * h[j]
-        wk[i] = acc  # P H^T
-    hp = 0.0
     hx = 0.0
     for i in range(n):
         if h[i] != 0.0:
-            hp += h[i] * wk[i]
             hx += h[i] * x[i]
-    s = hp + r
-    for i in range(n):
-        wk[n + i] = wk[i] / s  # K
     innov = z - hx
+    joseph_update(x, P, h, innov, r, wk[0:n], wk[n : 2 * n], wk[2 * n : 3 * n])
     for i in range(n):
-        x[i] = min(max(x[i] + wk[n + i] * innov, lo), hi)
-    for i in range(n):  # R K - c
-        wk[2 * n + i] = r * wk[n + i] - (wk[i] - hp * wk[n + i])
-    for i in range(n):
-        P[i, i] = P[i, i] - wk[n + i] * wk[i] + wk[2 * n + i] * wk[n + i]
-        for j in range(i + 1, n):
-            a = P[i, j] - wk[n + i] * wk[j] + wk[2 * n + i] * wk[n + j]
-            b = P[j, i] - wk[n + j] * wk[i] + wk[2 * n + j] * wk[n + i]
-            m = 0.5 * (a + b)
-            P[i, j] = m
-            P[j, i] = m
+        x[i] = min(max(x[i], lo), hi)
     return innov
 
 

@@ -2,10 +2,13 @@
 
 Shared by the sideslip filter (:mod:`tireforce.observers.sideslip`) and the friction
 fusion (:mod:`tireforce.friction.fusion`): both update their state with one scalar
-measurement row ``H`` at a time, whose innovation variance needs H P H^T.
+measurement row ``H`` at a time (:func:`joseph_update`), whose innovation variance needs
+H P H^T.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
@@ -38,4 +41,52 @@ def hph(P, H):
     return acc
 
 
-__all__ = ["hph"]
+@njit(cache=True)
+def joseph_update(x, P, H, y, R, PH, K, D):
+    """Scalar Kalman update in Joseph form; returns the NIS y^2/S (NaN if skipped).
+
+    The one implementation of the sideslip filter's update (E10) and the friction
+    fusion's (F3, which clips the state after it).
+
+    S = H P H^T + R,  K = P H^T / S,  x <- x + K y,
+    P <- (I - K H) P (I - K H)^T + K R K^T.
+
+    The Joseph product is evaluated with the rank-1 structure of I - K H (P symmetric, so
+    H P = (P H^T)^T): (I - K H) P = P - K (P H^T)^T, whose product with H^T is
+    c = P H^T - K (H P H^T), so that P <- P - K (P H^T)^T + (R K - c) K^T; then
+    symmetrised. O(n^2) instead of the O(n^3) of the two matrix products.
+    ``PH``, ``K`` and ``D`` (n) are work arrays.
+    """
+    n = x.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            if H[j] != 0.0:
+                acc += P[i, j] * H[j]
+        PH[i] = acc
+    S = R
+    hp = 0.0
+    for i in range(n):
+        if H[i] != 0.0:
+            S += H[i] * PH[i]
+            hp += H[i] * PH[i]
+    if not (S > 0.0) or not math.isfinite(y) or not math.isfinite(S):
+        return math.nan
+    for i in range(n):
+        K[i] = PH[i] / S
+    for i in range(n):
+        x[i] += K[i] * y
+    for i in range(n):  # D = R K - c,  c = (I - K H) P H^T = P H^T - K (H P H^T)
+        D[i] = R * K[i] - (PH[i] - hp * K[i])
+    for i in range(n):  # P <- P - K PH^T + D K^T, symmetrised
+        P[i, i] = P[i, i] - K[i] * PH[i] + D[i] * K[i]
+        for j in range(i + 1, n):
+            a = P[i, j] - K[i] * PH[j] + D[i] * K[j]
+            b = P[j, i] - K[j] * PH[i] + D[j] * K[i]
+            m = 0.5 * (a + b)
+            P[i, j] = m
+            P[j, i] = m
+    return y * y / S
+
+
+__all__ = ["hph", "joseph_update"]
