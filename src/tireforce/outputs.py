@@ -23,6 +23,7 @@ from tireforce.conditioning.conditioner import O_FLAGS, O_T
 from tireforce.contract import FORCE_COLUMNS, WHEELS
 from tireforce.forces.features import B_ACCEL_G, B_U
 from tireforce.friction.gate import confidence_one
+from tireforce.nrt import borrowed
 from tireforce.observers.stage import S_BETA, S_SBETA, S_V
 from tireforce.physics.load_transfer import ROLLOVER_LTR_LIMIT, ltr_one
 from tireforce.stage import Stage
@@ -117,6 +118,10 @@ def outputs_kernel(cond, base, fr, road, fz, best, prm, used, rep, status):
 @njit(cache=True)
 def outputs_run_kernel(COND, BASE, FR, ROAD, FZ, BEST, prm, used, REP, STATUS):
     """:func:`outputs_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    COND, BASE, FR, ROAD = borrowed(COND), borrowed(BASE), borrowed(FR), borrowed(ROAD)
+    FZ, BEST, prm, used = borrowed(FZ), borrowed(BEST), borrowed(prm), borrowed(used)
+    REP, STATUS = borrowed(REP), borrowed(STATUS)
     for i in range(COND.shape[0]):
         outputs_kernel(
             COND[i],

@@ -59,6 +59,7 @@ from tireforce.conditioning.moving_average import (
     timed_capacity,
 )
 from tireforce.contract import WHEELS
+from tireforce.nrt import borrowed
 from tireforce.params import load_vehicle
 from tireforce.sensors.guard import (
     CHANNELS,
@@ -208,6 +209,9 @@ def filter_kernel(z, ok, t, dt, flags, has_u, fs, ma_buf, out):
 @njit(cache=True)
 def filter_run_kernel(Z, OK, T, DT, FLAGS, has_u, fs, ma_buf, OUT):
     """:func:`filter_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, OK, T, DT = borrowed(Z), borrowed(OK), borrowed(T), borrowed(DT)
+    FLAGS, fs, ma_buf, OUT = borrowed(FLAGS), borrowed(fs), borrowed(ma_buf), borrowed(OUT)
     for i in range(Z.shape[0]):
         filter_kernel(Z[i], OK[i], T[i, 0], DT[i, 0], FLAGS[i, 0], has_u, fs, ma_buf, OUT[i])
 

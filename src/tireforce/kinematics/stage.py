@@ -26,6 +26,7 @@ from tireforce.conditioning.conditioner import (
 )
 from tireforce.forces.features import N_BASE, fill_base
 from tireforce.kinematics.slips import slips_kernel, wheel_geometry
+from tireforce.nrt import borrowed
 from tireforce.observers.stage import S_R, S_U, S_V
 from tireforce.stage import Stage
 
@@ -55,6 +56,8 @@ def kinematics_kernel(o, geo, slips, base):
 @njit(cache=True)
 def kinematics_run_kernel(COND, geo, SLIPS, BASE):
     """:func:`kinematics_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    COND, geo, SLIPS, BASE = borrowed(COND), borrowed(geo), borrowed(SLIPS), borrowed(BASE)
     for i in range(COND.shape[0]):
         kinematics_kernel(COND[i], geo, SLIPS[i], BASE[i])
 
@@ -73,6 +76,9 @@ def sideslip_kinematics_kernel(o, ss, geo, row, slips, base):
 @njit(cache=True)
 def sideslip_kinematics_run_kernel(COND, SS, geo, SLIPS, BASE):
     """:func:`sideslip_kinematics_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    COND, SS, geo, SLIPS = borrowed(COND), borrowed(SS), borrowed(geo), borrowed(SLIPS)
+    BASE = borrowed(BASE)
     row = np.empty(COND.shape[1])
     for i in range(COND.shape[0]):
         sideslip_kinematics_kernel(COND[i], SS[i], geo, row, SLIPS[i], BASE[i])

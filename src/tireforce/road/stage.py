@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.conditioning.conditioner import O_AX, O_AY, O_RDOT, O_STEER, O_T
+from tireforce.nrt import borrowed
 from tireforce.road.classifier import N_ROAD_STATE, road_kernel
 from tireforce.road.crosscheck import ACCEL_SCALE, YAW_ACCEL_SCALE, planar_cost_kernel
 from tireforce.stage import Stage
@@ -50,6 +51,14 @@ def road_stage_kernel(mu_hat, observable, flags, t, best_prev, physics, protos, 
 @njit(cache=True)
 def road_run_kernel(FRICTION, FLAGS, COND, BEST, physics, protos, prm, st, OUT):
     """:func:`road_stage_kernel` over every row (row i sees the check of row i-1)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    FRICTION, FLAGS, COND, BEST = (
+        borrowed(FRICTION),
+        borrowed(FLAGS),
+        borrowed(COND),
+        borrowed(BEST),
+    )
+    protos, prm, st, OUT = borrowed(protos), borrowed(prm), borrowed(st), borrowed(OUT)
     for i in range(FRICTION.shape[0]):
         best_prev = BEST[i - 1, 0] if i > 0 else -1
         road_stage_kernel(
@@ -163,6 +172,10 @@ def check_kernel(FX, FY, cond, wx, wy, mass, yaw_inertia, a, cost, st, work):
 def check_run_kernel(FX, FY, COND, rows, wx, wy, mass, yaw_inertia, a, cost, st, work, best, BEST):
     """:func:`check_kernel` at the checked rows; every row gets the latest best road
     (``best`` before the first checked row)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    FX, FY, COND, rows = borrowed(FX), borrowed(FY), borrowed(COND), borrowed(rows)
+    wx, wy, cost, st = borrowed(wx), borrowed(wy), borrowed(cost), borrowed(st)
+    work, BEST = borrowed(work), borrowed(BEST)
     j = 0
     for i in range(BEST.shape[0]):
         if j < rows.shape[0] and rows[j] == i:
