@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
+from tireforce.nrt import borrowed
 from tireforce.sensors.detectors import (
     N_DETECTOR_WORK,
     DetectorSettings,
@@ -85,6 +86,10 @@ def input_guard_kernel(z, t, gf, gb, gd, gw, ok, t_out, dt_out, flags):
 @njit(cache=True)
 def input_guard_run_kernel(Z, T, gf, gb, gd, gw, OK, T_OUT, DT_OUT, FLAGS):
     """:func:`input_guard_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, T, gf, gb = borrowed(Z), borrowed(T), borrowed(gf), borrowed(gb)
+    gd, gw, OK, T_OUT = borrowed(gd), borrowed(gw), borrowed(OK), borrowed(T_OUT)
+    DT_OUT, FLAGS = borrowed(DT_OUT), borrowed(FLAGS)
     for i in range(Z.shape[0]):
         input_guard_kernel(Z[i], T[i, 0], gf, gb, gd, gw, OK[i], T_OUT[i], DT_OUT[i], FLAGS[i])
 
