@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
+from tireforce.nrt import borrowed
 from tireforce.observers import axle_lateral as al
 from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
@@ -105,6 +106,9 @@ def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out):
 @njit(cache=True)
 def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT):
     """:func:`sideslip_stage_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
+    prm, fs, OUT = borrowed(prm), borrowed(fs), borrowed(OUT)
     zbuf = np.empty(Z.shape[1])
     row = np.empty(N_OUT)
     for i in range(Z.shape[0]):
@@ -398,6 +402,11 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
 def observer_run_kernel(Z, OK, T, FLAGS, SS, SLIPS, MU, has_u, has_torque, pv, pw, pl, pb, sv,
                         sw, sl, sb, OUT):  # fmt: skip
     """:func:`observer_kernel` over every row (``MU`` already the previous sample's)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
+    SS, SLIPS, MU, pv = borrowed(SS), borrowed(SLIPS), borrowed(MU), borrowed(pv)
+    pw, pl, pb, sv = borrowed(pw), borrowed(pl), borrowed(pb), borrowed(sv)
+    sw, sl, sb, OUT = borrowed(sw), borrowed(sl), borrowed(sb), borrowed(OUT)
     work = np.empty(N_OBS_WORK)
     for i in range(Z.shape[0]):
         observer_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i], SLIPS[i, 4:8], MU[i], has_u,
