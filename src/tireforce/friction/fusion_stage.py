@@ -57,6 +57,7 @@ from tireforce.friction.fusion import (
     state_views,
     stiffness_priors,
 )
+from tireforce.nrt import borrowed
 from tireforce.observers.stage import B_FX, B_FY, B_FZ, S_U
 from tireforce.road.posterior import N_POSTERIOR_STATE, PosteriorSettings, road_posterior_kernel
 from tireforce.stage import Stage
@@ -142,6 +143,10 @@ def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, views, prm, c_
 def fusion_stage_run_kernel(OBS, SLIPS, SS, FLAGS, T, sig, scale, st, prm, c_prior, mask,
                             FR, WHEELS):  # fmt: skip
     """:func:`fusion_stage_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    OBS, SLIPS, SS, FLAGS = borrowed(OBS), borrowed(SLIPS), borrowed(SS), borrowed(FLAGS)
+    T, sig, st, prm = borrowed(T), borrowed(sig), borrowed(st), borrowed(prm)
+    c_prior, FR, WHEELS = borrowed(c_prior), borrowed(FR), borrowed(WHEELS)
     z = np.empty(N_INPUTS)
     o = np.empty(N_OUTPUTS)
     views = state_views(st)  # made once, not per sample
@@ -237,6 +242,9 @@ def posterior_stage_kernel(fr, flags, t, protos, prm, st, out, road, decided):
 @njit(cache=True)
 def posterior_stage_run_kernel(FR, FLAGS, T, protos, prm, st, ROAD, DECIDED):
     """:func:`posterior_stage_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    FR, FLAGS, T, protos = borrowed(FR), borrowed(FLAGS), borrowed(T), borrowed(protos)
+    prm, st, ROAD, DECIDED = borrowed(prm), borrowed(st), borrowed(ROAD), borrowed(DECIDED)
     out = np.empty(1 + protos.shape[0])
     for i in range(FR.shape[0]):
         posterior_stage_kernel(FR[i], FLAGS[i, 0], T[i, 0], protos, prm, st, out, ROAD[i],

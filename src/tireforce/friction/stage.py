@@ -17,6 +17,7 @@ from tireforce.conditioning.conditioner import O_FLAGS, O_T
 from tireforce.forces.features import B_ACCEL_G, B_ALPHA, B_AX, B_AY, B_RDOT, B_U
 from tireforce.friction.gate import N_FRICTION_STATE, SIGMA_EDGES, friction_kernel
 from tireforce.friction.physics import N_SATURATION_STATE, S_HOLD, saturation_kernel
+from tireforce.nrt import borrowed
 from tireforce.stage import Stage
 from tireforce.types import FLAG_BITS
 
@@ -50,6 +51,10 @@ def friction_stage_kernel(mu_raw, base, cond, fst, fprm, edges, values, sst, spr
 @njit(cache=True)
 def friction_run_kernel(MU_RAW, BASE, COND, fst, fprm, edges, values, sst, sprm, OUT):
     """:func:`friction_stage_kernel` over every row."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    MU_RAW, BASE, COND, fst = borrowed(MU_RAW), borrowed(BASE), borrowed(COND), borrowed(fst)
+    fprm, edges, values, sst = borrowed(fprm), borrowed(edges), borrowed(values), borrowed(sst)
+    sprm, OUT = borrowed(sprm), borrowed(OUT)
     for i in range(BASE.shape[0]):
         friction_stage_kernel(
             MU_RAW[i, 0], BASE[i], COND[i], fst, fprm, edges, values, sst, sprm, OUT[i]
