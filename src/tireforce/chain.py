@@ -8,6 +8,8 @@ describe its ``step`` as one kernel call (:meth:`Stage.step_call`, returning a
 numba structure (a ``StructRef``, unboxed as one pointer) and a generated function calls
 the kernels in order, the same kernels with the same arguments as the stages' ``step``.
 So a chained step gives the same numbers as the stages' ``step`` (and as their ``run``).
+The chain passes the arrays as borrowed views (:func:`tireforce.nrt.borrowed`: the
+structure holds them for the whole call), so the kernels count no references to them.
 
 Stages without a :class:`Call` (Python work between the kernels, e.g. a learner's
 prediction) split the chain: :func:`compile_steps` returns the callables to run in order,
@@ -36,6 +38,8 @@ import numpy as np
 from numba import njit, typeof
 from numba.core import types
 from numba.experimental import structref
+
+from tireforce.nrt import borrowed
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,8 @@ def _plan(calls: Sequence[Call]):
         for a in call.args:
             if isinstance(a, First):
                 names.append(f"c.f{field(a.array)}[0]")
+            elif isinstance(a, np.ndarray):  # the structure holds it for the whole call
+                names.append(f"_borrowed(c.f{field(a)})")
             else:
                 names.append(f"c.f{field(a)}")
         kernels.append(call.kernel)
@@ -159,7 +165,7 @@ def _compile(lines, kernels, tys):
     names = [f"f{i}" for i in range(len(tys))]
     struct_type = ChainType(list(zip(names, tys, strict=True)))
     env = {f"k{j}": k for j, k in enumerate(kernels)}
-    env.update(_new=structref.new, _type=struct_type)
+    env.update(_new=structref.new, _type=struct_type, _borrowed=borrowed)
     src = "def make({a}):\n    c = _new(_type)\n{s}\n    return c\n\n\ndef chain(c):\n{b}\n".format(
         a=", ".join(names),
         s="\n".join(f"    c.{n} = {n}" for n in names) or "    pass",
