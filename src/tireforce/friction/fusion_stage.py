@@ -141,14 +141,13 @@ def fusion_stage_kernel(obs, slips, ss, flags, t, sig, scale, st, views, prm, c_
 
 @njit(cache=True)
 def fusion_stage_run_kernel(OBS, SLIPS, SS, FLAGS, T, sig, scale, st, prm, c_prior, mask,
-                            FR, WHEELS):  # fmt: skip
-    """:func:`fusion_stage_kernel` over every row."""
+                            z, o, FR, WHEELS):  # fmt: skip
+    """:func:`fusion_stage_kernel` over every row (``z``, ``o``: its work arrays)."""
     # borrowed views: no reference counting per row (tireforce.nrt)
     OBS, SLIPS, SS, FLAGS = borrowed(OBS), borrowed(SLIPS), borrowed(SS), borrowed(FLAGS)
     T, sig, st, prm = borrowed(T), borrowed(sig), borrowed(st), borrowed(prm)
-    c_prior, FR, WHEELS = borrowed(c_prior), borrowed(FR), borrowed(WHEELS)
-    z = np.empty(N_INPUTS)
-    o = np.empty(N_OUTPUTS)
+    c_prior, z, o = borrowed(c_prior), borrowed(z), borrowed(o)
+    FR, WHEELS = borrowed(FR), borrowed(WHEELS)
     views = state_views(st)  # made once, not per sample
     for i in range(OBS.shape[0]):
         fusion_stage_kernel(OBS[i], SLIPS[i], SS[i], FLAGS[i, 0], T[i, 0], sig, scale, st,
@@ -213,7 +212,8 @@ class FusionStage(Stage):
         """A recording."""
         fusion_stage_run_kernel(S["observed"], S["slips"], S["sideslip"], S["flags"], S["t"],
                                 self.sig, self.scale, self.st, self.prm, self.c_prior,
-                                self.mask, S["friction"], S["friction_wheels"])  # fmt: skip
+                                self.mask, self._z, self._o, S["friction"],
+                                S["friction_wheels"])  # fmt: skip
 
 
 @njit(cache=True)
@@ -240,12 +240,12 @@ def posterior_stage_kernel(fr, flags, t, protos, prm, st, out, road, decided):
 
 
 @njit(cache=True)
-def posterior_stage_run_kernel(FR, FLAGS, T, protos, prm, st, ROAD, DECIDED):
-    """:func:`posterior_stage_kernel` over every row."""
+def posterior_stage_run_kernel(FR, FLAGS, T, protos, prm, st, out, ROAD, DECIDED):
+    """:func:`posterior_stage_kernel` over every row (``out``: its work array)."""
     # borrowed views: no reference counting per row (tireforce.nrt)
     FR, FLAGS, T, protos = borrowed(FR), borrowed(FLAGS), borrowed(T), borrowed(protos)
-    prm, st, ROAD, DECIDED = borrowed(prm), borrowed(st), borrowed(ROAD), borrowed(DECIDED)
-    out = np.empty(1 + protos.shape[0])
+    prm, st, out = borrowed(prm), borrowed(st), borrowed(out)
+    ROAD, DECIDED = borrowed(ROAD), borrowed(DECIDED)
     for i in range(FR.shape[0]):
         posterior_stage_kernel(FR[i], FLAGS[i, 0], T[i, 0], protos, prm, st, out, ROAD[i],
                                DECIDED[i])  # fmt: skip
@@ -289,7 +289,7 @@ class PosteriorRoadStage(Stage):
     def run(self, S) -> None:
         """A recording."""
         posterior_stage_run_kernel(S["friction"], S["flags"], S["t"], self.protos, self.prm,
-                                   self.st, S["road"], S["road_decided"])  # fmt: skip
+                                   self.st, self._out, S["road"], S["road_decided"])  # fmt: skip
 
 
 __all__ = ["FusionStage", "INPUT_SIGMAS", "PosteriorRoadStage", "SIGMA_SCALE"]
