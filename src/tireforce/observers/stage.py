@@ -104,13 +104,12 @@ def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out):
 
 
 @njit(cache=True)
-def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT):
-    """:func:`sideslip_stage_kernel` over every row."""
+def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, zbuf, row, OUT):
+    """:func:`sideslip_stage_kernel` over every row (``zbuf``, ``row``: its work arrays)."""
     # borrowed views: no reference counting per row (tireforce.nrt)
     Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
     prm, fs, OUT = borrowed(prm), borrowed(fs), borrowed(OUT)
-    zbuf = np.empty(Z.shape[1])
-    row = np.empty(N_OUT)
+    zbuf, row = borrowed(zbuf), borrowed(row)
     for i in range(Z.shape[0]):
         sideslip_stage_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], has_u, prm, fs, zbuf, row,
                               OUT[i])  # fmt: skip
@@ -160,7 +159,7 @@ class SideslipStage(Stage):
     def run(self, S) -> None:
         """A recording."""
         sideslip_stage_run_kernel(S["z"], S["ok"], S["t"], S["flags"], self.has_u, self.prm,
-                                  self.fs, S["sideslip"])  # fmt: skip
+                                  self.fs, self._zbuf, self._row, S["sideslip"])  # fmt: skip
 
 
 # ---------------------------------------------------------------------- force observers
@@ -400,14 +399,15 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
 
 @njit(cache=True)
 def observer_run_kernel(Z, OK, T, FLAGS, SS, SLIPS, MU, has_u, has_torque, pv, pw, pl, pb, sv,
-                        sw, sl, sb, OUT):  # fmt: skip
-    """:func:`observer_kernel` over every row (``MU`` already the previous sample's)."""
+                        sw, sl, sb, work, OUT):  # fmt: skip
+    """:func:`observer_kernel` over every row (``MU`` already the previous sample's;
+    ``work``: its work array)."""
     # borrowed views: no reference counting per row (tireforce.nrt)
     Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
     SS, SLIPS, MU, pv = borrowed(SS), borrowed(SLIPS), borrowed(MU), borrowed(pv)
     pw, pl, pb, sv = borrowed(pw), borrowed(pl), borrowed(pb), borrowed(sv)
     sw, sl, sb, OUT = borrowed(sw), borrowed(sl), borrowed(sb), borrowed(OUT)
-    work = np.empty(N_OBS_WORK)
+    work = borrowed(work)
     for i in range(Z.shape[0]):
         observer_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i], SLIPS[i, 4:8], MU[i], has_u,
                         has_torque, pv, pw, pl, pb, sv, sw, sl, sb, work, OUT[i])  # fmt: skip
@@ -516,7 +516,7 @@ class ObserverStage(Stage):
                             np.ascontiguousarray(S["sideslip"]),
                             np.ascontiguousarray(S["slips"]), mu, self.has_u, self.has_torque,
                             self.pv, self.pw, self.pl, self.pb, self.sv, self.sw, self.sl,
-                            self.sb, S["observed"])  # fmt: skip
+                            self.sb, self._work, S["observed"])  # fmt: skip
 
 
 def observed_features(obs: np.ndarray, vehicle) -> np.ndarray:
