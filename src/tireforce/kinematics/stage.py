@@ -74,12 +74,11 @@ def sideslip_kinematics_kernel(o, ss, geo, row, slips, base):
 
 
 @njit(cache=True)
-def sideslip_kinematics_run_kernel(COND, SS, geo, SLIPS, BASE):
-    """:func:`sideslip_kinematics_kernel` over every row."""
+def sideslip_kinematics_run_kernel(COND, SS, geo, row, SLIPS, BASE):
+    """:func:`sideslip_kinematics_kernel` over every row (``row``: its work array)."""
     # borrowed views: no reference counting per row (tireforce.nrt)
     COND, SS, geo, SLIPS = borrowed(COND), borrowed(SS), borrowed(geo), borrowed(SLIPS)
-    BASE = borrowed(BASE)
-    row = np.empty(COND.shape[1])
+    BASE, row = borrowed(BASE), borrowed(row)
     for i in range(COND.shape[0]):
         sideslip_kinematics_kernel(COND[i], SS[i], geo, row, SLIPS[i], BASE[i])
 
@@ -122,7 +121,7 @@ class KinematicsStage(Stage):
         """A recording."""
         if self.sideslip:
             sideslip_kinematics_run_kernel(S["conditioned"], S["sideslip"], self.geo,
-                                           S["slips"], S["base"])  # fmt: skip
+                                           self._row, S["slips"], S["base"])  # fmt: skip
         else:
             kinematics_run_kernel(S["conditioned"], self.geo, S["slips"], S["base"])
 
