@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from tireforce.nrt import borrowed
+
 __all__ = [
     "MinMaxScaling",
     "fit_scaling",
@@ -319,12 +321,12 @@ def rule_outputs_one_kernel(xs, centres, inv_widths, normalized, h):  # pragma: 
 
 
 @numba.njit(cache=True, nogil=True)
-def _scaled_input(x, x_low, x_span, n_inputs):  # pragma: no cover - jit
-    """Check one raw sample (length, finite) and scale it to the network's [0, 1] range."""
+def _scaled_input(x, x_low, x_span, n_inputs, xs):  # pragma: no cover - jit
+    """Check one raw sample (length, finite) and scale it to the network's [0, 1] range,
+    into ``xs``."""
     n = x.shape[0]
     if n != n_inputs:
         raise ValueError("predict_one: x has the wrong length")
-    xs = np.empty(n)
     for i in range(n):
         if not np.isfinite(x[i]):
             raise ValueError("predict_one: x is not finite")
@@ -333,11 +335,11 @@ def _scaled_input(x, x_low, x_span, n_inputs):  # pragma: no cover - jit
 
 
 @numba.njit(cache=True, nogil=True)
-def predict_one_kernel(
-    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, out
+def _predict_one_into(
+    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
 ):  # pragma: no cover - jit
-    """Raw sample → raw prediction (scaling, S1–S4, unscaling), no allocation but ``out``."""
-    xs = _scaled_input(x, x_low, x_span, centres.shape[1])
+    """:func:`predict_one_kernel` with the scaled input's work array ``xs``."""
+    _scaled_input(x, x_low, x_span, centres.shape[1], xs)
     rule_outputs_one_kernel(xs, centres, inv_widths, normalized, h)
     l, m = weights.shape
     for k in range(m):
@@ -349,11 +351,11 @@ def predict_one_kernel(
 
 
 @numba.njit(cache=True, nogil=True)
-def predict_one_linear_kernel(
-    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, out
+def _predict_one_linear_into(
+    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
 ):  # pragma: no cover - jit
-    """As :func:`predict_one_kernel` for linear consequents, ``weights`` (l, n+1, m)."""
-    xs = _scaled_input(x, x_low, x_span, centres.shape[1])
+    """:func:`predict_one_linear_kernel` with the scaled input's work array ``xs``."""
+    _scaled_input(x, x_low, x_span, centres.shape[1], xs)
     rule_outputs_one_kernel(xs, centres, inv_widths, normalized, h)
     l = weights.shape[0]
     m = weights.shape[2]
@@ -373,22 +375,53 @@ def predict_one_linear_kernel(
 
 
 @numba.njit(cache=True, nogil=True)
+def predict_one_kernel(
+    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, out
+):  # pragma: no cover - jit
+    """Raw sample → raw prediction (scaling, S1–S4, unscaling), no allocation but ``out``
+    and the scaled input."""
+    xs = np.empty(x.shape[0])
+    return _predict_one_into(
+        x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def predict_one_linear_kernel(
+    x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, out
+):  # pragma: no cover - jit
+    """As :func:`predict_one_kernel` for linear consequents, ``weights`` (l, n+1, m)."""
+    xs = np.empty(x.shape[0])
+    return _predict_one_linear_into(
+        x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
+    )
+
+
+@numba.njit(cache=True, nogil=True)
 def predict_rows_kernel(
     X, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT
 ):  # pragma: no cover - jit
-    """:func:`predict_one_kernel` over every row of ``X`` (the per-sample code, compiled once)."""
+    """:func:`predict_one_kernel` over every row of ``X`` (the per-sample code, compiled
+    once), with one scaled-input work array and borrowed views (:mod:`tireforce.nrt`)."""
+    X, x_low, x_span, centres = borrowed(X), borrowed(x_low), borrowed(x_span), borrowed(centres)
+    inv_widths, weights, y_low = borrowed(inv_widths), borrowed(weights), borrowed(y_low)
+    y_span, h, OUT = borrowed(y_span), borrowed(h), borrowed(OUT)
+    xs = np.empty(X.shape[1])
     for i in range(X.shape[0]):
-        predict_one_kernel(
-            X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT[i]
-        )
+        _predict_one_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span,
+                          normalized, xs, h, OUT[i])  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)
 def predict_rows_linear_kernel(
     X, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT
 ):  # pragma: no cover - jit
-    """:func:`predict_one_linear_kernel` over every row of ``X``."""
+    """:func:`predict_one_linear_kernel` over every row of ``X`` (as
+    :func:`predict_rows_kernel`)."""
+    X, x_low, x_span, centres = borrowed(X), borrowed(x_low), borrowed(x_span), borrowed(centres)
+    inv_widths, weights, y_low = borrowed(inv_widths), borrowed(weights), borrowed(y_low)
+    y_span, h, OUT = borrowed(y_span), borrowed(h), borrowed(OUT)
+    xs = np.empty(X.shape[1])
     for i in range(X.shape[0]):
-        predict_one_linear_kernel(
-            X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h, OUT[i]
-        )
+        _predict_one_linear_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low,
+                                 y_span, normalized, xs, h, OUT[i])  # fmt: skip
