@@ -59,11 +59,12 @@ def joseph_update(x, P, H, y, R, PH, K, D):
     """
     n = x.shape[0]
     for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            if H[j] != 0.0:
-                acc += P[i, j] * H[j]
-        PH[i] = acc
+        PH[i] = 0.0
+    for j in range(n):  # P H^T by the columns of H's non-zero entries (each sum in j order)
+        hj = H[j]
+        if hj != 0.0:
+            for i in range(n):
+                PH[i] += P[i, j] * hj
     S = R
     hp = 0.0
     for i in range(n):
