@@ -283,7 +283,7 @@ def pipeline_runs(seeds=VALIDATION_SEEDS) -> list[dict]:
         tire_model = trainer.tire_model(train)[0]
         for name, df in _datasets(TRAIN_FAMILY, "validation", RUNS["validation"], seed):
             S = run_recording(front_stages(veh, cfg, tire_model), df)
-            front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+            front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips", "mass")}
             rec = {k: S[k] for k in ("slips", "sideslip", "flags", "t")}
             rec["observed"] = trainer._observe(front, None, df, tire_model)
             rec["name"] = name
@@ -515,7 +515,7 @@ def soak_blocks(minutes: float = 60.0) -> dict:
     tire_model = trainer.tire_model(train)[0]
     log = build_log(minutes)
     S = run_recording(front_stages(veh, cfg, tire_model), log)
-    front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips")}
+    front = {k: S[k] for k in ("z", "ok", "t", "flags", "sideslip", "slips", "mass")}
     observed = trainer._observe(front, None, log, tire_model)
     mu = log["mu"].to_numpy(float)
     t = S["t"][:, 0]

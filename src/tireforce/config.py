@@ -38,7 +38,8 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: (:func:`tireforce.observers.wheel_spin.pack_params`); the sideslip observer's axle
 #: measurement form and its force/slip blend (``sideslip_peak_gate``, ``sideslip_peak_band``:
 #: :class:`tireforce.observers.sideslip.SideslipSettings` ``peak_gate``, ``peak_band``;
-#: absent, its defaults).
+#: absent, its defaults); ``mass_observer`` (bool): the loaded mass identified online
+#: (:mod:`tireforce.observers.mass`) or the vehicle file's.
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
@@ -52,6 +53,7 @@ OBSERVER_SETTING_KEYS = (
     "brake_noise_band",
     "torque_free_noise_time",
     "brake_evidence_time",
+    "mass_observer",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -77,6 +79,10 @@ OBSERVER_DEFAULTS = {
     # implies at the assumed friction ("slip"), :class:`tireforce.observers.sideslip.SideslipSettings`
     "sideslip_measurement": "force",
     "brake_noise_band": 2.0,
+    # the loaded mass identified online from the hub torques in traction, read by the
+    # sideslip and force observers (:mod:`tireforce.observers.mass`; decision ``mass``);
+    # False: the vehicle file's mass
+    "mass_observer": True,
 }
 
 
@@ -180,6 +186,11 @@ class EstimatorConfig:
         (:class:`tireforce.observers.stage.ObserverStage`, keys
         :data:`OBSERVER_SETTING_KEYS`); default :data:`OBSERVER_DEFAULTS` (decided on
         validation); a key left out takes the observer module's own default.
+    fusion_settings : dict
+        ``physics`` mode with the ``fusion`` friction source: fields of
+        :class:`tireforce.friction.fusion.FusionSettings` that differ from its defaults
+        (numbers; e.g. ``{"stiffness_rel_sigma": 0.15}``, the learned slip stiffness); empty
+        (default): its defaults.
     """
 
     feature_set: str = "extended"
@@ -213,6 +224,7 @@ class EstimatorConfig:
     residual_learner_params: Mapping[str, Any] = field(default_factory=dict)
     friction_source: str | None = None
     observer_settings: Mapping[str, Any] = field(default_factory=lambda: dict(OBSERVER_DEFAULTS))
+    fusion_settings: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.feature_set not in FEATURE_SETS:
@@ -273,6 +285,16 @@ class EstimatorConfig:
         if unknown:
             raise ValueError(f"unknown observer setting(s) {unknown}: {OBSERVER_SETTING_KEYS}")
         object.__setattr__(self, "observer_settings", dict(self.observer_settings))
+        from tireforce.friction.fusion import FusionSettings
+
+        known = {f.name for f in dataclasses.fields(FusionSettings)}
+        unknown = sorted(set(self.fusion_settings) - known)
+        if unknown:
+            raise ValueError(f"unknown fusion setting(s) {unknown}: {sorted(known)}")
+        for k, v in self.fusion_settings.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise TypeError(f"fusion_settings.{k} must be a number, got {v!r:.40}")
+        object.__setattr__(self, "fusion_settings", dict(self.fusion_settings))
         if self.force_prior not in (None, *PRIOR_KINDS):
             raise ValueError(f"force_prior must be one of {PRIOR_KINDS} or None")
 
