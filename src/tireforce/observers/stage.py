@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
+from tireforce.nrt import borrowed
 from tireforce.observers import axle_lateral as al
 from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
@@ -117,10 +118,13 @@ def sideslip_stage_kernel(z, ok, t, flags, has_u, prm, fs, zbuf, row, out, mass,
 
 
 @njit(cache=True)
-def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, OUT, MASS, prm0):
-    """:func:`sideslip_stage_kernel` over every row (``MASS`` one row: every sample's)."""
-    zbuf = np.empty(Z.shape[1])
-    row = np.empty(N_OUT)
+def sideslip_stage_run_kernel(Z, OK, T, FLAGS, has_u, prm, fs, zbuf, row, OUT, MASS, prm0):
+    """:func:`sideslip_stage_kernel` over every row (``MASS`` one row: every sample's;
+    ``zbuf``, ``row``: its work arrays)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
+    prm, fs, OUT = borrowed(prm), borrowed(fs), borrowed(OUT)
+    zbuf, row, MASS, prm0 = borrowed(zbuf), borrowed(row), borrowed(MASS), borrowed(prm0)
     for i in range(Z.shape[0]):
         sideslip_stage_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], has_u, prm, fs, zbuf, row,
                               OUT[i], MASS[min(i, MASS.shape[0] - 1)], prm0)  # fmt: skip
@@ -184,7 +188,8 @@ class SideslipStage(Stage):
         """A recording."""
         mass = np.ascontiguousarray(S["mass"]) if self.mass_input else self._file_mass
         sideslip_stage_run_kernel(S["z"], S["ok"], S["t"], S["flags"], self.has_u, self.prm,
-                                  self.fs, S["sideslip"], mass, self.prm0)  # fmt: skip
+                                  self.fs, self._zbuf, self._row, S["sideslip"], mass,
+                                  self.prm0)  # fmt: skip
 
 
 # ---------------------------------------------------------------------- force observers
@@ -448,10 +453,15 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
 
 @njit(cache=True)
 def observer_run_kernel(Z, OK, T, FLAGS, SS, SLIPS, MU, has_u, has_torque, pv, pw, pl, pb, sv,
-                        sw, sl, sb, OUT, MASS, p0):  # fmt: skip
+                        sw, sl, sb, work, OUT, MASS, p0):  # fmt: skip
     """:func:`observer_kernel` over every row (``MU`` already the previous sample's; ``MASS``
-    one row: every sample's)."""
-    work = np.empty(N_OBS_WORK)
+    one row: every sample's; ``work``: its work array)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    Z, OK, T, FLAGS = borrowed(Z), borrowed(OK), borrowed(T), borrowed(FLAGS)
+    SS, SLIPS, MU, pv = borrowed(SS), borrowed(SLIPS), borrowed(MU), borrowed(pv)
+    pw, pl, pb, sv = borrowed(pw), borrowed(pl), borrowed(pb), borrowed(sv)
+    sw, sl, sb, OUT = borrowed(sw), borrowed(sl), borrowed(sb), borrowed(OUT)
+    work, MASS, p0 = borrowed(work), borrowed(MASS), borrowed(p0)
     for i in range(Z.shape[0]):
         observer_kernel(Z[i], OK[i], T[i, 0], FLAGS[i, 0], SS[i], SLIPS[i, 4:8], MU[i], has_u,
                         has_torque, pv, pw, pl, pb, sv, sw, sl, sb, work, OUT[i],
@@ -572,7 +582,7 @@ class ObserverStage(Stage):
                             np.ascontiguousarray(S["sideslip"]),
                             np.ascontiguousarray(S["slips"]), mu, self.has_u, self.has_torque,
                             self.pv, self.pw, self.pl, self.pb, self.sv, self.sw, self.sl,
-                            self.sb, S["observed"],
+                            self.sb, self._work, S["observed"],
                             np.ascontiguousarray(S["mass"]) if self.mass_input
                             else self._file_mass, self.p0)  # fmt: skip
 
