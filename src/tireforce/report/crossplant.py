@@ -93,8 +93,8 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "(prior the vehicle file's +- 15 %, the slip's error in every update, frozen 2 s after "
         "a fault, within +- 40 % of the file's), or the file's stiffness taken as exact",
         "candidates": {
-            "file": {"fusion_settings": {}},
-            "learned 0.15": {"fusion_settings": {"stiffness_rel_sigma": 0.15}},
+            "file": {"fusion_settings": {"stiffness_rel_sigma": 0.0}},
+            "learned 0.15": {"fusion_settings": {}},
         },
         "criterion": "mu_mae",
         "lower_is_better": True,
