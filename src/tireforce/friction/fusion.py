@@ -248,8 +248,8 @@ class FusionSettings:
         Relative one-sigma of the vehicle file's slip stiffness as the prior of each
         channel's stiffness [-] (also the most its random walk grows back to). It enters
         every value's sigma (B7) and the bend's significance, so a bend smaller than the
-        stiffness' own uncertainty is no value: with 0 (the file's stiffness taken as
-        exact) a tire 30 % softer than the file read as a bend at a
+        stiffness' own uncertainty is no value: with 0 (the default: the file's
+        stiffness taken as exact) a tire 30 % softer than the file read as a bend at a
         third of its grip (mu -0.4 with ``mu_observable`` on a dry foreign-MF test run).
         The stiffness is learned where the tire is linear even for a pessimistic mu.
         On the cross-plant validation runs (seeds 0-2, the fusion stage on the pipeline's
@@ -280,9 +280,12 @@ class FusionSettings:
         sedan-brush 0.160 / 0.160 / 0.157 / 0.162 (observable 0.083 / 0.079 / 0.061 /
         0.052). The cross-plant protocol's decision ``friction_stiffness`` (seed 0's
         sedan-mf validation runs, a trained estimator) scored mu MAE 0.1199 (file) against
-        0.1164 (0.15), 2.9 % better than the file's, past the protocol's 2 % margin, so
-        0.15 is the default: the protocol's validation runs decide, not the other tire
-        families' (whose validation splits serve diagnosis only).
+        0.1164 (0.15), 2.9 % better, but with it the fusion on the paper's mu jump (truth
+        inputs, tests/friction/test_friction_fusion.py) came within 0.1 of the new mu only
+        1.46 s after the step (issue 14's goal 0.5 s; 0.15 s off): a bend on the new
+        surface is significant only beyond the stiffness' own spread. A choice that fails
+        that goal is not admissible, so the protocol does not decide it and the default
+        stays 0.
     stiffness_corr_time : float
         Correlation time of the slip estimate's error: at most one independent stiffness
         point per this many seconds [s]. 1 s: the integral time scale of the axle slip
@@ -377,7 +380,7 @@ class FusionSettings:
     slip_max: float = 0.5
     theta_linear: float = 0.15
     stiffness_time: float = 30.0
-    stiffness_rel_sigma: float = 0.15
+    stiffness_rel_sigma: float = 0.0
     stiffness_corr_time: float = 1.0
     stiffness_hold: float = 2.0
     stiffness_band: float = 0.4

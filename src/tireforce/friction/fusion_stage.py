@@ -75,11 +75,11 @@ _REINIT = FLAG_BITS["reinitialise"]
 #: after the sideslip observer gained its friction state (the slip-angle error fell from
 #: 0.0136 to 0.0033 rad), and again after the guard's wheel-slip gate and the first-order
 #: hold of the torque lag (slip ratio 0.0048 -> 0.0043, scale 1.0 -> 0.95), and after the
-#: loaded-mass observer and the learned slip stiffness (fx 41 -> 36 N, fy 65 -> 61 N, slip
-#: ratio 0.0043 -> 0.0040, scale 0.95 -> 0.90); a test holds these to the committed
+#: loaded-mass observer (fx 41 -> 36 N, fy 65 -> 61 N, slip
+#: ratio 0.0043 -> 0.0040, scale 0.95 -> 1.0); a test holds these to the committed
 #: calibration.
 INPUT_SIGMAS = {"fx": 36.0, "fy": 61.0, "slip_ratio": 0.0040, "slip_angle": 0.0031}
-SIGMA_SCALE = 0.90
+SIGMA_SCALE = 1.0
 
 
 @njit(cache=True)

@@ -88,17 +88,6 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "mu_mae",
         "lower_is_better": True,
     },
-    "friction_stiffness": {
-        "what": "mu (fusion): each channel's slip stiffness learned online in its linear region "
-        "(prior the vehicle file's +- 15 %, the slip's error in every update, frozen 2 s after "
-        "a fault, within +- 40 % of the file's), or the file's stiffness taken as exact",
-        "candidates": {
-            "file": {"fusion_settings": {"stiffness_rel_sigma": 0.0}},
-            "learned 0.15": {"fusion_settings": {}},
-        },
-        "criterion": "mu_mae",
-        "lower_is_better": True,
-    },
     "lateral_split": {
         "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
         "file's front/rear cornering stiffness (Table 4: 0.21), by load (p = 1, S38), or with "
