@@ -47,6 +47,15 @@ not with the observer's v, which the same accelerometer drives, so it is not use
 ``python -m benchmarks.lever_arm`` measures x from the longitudinal channel with the
 observer's and with the true u and v (``results/lever_arm.json``).
 
+x as a slow augmented state of the sideslip EKF (its a_y taken as a_y,imu - r_dot x in the
+kinematic integration, the planar axle forces and the steady-state pseudo-measurement, so
+that the axle tire model and the yaw dynamics inform it; issue 13) was tried and is not
+used: it takes up the axle model's own errors in transients and saturated phases (also
+through the bias b_ay it is correlated with; the vehicle's true mass, yaw inertia and axle
+distances in the file did not remove them) as an offset, so with the IMU at the CG and with
+an ideal IMU alike it settled far from the true x, at the band on limit manoeuvres, with a
+sigma much smaller than its error (figures in the lead's record of issue 13; no mode kept).
+
 The yaw acceleration of the compensation comes from a rate filter on the gyro
 (:func:`tireforce.observers.rate_filter.rate_kf_step`, time constant
 :data:`RATE_TIME_CONSTANT`, the smallest error against the true r_dot among 0.02-0.2 s on
