@@ -40,7 +40,10 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: measurement form and its force/slip blend (``sideslip_peak_gate``, ``sideslip_peak_band``:
 #: :class:`tireforce.observers.sideslip.SideslipSettings` ``peak_gate``, ``peak_band``;
 #: absent, its defaults); ``mass_observer`` (bool): the loaded mass identified online
-#: (:mod:`tireforce.observers.mass`) or the vehicle file's.
+#: (:mod:`tireforce.observers.mass`) or the vehicle file's; ``spin_offset`` (bool): the
+#: wheel-spin observer's brake deficit subtracts the mass observer's identified offset of
+#: the x balance where it is identified (:data:`tireforce.observers.wheel_spin.SPIN_OFFSET`)
+#: or the file's resistive model alone (absent: the module's default).
 OBSERVER_SETTING_KEYS = (
     "load_exponent",
     "relaxation_length",
@@ -55,6 +58,7 @@ OBSERVER_SETTING_KEYS = (
     "torque_free_noise_time",
     "brake_evidence_time",
     "mass_observer",
+    "spin_offset",
 )
 #: The default observer settings, as decided on validation runs by the cross-plant protocol
 #: (``results/cross-plant.json``, decisions ``lateral_split``, ``spin_relaxation``,
@@ -84,6 +88,9 @@ OBSERVER_DEFAULTS = {
     # sideslip and force observers (:mod:`tireforce.observers.mass`; decision ``mass``);
     # False: the vehicle file's mass
     "mass_observer": True,
+    # the brake deficit's resistive offset: the mass observer's identified c_0 where it is
+    # identified (True) or the file's resistive model alone (False; decision ``spin_offset``)
+    "spin_offset": False,
 }
 
 

@@ -91,7 +91,7 @@ def _mass_track(file, df, step=False):
 def test_converges_to_the_plant_mass_in_traction(cars, traction_run):
     file, plant = cars
     m = _mass_track(file, traction_run)
-    m_hat, sigma = m[-1]
+    m_hat, sigma = m[-1, :2]
     # the file is 13 % light; after two traction phases within 2.5 % of the plant's mass
     # (seeds 5-8: -1.0 to -1.1 %, the prior at the file's mass still pulls a little) ...
     assert abs(m_hat - plant.mass) < 0.025 * plant.mass, (m_hat, plant.mass)
@@ -216,7 +216,7 @@ def test_drawn_wide_spread_plants():
     errs, file_errs = [], []
     for r in plant_mix("randomised", "train", 8, seed=2):
         file, true = r.plant.vehicle_file, r.plant.vehicle.mass
-        m_hat, sigma = _mass_track(file, r.simulate().data)[-1]
+        m_hat, sigma = _mass_track(file, r.simulate().data)[-1, :2]
         if m_hat == file.mass:  # no traction: the prior and its sigma
             assert sigma >= M.PRIOR_SIGMA * file.mass - 1e-9
             continue
@@ -235,6 +235,6 @@ def test_the_sample_rate_does_not_matter(cars, traction_run, rate):
     100 Hz one."""
     file, plant = cars
     ref = _mass_track(file, traction_run)[-1]
-    m_hat, sigma = _mass_track(file, _traction(plant, rate=rate))[-1]
+    m_hat, sigma = _mass_track(file, _traction(plant, rate=rate))[-1, :2]
     assert abs(m_hat - plant.mass) < 0.025 * plant.mass, (rate, m_hat)
     assert sigma == pytest.approx(ref[1], rel=0.05)

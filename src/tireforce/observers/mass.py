@@ -67,6 +67,11 @@ accelerometer bias (:data:`tireforce.observers.wheel_spin.CRR_AX_BIAS_SD`). A dr
 without traction keeps the prior, and its sigma says so. The measurement noise is a
 density (:data:`MODEL_ERROR`, :data:`MODEL_ERROR_TIME`): the information grows with the
 seconds of traction, not with the sample rate.
+
+The stage writes m_hat and its sigma, and c_0 with its sigma (:data:`MASS_FIELDS`): the
+wheel-spin observer's brake deficit reads the offset of the same balance where it is
+identified (observer setting ``spin_offset``,
+:func:`tireforce.observers.wheel_spin.resistive_offset`).
 """
 
 from __future__ import annotations
@@ -77,7 +82,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
-from tireforce.observers.wheel_spin import CRR_AX_BIAS_SD, CRR_PRIOR_SD
+from tireforce.observers.wheel_spin import offset_prior_sd
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, DELTA_FL, OMEGA, TORQUE, U_GPS, YAW_RATE
 from tireforce.stage import Stage
@@ -152,9 +157,20 @@ S_Y, S_X, S_W, S_WP = 0, 1, 2, 6
 S_T, S_SETTLED, S_STARTED = 10, 11, 12
 S_M, S_C, S_P11, S_P12, S_P22, S_USED = 13, 14, 15, 16, 17, 18
 N_STATE = 19
-#: Layout of the ``mass`` field: the estimate [kg] and its standard deviation [kg].
-MASS_FIELDS = ("mass", "mass_sigma")
-N_MASS = 2
+#: Layout of the ``mass`` field: the estimate [kg] and its standard deviation [kg], then
+#: the identified offset c_0 of the body's x balance [N] and its standard deviation [N]
+#: (read by the wheel-spin observer's brake deficit, observer setting ``spin_offset``).
+MASS_FIELDS = ("mass", "mass_sigma", "offset", "offset_sigma")
+N_MASS = 4
+
+
+def file_mass_row(vehicle) -> np.ndarray:
+    """The ``mass`` field's stand-in without the mass stage, shape (1, N_MASS).
+
+    The file's mass with sigma 0, the offset unknown (NaN: its readers keep the file's
+    resistive model).
+    """
+    return np.array([[float(vehicle.mass), 0.0, math.nan, math.nan]])
 
 
 def pack_params(vehicle, adapt: bool = True) -> np.ndarray:
@@ -186,7 +202,7 @@ def pack_params(vehicle, adapt: bool = True) -> np.ndarray:
     p[P_SY], p[P_TC] = MODEL_ERROR * w0, MODEL_ERROR_TIME
     p[P_QM], p[P_QC] = MASS_WALK * m0**2, OFFSET_WALK * w0**2
     p[P_C0] = vehicle.rolling_resistance * w0
-    p[P_SC0] = math.hypot(CRR_PRIOR_SD * w0, CRR_AX_BIAS_SD * m0)
+    p[P_SC0] = offset_prior_sd(m0)
     p[P_GATE] = GATE_SIGMAS
     p[P_ADAPT] = 1.0 if adapt else 0.0
     p[P_SETTLE] = SETTLE_TIMES * FILTER_TIME
@@ -258,12 +274,15 @@ def mass_step(st, p, t, flags, z, ok, has_u, has_torque, out):
     has_u, has_torque : bool
         Whether the stream carries the GPS/INS speed and the four hub torques.
     out : ndarray, shape (N_MASS,)
-        m_hat [kg] and its standard deviation [kg].
+        m_hat [kg] and its standard deviation [kg], c_0 [N] and its standard deviation [N]
+        (:data:`MASS_FIELDS`).
     """
     if p[P_ADAPT] > 0.5 and has_torque:
         _update(st, p, t, flags, z, ok, has_u)
     out[0] = st[S_M]
     out[1] = math.sqrt(max(st[S_P11], 0.0))
+    out[2] = st[S_C]
+    out[3] = math.sqrt(max(st[S_P22], 0.0))
 
 
 @njit(cache=True)
@@ -377,7 +396,8 @@ def mass_run(st, p, T, FLAGS, Z, OK, has_u, has_torque, OUT):
 
 
 class MassStage(Stage):
-    """The loaded mass as a stage (module docstring): writes ``mass`` = [m_hat, sigma] [kg].
+    """The loaded mass as a stage (module docstring): writes ``mass`` = [m_hat, sigma] [kg]
+    and [c_0, sigma] [N] (:data:`MASS_FIELDS`).
 
     It reads the guarded sensor sample only, so it runs before the sideslip observer and the
     force observers, which read the current sample's estimate.
@@ -428,6 +448,7 @@ __all__ = [
     "PRIOR_SIGMA",
     "mass_run",
     "mass_step",
+    "file_mass_row",
     "new_state",
     "pack_params",
     "scale_slots",

@@ -44,7 +44,7 @@ from tireforce.observers import axle_lateral as al
 from tireforce.observers import rate_filter as rf
 from tireforce.observers import vertical_load as vl
 from tireforce.observers import wheel_spin as ws
-from tireforce.observers.mass import scale_slots
+from tireforce.observers.mass import file_mass_row, scale_slots
 from tireforce.observers.sideslip import (
     F_ST,
     N_FLOAT,
@@ -162,7 +162,7 @@ class SideslipStage(Stage):
         self.mass_input = bool(mass_input)
         if self.mass_input:
             self.reads = (*self.reads, "mass")
-        self._file_mass = np.array([[float(vehicle.mass), 0.0]])  # the stand-in: m_0
+        self._file_mass = file_mass_row(vehicle)  # the stand-in: m_0
         self.has_u = False
         self.reset()
 
@@ -380,7 +380,9 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
     work : ndarray, shape (N_OBS_WORK,)
     out : ndarray, shape (N_OBSERVED,)
     mass : ndarray, shape (N_MASS,)
-        The mass observer's [m_hat, sigma] of this sample [kg] (:func:`refresh_mass`).
+        The mass observer's [m_hat, sigma] of this sample [kg] (:func:`refresh_mass`) and
+        its x balance's offset [c_0, sigma] [N] (the brake deficit's resistive offset,
+        :func:`tireforce.observers.wheel_spin.resistive_offset`; NaN: the file's model).
     p0 : ndarray
         The file's ``pv``, ``pw``, ``pl`` concatenated.
 
@@ -431,7 +433,7 @@ def observer_kernel(z, ok, t, flags, ss, alpha, mu, has_u, has_torque, pv, pw, p
     # brake deficit's slip evidence with it; issue 12, quantisation)
     r_w = r if math.isfinite(r) else ss[S_R]
     ws.wheel_spin_step(sw, pw, t, omega, torque, has_torque, fz, u, ov[vl.O_AX], ov[vl.O_AY],
-                       r_w, d_fl, d_fr, ow, ok[AX] or at_rest)  # fmt: skip
+                       r_w, d_fl, d_fr, ow, ok[AX] or at_rest, mass[2], mass[3])  # fmt: skip
     fx = ow[ws.O_FX : ws.O_FX + 4]
     ol = work[42 : 42 + al.N_OUT]
     mu_in = mu if mu > 0.05 else math.nan
@@ -524,7 +526,7 @@ class ObserverStage(Stage):
         self.mass_input = bool(mass_input)
         if self.mass_input:
             self.reads = (*self.reads, "mass")
-        self._file_mass = np.array([[float(vehicle.mass), 0.0]])  # the stand-in: m_0
+        self._file_mass = file_mass_row(vehicle)  # the stand-in: m_0
         settings = dict(settings or {})
         self.pv = vl.pack_params(vehicle)
         spin_keys = (
@@ -535,6 +537,7 @@ class ObserverStage(Stage):
             "brake_noise_band",
             "torque_free_noise_time",
             "brake_evidence_time",
+            "spin_offset",
         )
         spin = {k: settings[k] for k in spin_keys if k in settings}
         lateral = {k: settings[k] for k in ("load_exponent", "yaw_filter") if k in settings}

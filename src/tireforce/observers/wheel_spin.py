@@ -172,6 +172,27 @@ CRR_MAX = 0.05
 #: estimate (gain to 1).
 CRR_PRIOR_SD = 0.003
 CRR_AX_BIAS_SD = 0.05
+#: The brake deficit's resistive offset from the mass observer (observer setting
+#: ``spin_offset``): the body's x balance without brakes, sum_i cos(d_i) (T_i - I_w
+#: dω_i/dt) / R_i - X, is the rolling resistance, the drag's error and the accelerometer's
+#: bias times m, the offset c_0 the mass observer identifies with the mass
+#: (:mod:`tireforce.observers.mass`, cruising samples pin it). With the setting the deficit
+#: subtracts w c_0 + (1 - w) c_rr sum_i cos(d_i) rho_i Fz_i (the file's resistive model,
+#: with the identified c_rr), w = 1 - sigma_c^2 / sigma_0^2 clipped to [0, 1] the share of
+#: c_0's information that is evidence (sigma_0 the prior's, :func:`offset_prior_sd`): where
+#: c_0 is identified it replaces the file's model (an accelerometer bias is not read as
+#: brake force), where not it is the file's model. False: the file's model alone.
+SPIN_OFFSET = False
+
+
+def offset_prior_sd(mass: float) -> float:
+    """The prior standard deviation of the x balance's offset c_0 [N] for the mass [kg].
+
+    The spread of the rolling resistance about the file's (:data:`CRR_PRIOR_SD` m g) and of
+    an accelerometer bias (:data:`CRR_AX_BIAS_SD` m), independent (in quadrature).
+    """
+    return math.hypot(CRR_PRIOR_SD * mass * 9.80665, CRR_AX_BIAS_SD * mass)
+
 #: The friction brakes (with hub torques): hub motors report their own torque only, so the
 #: friction-brake and stability-control brake torques are missing from T. The body balance
 #: gives their sum, B = sum_i cos(d_i) Fx_i(spin) - X - c_rr sum_i cos(d_i) rho_i Fz_i (X the
@@ -292,8 +313,9 @@ FREE_ROLL_STEER = 0.02
     P_U_FREE, P_F_FREE, P_AX_FREE, P_AY_FREE, P_R_FREE, P_D_FREE, P_CX, P_SIGMA, P_KAPPA0,
     P_SPLIT, P_DF0, P_BF0, P_SH_TAU, P_SH_PRIOR, P_SH_FMIN, P_SH_KMAX, P_SH_KREF, P_SH_CLIP, P_FRONT_MASS,
     P_CRR_TAU, P_CRR_PRIOR, P_BRAKE, P_BRAKE_BAND, P_BRAKE_STEER, P_XF, P_EV_POW, P_AX_HOLD,
-    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_X_SIG, P_Y,
-) = range(46)  # fmt: skip
+    P_AXN_TAU, P_AXN_WARM, P_AXN_CLIP, P_AXN_PRIOR, P_B_NOISE, P_X_TAU, P_EV_TAU, P_CRR_RHO2, P_X_SIG,
+    P_OFS, P_OFS_SD0, P_Y,
+) = range(48)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions
 #: Slots proportional to the mass (:func:`tireforce.observers.mass.scale_slots`): m of the
 #: body's x balance, and the front axle's share m b / l of the steer term.
@@ -340,6 +362,7 @@ def pack_params(
     torque_free_noise_time=TORQUE_FREE_NOISE_TIME,
     brake_evidence_time=BRAKE_EVIDENCE_TIME,
     torque_free_noise_margin=TORQUE_FREE_NOISE_MARGIN,
+    spin_offset=SPIN_OFFSET,
 ):
     """Parameter array of the wheel-spin observer from a :class:`VehicleParams`.
 
@@ -357,7 +380,9 @@ def pack_params(
     :data:`TORQUE_FREE_NOISE_TIME`); ``brake_evidence_time`` [s] the slip evidence's
     low-pass (0: as read; :data:`BRAKE_EVIDENCE_TIME`); ``torque_free_noise_margin`` [-]
     the significance of that filter's random-walk adaptation
-    (:data:`TORQUE_FREE_NOISE_MARGIN`; 0: plain covariance matching).
+    (:data:`TORQUE_FREE_NOISE_MARGIN`; 0: plain covariance matching); ``spin_offset``
+    whether the brake deficit reads the mass observer's identified offset
+    (:data:`SPIN_OFFSET`).
     """
     if torque_free_split not in TORQUE_FREE_SPLITS:
         raise ValueError(
@@ -422,6 +447,8 @@ def pack_params(
     p[P_EV_TAU] = brake_evidence_time
     p[P_X_SIG] = torque_free_noise_margin
     p[P_CRR_RHO2] = (CRR_AX_BIAS_SD / (9.80665 * CRR_PRIOR_SD)) ** 2
+    p[P_OFS] = 1.0 if spin_offset else 0.0
+    p[P_OFS_SD0] = offset_prior_sd(vehicle.mass)
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -601,6 +628,22 @@ def adaptive_mean(st, k, y, s, dt, tau, margin=0.0):
 
 
 @njit(cache=True)
+def resistive_offset(p, model, offset, offset_sd):
+    """The x balance's resistive offset the brake deficit subtracts [N] (:data:`SPIN_OFFSET`).
+
+    ``model`` is the file's resistive model c_rr sum_i cos(d_i) rho_i Fz_i [N]; ``offset``,
+    ``offset_sd`` the mass observer's c_0 and its standard deviation [N] (NaN: none). With
+    the setting on, w ``offset`` + (1 - w) ``model``, w = 1 - (sd / sd_0)^2 in [0, 1] (sd_0
+    the prior's at the file's mass, :func:`offset_prior_sd`); else ``model``.
+    """
+    if p[P_OFS] < 0.5 or not (math.isfinite(offset) and math.isfinite(offset_sd)):
+        return model
+    sd0 = p[P_OFS_SD0]
+    w = min(max(1.0 - (offset_sd / sd0) ** 2, 0.0), 1.0) if sd0 > 0.0 else 0.0
+    return w * offset + (1.0 - w) * model
+
+
+@njit(cache=True)
 def mean_steer(d_fl, d_fr):
     """The front steer angle of the x balance [rad] (0 where a wheel angle is missing)."""
     if math.isfinite(d_fl) and math.isfinite(d_fr):
@@ -773,7 +816,8 @@ def lag_step(y, f_prev, f, dt, tau):
 
 @njit(cache=True)
 def wheel_spin_step(
-    st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out, ax_measured=True
+    st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out, ax_measured=True,
+    offset=math.nan, offset_sd=math.nan,
 ):
     """One sample of the longitudinal observer, in place (module docstring).
 
@@ -806,6 +850,9 @@ def wheel_spin_step(
         measured a_x only, the deficit also from a bridged one up to
         :data:`BRAKE_AX_HOLD` after the last measured sample; past that Fx is the hub
         torques' alone.
+    offset, offset_sd : float, optional
+        The mass observer's identified offset c_0 of the x balance and its standard
+        deviation [N] (:func:`resistive_offset`; NaN: the file's resistive model).
     """
     missing = False
     dt = 0.0
@@ -911,7 +958,8 @@ def wheel_spin_step(
                 if math.isfinite(ay):
                     band += p[P_BRAKE_STEER] * abs(math.sin(d_f) * p[P_FRONT_MASS] * ay)
                 noise = p[P_B_NOISE] * p[P_M] * ax_noise(st, p)
-                brake = deficit - crr * roll_sum - math.sqrt(band * band + noise * noise)
+                resist = resistive_offset(p, crr * roll_sum, offset, offset_sd)
+                brake = deficit - resist - math.sqrt(band * band + noise * noise)
                 if brake > 0.0:
                     if math.isfinite(u) and u > p[P_U_FREE]:
                         brake_by_slip(st, p, brake, out)
@@ -1167,6 +1215,8 @@ __all__ = [
     "TORQUE_FREE_SPLITS",
     "WheelSpinObserver",
     "front_share",
+    "offset_prior_sd",
     "pack_params",
+    "resistive_offset",
     "wheel_spin_step",
 ]

@@ -189,6 +189,18 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "mean_nrms",
         "lower_is_better": True,
     },
+    "spin_offset": {
+        "what": "Fx (hub torques): the brake deficit subtracts the x balance's offset the mass "
+        "observer identifies (rolling resistance, drag error and accelerometer bias times m; "
+        "weighted by its share of evidence, the file's resistive model otherwise), or the "
+        "file's resistive model alone",
+        "candidates": {
+            "file": {"observer_settings": {"spin_offset": False}},
+            "identified": {"observer_settings": {"spin_offset": True}},
+        },
+        "criterion": "mean_nrms",
+        "lower_is_better": True,
+    },
     "spin_rolling": {
         "what": "Fx (hub torques): the rolling resistance identified online while cruising "
         "(the vehicle file's value a 5 s prior), or the vehicle file's value kept",
