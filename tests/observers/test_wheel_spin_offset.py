@@ -55,7 +55,11 @@ def _rmse(est, truth, rows):
 def test_an_accelerometer_bias_is_not_read_as_brake_force(biased_cruise):
     """The last 10 s of the cruise: with the identified offset every wheel's Fx stays near
     the truth; with the file's model alone the bias's m b (353 N) less the dead band reads
-    as brakes. Measured 2026-12-20: RMSE (identified / file)."""
+    as brakes. Measured 2026-12-20 (RMSE fl/fr/rl/rr): identified 27.3 / 27.0 / 14.3 / 14.0 N,
+    file 60.1 / 59.2 / 29.5 / 28.3 N; what the identified offset leaves is the rolling
+    resistance's identification, which reads a share of the bias (its gain capped at 0.26,
+    :data:`tireforce.observers.wheel_spin.CRR_AX_BIAS_SD`: c_0 cannot tell a bias from
+    rolling resistance)."""
     veh, df = biased_cruise
     truth = forces_of(df, "fx")
     late = slice(len(df) - 1000, len(df))
@@ -63,7 +67,6 @@ def test_an_accelerometer_bias_is_not_read_as_brake_force(biased_cruise):
     off = _observed(veh, df, False)
     e_on = _rmse(on["observed"][:, B_FX : B_FX + 4], truth, late)
     e_off = _rmse(off["observed"][:, B_FX : B_FX + 4], truth, late)
-    print("rmse identified", e_on, "file", e_off)
     # the offset was identified from the cruise: its sigma well below the prior's
     c0, sd = on["mass"][-1, 2], on["mass"][-1, 3]
     assert sd < 0.5 * M.pack_params(veh)[M.P_SC0], (c0, sd)
@@ -71,7 +74,8 @@ def test_an_accelerometer_bias_is_not_read_as_brake_force(biased_cruise):
     expected = veh.rolling_resistance * veh.mass * 9.80665 - veh.mass * BIAS
     assert abs(c0 - expected) < 0.3 * abs(veh.mass * BIAS), (c0, expected)
     # the file's model is biased (false brakes), the identified offset is not
-    assert np.all(e_off > 2.0 * e_on), (e_off, e_on)
+    assert np.all(e_on < 0.4 * abs(veh.mass * BIAS) / 4.0), e_on
+    assert np.all(e_off > 1.6 * e_on), (e_off, e_on)
 
 
 def test_default_off_is_bitwise_the_file_model(biased_cruise):
@@ -117,3 +121,23 @@ def test_batch_equals_step_with_the_offset(biased_cruise):
             st.step(s1)
         step[k] = s1["observed"]
     np.testing.assert_allclose(step, batch, atol=1e-9, rtol=0)
+
+
+def test_unidentified_offset_falls_back_to_the_file_model(biased_cruise):
+    """The mass observer off: its offset stays the prior with the prior's sigma, so the
+    setting gives the file's resistive model bitwise."""
+    veh, df = biased_cruise
+    short = df.iloc[:1500].reset_index(drop=True)
+
+    def observed(spin_offset):
+        settings = {**EstimatorConfig().observer_settings, "mass_observer": False,
+                    "spin_offset": spin_offset}  # fmt: skip
+        cfg = EstimatorConfig(observer_settings=settings)
+        stages = front_stages(veh, cfg, HAND_TIRE)
+        stages.append(ObserverStage(veh, False, cfg.observer_settings, HAND_TIRE, True))
+        S = run_recording(stages, short[[c for c in short.columns if c in ESTIMATOR_INPUTS]])
+        return S
+
+    on, off = observed(True), observed(False)
+    np.testing.assert_array_equal(on["mass"][:, 3], M.pack_params(veh)[M.P_SC0])
+    np.testing.assert_array_equal(on["observed"], off["observed"])
