@@ -96,8 +96,8 @@ def test_default_off_is_bitwise_the_file_model(biased_cruise):
 
 def test_batch_equals_step_with_the_offset(biased_cruise):
     veh, df = biased_cruise
-    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner
     from tireforce.assembly import set_present
+    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner
     from tireforce.stage import allocate
 
     short = df.iloc[::2].iloc[:800].reset_index(drop=True)  # 50 Hz

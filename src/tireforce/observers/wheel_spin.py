@@ -185,14 +185,6 @@ CRR_AX_BIAS_SD = 0.05
 SPIN_OFFSET = False
 
 
-def offset_prior_sd(mass: float) -> float:
-    """The prior standard deviation of the x balance's offset c_0 [N] for the mass [kg].
-
-    The spread of the rolling resistance about the file's (:data:`CRR_PRIOR_SD` m g) and of
-    an accelerometer bias (:data:`CRR_AX_BIAS_SD` m), independent (in quadrature).
-    """
-    return math.hypot(CRR_PRIOR_SD * mass * 9.80665, CRR_AX_BIAS_SD * mass)
-
 #: The friction brakes (with hub torques): hub motors report their own torque only, so the
 #: friction-brake and stability-control brake torques are missing from T. The body balance
 #: gives their sum, B = sum_i cos(d_i) Fx_i(spin) - X - c_rr sum_i cos(d_i) rho_i Fz_i (X the
@@ -339,6 +331,15 @@ N_STATE = S_EV + 4
 O_FX, O_R, O_WDOT, O_MISSING = 0, 4, 8, 12
 N_OUT = 13
 _OMEGA_REF = 50.0  # [rad/s] reference spin speed of the radius prior
+
+
+def offset_prior_sd(mass: float) -> float:
+    """The prior standard deviation of the x balance's offset c_0 [N] for the mass [kg].
+
+    The spread of the rolling resistance about the file's (:data:`CRR_PRIOR_SD` m g) and of
+    an accelerometer bias (:data:`CRR_AX_BIAS_SD` m), independent (in quadrature).
+    """
+    return math.hypot(CRR_PRIOR_SD * mass * 9.80665, CRR_AX_BIAS_SD * mass)
 
 
 def pack_params(
@@ -818,7 +819,7 @@ def lag_step(y, f_prev, f, dt, tau):
 def wheel_spin_step(
     st, p, t, omega, torque, has_torque, fz, u, ax, ay, r, d_fl, d_fr, out, ax_measured=True,
     offset=math.nan, offset_sd=math.nan,
-):
+):  # fmt: skip
     """One sample of the longitudinal observer, in place (module docstring).
 
     Parameters
