@@ -100,6 +100,12 @@ def front_stages(vehicle, config, tire_model=None) -> list:
             for k in ("peak_gate", "peak_band")
             if f"sideslip_{k}" in config.observer_settings
         }
+        if "sideslip_bias_hold" in config.observer_settings:  # decision ``sideslip_bias``
+            blend["bias_hold"] = bool(config.observer_settings["sideslip_bias_hold"])
+        if "sideslip_q_bias" in config.observer_settings:
+            blend["q_bias_ax"] = blend["q_bias_ay"] = float(
+                config.observer_settings["sideslip_q_bias"]
+            )
         settings = SideslipSettings(measurement=measurement, **blend)
         # the accelerometer moved to the CG for every later stage (z rewritten in place):
         # with the file's position before the mass and sideslip observers, identified after

@@ -39,7 +39,9 @@ RESIDUAL_LEARNER_DEFAULTS: dict[str, Any] = {"max_rules": 8, "batch_epochs": 3}
 #: (:func:`tireforce.observers.wheel_spin.pack_params`); the sideslip observer's axle
 #: measurement form and its force/slip blend (``sideslip_peak_gate``, ``sideslip_peak_band``:
 #: :class:`tireforce.observers.sideslip.SideslipSettings` ``peak_gate``, ``peak_band``;
-#: absent, its defaults); ``mass_observer`` (bool): the loaded mass identified online
+#: absent, its defaults) and its accelerometer biases (``sideslip_bias_hold``,
+#: ``sideslip_q_bias``: ``bias_hold`` and ``q_bias_ax`` = ``q_bias_ay``; absent, its
+#: defaults); ``mass_observer`` (bool): the loaded mass identified online
 #: (:mod:`tireforce.observers.mass`) or the vehicle file's; ``spin_offset`` (bool): the
 #: wheel-spin observer's brake deficit subtracts the mass observer's identified offset of
 #: the x balance where it is identified (:data:`tireforce.observers.wheel_spin.SPIN_OFFSET`)
@@ -54,6 +56,8 @@ OBSERVER_SETTING_KEYS = (
     "sideslip_measurement",
     "sideslip_peak_gate",
     "sideslip_peak_band",
+    "sideslip_bias_hold",
+    "sideslip_q_bias",
     "brake_noise_band",
     "torque_free_noise_time",
     "brake_evidence_time",

@@ -42,7 +42,7 @@ def hph(P, H):
 
 
 @njit(cache=True)
-def joseph_update(x, P, H, y, R, PH, K, D):
+def joseph_update(x, P, H, y, R, PH, K, D, hold=0):
     """Scalar Kalman update in Joseph form; returns the NIS y^2/S (NaN if skipped).
 
     The one implementation of the sideslip filter's update (E10) and the friction
@@ -55,7 +55,10 @@ def joseph_update(x, P, H, y, R, PH, K, D):
     H P = (P H^T)^T): (I - K H) P = P - K (P H^T)^T, whose product with H^T is
     c = P H^T - K (H P H^T), so that P <- P - K (P H^T)^T + (R K - c) K^T; then
     symmetrised. O(n^2) instead of the O(n^3) of the two matrix products.
-    ``PH``, ``K`` and ``D`` (n) are work arrays.
+    ``PH``, ``K`` and ``D`` (n) are work arrays. ``hold``: a bit mask of states that are
+    *considered* (Schmidt 1966; Simon 2006, sec. 7.5), not estimated, by this update: their
+    gain is set to 0 (bit i: state i), the Joseph form keeping P consistent with that
+    gain (it holds for any K); 0 (default): the optimal gain for every state.
     """
     n = x.shape[0]
     for i in range(n):
@@ -74,7 +77,7 @@ def joseph_update(x, P, H, y, R, PH, K, D):
     if not (S > 0.0) or not math.isfinite(y) or not math.isfinite(S):
         return math.nan
     for i in range(n):
-        K[i] = PH[i] / S
+        K[i] = 0.0 if (hold >> i) & 1 else PH[i] / S
     for i in range(n):
         x[i] += K[i] * y
     for i in range(n):  # D = R K - c,  c = (I - K H) P H^T = P H^T - K (H P H^T)

@@ -89,7 +89,12 @@ uncertain:
 
 so the filter integrates the accelerometers where the model is not trusted (kinematic
 fusion) and leans on the tire model in the linear range; in long saturated phases E11
-stops the drift. The gyro and wheel-speed noise variances are tracked by covariance
+stops the drift. The accelerometer biases are learnt in the linear range only
+(``bias_hold``): an axle's E7/E8/E7f/E8f outside the model's linear range (force-form share
+w > 0) and E11 after a sample with such an axle hold them as *considered* states (gain 0,
+Joseph form), since there the tire model's force error and a slow saturated drift
+(v_dot != 0) would be read as a bias (issue 13: b_ay moved 0.25 m/s^2 in a second); their
+random walk is a MEMS sensor's drift (``q_bias_ax``, ``q_bias_ay``). The gyro and wheel-speed noise variances are tracked by covariance
 matching (time constant in seconds). Every update is Joseph-form (E10),
 P <- (I - K H) P (I - K H)^T + K R K^T, K = P H^T / S, S = H P H^T + R, innovation
 y = z - h(x) (filterpy's names), and the normalised innovation squared y^2/S of every scalar
@@ -154,8 +159,10 @@ DESIGNS = ("brush", "kinematic")
  P_SSGATE, P_TAUR, P_TAUC) = range(55)  # fmt: skip
 P_WX = 55  # wheel x (4)
 P_WY = 59  # wheel y (4)
-P_MEAS, P_MUTAU, P_MUINT, P_FGATE, P_FBAND = 63, 64, 65, 66, 67
-N_PARAMS = 68
+P_MEAS, P_MUTAU, P_MUINT, P_FGATE, P_FBAND, P_BHOLD = 63, 64, 65, 66, 67, 68
+N_PARAMS = 69
+#: Bit mask of the accelerometer-bias states (b_ax, b_ay) for a consider update.
+BIAS_BITS = (1 << B_AX) | (1 << B_AY)
 #: Slots proportional to the mass (:func:`tireforce.observers.mass.scale_slots`): m and the
 #: yaw inertia of the planar axle forces and axle loads (the payload's inertia follows its
 #: mass). The stage reads the mass observer's estimate of the sample
@@ -168,7 +175,8 @@ F_P = F_X + N_STATES
 F_ST = F_P + N_STATES * N_STATES
 # st: t_prev, initialised, hold ax, hold ay, hold yaw, hold dfl, hold dfr, steer_prev,
 #     steer_rate (filtered), nis, nis_dof, flags
-N_ST = 18  # ... nis_model, nis_model_dof, adaptive R of gyro and wheels, LP r_dot, LP delta_dot
+N_ST = 19  # ... nis_model, nis_model_dof, adaptive R of gyro and wheels, LP r_dot, LP delta_dot,
+#     an axle outside the tire model's linear range at the last sample (bias_hold)
 F_H = F_ST + N_ST
 F_PH = F_H + N_STATES
 F_K = F_PH + N_STATES  # work vectors of the update (gain K, D of joseph_update)
@@ -238,7 +246,23 @@ class SideslipSettings:
     q_yaw_rate, q_yaw_acceleration : float
         [(rad/s)^2/s], [(rad/s^2)^2/s].
     q_bias_ax, q_bias_ay : float
-        Accelerometer bias random walks [(m/s^2)^2/s].
+        Accelerometer bias random walks [(m/s^2)^2/s]. The default 1e-6 is a MEMS
+        accelerometer's in-run drift: 1e-3 m/s^2 in 1 s, 0.01 m/s^2 in 100 s, 0.06 m/s^2
+        in an hour (1 sigma), inside the few mg (0.02-0.05 m/s^2) of warm-up and
+        temperature drift of automotive/industrial MEMS (e.g. the MTi-G-710's in-run bias
+        stability is 15 ug = 1.5e-4 m/s^2); the former 1e-4 (0.01 m/s^2 in a second, 0.1
+        in 100 s) let the tire model's errors move the bias 0.25 m/s^2 in a second at the
+        limit (issue 13). Chosen on validation runs with ``bias_hold`` (decision
+        ``sideslip_bias``).
+    bias_hold : bool
+        Consider the accelerometer biases b_ax, b_ay (Schmidt-Kalman: gain 0, the Joseph
+        form keeps P consistent) in the tire-model updates (E7/E8, E7f/E8f) of an axle
+        outside the model's linear range (its force form's share w > 0, i.e. |dF/dF_peak|
+        > ``peak_gate - peak_band``) and in the steady-state update (E11) after a sample
+        with an axle so, or skipped beyond the peak: near and beyond the peak the model's
+        force error (the curvature, the friction) is not a sensor bias, and in a slow
+        saturated drift v_dot = 0 does not hold; the bias is then learnt only in the
+        linear range. False: the biases estimated by every update (the former design).
     sigma_ax, sigma_ay : float
         Accelerometer noise in the force-measurement variance [m/s^2].
     sigma_gyro : float
@@ -316,8 +340,9 @@ class SideslipSettings:
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
     q_yaw_acceleration: float = 20.0
-    q_bias_ax: float = 1e-4
-    q_bias_ay: float = 1e-4
+    q_bias_ax: float = 1e-6
+    q_bias_ay: float = 1e-6
+    bias_hold: bool = True
     sigma_ax: float = 0.1
     sigma_ay: float = 0.1
     sigma_gyro: float = 0.004
@@ -403,6 +428,7 @@ def parameter_array(vehicle, model: AxleTireModel, settings: SideslipSettings, d
     p[P_MEAS] = 1.0 if s.measurement == "force" and s.design == "brush" else 0.0
     p[P_MUTAU], p[P_MUINT] = s.friction_time_constant, s.friction_input_time
     p[P_FGATE], p[P_FBAND] = s.peak_gate, s.peak_band
+    p[P_BHOLD] = 1.0 if s.bias_hold else 0.0
     p[P_WX : P_WX + 4] = vehicle.wheel_x
     p[P_WY : P_WY + 4] = vehicle.wheel_y
     return p
@@ -591,7 +617,7 @@ def axle_kinematic_slip(x, front, ay_c, c_y, delta, steer_rate, prm, H):
 
 @njit(cache=True)
 def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_sigma,
-                     prm, H, PH, K, D, st, corr, weight):  # fmt: skip
+                     prm, H, PH, K, D, st, corr, weight, hold):  # fmt: skip
     """Axle slip pseudo-measurement E7 (rear, ``front`` False) or E8 (front).
 
     ``weight`` in (0, 1] is the share of the axle's information this form carries (its
@@ -649,7 +675,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var * corr / weight, PH, K, D)
+    nis = joseph_update(x, P, H, y, var * corr / weight, PH, K, D, hold)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
@@ -684,7 +710,7 @@ def force_form_weight(sensitivity, gate, band):
 
 @njit(cache=True)
 def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H, PH, K, D,
-                      st, corr, blend):  # fmt: skip
+                      st, corr, blend, hold):  # fmt: skip
     """Axle force pseudo-measurement E7f (rear, ``front`` False) or E8f (front).
 
     0 = F_model(alpha_lag(x), s_C C(F_z), d mu F_z) - F_planar(a_y, r_dot, b_ay): the tire
@@ -747,7 +773,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         + (prm[P_SALPHA0] * slope) ** 2
     )
     y = force - f_model
-    nis = joseph_update(x, P, H, y, var * corr / w, PH, K, D)
+    nis = joseph_update(x, P, H, y, var * corr / w, PH, K, D, hold)
     _clamp_friction(x)
     if math.isfinite(nis):
         st[9] += nis
@@ -922,6 +948,12 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     # scaled by tau_c / dt so that the information per second stays that of one sample per
     # tau_c (errors further apart than tau_c count as independent)
     corr = max(prm[P_TAUC] / dt, 1.0)
+    # the accelerometer biases are considered, not estimated, by the tire-model and
+    # steady-state updates while an axle is outside the model's linear range (bias_hold):
+    # E11 (fused before the axles) by the last sample's axles, E7/E8/E7f/E8f by their own
+    hold = BIAS_BITS if prm[P_BHOLD] > 0.5 else 0
+    hold_ss = hold if st[18] > 0.0 else 0
+    beyond = 0.0
     # E11 steady state (v_dot = 0), gated and inflated by the low-passed |r_dot| and
     # |delta_dot|: it holds only after the transients have died out
     # (low-passed before the magnitude is taken, so sensor noise averages out at any rate)
@@ -932,7 +964,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D)
+        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D,
+                            hold_ss)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -969,9 +1002,11 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
                 continue
             dl, sr = (delta, st[8]) if front else (0.0, 0.0)
             res, w = axle_force_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, prm, H, PH, K,
-                                       D, st, corr, True)  # fmt: skip
+                                       D, st, corr, True, hold)  # fmt: skip
             if res > 0:
                 flags |= 2 if front else 1
+            if w > 0.0:
+                beyond = 1.0
             if w >= 0.5:
                 flags |= 4
             if w >= 1.0:
@@ -979,7 +1014,8 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             mu_hat = min(max(x[MU], MU_RANGE[0]), MU_RANGE[1])
             sig_hat = math.sqrt(max(P[MU, MU], 0.0))
             if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu_hat, sig_hat, prm,
-                                H, PH, K, D, st, corr, 1.0 - w):  # fmt: skip
+                                H, PH, K, D, st, corr, 1.0 - w,
+                                hold if w > 0.0 else 0):  # fmt: skip
                 flags |= 2 if front else 1
             else:
                 flags |= 4
@@ -991,10 +1027,13 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
                 continue
             dl, sr = (delta, st[8]) if front else (0.0, 0.0)
             if axle_slip_update(x, P, front, ay_c, c_y, ax_comp, dl, sr, mu, mu_sigma,
-                                prm, H, PH, K, D, st, corr, 1.0):  # fmt: skip
+                                prm, H, PH, K, D, st, corr, 1.0, 0):  # fmt: skip
                 flags |= 2 if front else 1
             else:
                 flags |= 4
+    if flags & 4:  # an axle's slip form skipped beyond the peak, or w >= 1/2
+        beyond = 1.0
+    st[18] = beyond
     # outputs
     u = x[U]
     ua = max(abs(u), 0.1)
