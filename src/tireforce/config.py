@@ -87,10 +87,11 @@ OBSERVER_DEFAULTS = {
     # the tire model's force with the friction a state ("force"), or the slip the force
     # implies at the assumed friction ("slip"), :class:`tireforce.observers.sideslip.SideslipSettings`
     "sideslip_measurement": "force",
-    # its accelerometer biases held by the tire-model and steady-state updates outside the
-    # linear range, random walk of a MEMS drift (decision ``sideslip_bias``)
-    "sideslip_bias_hold": True,
-    "sideslip_q_bias": 1e-6,
+    # its accelerometer biases estimated by every update with a random walk of 1e-4, or held
+    # by the tire-model and steady-state updates outside the linear range with a MEMS drift
+    # of 1e-6 (decision ``sideslip_bias``)
+    "sideslip_bias_hold": False,
+    "sideslip_q_bias": 1e-4,
     "brake_noise_band": 2.0,
     # the loaded mass identified online from the hub torques in traction, read by the
     # sideslip and force observers (:mod:`tireforce.observers.mass`; decision ``mass``);

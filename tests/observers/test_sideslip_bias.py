@@ -3,7 +3,9 @@
 The simulator's accelerometer bias is a constant drawn per run plus a MEMS random walk of
 about 1e-3 m/s^2 per sqrt(s) (:mod:`tireforce.simulator.sensors`): an estimate that moves by
 a tenth of a m/s^2 within a second is taking up the tire model's errors, not a bias. On a
-limit run the bias must stay within ``BIAS_MOVE_PER_S`` per second while beta stays within
+limit run the held design (``bias_hold`` with the MEMS drift 1e-6, a candidate of the
+decision ``sideslip_bias``; not the default) must keep the bias within ``BIAS_MOVE_PER_S``
+per second while beta stays within
 the stated errors: the sedan-mf validation run 2 (steady cornering at the limit of a 0.35
 road; the former design moved b_ay by 0.19 m/s^2 in a second there) and run 5 (a saturated
 spiral on a 0.6 road, then a fast unwind; its beta max error of about 3 deg, in the unwind,
@@ -20,13 +22,13 @@ import pytest
 
 from tireforce.contract import ESTIMATOR_INPUTS
 from tireforce.observers._linalg import joseph_update
-from tireforce.observers.sideslip import BIAS_BITS, B_AX, B_AY, SideslipObserver, identify
+from tireforce.observers.sideslip import B_AX, B_AY, BIAS_BITS, SideslipObserver, identify
 from tireforce.params import load_vehicle
 from tireforce.simulator.plants import plant_mix
 
 #: Largest move of the estimated b_ay within any 1 s after the first 3 s [m/s^2].
 BIAS_MOVE_PER_S = 0.03
-#: beta on each run (u >= 5 m/s), the kept design: (RMSE, max |error|) [deg].
+#: beta on each run (u >= 5 m/s), the held design: (RMSE, max |error|) [deg].
 BETA_BOUNDS = {2: (0.25, 0.75), 5: (1.0, 3.5)}
 
 
@@ -61,7 +63,9 @@ def test_bias_does_not_jump_at_the_limit(identified, index):
     t4, model = identified
     df = plant_mix("sedan-mf", "validation", 6)[index].simulate().data
     assert float(np.abs(df["true_ay"]).max()) >= 0.7 * 9.81 * float(df["mu"].min())  # limit
-    move, rmse, emax = _scores(SideslipObserver(t4, model), df)
+    held = SideslipObserver(t4, model).with_settings(bias_hold=True, q_bias_ax=1e-6,
+                                                     q_bias_ay=1e-6)  # fmt: skip
+    move, rmse, emax = _scores(held, df)
     assert move <= BIAS_MOVE_PER_S, move
     assert rmse <= BETA_BOUNDS[index][0] and emax <= BETA_BOUNDS[index][1], (rmse, emax)
     old = SideslipObserver(t4, model).with_settings(bias_hold=False, q_bias_ax=1e-4,
@@ -90,3 +94,20 @@ def test_consider_update_matches_dense_joseph():
     assert x[B_AX] == x0[B_AX] and x[B_AY] == x0[B_AY]
     assert nis == pytest.approx(y * y / S, rel=1e-14)
     assert np.all(np.linalg.eigvalsh(P) > 0.0)
+
+
+def test_held_design_batch_equals_step(identified):
+    """batch == step with the bias held, over a limit run's saturated phase (2.7-8 s)."""
+    import pandas as pd
+
+    from tireforce.observers.sideslip import OUTPUT_COLUMNS
+
+    t4, model = identified
+    df = _inputs(plant_mix("sedan-mf", "validation", 6)[2].simulate().data).iloc[:800]
+    obs = SideslipObserver(t4, model).with_settings(bias_hold=True, q_bias_ax=1e-6,
+                                                    q_bias_ay=1e-6)  # fmt: skip
+    batch = obs.run(df)
+    assert ((batch["flags"].to_numpy() & 4) > 0).sum() > 200  # the hold is exercised
+    obs.reset()
+    step = pd.DataFrame([obs.step(rec) for rec in df.to_dict("records")])[list(OUTPUT_COLUMNS)]
+    np.testing.assert_allclose(step.to_numpy(float), batch.to_numpy(float), rtol=0, atol=1e-9)

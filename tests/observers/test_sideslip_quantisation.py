@@ -94,15 +94,7 @@ def test_quantised_inputs_do_not_jump_v_where_an_axle_nears_its_peak(crossing):
 
 
 def test_the_hard_switch_fails_the_same_bound(crossing):
-    """The test above can fail: the former hard switch (gate 0.5, no band) with the former
-    accelerometer biases (estimated by every update, random walk 1e-4) moves v further.
-
-    Measured with issue 13's bias hold: the hard switch alone then moves v by 0.063 m/s,
-    under the bound (part of its jumps went through the bias), so the bound is shown on
-    the former design as a whole.
-    """
+    """The test above can fail: the former hard switch (gate 0.5, no band) moves v further."""
     veh, model, df, near, _ = crossing
-    former = SideslipSettings(peak_gate=0.5, peak_band=0.0, bias_hold=False, q_bias_ax=1e-4,
-                              q_bias_ay=1e-4)  # fmt: skip
-    moved, _, _ = _movement(veh, model, df, near, former)
+    moved, _, _ = _movement(veh, model, df, near, SideslipSettings(peak_gate=0.5, peak_band=0.0))
     assert moved > 0.1, moved

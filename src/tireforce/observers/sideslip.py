@@ -89,8 +89,8 @@ uncertain:
 
 so the filter integrates the accelerometers where the model is not trusted (kinematic
 fusion) and leans on the tire model in the linear range; in long saturated phases E11
-stops the drift. The accelerometer biases are learnt in the linear range only
-(``bias_hold``): an axle's E7/E8/E7f/E8f outside the model's linear range (force-form share
+stops the drift. With ``bias_hold`` (off by default) the accelerometer biases are learnt
+in the linear range only: an axle's E7/E8/E7f/E8f outside the model's linear range (force-form share
 w > 0) and E11 after a sample with such an axle hold them as *considered* states (gain 0,
 Joseph form), since there the tire model's force error and a slow saturated drift
 (v_dot != 0) would be read as a bias (issue 13: b_ay moved 0.25 m/s^2 in a second); their
@@ -246,14 +246,13 @@ class SideslipSettings:
     q_yaw_rate, q_yaw_acceleration : float
         [(rad/s)^2/s], [(rad/s^2)^2/s].
     q_bias_ax, q_bias_ay : float
-        Accelerometer bias random walks [(m/s^2)^2/s]. The default 1e-6 is a MEMS
-        accelerometer's in-run drift: 1e-3 m/s^2 in 1 s, 0.01 m/s^2 in 100 s, 0.06 m/s^2
-        in an hour (1 sigma), inside the few mg (0.02-0.05 m/s^2) of warm-up and
-        temperature drift of automotive/industrial MEMS (e.g. the MTi-G-710's in-run bias
-        stability is 15 ug = 1.5e-4 m/s^2); the former 1e-4 (0.01 m/s^2 in a second, 0.1
-        in 100 s) let the tire model's errors move the bias 0.25 m/s^2 in a second at the
-        limit (issue 13). Chosen on validation runs with ``bias_hold`` (decision
-        ``sideslip_bias``).
+        Accelerometer bias random walks [(m/s^2)^2/s]. The default 1e-4 (0.01 m/s^2 in a
+        second, 0.1 in 100 s, 1 sigma) lets the tire model's errors at the limit move the
+        bias by 0.2-0.4 m/s^2 in a second (issue 13). 1e-6, the candidate with
+        ``bias_hold``, is a MEMS accelerometer's in-run drift: 1e-3 m/s^2 in 1 s, 0.01
+        m/s^2 in 100 s, 0.06 m/s^2 in an hour, inside the few mg (0.02-0.05 m/s^2) of
+        warm-up and temperature drift of automotive/industrial MEMS (the MTi-G-710's
+        in-run bias stability is 15 ug = 1.5e-4 m/s^2). Decision ``sideslip_bias``.
     bias_hold : bool
         Consider the accelerometer biases b_ax, b_ay (Schmidt-Kalman: gain 0, the Joseph
         form keeps P consistent) in the tire-model updates (E7/E8, E7f/E8f) of an axle
@@ -262,7 +261,12 @@ class SideslipSettings:
         with an axle so, or skipped beyond the peak: near and beyond the peak the model's
         force error (the curvature, the friction) is not a sensor bias, and in a slow
         saturated drift v_dot = 0 does not hold; the bias is then learnt only in the
-        linear range. False: the biases estimated by every update (the former design).
+        linear range. False (default): the biases estimated by every update. Not kept as
+        the default: on validation runs it ties on the forces (mean NRMS 3.306 against
+        3.309 %, inside the protocol's 2 % margin) and is mixed on beta (sedan-mf
+        validation 0.39/0.34/0.38 deg RMSE at 50/100/200 Hz against 0.28/0.38/0.34 with
+        it), though it keeps the bias within 0.02 m/s^2 per second where it moved 0.2-0.4
+        (decision ``sideslip_bias``, issue 13).
     sigma_ax, sigma_ay : float
         Accelerometer noise in the force-measurement variance [m/s^2].
     sigma_gyro : float
@@ -340,9 +344,9 @@ class SideslipSettings:
     q_v: float = 0.02
     q_yaw_rate: float = 1e-4
     q_yaw_acceleration: float = 20.0
-    q_bias_ax: float = 1e-6
-    q_bias_ay: float = 1e-6
-    bias_hold: bool = True
+    q_bias_ax: float = 1e-4
+    q_bias_ay: float = 1e-4
+    bias_hold: bool = False
     sigma_ax: float = 0.1
     sigma_ay: float = 0.1
     sigma_gyro: float = 0.004
@@ -964,8 +968,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D,
-                            hold_ss)
+        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D, hold_ss)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0

@@ -134,16 +134,16 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "lower_is_better": True,
     },
     "sideslip_bias": {
-        "what": "sideslip observer: the accelerometer biases held (considered, gain 0) by "
-        "the tire-model and steady-state updates while an axle is outside the model's "
-        "linear range, with a MEMS drift of 1e-6 (m/s^2)^2/s, or estimated by every update "
-        "with a random walk of 1e-4 (m/s^2)^2/s (the former design)",
+        "what": "sideslip observer: the accelerometer biases estimated by every update with "
+        "a random walk of 1e-4 (m/s^2)^2/s, or held (considered, gain 0) by the tire-model "
+        "and steady-state updates while an axle is outside the model's linear range, with "
+        "a MEMS drift of 1e-6 (m/s^2)^2/s (issue 13)",
         "candidates": {
-            "held, MEMS drift": {
-                "observer_settings": {"sideslip_bias_hold": True, "sideslip_q_bias": 1e-6}
-            },
             "estimated everywhere": {
                 "observer_settings": {"sideslip_bias_hold": False, "sideslip_q_bias": 1e-4}
+            },
+            "held, MEMS drift": {
+                "observer_settings": {"sideslip_bias_hold": True, "sideslip_q_bias": 1e-6}
             },
         },
         "criterion": "nrms:fy",
