@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 import pytest
 from _sims import sim  # noqa: F401  (puts the repository root on sys.path)
+from benchmarks.fault_matrix import TRAIN  # the fault matrix's training drives
 
 from tireforce.friction.fusion import FusionSettings, stiffness_priors
 from tireforce.friction.sources import stiffness_update
@@ -98,13 +99,6 @@ def test_a_much_stiffer_channel_is_held_at_the_band():
 
 
 # -- the estimator's own inputs to the fusion stage ---------------------------------------------
-TRAIN = [
-    ("paper-sim", 0, 12.0),
-    ("iso7401-sine", 1, 10.0),
-    ("iso4138-circle", 2, 14.0),
-    ("brake-in-turn", 3, 10.0),
-    ("paper-mu-jump", 4, 12.0),
-]
 
 
 def _stage_record(df, vehicle, trainer, tire_model):
