@@ -160,6 +160,26 @@ def run_recording(stages, df) -> dict[str, np.ndarray]:
     return S
 
 
+def step_recording(stages, df, fields) -> dict[str, np.ndarray]:
+    """:func:`run_recording` sample by sample: reset the stages and ``step`` them over the
+    rows; returns the named ``fields`` of every row, (n, width) (the online path, for the
+    batch == step checks)."""
+    for s in stages:
+        s.reset()
+    Z, T, present = Conditioner.sensor_arrays(df)
+    set_present(stages, present)
+    s1 = allocate(stages, None, INPUT_FIELDS)
+    out = {f: np.empty((len(T), *s1[f].shape)) for f in fields}
+    for k in range(len(T)):
+        s1["z"][:] = Z[k]
+        s1["t_in"][0] = T[k]
+        for s in stages:
+            s.step(s1)
+        for f in fields:
+            out[f][k] = s1[f]
+    return out
+
+
 def saturation_array(vehicle, config, metadata) -> np.ndarray:
     """Parameters of the saturation fusion (front stiffness: learned, else 2x Table 4's)."""
     cf = metadata.get("front_axle_stiffness")
@@ -350,5 +370,6 @@ __all__ = [
     "model_stages",
     "road_sets",
     "run_recording",
+    "step_recording",
     "set_present",
 ]

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from tireforce.assembly import NOMINAL_DT, run_recording, set_present
+from tireforce.assembly import NOMINAL_DT, run_recording, step_recording
 from tireforce.observers import mass as M
 from tireforce.observers.mass import MassStage
 from tireforce.params import load_vehicle
@@ -70,22 +70,7 @@ def _mass_track(file, df, step=False):
     stages = [InputGuardStage(dt=NOMINAL_DT, vehicle=file), MassStage(file)]
     if not step:
         return run_recording(stages, df)["mass"]
-    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner
-    from tireforce.stage import allocate
-
-    for s in stages:
-        s.reset()
-    Z, T, present = Conditioner.sensor_arrays(df)
-    set_present(stages, present)
-    s1 = allocate(stages, None, INPUT_FIELDS)
-    out = np.empty((len(T), M.N_MASS))
-    for k in range(len(T)):
-        s1["z"][:] = Z[k]
-        s1["t_in"][0] = T[k]
-        for st in stages:
-            st.step(s1)
-        out[k] = s1["mass"]
-    return out
+    return step_recording(stages, df, ("mass",))["mass"]
 
 
 def test_converges_to_the_plant_mass_in_traction(cars, traction_run):

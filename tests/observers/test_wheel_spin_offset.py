@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tireforce.assembly import front_stages, run_recording
+from tireforce.assembly import front_stages, run_recording, step_recording
 from tireforce.contract import ESTIMATOR_INPUTS
 from tireforce.observers import mass as M
 from tireforce.observers.stage import B_FX, ObserverStage
@@ -96,10 +96,6 @@ def test_default_off_is_bitwise_the_file_model(biased_cruise):
 
 def test_batch_equals_step_with_the_offset(biased_cruise):
     veh, df = biased_cruise
-    from tireforce.assembly import set_present
-    from tireforce.conditioning.conditioner import INPUT_FIELDS, Conditioner
-    from tireforce.stage import allocate
-
     short = df.iloc[::2].iloc[:800].reset_index(drop=True)  # 50 Hz
     batch = _observed(veh, short, True)["observed"]
     cfg = EstimatorConfig(
@@ -107,19 +103,8 @@ def test_batch_equals_step_with_the_offset(biased_cruise):
     )
     stages = front_stages(veh, cfg, HAND_TIRE)
     stages.append(ObserverStage(veh, False, cfg.observer_settings, HAND_TIRE, True))
-    for s in stages:
-        s.reset()
     inputs = short[[c for c in short.columns if c in ESTIMATOR_INPUTS]]
-    Z, T, present = Conditioner.sensor_arrays(inputs)
-    set_present(stages, present)
-    s1 = allocate(stages, None, INPUT_FIELDS)
-    step = np.empty_like(batch)
-    for k in range(len(T)):
-        s1["z"][:] = Z[k]
-        s1["t_in"][0] = T[k]
-        for st in stages:
-            st.step(s1)
-        step[k] = s1["observed"]
+    step = step_recording(stages, inputs, ("observed",))["observed"]
     np.testing.assert_allclose(step, batch, atol=1e-9, rtol=0)
 
 
