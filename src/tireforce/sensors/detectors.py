@@ -227,7 +227,10 @@ P_FLOOR = 70  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
-N_PARAMS = P_SLOPE + C
+# a wheel's rim acceleration apart from the body's beyond this slips (:func:`_wheel_departs`)
+P_WDEPART = P_SLOPE + C
+P_WRATE_TAU = P_WDEPART + 1  # time constant of that rim acceleration's low-pass [s]
+N_PARAMS = P_WRATE_TAU + 1
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -309,7 +312,10 @@ S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
 # a wheel's speed leads the body's a_x by up to a sample when its brake is applied or let go)
 S_NUW_PREV = S_WSLIP + 4
 S_TRANS_AXSGN = S_NUW_PREV + 4  # sign of the a_x jump a single wheel's tire linked, 0 if several
-N_DETECTOR = S_TRANS_AXSGN + 1
+# the rate of each wheel's in-band speed, low-passed over its spike predictor's time
+# constant (:func:`_wheel_departs`) [rad/s^2] (4)
+S_WRATE = S_TRANS_AXSGN + 1
+N_DETECTOR = S_WRATE + 4
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -394,6 +400,15 @@ class DetectorSettings:
         a wheel moves no body, while a stability control's brake onset on ice moved a_x
         by about a third of it (sedan-foreign-mf-train-s0-003). Chosen on the validation
         and training runs: 0.1-0.3 alike in clean alarms and injected spikes; 0.2 [-].
+    slip_rate_tau : float
+        Time constant of the low-pass of each wheel's rim acceleration (:func:`_wheel_rate`)
+        by which a wheel leaving the car's speed faster than a tire passes to the body
+        (``slip_mu`` g apart from a_x) counts as slipping before its deviation passes
+        ``slip_active`` (:func:`_wheel_departs`). Chosen on the validation runs (four
+        families, 50/100/200 Hz, unquantised and CAN-quantised at 0.01/0.02/0.03 km/h):
+        0.005/0.01/0.02/0.04 s gave 0.01 the fewest extra wheel-spike rows with quantised
+        inputs (seed-1 runs: 57 on main -> 37; seed 0: 36 -> 30) and injected 10-sigma
+        wheel-spikes missed 729 -> 712 of 2880 [s].
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -592,6 +607,7 @@ class DetectorSettings:
     sigma_clip: float = 4.0
     long_corroborate: float = 1.0
     long_share: float = 0.2
+    slip_rate_tau: float = 0.01
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -652,6 +668,8 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_WACC] = swing / vehicle.wheel_inertia
     ds[P_WSLIP] = s.slip_active
     ds[P_WSLIP_HOLD] = s.slip_hold
+    ds[P_WDEPART] = s.slip_mu * GRAVITY
+    ds[P_WRATE_TAU] = s.slip_rate_tau
     ds[P_SIGMA_CLIP] = s.sigma_clip
     # the body's a_x change per unit of one wheel's speed change at speed u: the tire's
     # linear force-slip response C_x R d_omega / u over the mass (:func:`_corroborated`)
@@ -1023,9 +1041,49 @@ def _wheel_gate_floor(k, t, dt, ds):
     (``P_WACC`` dt); a sensor that drops to 0 from speed still exceeds it, and the wheel
     check (:func:`_wheels`) judges the rest on the same physics.
     """
-    if not t - ds[S_WSLIP + k] < ds[P_WSLIP_HOLD]:
+    if not (t - ds[S_WSLIP + k] < ds[P_WSLIP_HOLD] or _wheel_departs(k, ds)):
         return 0.0
     return ds[P_WACC] * dt
+
+
+@njit(cache=True)
+def _wheel_departs(k, ds):
+    """Whether wheel k's speed is leaving the body's: its rim accelerates apart from the
+    body's filtered a_x by more than a tire can pass to the body (``slip_mu`` g).
+
+    A wheel that rolls with the car follows the body's acceleration, which its tire force
+    bounds by mu g; a rim acceleration apart from it by more is the wheel's own spin
+    dynamics, a spin-up or a lock beginning before its deviation from the car's speed
+    passes ``slip_active`` (a brush tire's traction loss on the validation runs: 47 rad/s^2,
+    14 m/s^2 at the rim, for 0.1 s before; without this the gate held it back as spikes
+    unless a corroborated transient happened to cover it, which a_x's quantisation decides).
+    Judged before this sample's reading (causal: a spike cannot open its own gate) on the
+    wheel's low-passed rate (:func:`_wheel_rate`) and a_x's low-pass (``tau_residual``).
+
+    On the validation runs (four families, 50/100/200 Hz) a truly rolling wheel (|true
+    slip| < 3 %) departs on 0.5 % of its samples at every rate, unquantised and quantised
+    to 0.03 km/h alike (the two-point rate unfiltered: 0.75/2.3/2.4 % at 50/100/200 Hz,
+    its noise growing as 1/dt), a slipping one on 13 %.
+    """
+    rim = ds[S_WRATE + k] * ds[P_RADIUS]
+    return abs(rim - ds[S_AXLP]) > ds[P_WDEPART]
+
+
+@njit(cache=True)
+def _wheel_rate(k, w, t, ds):
+    """Learn wheel k's rate from its in-band reading w at t and the last one (``S_WPREV``).
+
+    The two-point rate's noise grows as 1 / dt (a wheel speed's noise std sigma, its
+    quantisation step q among it, q^2 / 12: sqrt(2) sigma / dt); low-passed over the spike
+    predictor's time constant (``tau_level``, in seconds) its noise is alike at every rate.
+    Readings the spike gate rejected or the wheel check excluded never reach it
+    (:func:`_wheels` sees usable readings only). [rad/s^2]
+    """
+    span = t - ds[S_WPREV_T + k]
+    if not (span > 0.0 and math.isfinite(ds[S_WPREV + k])):
+        return
+    rate = (w - ds[S_WPREV + k]) / span
+    ds[S_WRATE + k] += _gain(span, ds[P_WRATE_TAU]) * (rate - ds[S_WRATE + k])
 
 
 @njit(cache=True)
@@ -1131,6 +1189,7 @@ def _wheels(z, ok, present, t, dt, ax_lp, ds, work):
         if slip:
             ds[S_WSLIP + k] = t
         if abs(dev) <= band:
+            _wheel_rate(k, w, t, ds)
             ds[S_WPREV + k] = w
             ds[S_WPREV_T + k] = t
         if abs(dev) > band:
