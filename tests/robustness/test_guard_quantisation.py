@@ -12,9 +12,17 @@ quantisation ended the corroborated transient that covered it unquantised (100 H
 Expectation (not from the detectors' equations): the run is clean (no fault injected), so a
 quantised copy of it must raise no more alarm rows than the unquantised one, up to
 ``TOLERANCE`` rows: a gate statistic near its threshold flips either way under any
-perturbation of the readings (on the validation runs the quantised count is as often
-below the clean one as above it), and a spike the gate rejects costs up to two rows (the
-spike and a neighbour the predictor held back).
+perturbation of the readings (on 64 validation runs of three seeds, 50/100/200 Hz and the
+three levels, the quantised count of alarm rows other than ``stale_input`` is below the
+clean one in 84 of 576 comparisons and above it in 128), and a spike the gate rejects costs
+up to two rows (the spike and a neighbour the predictor held back).
+
+Not covered here (not met, issue 12/15): on runs with a nearly noiseless accelerometer
+(per-sample change ~0.004 m/s^2, sedan-mf and randomised validation runs) a_x and a_y
+quantised at 0.035 m/s^2 hold one value for 1-2 s, and the stuck check of
+:func:`tireforce.sensors.detectors._gate_channel` calls them stale (hundreds of rows a run);
+and on 28 of the 576 comparisons the quantised run still raises more than ``TOLERANCE``
+extra non-stale rows (28 on main too).
 """
 
 from __future__ import annotations
