@@ -406,9 +406,10 @@ class DetectorSettings:
         (``slip_mu`` g apart from a_x) counts as slipping before its deviation passes
         ``slip_active`` (:func:`_wheel_departs`). Chosen on the validation runs (four
         families, 50/100/200 Hz, unquantised and CAN-quantised at 0.01/0.02/0.03 km/h):
-        0.005/0.01/0.02/0.04 s gave 0.01 the fewest extra wheel-spike rows with quantised
-        inputs (seed-1 runs: 57 on main -> 37; seed 0: 36 -> 30) and injected 10-sigma
-        wheel-spikes missed 729 -> 712 of 2880 [s].
+        extra wheel-spike rows with quantised inputs 37/57/53 at 0.01/0.02/0.04 s on the
+        seed-1 runs (57 without the departure test) and 30/42/38 on seed 0 (36); 0.005 s
+        left a run 11 rows up. Injected 10-sigma wheel spikes missed: 712 of 2880 at 0.01 s
+        (729 without) [s].
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -1039,7 +1040,9 @@ def _wheel_gate_floor(k, t, dt, ds):
     peak (the brush tire's). There a change is a spike only beyond what the brake or motor
     plus the largest tire torque can do to the wheel's inertia in one sample
     (``P_WACC`` dt); a sensor that drops to 0 from speed still exceeds it, and the wheel
-    check (:func:`_wheels`) judges the rest on the same physics.
+    check (:func:`_wheels`) judges the rest on the same physics. A wheel also slips while
+    its speed departs from the body's faster than a tire passes (:func:`_wheel_departs`):
+    the onset of a spin-up or lock, before its deviation passes ``slip_active``.
     """
     if not (t - ds[S_WSLIP + k] < ds[P_WSLIP_HOLD] or _wheel_departs(k, ds)):
         return 0.0
