@@ -128,12 +128,18 @@ SLIP_MAX = 0.05
 #: 0.04 m/s^2 (half the step over FILTER_TIME); a brake torque of 100 N m on one wheel
 #: changes its slip by about 0.5 % (a slip stiffness of 15 times a 4 kN wheel load), at
 #: 20 m/s a step of 0.05 m/s in the axle mean, 0.5 m/s^2 over FILTER_TIME; the simulator's
-#: stability control brakes with up to 1500 N m. Chosen on the validation runs of seeds
-#: 0-2 (12 runs, the mass error against the plants'): 2 m/s^2 gave a mean |error| of
-#: 1.79 % against 1.83 % without the gate (the left-right difference of each axle instead,
-#: 2-3 m/s^2: 1.74-1.76 %, but false alarms in traction through a steer reversal, where
-#: the load transfer swaps an axle's slips, stopped the learning of a drawn wide-spread
-#: plant, test_drawn_wide_spread_plants).
+#: stability control brakes with up to 1500 N m. Chosen on validation runs, the mass error
+#: against the plants': on sedan-mf's of seeds 0-2 (12 runs, 5 with traction) 2 m/s^2 gave
+#: a mean |error| of 1.79 % against 1.83 % without the gate; on seed 0's of sedan-mf,
+#: sedan-foreign-mf, sedan-brush and randomised (16 runs, 7 with traction; 8 without the
+#: gate) 2.56 % (worst 4.36 %, RMS of error / sigma 1.03) against 3.57 % (8.98 %, 1.30).
+#: The left-right difference of each axle instead (2-3 m/s^2: 1.74-1.76 % on the first
+#: set) raised false alarms in traction through a steer reversal, where the load transfer
+#: swaps an axle's slips, and stopped the learning of a drawn wide-spread plant
+#: (test_drawn_wide_spread_plants). Not chosen for, and not a fix of, the quantisation
+#: goal of issue 12: on sedan-mf, sedan-foreign-mf and sedan-brush validation runs of
+#: seeds 0-2 (36) the mass moved by up to 1.31 % RMS under CAN quantisation with the gate
+#: against 0.32 % without it (the gate is itself a threshold a quantised speed can tip).
 UNREPORTED_ACCEL = 2.0
 #: Smallest x [m/s^2] of a sample that informs the mass (below it: c_0 only).
 TRACTION_MIN = 0.5
