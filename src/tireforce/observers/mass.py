@@ -45,16 +45,6 @@ the wheel-speed quantisation does not enter through a differentiation.
   above :data:`SPEED_MIN`), every channel the balance reads is usable (the input guard's
   mask), continuously for :data:`SETTLE_TIMES` filter time constants (a restart, a
   dropout or a rejected sample restarts the filters);
-* no unreported torque: a stability-control brake pulse on one wheel (the hub motors do
-  not report the friction brakes) adds a force the balance does not see, and it reads as a
-  heavier car. The pulse shows in the wheel speeds: the braked wheel slows against the
-  others, and its axle's mean circumferential speed (ω_i R + r y_i, the yaw rate's part
-  taken out) against the other axle's by half as much, while a lateral load transfer moves
-  an axle's two slips apart and leaves their mean. So a sample whose low-passed front-rear
-  difference of the axle means changes faster than :data:`UNREPORTED_ACCEL`, and the
-  filters' memory after it (the settling time, :data:`SETTLE_TIMES` time constants), is
-  not used; the filters do not restart (a restart would hinge on the input guard's verdict
-  on the same pulse, which a quantised wheel speed can tip: issue 12);
 * plausibility: y lies within the band of the bounds, [m_lo x, m_hi x] + c_0 widened by
   :data:`GATE_SIGMAS` standard deviations of c_0 and of a sample's model error: a sample
   no mass within the bounds explains (an unreported brake pulse in traction, a torque the
@@ -122,25 +112,6 @@ FORCE_MIN = 0.05
 #: part taken out), relative to the speed [-]: a wheel that spins up, or one braked by a
 #: torque the hub motor does not report (a stability-control pulse), rolls apart.
 SLIP_MAX = 0.05
-#: Largest rate of change of the low-passed front-rear difference of the axles' mean
-#: circumferential speeds on a usable sample [m/s^2] (module docstring: an unreported brake
-#: torque on one wheel). A wheel-speed quantisation step of 0.03 km/h moves it by about
-#: 0.04 m/s^2 (half the step over FILTER_TIME); a brake torque of 100 N m on one wheel
-#: changes its slip by about 0.5 % (a slip stiffness of 15 times a 4 kN wheel load), at
-#: 20 m/s a step of 0.05 m/s in the axle mean, 0.5 m/s^2 over FILTER_TIME; the simulator's
-#: stability control brakes with up to 1500 N m. Chosen on validation runs, the mass error
-#: against the plants': on sedan-mf's of seeds 0-2 (12 runs, 5 with traction) 2 m/s^2 gave
-#: a mean |error| of 1.79 % against 1.83 % without the gate; on seed 0's of sedan-mf,
-#: sedan-foreign-mf, sedan-brush and randomised (16 runs, 7 with traction; 8 without the
-#: gate) 2.56 % (worst 4.36 %, RMS of error / sigma 1.03) against 3.57 % (8.98 %, 1.30).
-#: The left-right difference of each axle instead (2-3 m/s^2: 1.74-1.76 % on the first
-#: set) raised false alarms in traction through a steer reversal, where the load transfer
-#: swaps an axle's slips, and stopped the learning of a drawn wide-spread plant
-#: (test_drawn_wide_spread_plants). Not chosen for, and not a fix of, the quantisation
-#: goal of issue 12: on sedan-mf, sedan-foreign-mf and sedan-brush validation runs of
-#: seeds 0-2 (36) the mass moved by up to 1.31 % RMS under CAN quantisation with the gate
-#: against 0.32 % without it (the gate is itself a threshold a quantised speed can tip).
-UNREPORTED_ACCEL = 2.0
 #: Smallest x [m/s^2] of a sample that informs the mass (below it: c_0 only).
 TRACTION_MIN = 0.5
 #: Largest front steer angle [rad] and lateral acceleration [m/s^2] of a usable sample:
@@ -159,7 +130,19 @@ SPEED_MIN = 3.0
 #: mass is 9.1 % off on them on average): MODEL_ERROR 0.01 / 0.005 with 0.5 s gave a mean
 #: |error| of 4.1 / 3.2 % (worst 8.7 / 7.6 %) and an RMS of error / sigma of 0.91 / 1.15;
 #: 0.2 s or a prior sigma of 0.15 made sigma overconfident (RMS 1.1-1.7) and the worst
-#: run worse.
+#: run worse. Re-chosen against an unreported-torque gate (issue 12) on validation runs
+#: (sedan-mf, sedan-foreign-mf, sedan-brush of seeds 0-2 and randomised of seed 0: 40 runs),
+#: by a rule fixed before the grid: the worst movement of the estimate under CAN
+#: quantisation (:mod:`tireforce.report.quantisation`'s levels, 36 runs) below 0.5 % of m_0
+#: RMS, the validation NRMS within 0.5 % of this design's, then the lowest mean |error|
+#: against the plants' masses over the 40. MODEL_ERROR_TIME 0.5 / 1 / 2 / 4 s: worst
+#: movement 0.32 / 0.35 / 0.32 / 0.35 %, mean |error| 5.81 / 5.83 / 5.98 / 6.21 % (21 runs
+#: learn; the file's mass on the others). A gate on samples after a fast change of the
+#: front-rear difference of the axles' mean circumferential speeds (> 2 m/s^2, an
+#: unreported one-wheel brake torque) and 0.3 s settling moved it by up to 1.31 / 1.06 /
+#: 0.82 / 0.59 % (worst: a sedan-brush run; the gate is itself a threshold a quantised speed
+#: tips) for a mean |error| of 5.86 / 5.96 / 6.12 / 6.36 % (19 runs learn), so there is no
+#: such gate.
 MODEL_ERROR = 0.005
 MODEL_ERROR_TIME = 0.5
 #: Random walk of the mass: (fraction of m_0)^2 per second [1/s] (the payload does not
@@ -176,18 +159,16 @@ GATE_SIGMAS = 3.0
 (
     P_M0, P_SIG0, P_MLO, P_MHI, P_TAU, P_IW, P_R, P_CDA, P_BL, P_CX, P_FMIN, P_SLIP,
     P_DMAX, P_AYMAX, P_UMIN, P_SY, P_TC, P_QM, P_QC, P_C0, P_SC0, P_GATE, P_ADAPT, P_SETTLE,
-    P_XMIN, P_JMAX, P_Y,
-) = range(27)  # fmt: skip
+    P_XMIN, P_Y,
+) = range(26)  # fmt: skip
 N_PARAM = P_Y + 4  # P_Y .. P_Y + 3: lateral wheel positions [m]
 # state: low-passed y (without the spin inertia), x, spin speeds (4), the last sample's
 # low-passed spin speeds (4), time of the last sample, settled time, filters started,
-# theta (m, c_0), P (p11, p12, p22), traction samples used, the low-passed front-rear
-# difference of the axles' circumferential speeds, time of the last unreported torque
+# theta (m, c_0), P (p11, p12, p22), traction samples used
 S_Y, S_X, S_W, S_WP = 0, 1, 2, 6
 S_T, S_SETTLED, S_STARTED = 10, 11, 12
 S_M, S_C, S_P11, S_P12, S_P22, S_USED = 13, 14, 15, 16, 17, 18
-S_D, S_UNREPORTED = 19, 20
-N_STATE = 21
+N_STATE = 19
 #: Layout of the ``mass`` field: the estimate [kg] and its standard deviation [kg], then
 #: the identified offset c_0 of the body's x balance [N] and its standard deviation [N]
 #: (read by the wheel-spin observer's brake deficit, observer setting ``spin_offset``).
@@ -238,7 +219,6 @@ def pack_params(vehicle, adapt: bool = True) -> np.ndarray:
     p[P_ADAPT] = 1.0 if adapt else 0.0
     p[P_SETTLE] = SETTLE_TIMES * FILTER_TIME
     p[P_XMIN] = TRACTION_MIN
-    p[P_JMAX] = UNREPORTED_ACCEL
     p[P_Y : P_Y + 4] = vehicle.wheel_y
     return p
 
@@ -249,7 +229,6 @@ def new_state(p) -> np.ndarray:
     st[S_T] = math.nan
     st[S_M], st[S_C] = p[P_M0], p[P_C0]
     st[S_P11], st[S_P22] = p[P_SIG0] ** 2, p[P_SC0] ** 2
-    st[S_UNREPORTED] = -math.inf
     return st
 
 
@@ -277,27 +256,12 @@ def sprung_ratio(ratio, m0, unsprung4):
 
 
 @njit(cache=True)
-def axle_speed_difference(p, omega, yaw_rate):
-    """The front axle's mean circumferential speed less the rear axle's [m/s].
-
-    The circumferential speed of wheel i is ω_i R + r y_i (the yaw rate's part taken out).
-    A lateral load transfer moves an axle's two slips apart and leaves their mean; a torque
-    on one wheel moves the mean of its axle by half the wheel's slip change.
-    """
-    v = 0.0
-    for i in range(4):
-        v += (0.5 if i < 2 else -0.5) * (omega[i] * p[P_R] + yaw_rate * p[P_Y + i])
-    return v
-
-
-@njit(cache=True)
-def _restart(st, p, y_raw, x_raw, omega, yaw_rate, t):
+def _restart(st, y_raw, x_raw, omega, t):
     st[S_Y] = y_raw
     st[S_X] = x_raw
     for i in range(4):
         st[S_W + i] = omega[i]
         st[S_WP + i] = omega[i]
-    st[S_D] = axle_speed_difference(p, omega, yaw_rate)
     st[S_T] = t
     st[S_SETTLED] = 0.0
     st[S_STARTED] = 1.0
@@ -357,7 +321,7 @@ def _update(st, p, t, flags, z, ok, has_u):
     omega = z[OMEGA : OMEGA + 4]
     dt = t - st[S_T] if st[S_STARTED] > 0.5 else 0.0
     if not dt > 0.0:
-        _restart(st, p, y_raw, x_raw, omega, z[YAW_RATE], t)
+        _restart(st, y_raw, x_raw, omega, t)
         return
     st[S_T] = t
     a = 1.0 - math.exp(-dt / p[P_TAU])
@@ -373,18 +337,13 @@ def _update(st, p, t, flags, z, ok, has_u):
         v_i = omega[i] * r + z[YAW_RATE] * p[P_Y + i]
         lo = min(lo, v_i)
         hi = max(hi, v_i)
-    # an unreported torque on one wheel: the axles' speed difference moves fast
-    d_old = st[S_D]
-    st[S_D] += a * (axle_speed_difference(p, omega, z[YAW_RATE]) - d_old)
-    if abs(st[S_D] - d_old) > p[P_JMAX] * dt:
-        st[S_UNREPORTED] = t
     st[S_SETTLED] += dt
     # the random walk of theta
     st[S_P11] += p[P_QM] * dt
     st[S_P22] += p[P_QC] * dt
     y = st[S_Y] - spin
     x = st[S_X]
-    if st[S_SETTLED] < p[P_SETTLE] or t - st[S_UNREPORTED] < p[P_SETTLE]:
+    if st[S_SETTLED] < p[P_SETTLE]:
         return
     if not (speed > p[P_UMIN] and drive > 0.0):
         return
@@ -499,8 +458,6 @@ __all__ = [
     "MassStage",
     "N_MASS",
     "PRIOR_SIGMA",
-    "UNREPORTED_ACCEL",
-    "axle_speed_difference",
     "mass_run",
     "mass_step",
     "file_mass_row",
