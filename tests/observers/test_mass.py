@@ -223,3 +223,42 @@ def test_the_sample_rate_does_not_matter(cars, traction_run, rate):
     m_hat, sigma = _mass_track(file, _traction(plant, rate=rate))[-1, :2]
     assert abs(m_hat - plant.mass) < 0.025 * plant.mass, (rate, m_hat)
     assert sigma == pytest.approx(ref[1], rel=0.05)
+
+
+def test_stability_control_pulses_in_traction_are_not_a_heavier_car(cars):
+    """The simulator's stability control brakes the inner rear wheel against understeer
+    while the car accelerates on ice (1.5 m/s^2 from 60 km/h, an open-loop 0.06 rad, 1 Hz
+    steer sine): brake torques of up to 480 N m that the hub torques do not report, on
+    2.4 s of driving samples with a steer below STEER_MAX. Such a torque reads as a
+    heavier car, so the estimate must not rise above the plant's mass by more than 2.5 %
+    (the accuracy test_converges_to_the_plant_mass_in_traction demands of a clean traction
+    run) on any sample, and it still learns (within half the prior's sigma of the plant's
+    mass; the file is 13 % light). The slip-spread gate is what keeps it there: without it
+    (SLIP_MAX infinite) the same run ends 4.1 % heavy. Measured (default / no slip gate,
+    largest excess over the plant's mass): seed 3 -1.2 / +4.1 %; seeds 4-6 -1.2 to -1.4 /
+    +3.3 to +5.8 %; steer 0.05-0.08 rad, 0.8-1.2 Hz, 50 km/h, 2 m/s^2 (seed 3): -0.7 to +0.4
+    / +2.1 to +6.7 %."""
+    file, plant = cars
+    sc = Scenario(
+        name="mass-esc",
+        duration=8.0,
+        speed_kmh=60.0,
+        steering={"mode": "open_loop", "inputs": [
+            {"kind": "sine", "t0": 2.0, "amplitude": 0.06, "frequency": 1.0, "cycles": 6}]},
+        speed=[{"kind": "hold", "duration": 2.0}, {"kind": "accel", "accel": 1.5}],
+        road=[{"start": 0.0, "left": "ice"}],
+        esc=True,
+    )  # fmt: skip
+    df = simulate(sc, vehicle=plant, seed=3).data
+    brake = df[[f"true_brake_torque_{w}" for w in ("fl", "fr", "rl", "rr")]].to_numpy()
+    drive = df[[f"torque_{w}" for w in ("fl", "fr", "rl", "rr")]].to_numpy().sum(axis=1)
+    steer = np.abs(df[["delta_fl", "delta_fr"]].to_numpy()).max(axis=1)
+    pulse = (np.abs(brake).max(axis=1) > 100.0) & (drive > 0.0) & (steer < M.STEER_MAX)
+    assert pulse.sum() / sc.output_rate > 1.0  # the scenario does what it says [s]
+    m = _mass_track(file, df)[:, 0]
+    assert np.max(m - plant.mass) < 0.025 * plant.mass, np.max(m - plant.mass) / plant.mass
+    assert abs(m[-1] - plant.mass) < 0.5 * M.PRIOR_SIGMA * plant.mass, m[-1] / plant.mass
+    stages = [InputGuardStage(dt=NOMINAL_DT, vehicle=file), MassStage(file)]
+    stages[1].p[M.P_SLIP] = math.inf
+    no_gate = run_recording(stages, df)["mass"][:, 0]
+    assert np.max(no_gate - plant.mass) > 0.025 * plant.mass, np.max(no_gate) / plant.mass
