@@ -13,7 +13,7 @@ import pytest
 from _sims import sim  # noqa: F401  (puts the repository root on sys.path)
 from benchmarks.friction_inputs import TRUTH_NOISE, truth_inputs, with_sigmas
 
-from tireforce.friction.fusion import FrictionFusion
+from tireforce.friction.fusion import FrictionFusion, FusionSettings
 from tireforce.metrics import snap_road_type
 from tireforce.params import load_vehicle
 from tireforce.road.posterior import RoadPosterior
@@ -27,12 +27,19 @@ SIGMAS = {
 }
 
 
-@lru_cache(maxsize=1)
-def _brush_ice_run():
+#: Issue 14's candidate (not the default, FusionSettings.slope_lateral_lower_only): each
+#: axle's slip-slope window identifies its stiffness, which may only lower the file's.
+WINDOW_LOWER = FusionSettings(slope_window_lateral=4.0, slope_lateral_values=0.0,
+                              slope_lateral_lower_only=1.0)  # fmt: skip
+
+
+@lru_cache(maxsize=2)
+def _brush_ice_run(settings=None):
     """sedan-brush, validation split, seed 0, run 3: mu-blind manoeuvre on ice (mu 0.25)."""
     run = plant_mix("sedan-brush", "validation", 4, seed=0)[3]
     df = run.simulate().data
-    out = FrictionFusion(load_vehicle()).run(with_sigmas(truth_inputs(df, seed=0), SIGMAS))
+    inp = with_sigmas(truth_inputs(df, seed=0), SIGMAS)
+    out = FrictionFusion(load_vehicle(), settings).run(inp)
     road = RoadPosterior().run(df["t"], out["mu"], out["mu_sigma"])
     t = df["t"].to_numpy()
     keep = t >= t[0] + 1.0  # the filters' first second left out, as in the scores
@@ -64,5 +71,17 @@ def test_brush_tire_mu_is_observed_close_to_the_truth():
 def test_brush_tire_mu_mae_over_observable_samples_meets_the_goal():
     df, out, _, keep = _brush_ice_run()
     obs = out["mu_observable"].to_numpy() & keep
+    err = np.abs(out["mu"].to_numpy() - df["mu"].to_numpy())
+    assert err[obs].mean() <= 0.05, err[obs].mean()
+
+
+def test_the_window_stiffness_that_only_lowers_the_files_meets_the_brush_goal():
+    """Issue 14's candidate: the rear axle's window slope (the brush tire's own, below the
+    file's) read against instead of the file's: mu MAE over observable samples <= 0.05 on
+    the brush ice run, with at least 25 % of it observable (measured 0.044, 41 %; not the
+    default: FusionSettings.slope_lateral_lower_only)."""
+    df, out, _, keep = _brush_ice_run(WINDOW_LOWER)
+    obs = out["mu_observable"].to_numpy() & keep
+    assert obs.sum() >= 0.25 * keep.sum()
     err = np.abs(out["mu"].to_numpy() - df["mu"].to_numpy())
     assert err[obs].mean() <= 0.05, err[obs].mean()

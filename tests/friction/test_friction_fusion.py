@@ -9,7 +9,7 @@ import pytest
 from _sims import sim
 from benchmarks.friction_inputs import truth_inputs
 
-from tireforce.friction.fusion import INPUT_COLUMNS, FrictionFusion
+from tireforce.friction.fusion import INPUT_COLUMNS, FrictionFusion, FusionSettings
 from tireforce.metrics import mu_jump_response
 from tireforce.road.classifier import DEFAULT_ROAD_TYPES, nearest_road
 from tireforce.road.posterior import RoadPosterior
@@ -17,10 +17,15 @@ from tireforce.simulator import simulate
 from tireforce.simulator.scenarios import get_scenario
 
 
-def test_batch_equals_step(vehicle):
+@pytest.mark.parametrize(
+    "settings",
+    [None, {"slope_window_lateral": 4.0, "slope_lateral_values": 0.0,
+            "slope_lateral_lower_only": 1.0}],
+)  # fmt: skip
+def test_batch_equals_step(vehicle, settings):
     df = sim("paper-mu-jump").iloc[1200:1800]
     inp = truth_inputs(df.reset_index(drop=True), seed=2)
-    fusion = FrictionFusion(vehicle)
+    fusion = FrictionFusion(vehicle, FusionSettings(**settings) if settings else None)
     batch = fusion.run(inp)
     fusion.reset()
     Z = inp.reindex(columns=list(INPUT_COLUMNS)).to_numpy(float)

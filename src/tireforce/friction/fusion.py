@@ -350,7 +350,35 @@ class FusionSettings:
         4 s a spike burst moved mu by more than 0.05 on 4.4 % of the samples of
         tests/friction/test_friction_faults.py (2 % allowed): off. (On the test plants,
         scored once after that decision, it was no better either: foreign-MF mu MAE 0.169
-        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.)
+        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.) Measured again
+        (2026-12-20, the stage on the pipeline's own inputs, validation splits, seeds
+        0-2; 0 / 2 / 4 s): sedan-mf mu MAE over observable samples 0.043 / 0.034 / 0.037,
+        observable share 0.200 / 0.212 / 0.261; but on the CommonRoad plant
+        (cr-mb-brake-turn-70, seed 0, tires linear) 4 s made 43 % of the samples
+        observable with mu 0.45 off (none before), and a spike burst still moved mu on
+        4.5 % of tests/friction/test_friction_faults.py's samples (the sedan-mf figures
+        measured before the window's slope was kept within ``stiffness_band`` of the
+        file's, as it is now while a window holds a slope; the CommonRoad and spike
+        figures with it).
+    slope_lateral_values : float
+        1 (the default): an axle's slip-slope window gives mu values of its own (S4) beside
+        the stiffness its point source reads against; 0: it only identifies that stiffness.
+    slope_lateral_lower_only : float
+        1: the window's stiffness may only lower the vehicle file's (the least of the two:
+        a window slope above the file's reads against the file's); 0 (the default): used as
+        identified. Issue 14's candidate for a tire softer than the file: with
+        ``slope_window_lateral`` 4, ``slope_lateral_values`` 0 and this 1, on the
+        truth-input brush ice run (tests/friction/test_friction_foreign.py) mu MAE over
+        observable samples 0.062 -> 0.044 (goal 0.05), the paper's mu jump followed within
+        0.1 after 0.19 s (as the default), the CommonRoad run rightly unobservable, the
+        fault tests of tests/friction/test_friction_stiffness.py (a 5 s time jump
+        included) and test_friction_faults.py's spike burst within their limits; but on
+        the sedan-mf validation runs (pipeline inputs, seeds 0-2) the observable share fell
+        0.200 -> 0.160 (mu MAE observable 0.043 -> 0.034, over all samples 0.179 ->
+        0.183; windows of 8 and 16 s: share 0.177, 0.183): the window's slope, read from
+        estimated slips, lies below the own tire's (the slip error's attenuation) and its
+        variance enters every bend's significance. Not the default: it costs the own plant
+        observability (issue 14's rule: share and MAE not worse on the own validation runs).
     """
 
     mu_prior: float = 0.85
@@ -399,6 +427,8 @@ class FusionSettings:
     slope_theta_max: float = 0.8
     slope_h_min: float = 0.15
     slope_window_lateral: float = 0.0
+    slope_lateral_values: float = 1.0
+    slope_lateral_lower_only: float = 0.0
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -457,6 +487,8 @@ P_SLPRIOR = _P["slope_prior_rel"]
 P_SLTHMAX = _P["slope_theta_max"]
 P_SLHMIN = _P["slope_h_min"]
 P_SLWINY = _P["slope_window_lateral"]
+P_SLOBSY = _P["slope_lateral_values"]
+P_SLLOWER = _P["slope_lateral_lower_only"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -741,11 +773,12 @@ def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, t, dt, st, p
 
 @njit(cache=True)
 def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0, obs, out, lo,
-                  hi, wk):  # fmt: skip
+                  hi, wk, use):  # fmt: skip
     """Channel ``k``'s point into its slip-slope window, and the window's mu (S1-S3) into
     the filter: one independent observation per ``win`` seconds (the window's points
     overlap from one sample to the next). ``k`` 0-3: a wheel's slip ratio (H = e_k); 4, 5:
-    an axle's tan(alpha) (H = (e_l + e_r) / 2)."""
+    an axle's tan(alpha) (H = (e_l + e_r) / 2). ``use`` false: the window is fed and
+    solved (its slope read by the point source) but gives no value of its own."""
     sl = st[S_SLOPE + k * N_SLOPE_STATE : S_SLOPE + (k + 1) * N_SLOPE_STATE]
     cs = c0 * abs(slip)
     theta = brush_theta_from_ratio(abs(y) / cs) if cs > 0.0 else 0.0
@@ -762,7 +795,7 @@ def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0
     so = st[S_SO : S_SO + 5]
     slope_mu_observation(sol, y_perp, sig_slip, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
                          prm[P_SLK], so)  # fmt: skip
-    if so[0] == OBS_VALUE:
+    if so[0] == OBS_VALUE and use:
         out[O_ZS + k] = so[1]
         out[O_SZS + k] = so[2]
         h[:] = 0.0
@@ -933,7 +966,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             # the slip-slope regression of the wheel (S1-S3)
             if prm[P_SLWIN] > 0.0:
                 _slope_source(st, w, prm[P_SLWIN], x, P, h, y, kap, y_perp, sig_kap, t, dt, prm,
-                              c_prior[w], obs, out, lo, hi, wk)  # fmt: skip
+                              c_prior[w], obs, out, lo, hi, wk, True)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
             _stiffness_source(w, y, kap, x[w], x[w] - 2.0 * sig_w, sig_y, sig_kap, t, dt, st,
                               prm, c_prior[w])  # fmt: skip
@@ -969,7 +1002,12 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 k_sl = S_SLOPE + (4 + a) * N_SLOPE_STATE
                 if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0:
                     # the axle's own stiffness, identified by its slip-slope window
-                    c = st[k_sl + SL_THETA]
+                    # within stiffness_band of the file's
+                    band = prm[P_CBAND] * c_prior[4 + a]
+                    c = min(max(st[k_sl + SL_THETA], c_prior[4 + a] - band),
+                            c_prior[4 + a] + band)  # fmt: skip
+                    if prm[P_SLLOWER] > 0.0:  # it may only lower the file's stiffness
+                        c = min(c, c_prior[4 + a])
                     sig_c = math.sqrt(max(st[k_sl + SL_VAR_A], 0.0))
                 _brush_source(4 + a, y, slip, c, sig_c, y_perp, sig_y, sig_alp, inflate, t, st, x,
                               P, h, so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
@@ -978,7 +1016,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 # the axle's slip-slope regression: its own stiffness with the bend (S1-S3)
                 if prm[P_SLWINY] > 0.0:
                     _slope_source(st, 4 + a, prm[P_SLWINY], x, P, h, y, slip, y_perp, sig_alp, t,
-                                  dt, prm, c_prior[4 + a], obs, out, lo, hi, wk)  # fmt: skip
+                                  dt, prm, c_prior[4 + a], obs, out, lo, hi, wk,
+                                  prm[P_SLOBSY] > 0.0)  # fmt: skip
             # friction circle of the axle: mu_a >= sqrt(Fx_a^2 + Fy_a^2) / Fz_a
             util = math.sqrt(y * y + y_perp * y_perp)
             bound = util - prm[P_BOUNDK] * sig_y
