@@ -9,7 +9,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import pytest
 from _sims import sim  # noqa: F401  (puts the repository root on sys.path)
 from benchmarks.friction_inputs import TRUTH_NOISE, truth_inputs, with_sigmas
 
@@ -27,17 +26,13 @@ SIGMAS = {
 }
 
 
-#: Issue 14's candidate (not the default, FusionSettings.slope_lateral_lower_only): each
-#: axle's slip-slope window identifies its stiffness, which may only lower the file's.
-WINDOW_LOWER = FusionSettings(slope_window_lateral=4.0, slope_lateral_values=0.0,
-                              slope_lateral_lower_only=1.0)  # fmt: skip
-
-
 @lru_cache(maxsize=2)
-def _brush_ice_run(settings=None):
-    """sedan-brush, validation split, seed 0, run 3: mu-blind manoeuvre on ice (mu 0.25)."""
+def _brush_ice_run(window_off=False):
+    """sedan-brush, validation split, seed 0, run 3: mu-blind manoeuvre on ice (mu 0.25);
+    ``window_off``: the bend read against the vehicle file's stiffness alone."""
     run = plant_mix("sedan-brush", "validation", 4, seed=0)[3]
     df = run.simulate().data
+    settings = FusionSettings(slope_window_lateral=0.0) if window_off else None
     inp = with_sigmas(truth_inputs(df, seed=0), SIGMAS)
     out = FrictionFusion(load_vehicle(), settings).run(inp)
     road = RoadPosterior().run(df["t"], out["mu"], out["mu_sigma"])
@@ -59,29 +54,23 @@ def test_brush_tire_mu_is_observed_close_to_the_truth():
     assert np.mean(right[obs]) >= 0.9, np.mean(right[obs])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the brush tire's slip stiffness at small slip is below the vehicle file's (rear "
-    "axle 8.9-10.8 against 12.5 per rad on this family's validation runs, lower on ice): the "
-    "bend reads early, mu is low by 0.062 on the observable samples (goal <= 0.05); with the "
-    "stiffness learned online (errors-in-variables update) it is 0.061 at stiffness_rel_sigma "
-    "0.15 and 0.038 at 0.3, but at 0.3 this family's dry and snow validation runs are never "
-    "observable (measured 2026-12-20, seed 0), so it is not the default",
-)
 def test_brush_tire_mu_mae_over_observable_samples_meets_the_goal():
+    """The brush tire's slip stiffness at small slip is below the vehicle file's (rear axle
+    8.9-10.8 against 12.5 per rad on this family's validation runs, lower on ice): read
+    against the file's, the bend reads early and mu low (0.062 on the observable samples,
+    measured 2026-12-20); read against the axle's window slope where it is significantly
+    below the file's (FusionSettings.slope_lateral_lower_only, the default) mu MAE over the
+    observable samples is within the issue's goal 0.05 (measured 0.040, 73 % observable)."""
     df, out, _, keep = _brush_ice_run()
     obs = out["mu_observable"].to_numpy() & keep
     err = np.abs(out["mu"].to_numpy() - df["mu"].to_numpy())
     assert err[obs].mean() <= 0.05, err[obs].mean()
 
 
-def test_the_window_stiffness_that_only_lowers_the_files_meets_the_brush_goal():
-    """Issue 14's candidate: the rear axle's window slope (the brush tire's own, below the
-    file's) read against instead of the file's: mu MAE over observable samples <= 0.05 on
-    the brush ice run, with at least 25 % of it observable (measured 0.044, 41 %; not the
-    default: FusionSettings.slope_lateral_lower_only)."""
-    df, out, _, keep = _brush_ice_run(WINDOW_LOWER)
+def test_with_the_files_stiffness_alone_the_brush_tire_reads_low():
+    """The cause, shown: with the window off the same run reads mu low on its observable
+    samples, beyond the goal (the bias the window's stiffness removes)."""
+    df, out, _, keep = _brush_ice_run(window_off=True)
     obs = out["mu_observable"].to_numpy() & keep
-    assert obs.sum() >= 0.25 * keep.sum()
-    err = np.abs(out["mu"].to_numpy() - df["mu"].to_numpy())
-    assert err[obs].mean() <= 0.05, err[obs].mean()
+    bias = (out["mu"].to_numpy() - df["mu"].to_numpy())[obs]
+    assert np.abs(bias).mean() > 0.05 and np.median(bias) < 0.0

@@ -19,8 +19,8 @@ from tireforce.simulator.scenarios import get_scenario
 
 @pytest.mark.parametrize(
     "settings",
-    [None, {"slope_window_lateral": 4.0, "slope_lateral_values": 0.0,
-            "slope_lateral_lower_only": 1.0}],
+    [None, {"slope_window_lateral": 0.0}, {"slope_lateral_lower_only": 0.0,
+                                            "slope_lateral_values": 1.0}],
 )  # fmt: skip
 def test_batch_equals_step(vehicle, settings):
     df = sim("paper-mu-jump").iloc[1200:1800]

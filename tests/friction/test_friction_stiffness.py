@@ -23,7 +23,11 @@ from tireforce.params.vehicle import GRAVITY
 from tireforce.simulator.plants import plant_mix
 from tireforce.simulator.tire import cornering_stiffness, magic_formula
 
-LEARNED = FusionSettings(stiffness_rel_sigma=0.15)
+#: The errors-in-variables update alone (the window off).
+LEARNED = FusionSettings(stiffness_rel_sigma=0.15, slope_window_lateral=0.0)
+#: The shipped design (issue 14): the file's stiffness, lowered where an axle's slip-slope
+#: window shows its tires significantly softer (FusionSettings.slope_lateral_lower_only).
+SHIPPED = FusionSettings()
 
 
 def _front_tire_of(family, index=0):
@@ -152,22 +156,27 @@ def _dmu_after(clean_t, mu_clean, inj, mu, time_shift):
 
 _TIME_JUMP_XFAIL = pytest.mark.xfail(
     strict=True,
-    reason="measured 2026-12-20: with the learned stiffness (not the default) and the inputs' "
-    "sigmas re-calibrated after the mass observer (sigma scale 1.0), a 5 s time jump moves mu "
-    "by 0.175 after it (0.05 allowed); at scale 0.90 it moved < 0.05 (issue 14, 15)",
+    reason="measured 2026-12-20: with the errors-in-variables learned stiffness (not the "
+    "default) and the inputs' sigmas re-calibrated after the mass observer (sigma scale 1.0), "
+    "a 5 s time jump moves mu by 0.175 after it (0.05 allowed); at scale 0.90 it moved < 0.05 "
+    "(issue 14, 15). The shipped design (the window's stiffness, lower only) holds it",
 )
+_FAULT_CASES = [
+    *(pytest.param(n, SHIPPED, id=f"shipped-{n}")
+      for n in ("nan_burst", "time_jump", "spikes", "wheel_zero", "stuck")),
+    *(pytest.param(n, LEARNED, id=f"learned-{n}") for n in ("nan_burst", "spikes", "wheel_zero",
+                                                             "stuck")),
+    pytest.param("time_jump", LEARNED, id="learned-time_jump", marks=_TIME_JUMP_XFAIL),
+]  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    "name",
-    ["nan_burst", pytest.param("time_jump", marks=_TIME_JUMP_XFAIL), "spikes", "wheel_zero",
-     "stuck"],
-)  # fmt: skip
-def test_faults_do_not_move_mu_with_the_learned_stiffness(name):
-    """With the stiffness learned, a fault moves mu by at most 0.05 after it (the fault
-    matrix's limit; before the errors-in-variables update and the hold, a NaN burst moved it
-    by 0.16 and a time jump by 0.26 on this run), and the stiffness ends where the clean
-    run's ends."""
+@pytest.mark.parametrize(("name", "settings"), _FAULT_CASES)
+def test_faults_do_not_move_mu_with_the_learned_stiffness(name, settings):
+    """With the stiffness learned (the errors-in-variables update, or the shipped window
+    slope that may only lower the file's), a fault moves mu by at most 0.05 after it (the
+    fault matrix's limit; before the errors-in-variables update and the hold, a NaN burst
+    moved it by 0.16 and a time jump by 0.26 on this run), and the stiffness ends where the
+    clean run's ends."""
     from benchmarks.bench_friction import _fusion_outputs
 
     from tireforce.faults import FAULTS
@@ -177,26 +186,19 @@ def test_faults_do_not_move_mu_with_the_learned_stiffness(name):
     veh, trainer, tire_model, clean, rec_clean = _paper_chain()
     inj = FAULTS[name].inject(clean, np.random.default_rng(12))
     rec = _stage_record(inj.data, veh, trainer, tire_model)
-    mu_clean = _mu(rec_clean, veh, LEARNED)[:, 0]
-    mu = _mu(rec, veh, LEARNED)[:, 0]
+    mu_clean = _mu(rec_clean, veh, settings)[:, 0]
+    mu = _mu(rec, veh, settings)[:, 0]
     shift = 5.0 if name == "time_jump" else 0.0
     assert _dmu_after(clean["t"].to_numpy(), mu_clean, inj, mu, shift) <= 0.05
-    c_clean = _fusion_outputs(rec_clean, veh, INPUT_SIGMAS, LEARNED)[-1, O_CX : O_CY + 2]
-    c = _fusion_outputs(rec, veh, INPUT_SIGMAS, LEARNED)[-1, O_CX : O_CY + 2]
+    c_clean = _fusion_outputs(rec_clean, veh, INPUT_SIGMAS, settings)[-1, O_CX : O_CY + 2]
+    c = _fusion_outputs(rec, veh, INPUT_SIGMAS, settings)[-1, O_CX : O_CY + 2]
     np.testing.assert_allclose(c, c_clean, rtol=0.01)
 
 
-def test_commonroad_stiffness_stays_in_its_band_and_claims_no_false_friction():
-    """The CommonRoad multi-body plant (a model from its data sheet alone): its tires stay
-    linear on the brake in a turn, so mu is rightly unobservable. With the stiffness learned,
-    every channel's stiffness stays within 15 % of the data sheet's (the former update took
-    the front axle's to 1.43-1.94 x) and no sample claims a mu more than 0.1 off the plant's
-    (the former: 19 % of the samples observable, mu MAE 0.42 on them)."""
-    pytest.importorskip("vehiclemodels")
-    from benchmarks.bench_friction import _fusion_outputs
-
-    from tireforce.friction.fusion import O_CX, O_CY
-    from tireforce.friction.fusion_stage import INPUT_SIGMAS
+@lru_cache(maxsize=1)
+def _commonroad_chain():
+    """The CommonRoad brake-in-a-turn run (seed 0) and its stage record, the estimator's
+    front stages and observers trained on the randomised family about its data sheet."""
     from tireforce.pipeline import EstimatorConfig
     from tireforce.simulator.foreign import FOREIGN_RUNS, simulate_foreign, vehicle_file
     from tireforce.simulator.plants import randomised_training_mix
@@ -208,11 +210,29 @@ def test_commonroad_stiffness_stays_in_its_band_and_claims_no_false_friction():
     tire_model = trainer.tire_model(train)[0]
     (run,) = [r for r in FOREIGN_RUNS if r.name == "cr-mb-brake-turn-70"]
     df = simulate_foreign(run, seed=0)
-    rec = _stage_record(df, veh, trainer, tire_model)
-    c = _fusion_outputs(rec, veh, INPUT_SIGMAS, LEARNED)[:, O_CX : O_CY + 2]
+    return veh, df, _stage_record(df, veh, trainer, tire_model)
+
+
+@pytest.mark.parametrize("settings", [LEARNED, SHIPPED], ids=["learned", "shipped"])
+def test_commonroad_stiffness_stays_in_its_band_and_claims_no_false_friction(settings):
+    """The CommonRoad multi-body plant (a model from its data sheet alone): its tires stay
+    linear on the brake in a turn, so mu is rightly unobservable. With the stiffness learned,
+    every channel's stiffness stays within 15 % of the data sheet's (the former update took
+    the front axle's to 1.43-1.94 x) and no sample claims a mu more than 0.1 off the plant's
+    (the former: 19 % of the samples observable, mu MAE 0.42 on them). The shipped window
+    slope, one-sided, claims none either (read as identified, with its own values, it made
+    43 % of this run observable with mu 0.45 off)."""
+    pytest.importorskip("vehiclemodels")
+    from benchmarks.bench_friction import _fusion_outputs
+
+    from tireforce.friction.fusion import O_CX, O_CY
+    from tireforce.friction.fusion_stage import INPUT_SIGMAS
+
+    veh, df, rec = _commonroad_chain()
+    c = _fusion_outputs(rec, veh, INPUT_SIGMAS, settings)[:, O_CX : O_CY + 2]
     ratio = c / stiffness_priors(veh)
     assert np.all(np.abs(ratio - 1.0) <= 0.15), (ratio.min(axis=0), ratio.max(axis=0))
-    fr = _mu(rec, veh, LEARNED)
+    fr = _mu(rec, veh, settings)
     obs = fr[:, 2] > 0.5
     err = np.abs(fr[:, 0] - df["mu"].to_numpy())
     assert not np.any(obs & (err > 0.1)), (obs.mean(), err[obs].mean() if obs.any() else 0.0)

@@ -32,7 +32,9 @@ Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
   its slip angle, ``slope_window_lateral`` > 0): the axle's cornering stiffness identified
   online with the bend, so that a bend is read against the axle's own linear slope rather
   than the vehicle file's (a tire whose stiffness is 30 % below the file's reads as a bend,
-  a low mu, at a third of its grip); H = (e_l + e_r) / 2;
+  a low mu, at a third of its grip) where that slope shows the tire softer than the file's
+  (one-sided: a slope above the file's would read a linear tire as bent); by default it
+  gives no mu value of its own (``slope_lateral_values``), only the stiffness;
 * lateral source of axle a (axle Fy against the axle slip angle): H = (e_l + e_r) / 2;
 * friction-circle bound of axle a, sqrt(Fx_a^2 + Fy_a^2) / Fz_a <= mu_a, and of each
   wheel, |Fx_w| / Fz_w <= mu_w: one-sided, applied only while the estimate is below it;
@@ -341,44 +343,54 @@ class FusionSettings:
         (the brush curve's shape error).
     slope_window_lateral : float
         Forgetting time constant of the axles' slip-slope regressions [s] (the S1 window on
-        F_y / F_z against tan(alpha), the same constants as the wheels'); 0 (the default):
-        off. While a window holds a slope, the axle's point source reads its bend against
-        that identified stiffness and its variance. On the cross-plant validation runs
-        (seeds 0-2, with the file's stiffness taken as exact) 0, 1, 2, 4, 8 s gave mu MAE
-        0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma coverage fell (0.924 -> 0.920 at
-        4 s), which the slope rule of benchmarks/bench_friction.py does not allow, and at
-        4 s a spike burst moved mu by more than 0.05 on 4.4 % of the samples of
-        tests/friction/test_friction_faults.py (2 % allowed): off. (On the test plants,
-        scored once after that decision, it was no better either: foreign-MF mu MAE 0.169
-        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.) Measured again
-        (2026-12-20, the stage on the pipeline's own inputs, validation splits, seeds
-        0-2; 0 / 2 / 4 s): sedan-mf mu MAE over observable samples 0.043 / 0.034 / 0.037,
-        observable share 0.200 / 0.212 / 0.261; but on the CommonRoad plant
-        (cr-mb-brake-turn-70, seed 0, tires linear) 4 s made 43 % of the samples
-        observable with mu 0.45 off (none before), and a spike burst still moved mu on
-        4.5 % of tests/friction/test_friction_faults.py's samples (the sedan-mf figures
-        measured before the window's slope was kept within ``stiffness_band`` of the
-        file's, as it is now while a window holds a slope; the CommonRoad and spike
-        figures with it).
+        F_y / F_z against tan(alpha), the same constants as the wheels'); 0: off. While a
+        window holds a slope that shows the axle's tires softer than the vehicle file's
+        (``slope_lateral_lower_only``, ``slope_lateral_nsigma``), the axle's point source
+        reads its bend against that identified stiffness and its variance; otherwise
+        against the file's. 4 s (the default, issue 14): the tire's own stiffness at small
+        slip in the same manoeuvre, where a tire softer than the file's read as a bend, a
+        low mu (the brush tire of sedan-brush: rear axle 8.9-10.8 against 12.5 per rad).
+        History: with the window's slope read as identified and its own mu values on, the
+        cross-plant validation runs (seeds 0-2, the file's stiffness taken as exact) gave
+        for 0, 1, 2, 4, 8 s mu MAE 0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma
+        coverage fell (0.924 -> 0.920 at 4 s) and at 4 s a spike burst moved mu by more
+        than 0.05 on 4.4 % of the samples of tests/friction/test_friction_faults.py (2 %
+        allowed): off then. Measured again on 2026-12-20 in that form (the stage on the
+        pipeline's own inputs, validation splits, seeds 0-2; 0 / 2 / 4 s): sedan-mf mu MAE
+        over observable samples 0.043 / 0.034 / 0.037, observable share 0.200 / 0.212 /
+        0.261; but on the CommonRoad plant (cr-mb-brake-turn-70, seed 0, whose tires stay
+        linear) 4 s made 43 % of the samples observable with mu 0.45 off (none with the
+        window off; still 21 %, mu 0.51 off, with the window's own values off), and the
+        spike burst still moved mu on 4.5 % of the samples: the window's slope there lies
+        above the file's and reads a linear tire as bent. Hence the one-sided form below.
     slope_lateral_values : float
-        1 (the default): an axle's slip-slope window gives mu values of its own (S4) beside
-        the stiffness its point source reads against; 0: it only identifies that stiffness.
+        1: an axle's slip-slope window gives mu values of its own (S4) beside the stiffness
+        its point source reads against; 0 (the default): it only identifies that
+        stiffness (with its values the CommonRoad run was 43 % observable against 21 %
+        without, the slope read as identified).
     slope_lateral_lower_only : float
-        1: the window's stiffness may only lower the vehicle file's (the least of the two:
-        a window slope above the file's reads against the file's); 0 (the default): used as
-        identified. Issue 14's candidate for a tire softer than the file: with
-        ``slope_window_lateral`` 4, ``slope_lateral_values`` 0 and this 1, on the
-        truth-input brush ice run (tests/friction/test_friction_foreign.py) mu MAE over
-        observable samples 0.062 -> 0.044 (goal 0.05), the paper's mu jump followed within
-        0.1 after 0.19 s (as the default), the CommonRoad run rightly unobservable, the
-        fault tests of tests/friction/test_friction_stiffness.py (a 5 s time jump
-        included) and test_friction_faults.py's spike burst within their limits; but on
-        the sedan-mf validation runs (pipeline inputs, seeds 0-2) the observable share fell
-        0.200 -> 0.160 (mu MAE observable 0.043 -> 0.034, over all samples 0.179 ->
-        0.183; windows of 8 and 16 s: share 0.177, 0.183): the window's slope, read from
-        estimated slips, lies below the own tire's (the slip error's attenuation) and its
-        variance enters every bend's significance. Not the default: it costs the own plant
-        observability (issue 14's rule: share and MAE not worse on the own validation runs).
+        1 (the default): the window's stiffness is used only to lower the vehicle file's,
+        where it lies below it by ``slope_lateral_nsigma`` of its sigma (a tire shown to be
+        softer than the file's); a window slope above the file's, or not significantly
+        below it, reads against the file's (taken as exact, as with the window off). 0:
+        used as identified (within ``stiffness_band`` of the file's).
+    slope_lateral_nsigma : float
+        Significance of a window slope below the file's for it to be used [sigmas of the
+        slope]. Chosen on validation runs (2026-12-20; window 4 s, values off): with 0
+        (any lower slope) the sedan-mf share fell 0.200 -> 0.160 (the window's slope, read
+        from estimated slips, lies a little below the own tire's: the slip error's
+        attenuation, and its variance entered every bend); with 0.5, 1, 2, 3 the sedan-mf
+        validation runs (pipeline inputs, seeds 0-2) score as with the window off (mu MAE
+        observable 0.043, share 0.200, mu MAE 0.179), sedan-brush observable 0.081 ->
+        0.073 / 0.074 / 0.075 (1, 2, 3), sedan-foreign-mf 0.117 -> 0.086; on the
+        truth-input brush ice run (validation, tests/friction/test_friction_foreign.py) mu
+        MAE observable 0.062 -> 0.040 at 0.5 and 1 (share 72-73 %), 0.055 at 2. 1: the
+        least significance that leaves the own plant as it was and meets the brush goal.
+        With it the paper's mu jump is followed within 0.1 after 0.19 s (truth inputs, as
+        the window off), the CommonRoad run stays unobservable, and the fault tests of
+        tests/friction/test_friction_stiffness.py (a 5 s time jump included) and
+        test_friction_faults.py hold. The cross-plant decision ``friction_window_stiffness``
+        re-decides the window on validation.
     """
 
     mu_prior: float = 0.85
@@ -426,9 +438,10 @@ class FusionSettings:
     slope_prior_rel: float = 0.5
     slope_theta_max: float = 0.8
     slope_h_min: float = 0.15
-    slope_window_lateral: float = 0.0
-    slope_lateral_values: float = 1.0
-    slope_lateral_lower_only: float = 0.0
+    slope_window_lateral: float = 4.0
+    slope_lateral_values: float = 0.0
+    slope_lateral_lower_only: float = 1.0
+    slope_lateral_nsigma: float = 1.0
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -489,6 +502,7 @@ P_SLHMIN = _P["slope_h_min"]
 P_SLWINY = _P["slope_window_lateral"]
 P_SLOBSY = _P["slope_lateral_values"]
 P_SLLOWER = _P["slope_lateral_lower_only"]
+P_SLNSIG = _P["slope_lateral_nsigma"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -772,6 +786,17 @@ def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, t, dt, st, p
 
 
 @njit(cache=True)
+def _window_stiffness_used(a, var_a, c0, prm):
+    """Whether an axle's point source reads against its window's slope ``a`` (variance
+    ``var_a``) rather than the file's ``c0``: always, unless ``slope_lateral_lower_only``
+    is set; then only where ``a`` lies below ``c0`` by at least ``slope_lateral_nsigma``
+    of its sigma (a tire shown to be softer than the file's)."""
+    if prm[P_SLLOWER] <= 0.0:
+        return True
+    return c0 - a >= prm[P_SLNSIG] * math.sqrt(max(var_a, 0.0))
+
+
+@njit(cache=True)
 def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0, obs, out, lo,
                   hi, wk, use):  # fmt: skip
     """Channel ``k``'s point into its slip-slope window, and the window's mu (S1-S3) into
@@ -1000,7 +1025,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 c = st[S_C + 4 + a]
                 sig_c = stiffness_sigma(c, st[S_VC + 4 + a], c_prior[4 + a])
                 k_sl = S_SLOPE + (4 + a) * N_SLOPE_STATE
-                if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0:
+                if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0 and _window_stiffness_used(
+                        st[k_sl + SL_THETA], st[k_sl + SL_VAR_A], c_prior[4 + a], prm):  # fmt: skip
                     # the axle's own stiffness, identified by its slip-slope window
                     # within stiffness_band of the file's
                     band = prm[P_CBAND] * c_prior[4 + a]

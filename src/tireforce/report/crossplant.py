@@ -88,6 +88,18 @@ DECISIONS: dict[str, dict[str, Any]] = {
         "criterion": "mu_mae",
         "lower_is_better": True,
     },
+    "friction_window_stiffness": {
+        "what": "friction fusion: each axle's bend read against the vehicle file's cornering "
+        "stiffness lowered to the axle's own slope at small slip (a 4 s slip-slope window) where "
+        "that slope lies at least 1 sigma below the file's, or against the file's stiffness "
+        "alone (issue 14)",
+        "candidates": {
+            "window, lower only": {"fusion_settings": {}},  # the default (FusionSettings)
+            "file": {"fusion_settings": {"slope_window_lateral": 0.0}},
+        },
+        "criterion": "mu_mae",
+        "lower_is_better": True,
+    },
     "lateral_split": {
         "what": "Fy: each axle's force split left/right by Fz^p with p implied by the vehicle "
         "file's front/rear cornering stiffness (Table 4: 0.21), by load (p = 1, S38), or with "
