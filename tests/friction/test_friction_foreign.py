@@ -60,7 +60,7 @@ def test_brush_tire_mu_mae_over_observable_samples_meets_the_goal():
     against the file's, the bend reads early and mu low (0.062 on the observable samples,
     measured 2026-12-20); read against the axle's window slope where it is significantly
     below the file's (FusionSettings.slope_lateral_lower_only, the default) mu MAE over the
-    observable samples is within the issue's goal 0.05 (measured 0.040, 73 % observable)."""
+    observable samples is within the issue's goal 0.05 (measured 0.012, 67 % observable)."""
     df, out, _, keep = _brush_ice_run()
     obs = out["mu_observable"].to_numpy() & keep
     err = np.abs(out["mu"].to_numpy() - df["mu"].to_numpy())

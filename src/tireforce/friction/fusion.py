@@ -376,21 +376,36 @@ class FusionSettings:
         used as identified (within ``stiffness_band`` of the file's).
     slope_lateral_nsigma : float
         Significance of a window slope below the file's for it to be used [sigmas of the
-        slope]. Chosen on validation runs (2026-12-20; window 4 s, values off): with 0
-        (any lower slope) the sedan-mf share fell 0.200 -> 0.160 (the window's slope, read
-        from estimated slips, lies a little below the own tire's: the slip error's
-        attenuation, and its variance entered every bend); with 0.5, 1, 2, 3 the sedan-mf
-        validation runs (pipeline inputs, seeds 0-2) score as with the window off (mu MAE
-        observable 0.043, share 0.200, mu MAE 0.179), sedan-brush observable 0.081 ->
-        0.073 / 0.074 / 0.075 (1, 2, 3), sedan-foreign-mf 0.117 -> 0.086; on the
-        truth-input brush ice run (validation, tests/friction/test_friction_foreign.py) mu
-        MAE observable 0.062 -> 0.040 at 0.5 and 1 (share 72-73 %), 0.055 at 2. 1: the
-        least significance that leaves the own plant as it was and meets the brush goal.
-        With it the paper's mu jump is followed within 0.1 after 0.19 s (truth inputs, as
-        the window off), the CommonRoad run stays unobservable, and the fault tests of
-        tests/friction/test_friction_stiffness.py (a 5 s time jump included) and
-        test_friction_faults.py hold. The cross-plant decision ``friction_window_stiffness``
-        re-decides the window on validation.
+        slope]. Chosen on validation runs (2026-12-20; window 4 s, values off, points up to
+        theta 0.8): with 0 (any lower slope) the sedan-mf share fell 0.200 -> 0.160 (the
+        window's slope, read from estimated slips, lies a little below the own tire's: the
+        slip error's attenuation, and its variance entered every bend); with 0.5, 1, 2, 3
+        the sedan-mf validation runs (pipeline inputs, seeds 0-2) scored as with the window
+        off (mu MAE observable 0.043, share 0.200, mu MAE 0.179); on the truth-input brush
+        ice run (validation, tests/friction/test_friction_foreign.py) mu MAE observable
+        0.062 -> 0.040 at 0.5 and 1, 0.055 at 2. 1: the least significance that left the
+        own plant as it was.
+    slope_theta_max_lateral : float
+        ``slope_theta_max`` of the axles' windows: points whose brush theta (from the file's
+        stiffness) exceeds this are left out of the window [-]. 0.4 (the default): the
+        window fits the curve near its linear part, where the brush expansion (S1) and a
+        Magic Formula tire differ least. Chosen on validation runs (2026-12-20, window 4 s,
+        values off, nsigma 1; 0.3 / 0.4 / 0.6 / 0.8): truth-input brush ice run mu MAE
+        observable 0.058 / 0.012 / 0.044 / 0.040 (0.062 with the window off); the own
+        plant's truth-input validation table of benchmarks/bench_friction.py (Table 4 car,
+        shipped tire) 0.035 / 0.036 / 0.036 / 0.037 (share 0.448 / 0.468 / 0.471 / 0.470,
+        road right 0.906 / 0.912 / 0.913 / 0.883; 0.036, 0.471, 0.914 with the window
+        off). At 0.4 on the cross-plant validation runs (pipeline inputs, seeds 0-2):
+        sedan-mf mu MAE observable 0.043 -> 0.043, share 0.200 -> 0.200, mu MAE 0.179 ->
+        0.179; sedan-brush observable 0.081 -> 0.077; sedan-foreign-mf 0.117 -> 0.083;
+        the paper's mu jump (truth inputs) followed within 0.1 after 0.19 s as with the
+        window off; the CommonRoad brake-in-a-turn run (seed 0) stays unobservable; the
+        fault tests of tests/friction/test_friction_stiffness.py (a 5 s time jump
+        included) and test_friction_faults.py hold. But the bench's older honest chain
+        (PhysObs forces, EKF slips; its slip-angle error 0.0195 rad) reads worse on its
+        validation table: mu MAE observable 0.040 -> 0.047, share 0.023 -> 0.016 (its
+        window slopes, attenuated by that error, read as a softer tire). The cross-plant
+        decision ``friction_window_stiffness`` re-decides the window on validation.
     """
 
     mu_prior: float = 0.85
@@ -442,6 +457,7 @@ class FusionSettings:
     slope_lateral_values: float = 0.0
     slope_lateral_lower_only: float = 1.0
     slope_lateral_nsigma: float = 1.0
+    slope_theta_max_lateral: float = 0.4
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -503,6 +519,7 @@ P_SLWINY = _P["slope_window_lateral"]
 P_SLOBSY = _P["slope_lateral_values"]
 P_SLLOWER = _P["slope_lateral_lower_only"]
 P_SLNSIG = _P["slope_lateral_nsigma"]
+P_SLTHMAXY = _P["slope_theta_max_lateral"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -809,7 +826,8 @@ def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0
     theta = brush_theta_from_ratio(abs(y) / cs) if cs > 0.0 else 0.0
     dt_w = t - sl[SL_T] if math.isfinite(sl[SL_T]) else 0.0
     slope_forget(sl, t, win)
-    if theta <= prm[P_SLTHMAX] and y * slip >= 0.0:
+    theta_max = prm[P_SLTHMAXY] if k >= 4 else prm[P_SLTHMAX]
+    if theta <= theta_max and y * slip >= 0.0:
         slope_update(sl, y, slip, dt_w, win, prm[P_SLFLOOR], c0)
     sol = st[S_SOL : S_SOL + 8]
     slope_solve(sl, c0, prm[P_SLPRIOR], prm[P_SLFLOOR], max(prm[P_TAUC] / dt, 1.0), sol)
@@ -1025,13 +1043,13 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 c = st[S_C + 4 + a]
                 sig_c = stiffness_sigma(c, st[S_VC + 4 + a], c_prior[4 + a])
                 k_sl = S_SLOPE + (4 + a) * N_SLOPE_STATE
-                if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0 and _window_stiffness_used(
-                        st[k_sl + SL_THETA], st[k_sl + SL_VAR_A], c_prior[4 + a], prm):  # fmt: skip
+                a_w = st[k_sl + SL_THETA]
+                if prm[P_SLWINY] > 0.0 and a_w > 0.0 and _window_stiffness_used(
+                        a_w, st[k_sl + SL_VAR_A], c_prior[4 + a], prm):  # fmt: skip
                     # the axle's own stiffness, identified by its slip-slope window
                     # within stiffness_band of the file's
                     band = prm[P_CBAND] * c_prior[4 + a]
-                    c = min(max(st[k_sl + SL_THETA], c_prior[4 + a] - band),
-                            c_prior[4 + a] + band)  # fmt: skip
+                    c = min(max(a_w, c_prior[4 + a] - band), c_prior[4 + a] + band)
                     if prm[P_SLLOWER] > 0.0:  # it may only lower the file's stiffness
                         c = min(c, c_prior[4 + a])
                     sig_c = math.sqrt(max(st[k_sl + SL_VAR_A], 0.0))

@@ -90,9 +90,9 @@ DECISIONS: dict[str, dict[str, Any]] = {
     },
     "friction_window_stiffness": {
         "what": "friction fusion: each axle's bend read against the vehicle file's cornering "
-        "stiffness lowered to the axle's own slope at small slip (a 4 s slip-slope window) where "
-        "that slope lies at least 1 sigma below the file's, or against the file's stiffness "
-        "alone (issue 14)",
+        "stiffness lowered to the axle's own slope near the linear range (a 4 s slip-slope "
+        "window of the points up to brush theta 0.4) where that slope lies at least 1 sigma "
+        "below the file's, or against the file's stiffness alone (issue 14)",
         "candidates": {
             "window, lower only": {"fusion_settings": {}},  # the default (FusionSettings)
             "file": {"fusion_settings": {"slope_window_lateral": 0.0}},
