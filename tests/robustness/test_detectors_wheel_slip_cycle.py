@@ -84,9 +84,12 @@ def test_batch_equals_step_through_a_slip_cycle(cycling):
             50.0,
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="issue 15: at 50 Hz 41 of 972 rows still flagged, 25 of them a_y's "
-                "(the slalom's a_y ramps of ~30 m/s^3 at the limit, which the level + trend "
-                "predictor lags by several noise stds; not analysed further)",
+                reason="issue 15: at 50 Hz 31 of 972 rows still flagged, 16 of them a_y's "
+                "(41 and 25 before the steer's linear response became the lateral pair's "
+                "input: the slalom's a_y ramps of ~30 m/s^3 at the limit, whose onsets the "
+                "level + trend predictor lags; the rest: the predictor re-locks on a "
+                "ramp's two-point slope and overshoots where the ramp bends, and a_x's "
+                "tire-link misses)",
             ),
         ),
         100.0,
@@ -99,7 +102,9 @@ def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows(rate)
     to 0.9 m/s^2 in a sample, which two wheels never corroborate. 124 of 1943 rows (93 of
     them a_x's) carried a spike flag at 100 Hz, 89 of 972 at 50 Hz, 206 of 3885 at 200 Hz,
     before one wheel's tire corroborated a_x (:func:`tireforce.sensors.detectors._tire_link`);
-    37 / 41 / 47 after (a_x 9 / 8 / 8; at 50 Hz a strict xfail). The run is clean: every flag is a false alarm."""
+    37 / 41 / 47 after (a_x 9 / 8 / 8), 35 / 31 / 40 (a_y 18 / 16 / 16) once the lateral
+    pair's predictors took the steer's linear response as their input (at 50 Hz a strict
+    xfail). The run is clean: every flag is a false alarm."""
     from tireforce.faults import resample
 
     r = plant_mix("sedan-mf", "validation", 4)[3]

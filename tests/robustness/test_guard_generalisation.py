@@ -180,10 +180,11 @@ def _transient_spikes_missed(clean):
 
 
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
-    """A regression floor, not the goal: 284 of the 300 spikes excluded (269 before the
-    lateral pair re-locked on its slope; the misses on the MF sedan at 50 Hz, the brush
-    sedan at 50/100 Hz, the randomised plant at 100 Hz); the sine on CommonRoad's
-    multi-body plant and the foreign-MF sedan lose none."""
+    """A regression floor, not the goal: 290 of the 300 spikes excluded (284 before the
+    lateral pair's predictors took the steer's linear response as their input, 269 before
+    they re-locked on their slope; the misses on the MF sedan at 50 Hz, the brush sedan at
+    50/100 Hz, the randomised plant at 50 Hz); the sine on CommonRoad's multi-body plant and
+    the foreign-MF sedan lose none."""
     missed = _transient_spikes_missed(clean)
     assert sum(missed.values()) <= 0.08 * 20 * len(missed), missed
     for key, m in missed.items():
@@ -195,8 +196,12 @@ def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
     strict=True,
     reason="issue 15's goal (every spike excluded) in the steepest yaw transients: the "
     "gyro's level + trend predictor lags the yaw acceleration there by several noise "
-    "stds; 16 of 300 spikes pass (up to 7 of 20 on a run; 31 before the lateral pair "
-    "re-locked on its slope); a model prediction that does not lag would close it (the rear "
+    "stds; 10 of 300 spikes pass (up to 4 of 20 on a run; 16 before the steer's linear "
+    "single-track response became the lateral pair's input, 31 before the pair re-locked on "
+    "its slope). Left: at the limit the axle force follows the steer by less than the "
+    "linear share the predictor learns, and at 50 Hz spikes 3 samples apart break the "
+    "re-lock (it takes a spike into its two-point slope) and widen the gate (the "
+    "pair's variance learns up to the gate). Tried before: the rear "
     "wheel-speed yaw rate was tried: its innovation std is ~4x the gyro's on the production "
     "sensors; regressed on the a_y innovation over u and the steer increments, the gyro's "
     "prediction error there shrinks by ~5 % in std on the validation runs)",

@@ -227,7 +227,15 @@ P_FLOOR = 70  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
-N_PARAMS = P_SLOPE + C
+# the lateral pair's steer feedthrough (:func:`_steer_feedthrough`): a_y's and the yaw
+# acceleration's linear response to the relaxed road-wheel angle [m/s^2/rad, rad/s^2/rad],
+# the relaxation length [m], the largest road-wheel steer rate [rad/s]
+P_FF_AY = P_SLOPE + C
+P_FF_YAW = P_FF_AY + 1
+P_FF_RELAX = P_FF_AY + 2
+P_FF_RATE = P_FF_AY + 3
+P_FF_TAU = P_FF_AY + 4  # time constant of the learnt share of that response [s]
+N_PARAMS = P_FF_AY + 5
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -309,7 +317,17 @@ S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
 # a wheel's speed leads the body's a_x by up to a sample when its brake is applied or let go)
 S_NUW_PREV = S_WSLIP + 4
 S_TRANS_AXSGN = S_NUW_PREV + 4  # sign of the a_x jump a single wheel's tire linked, 0 if several
-N_DETECTOR = S_TRANS_AXSGN + 1
+# the steer feedthrough (:func:`_steer_feedthrough`): the relaxed road-wheel angle, the steer
+# input (the readings' changes, each at most the steer rate) and the last usable reading
+# (NaN while none) [rad]
+S_FF_DREL = S_TRANS_AXSGN + 1
+S_FF_DIN = S_FF_DREL + 1
+S_FF_DLAST = S_FF_DREL + 2
+# the share of the linear response a_y shows: EMAs of its innovation without the input
+# times the input, and of the input squared
+S_FF_SXY = S_FF_DREL + 3
+S_FF_SXX = S_FF_DREL + 4
+N_DETECTOR = S_FF_DREL + 5
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -394,6 +412,20 @@ class DetectorSettings:
         a wheel moves no body, while a stability control's brake onset on ice moved a_x
         by about a third of it (sedan-foreign-mf-train-s0-003). Chosen on the validation
         and training runs: 0.1-0.3 alike in clean alarms and injected spikes; 0.2 [-].
+    steer_feedthrough : float
+        Share of the linear single-track response to the measured steer that the lateral
+        pair's spike predictors take as their input (:func:`_steer_feedthrough`): a steer
+        change moves a_y by C_f / m and the yaw acceleration by a C_f / I_z times the
+        relaxed change of the road-wheel angle at once, which a level + trend predictor
+        lags by several noise stds; 0 turns it off [-].
+    relaxation_radii : float
+        Lateral relaxation length of the tires in wheel radii (Pacejka 2012, ch. 7.2:
+        about the wheel radius): the axle force follows the steer with the time constant
+        sigma / u [-].
+    hand_wheel_rate_max : float
+        Fastest hand-wheel rate a driver or a steering robot turns [rad/s] (1150 deg/s);
+        over the vehicle file's steering ratio it bounds the road-wheel angle's change
+        taken as an input per sample (a steer reading that jumps is no steer input).
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -592,6 +624,10 @@ class DetectorSettings:
     sigma_clip: float = 4.0
     long_corroborate: float = 1.0
     long_share: float = 0.2
+    steer_feedthrough: float = 1.0
+    relaxation_radii: float = 1.0
+    hand_wheel_rate_max: float = 20.0
+    feedthrough_tau: float = 0.3
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -659,6 +695,15 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_LONG_GAIN] = vehicle.longitudinal_stiffness * vehicle.wheel_radius / vehicle.mass
     ds[P_LONG_RATIO] = s.long_corroborate
     ds[P_LONG_SHARE] = s.long_share
+    # the steer feedthrough of the lateral pair (:func:`_steer_feedthrough`): the front axle
+    # force's change C_f d(delta) moves the CG's a_y by C_f / m and the yaw acceleration by
+    # a C_f / I_z; an IMU ahead of the CG reads x r_dot on top
+    cf = vehicle.cornering_stiffness_front * s.steer_feedthrough
+    ds[P_FF_YAW] = vehicle.a * cf / vehicle.yaw_inertia
+    ds[P_FF_AY] = cf / vehicle.mass + vehicle.imu_x * ds[P_FF_YAW]
+    ds[P_FF_RELAX] = s.relaxation_radii * vehicle.wheel_radius
+    ds[P_FF_RATE] = s.hand_wheel_rate_max / vehicle.steering_ratio
+    ds[P_FF_TAU] = s.feedthrough_tau
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -740,6 +785,7 @@ def reset_state(ds):
     ds[S_TRANS_X] = -math.inf
     ds[S_TRANS_Y] = -math.inf
     ds[S_STRAIGHT_T] = math.nan
+    ds[S_FF_DLAST] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -772,6 +818,75 @@ def _sample_time(t, ds):
     if math.isfinite(t) and (not math.isfinite(t_prev) or t > t_prev):
         ds[S_TPREV] = t
     return dt, flags
+
+
+@njit(cache=True)
+def _steer_angle(z, ok, ds):
+    """Mean usable road-wheel steer angle [rad] (converted once the unit test has named
+    degrees, clipped to the guard's range, :func:`_wheel_geometry`); NaN where none is."""
+    degrees = ds[S_UNIT_ST] >= 2.0
+    total = 0.0
+    n = 0
+    for k in range(2):
+        i = DELTA_FL + k
+        if math.isfinite(z[i]) and (ok[i] or degrees):
+            total += _wheel_geometry(k, z, ok, ds)[2]
+            n += 1
+    return total / n if n else math.nan
+
+
+@njit(cache=True)
+def _steer_feedthrough(z, ok, dt, ds):
+    """The lateral pair's predictors take the steer's linear response as their input.
+
+    A level + trend predictor lags where a_y or the yaw acceleration changes course, and
+    they change course where the steer does: the front axle's force follows the road-wheel
+    angle delta through the tire's lateral relaxation (a first-order lag of time constant
+    sigma / u, Pacejka 2012 eq. 7.10), and in the linear single-track model a change of
+    that force C_f d(delta_r) moves a_y by C_f / m and the yaw acceleration by a C_f / I_z
+    at once (the sideslip and yaw rate, which the rest of the forces depend on, are
+    states: they move smoothly). So the relaxed angle's change this sample,
+    d(delta_r) = (1 - exp(-u dt / sigma)) (delta - delta_r), is added to a_y's predicted
+    level and to the yaw rate's trend (half of it over this interval), and the predictors
+    track what is left, which is smooth. Beyond the linear range the axle force responds
+    by less than C_f: that share of the input is left for the predictor to track, as all
+    of it was before. A reading's change beyond the fastest steer rate (``P_FF_RATE``: a
+    spike or a unit switch of the steer sensor) counts only up to it; an unusable steer
+    reading adds nothing, and the next usable one restarts from itself.
+    """
+    if ds[P_FF_AY] == 0.0 and ds[P_FF_YAW] == 0.0:
+        return
+    delta = _steer_angle(z, ok, ds)
+    last = ds[S_FF_DLAST]
+    ds[S_FF_DLAST] = delta
+    if not math.isfinite(delta):
+        return
+    if not math.isfinite(last) or ds[S_N] < 1.0:
+        ds[S_FF_DREL] = ds[S_FF_DIN]
+        return
+    lim = ds[P_FF_RATE] * dt
+    ds[S_FF_DIN] += min(max(delta - last, -lim), lim)
+    u = abs(ds[S_VLP2])
+    g = 1.0 - math.exp(-u * dt / ds[P_FF_RELAX])
+    d_rel = g * (ds[S_FF_DIN] - ds[S_FF_DREL])
+    ds[S_FF_DREL] += d_rel
+    # the share of the linear response: learnt from the past samples only
+    lam = ds[P_FLOOR + AY] ** 2
+    share = 1.0
+    if ds[P_FF_TAU] > 0.0:
+        share = min(max((ds[S_FF_SXY] + lam) / (ds[S_FF_SXX] + lam), 0.0), 1.0)
+        x = ds[P_FF_AY] * d_rel
+        if ok[AY] and math.isfinite(z[AY]):
+            sigma = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+            c = ds[P_GATE] * sigma
+            e0 = min(max(z[AY] - (ds[S_LEVEL + AY] + ds[S_TREND + AY] * dt), -c), c)
+            a = _gain(dt, ds[P_FF_TAU])
+            ds[S_FF_SXY] += a * (e0 * x - ds[S_FF_SXY])
+            ds[S_FF_SXX] += a * (x * x - ds[S_FF_SXX])
+    d_rel *= share
+    ds[S_LEVEL + AY] += ds[P_FF_AY] * d_rel
+    ds[S_LEVEL + YAW_RATE] -= 0.5 * ds[P_FF_YAW] * d_rel * dt
+    ds[S_TREND + YAW_RATE] += ds[P_FF_YAW] * d_rel
 
 
 @njit(cache=True)
@@ -1559,7 +1674,9 @@ def detector_kernel(z, t, ok, present, ds, work):
     if flags & _GAP:
         flags |= _MISSING
     tt = t if math.isfinite(t) else ds[S_TPREV]
-    # ---- spikes and stuck channels
+    # ---- spikes and stuck channels (the lateral pair's predictors first take the steer's
+    # response as their input)
+    _steer_feedthrough(z, ok, dt, ds)
     nu = work[W_NU : W_NU + C]
     nu_wheel = work[W_NU_WHEEL : W_NU_WHEEL + 4]
     for i in range(C):
