@@ -77,34 +77,19 @@ def test_batch_equals_step_through_a_slip_cycle(cycling):
     assert_batch_equals_step(df.iloc[max(0, i - 200) : i + 200].reset_index(drop=True))
 
 
-@pytest.mark.parametrize(
-    "rate",
-    [
-        pytest.param(
-            50.0,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="issue 15: at 50 Hz 31 of 972 rows still flagged, 16 of them a_y's "
-                "(41 and 25 before the steer's linear response became the lateral pair's "
-                "input: the slalom's a_y ramps of ~30 m/s^3 at the limit, whose onsets the "
-                "level + trend predictor lags; the rest: the predictor re-locks on a "
-                "ramp's two-point slope and overshoots where the ramp bends, and a_x's "
-                "tire-link misses)",
-            ),
-        ),
-        100.0,
-        200.0,
-    ],
-)
+@pytest.mark.parametrize("rate", [50.0, 100.0, 200.0])
 def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows(rate):
     """sedan-mf-validation-s0-003: a stability control pulses one wheel's brake at a time
     on ice (truth: ``true_brake_torque_*``), and a_x follows that wheel's tire force by up
     to 0.9 m/s^2 in a sample, which two wheels never corroborate. 124 of 1943 rows (93 of
     them a_x's) carried a spike flag at 100 Hz, 89 of 972 at 50 Hz, 206 of 3885 at 200 Hz,
     before one wheel's tire corroborated a_x (:func:`tireforce.sensors.detectors._tire_link`);
-    37 / 41 / 47 after (a_x 9 / 8 / 8), 35 / 31 / 40 (a_y 18 / 16 / 16) once the lateral
-    pair's predictors took the steer's linear response as their input (at 50 Hz a strict
-    xfail). The run is clean: every flag is a false alarm."""
+    37 / 41 / 47 after (a_x 9 / 8 / 8; a_y 23 / 25 / 22: the slalom's a_y ramps of ~30
+    m/s^3 at the limit, which the level + trend predictor lagged), 22 / 18 / 34 (a_y 4 / 0 /
+    10) since the lateral pair's predictors take the steer's linear response as their
+    input and a_y's gate is at least twice that response
+    (:func:`tireforce.sensors.detectors._steer_feedthrough`). The run is clean: every flag
+    is a false alarm."""
     from tireforce.faults import resample
 
     r = plant_mix("sedan-mf", "validation", 4)[3]

@@ -180,13 +180,14 @@ def _transient_spikes_missed(clean):
 
 
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
-    """A regression floor, not the goal: 290 of the 300 spikes excluded (284 before the
-    lateral pair's predictors took the steer's linear response as their input, 269 before
-    they re-locked on their slope; the misses on the MF sedan at 50 Hz, the brush sedan at
-    50/100 Hz, the randomised plant at 50 Hz); the sine on CommonRoad's multi-body plant and
-    the foreign-MF sedan lose none."""
+    """A regression floor, not the goal: 297 of the 300 spikes excluded (284 before the
+    lateral pair's predictors took the steer's linear response as their input and a gyro
+    jump that a_y does not follow met a tighter gate, 269 before they re-locked on their
+    slope; the misses on the MF sedan at 50 Hz, the brush sedan at 100 Hz, the randomised
+    plant at 50 Hz); the sine on CommonRoad's multi-body plant and the foreign-MF sedan lose
+    none."""
     missed = _transient_spikes_missed(clean)
-    assert sum(missed.values()) <= 0.08 * 20 * len(missed), missed
+    assert sum(missed.values()) <= 0.02 * 20 * len(missed), missed
     for key, m in missed.items():
         if key[0] == "cr-mb-sine-80" or key[0].startswith("sedan-foreign-mf"):
             assert m == 0, (key, m)
@@ -196,14 +197,15 @@ def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
     strict=True,
     reason="issue 15's goal (every spike excluded) in the steepest yaw transients: the "
     "gyro's level + trend predictor lags the yaw acceleration there by several noise "
-    "stds; 10 of 300 spikes pass (up to 4 of 20 on a run; 16 before the steer's linear "
-    "single-track response became the lateral pair's input, 31 before the pair re-locked on "
-    "its slope). Left: at the limit the axle force follows the steer by less than the "
-    "linear share the predictor learns, and at 50 Hz spikes 3 samples apart break the "
-    "re-lock (it takes a spike into its two-point slope) and widen the gate (the "
-    "pair's variance learns up to the gate). Tried before: the rear "
-    "wheel-speed yaw rate was tried: its innovation std is ~4x the gyro's on the production "
-    "sensors; regressed on the a_y innovation over u and the steer increments, the gyro's "
+    "stds; 3 of 300 spikes pass (one each on the MF sedan at 50 Hz, the brush sedan at "
+    "100 Hz, the randomised plant at 50 Hz; 16 before the steer's linear single-track "
+    "response became the lateral pair's input, re-locks asked for three readings in line "
+    "and a gyro jump a_y does not follow met a tighter gate; 31 before the pair re-locked "
+    "on its slope). Left, on validation: a predictor lagging a steep ramp by more than the "
+    "spike is tall (it lands back near the stale prediction), and at 50 Hz a 10-sigma "
+    "spike is ~5.4 stds of the fast predictor's innovation on a noisy gyro. Tried before: "
+    "the rear wheel-speed yaw rate (its innovation std is ~4x the gyro's on the production "
+    "sensors); regressed on the a_y innovation over u and the steer increments, the gyro's "
     "prediction error there shrinks by ~5 % in std on the validation runs)",
 )
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_all_excluded(clean):

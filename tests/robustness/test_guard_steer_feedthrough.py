@@ -1,10 +1,12 @@
-"""The lateral pair's spike predictors take the steer's linear response as their input.
+"""The lateral pair's spike gate in steer transients (issue 15).
 
 :func:`tireforce.sensors.detectors._steer_feedthrough`: a steer change moves a_y by C_f / m
 and the yaw acceleration by a C_f / I_z (times the relaxed change of the road-wheel angle
 and the share of that linear response a_y has shown lately), which a level + trend
-predictor lags. Truth: the runs are clean (every spike flag on them is a false alarm),
-and the injected rows.
+predictor lags; a_y's gate is at least twice its steer response of the sample
+(``ay_steer_gate``). :func:`tireforce.sensors.detectors._yaw_gate`: a gyro jump that a_y
+does not follow meets a tighter gate. Truth: the runs are clean (every spike flag on them
+is a false alarm), and the injected rows.
 """
 
 from __future__ import annotations
@@ -28,29 +30,59 @@ def slalom():
     return r.simulate().data, r.plant.vehicle_file
 
 
-def _ay_spike_rows(df, vehicle, **settings):
+def _guard(df, vehicle, **settings):
+    """:func:`guard_flags` with these ``DetectorSettings`` overrides."""
     import tireforce.sensors.stage as stage
     from tireforce.sensors.detectors import DetectorSettings
 
-    if settings:
-        orig = stage.DetectorSettings
-        stage.DetectorSettings = lambda **k: DetectorSettings(**{**settings, **k})
+    orig = stage.DetectorSettings
+    stage.DetectorSettings = lambda **k: DetectorSettings(**{**settings, **k})
     try:
-        _, flags, ok, z = guard_flags(df, vehicle)
+        return guard_flags(df, vehicle)
     finally:
-        if settings:
-            stage.DetectorSettings = orig
+        stage.DetectorSettings = orig
+
+
+def _ay_spike_rows(df, vehicle, **settings):
+    _, flags, ok, z = _guard(df, vehicle, **settings)
     return int(np.count_nonzero((flags & SPIKE != 0) & ~ok[:, AY] & np.isfinite(z[:, AY])))
 
 
 def test_steer_input_lowers_the_ay_false_alarms_of_a_slalom_at_50_hz(slalom):
-    """25 clean a_y readings excluded as spikes at 50 Hz without the steer input, 16 with it
-    (the steer ramps' onsets, which the level + trend predictor lags)."""
+    """24 clean a_y readings excluded as spikes at 50 Hz without the steer input (which
+    also leaves a_y's gate unwidened), 18 with the input alone, none with the gate widened
+    by a_y's steer response: the steer ramps' onsets and, at the limit, the bends of a_y's
+    ramps where the front axle leaves saturation."""
     df, vehicle = slalom
     df = resample(df, 50.0)
     off = _ay_spike_rows(df, vehicle, steer_feedthrough=0.0)
+    input_only = _ay_spike_rows(df, vehicle, ay_steer_gate=0.0)
     on = _ay_spike_rows(df, vehicle)
-    assert on <= 16 and on < off, (on, off)
+    assert on <= 2 < input_only < off, (on, input_only, off)
+
+
+def test_gyro_spikes_a_y_does_not_follow_meet_the_tighter_gate_at_50_hz():
+    """randomised-validation-s0-002 at 50 Hz: a noisy gyro (~0.0045 rad/s), where a spike of
+    10 noise stds is ~5.4 stds of the fast predictor's innovation, at the gate. Of 100
+    random 10-sigma yaw spikes (5 draws of the generalisation check's injector) 28 pass
+    without the a_y cross-check, 13 with it; the clean run loses no more yaw readings."""
+    from tireforce.faults import GENERALISATION
+
+    r = plant_mix("randomised", "validation", 4)[2]
+    df = resample(r.simulate().data, 50.0)
+    vehicle = r.plant.vehicle_file
+    missed = {}
+    for gate in (0.0, None):
+        kw = {} if gate is None else {"yaw_cross_gate": gate}
+        n = 0
+        for seed in range(5):
+            v = GENERALISATION["yaw_rate_spikes"][0](df, np.random.default_rng(seed), 10.0)
+            _, _, ok, _ = _guard(v.data, vehicle, **kw)
+            n += int(ok[v.rows, YAW_RATE].sum())
+        _, _, ok, _ = _guard(df, vehicle, **kw)
+        missed[gate] = (n, int(np.count_nonzero(~ok[:, YAW_RATE])))
+    assert missed[None][0] <= 13 < missed[0.0][0], missed
+    assert missed[None][1] <= missed[0.0][1], missed
 
 
 def test_a_steer_reading_that_jumps_moves_neither_ay_nor_the_yaw_rate(slalom):

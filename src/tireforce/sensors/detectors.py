@@ -24,9 +24,17 @@ Detectors (all windows and time constants in seconds; flag bits of
     size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
     longer than ``spike_max``, or consecutive rejections that move together, are taken
     as a genuine step and the predictor re-locks (the yaw rate's and a_y's on the slope
-    of their last two readings: a steep yaw or lateral ramp is no step of the level). The
-    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane change's
-    yaw acceleration by several gyro noise stds. A wheel that slips beyond the linear
+    of their last two readings, once the last three lie on a line: a steep yaw or lateral
+    ramp is no step of the level, and a spike among the rejected readings is not taken
+    into the slope, :func:`_smooth_three`). The yaw rate's predictor is faster
+    (``tau_level_yaw``): a slower one lags a lane change's yaw acceleration by several
+    gyro noise stds. The lateral pair's predictors take the steer's linear single-track
+    response as their input (:func:`_steer_feedthrough`: a_y by C_f / m, the yaw
+    acceleration by a C_f / I_z times the relaxed change of the road-wheel angle, scaled
+    by the share a_y has lately shown), and a_y's gate is at least twice its steer
+    response of the sample (``ay_steer_gate``); the pair corroborates no other channel by
+    default (``lateral_corroboration``). A yaw-rate jump that a_y does not follow (a_y
+    moves by u dr with a real one) meets a tighter gate (:func:`_yaw_gate`). A wheel that slips beyond the linear
     range of its force-slip curve (``slip_active``, held ``slip_hold``) swings in an ABS or
     traction-control cycle by far more than its noise: its gate is then at least its
     physical one-sample swing (:func:`_wheel_gate_floor`), its variance does not learn
@@ -235,7 +243,16 @@ P_FF_YAW = P_FF_AY + 1
 P_FF_RELAX = P_FF_AY + 2
 P_FF_RATE = P_FF_AY + 3
 P_FF_TAU = P_FF_AY + 4  # time constant of the learnt share of that response [s]
-N_PARAMS = P_FF_AY + 5
+P_LAT_CORROB = P_FF_AY + 5  # 1.0 where a_y and the yaw rate corroborate each other's jumps
+P_YAW_CLIP = P_FF_AY + 6  # the yaw rate's innovation clip of its variance learning [-]
+P_AY_STEER_GATE = P_FF_AY + 7  # a_y's gate widening per unit of its steer response [-]
+# the yaw rate's gate where a_y contradicts its jump (:func:`_yaw_gate`): the gate [-], the
+# share of u times the jump below which a_y's jump contradicts it [-], the least jump of
+# u times the yaw rate's in a_y's innovation stds for the test to say anything [-]
+P_YAW_CROSS_GATE = P_FF_AY + 8
+P_YAW_CROSS_SHARE = P_FF_AY + 9
+P_YAW_CROSS_EXC = P_FF_AY + 10
+N_PARAMS = P_FF_AY + 11
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -327,7 +344,11 @@ S_FF_DLAST = S_FF_DREL + 2
 # times the input, and of the input squared
 S_FF_SXY = S_FF_DREL + 3
 S_FF_SXX = S_FF_DREL + 4
-N_DETECTOR = S_FF_DREL + 5
+# the lateral pair's reading before the last one and its time stamp (a_y, then the yaw
+# rate: :func:`_smooth_three`)
+S_LAT2 = S_FF_DREL + 5
+S_FF_STEP = S_LAT2 + 4  # a_y's linear response to this sample's steer input [m/s^2]
+N_DETECTOR = S_FF_STEP + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -398,7 +419,8 @@ class DetectorSettings:
         Hz): 3 left the most spikes out but raised clean alarms on the foreign-MF sedan
         above the gate's clip; 4 lowered both against 5. a_x and the wheels only: the
         lateral pair's innovations (``P_SLOPE``) carry its steep ramps' lag, and clipped
-        they let more yaw spikes in the steepest yaw transients through.
+        they let more yaw spikes in the steepest yaw transients through (the yaw rate's
+        own clip since the steer input: ``yaw_sigma_clip``).
     long_corroborate : float
         A jump of a_x and one wheel's speed (this sample or, for a_x, the one before) are
         one tire force's change when a_x's is at most this many times the linear
@@ -426,6 +448,47 @@ class DetectorSettings:
         Fastest hand-wheel rate a driver or a steering robot turns [rad/s] (1150 deg/s);
         over the vehicle file's steering ratio it bounds the road-wheel angle's change
         taken as an input per sample (a steer reading that jumps is no steer input).
+    feedthrough_tau : float
+        Time constant of the share of the linear steer response that a_y has shown (an
+        EMA regression of its innovation without the input on the input,
+        :func:`_steer_feedthrough`): at the limit the axle force follows the steer by less
+        than C_f [s].
+    lateral_corroboration : float
+        1: a jump of the yaw rate and one of a_y beyond the gate, of one motion's size
+        (:func:`_lateral_consistent`), corroborate each other (accepted, re-locked, and the
+        pair left ungated for ``transient``); 0: never. With the steer input the pair's
+        steer-driven jumps are predicted, and in the steepest yaw transients a_y's lag at
+        the limit corroborated injected yaw spikes: validation (4 runs a family, 50/100/
+        200 Hz), spikes placed on the 20 steepest yaw-acceleration rows missed 20/5/3 of
+        320 with it, 15/2/0 without, clean alarm rows alike (sedan-mf 50 Hz 1.15 against
+        1.06 %) [-].
+    yaw_sigma_clip : float
+        The yaw rate's variance learns each accepted innovation clipped to this many stds
+        (a_y's up to the gate): at 50 Hz a 10-sigma gyro spike is ~5.4 innovation stds of
+        the fast predictor (its noise gain 1.86), and every one just inside the gate
+        widened it for the next (a noisy gyro's std grew threefold over one spike burst).
+        Validation: random yaw-rate spikes missed at 50 Hz 36 (gate) -> 31 (4) -> 26 (3)
+        of 640, clean alarm rows 1.06 / 1.12 / 1.18 % on sedan-mf at 50 Hz; 4. Nor does
+        it learn the clip from a re-lock (a_y does): spikes on the steepest yaw rows missed
+        at 50 Hz 15 -> 12 of 320, random ones 55 -> 43 of 640, clean alarm rows alike
+        (sedan-mf 50 Hz 0.49 -> 0.55 %) [-].
+    yaw_cross_gate, yaw_cross_share, yaw_cross_excitation : float
+        The yaw rate's gate [innovation stds] where a_y contradicts its jump
+        (:func:`_yaw_gate`): a_y's innovation below ``yaw_cross_share`` of u times the yaw
+        rate's, which is above ``yaw_cross_excitation`` of a_y's innovation stds.
+        Validation (50/100/200 Hz): spikes on the steepest yaw rows missed 12/2/0 -> 4/2/0
+        of 320, random ones 43/0/1 -> 26/0/1 of 640; clean alarm rows: randomised 50 Hz
+        0.90 -> 1.07 %, sedan-mf 0.55/0.30 -> 0.57/0.33 % at 50/100 Hz, the others alike
+        (share 0.25 without the excitation bound: sedan-foreign-mf 1.74 -> 1.83 % at 50 Hz,
+        0.78 -> 0.92 % at 200 Hz; excitation 3: 1.90 % at 50 Hz) [-, -, -].
+    ay_steer_gate : float
+        a_y's spike gate is at least this many times its linear response to this sample's
+        steer input (C_f / m times the reading's change): at the limit a steer reversal
+        bends a_y's ramp by up to twice the linear response in one sample (the front axle
+        leaving saturation), which no share of it predicts. Validation: clean a_y spike
+        rows at 50/100/200 Hz (all families) 45/61/67 (0), 9/27/58 (2), 9/21/41 (4);
+        injected a_y spikes of 10 noise stds missed 171/36/107, 177/37/107, 189/72/106 of
+        640; 2 [-].
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -628,6 +691,12 @@ class DetectorSettings:
     relaxation_radii: float = 1.0
     hand_wheel_rate_max: float = 20.0
     feedthrough_tau: float = 0.3
+    lateral_corroboration: float = 0.0
+    yaw_sigma_clip: float = 4.0
+    ay_steer_gate: float = 2.0
+    yaw_cross_gate: float = 4.0
+    yaw_cross_share: float = 0.5
+    yaw_cross_excitation: float = 5.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -704,6 +773,12 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_FF_RELAX] = s.relaxation_radii * vehicle.wheel_radius
     ds[P_FF_RATE] = s.hand_wheel_rate_max / vehicle.steering_ratio
     ds[P_FF_TAU] = s.feedthrough_tau
+    ds[P_LAT_CORROB] = s.lateral_corroboration
+    ds[P_AY_STEER_GATE] = s.ay_steer_gate
+    ds[P_YAW_CLIP] = s.yaw_sigma_clip
+    ds[P_YAW_CROSS_GATE] = s.yaw_cross_gate
+    ds[P_YAW_CROSS_SHARE] = s.yaw_cross_share
+    ds[P_YAW_CROSS_EXC] = s.yaw_cross_excitation
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -786,6 +861,8 @@ def reset_state(ds):
     ds[S_TRANS_Y] = -math.inf
     ds[S_STRAIGHT_T] = math.nan
     ds[S_FF_DLAST] = math.nan
+    for j in range(4):
+        ds[S_LAT2 + j] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -859,13 +936,16 @@ def _steer_feedthrough(z, ok, dt, ds):
     delta = _steer_angle(z, ok, ds)
     last = ds[S_FF_DLAST]
     ds[S_FF_DLAST] = delta
+    ds[S_FF_STEP] = 0.0
     if not math.isfinite(delta):
         return
     if not math.isfinite(last) or ds[S_N] < 1.0:
         ds[S_FF_DREL] = ds[S_FF_DIN]
         return
     lim = ds[P_FF_RATE] * dt
-    ds[S_FF_DIN] += min(max(delta - last, -lim), lim)
+    step = min(max(delta - last, -lim), lim)
+    ds[S_FF_DIN] += step
+    ds[S_FF_STEP] = ds[P_FF_AY] * step
     u = abs(ds[S_VLP2])
     g = 1.0 - math.exp(-u * dt / ds[P_FF_RELAX])
     d_rel = g * (ds[S_FF_DIN] - ds[S_FF_DREL])
@@ -923,7 +1003,8 @@ def _corroborated(i, nu, nu_wheel, ds):
     input the yaw rate and a_y = u r + v_dot together. Corroborated: a_x by two wheel
     speeds, a wheel speed by two of a_x and the other wheels, each by more than
     ``corroborate`` of its own stds with the same sign; the yaw rate by a_y and a_y by
-    the yaw rate beyond the gate itself (forward driving: a_y and r share their sign).
+    the yaw rate beyond the gate itself (forward driving: a_y and r share their sign;
+    only with ``lateral_corroboration``, off by default).
 
     a_x is corroborated by the wheels' innovations in their own stds (``nu_wheel``), not
     widened by a slipping wheel's swing (:func:`_wheel_gate_floor`): a brake or ABS cycle
@@ -959,7 +1040,7 @@ def _corroborated(i, nu, nu_wheel, ds):
         return 1 if _tire_link(nu[AX], nu_wheel[k], k, ds[P_LONG_SHARE], ds) else 0
     # one corroborating channel alone must pass the gate itself (a clean a_y passes
     # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
-    if i == YAW_RATE or i == AY:
+    if (i == YAW_RATE or i == AY) and ds[P_LAT_CORROB] != 0.0:
         other = AY if i == YAW_RATE else YAW_RATE
         return 2 if _shared(nu, other, ds[P_GATE]) == sgn and _lateral_consistent(nu, ds) else 0
     return 0
@@ -1012,13 +1093,55 @@ def _lateral_consistent(nu, ds):
 
 
 @njit(cache=True)
-def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
+def _yaw_gate(nu, ok, ds):
+    """The yaw rate's spike gate in innovation stds: ``yaw_cross_gate`` where a_y
+    contradicts its jump, else ``gate``.
+
+    a_y = u r + v_dot: a yaw change dr that the predictor did not foresee moves a_y with
+    it (by about u dr; a_y leads r after a steer input); a gyro spike moves a_y not at
+    all. Where the jump u |e_r| is large against a_y's noise (above
+    ``yaw_cross_excitation`` of a_y's innovation stds: a_y can tell) and a_y's innovation
+    is below ``yaw_cross_share`` of it, the jump is the gyro's alone and the tighter gate
+    applies. At 50 Hz a 10-sigma gyro spike is only ~5.4 stds of the fast predictor's
+    innovation (noise gain 1.86), at the gate itself. ``nu``: this sample's normalised
+    innovations (:func:`_innovation`), u the low-passed reference speed.
+    """
+    if ds[P_YAW_CROSS_GATE] <= 0.0 or not ok[AY]:
+        return ds[P_GATE]
+    e_r = abs(nu[YAW_RATE]) * max(math.sqrt(ds[S_VAR + YAW_RATE]), ds[P_FLOOR + YAW_RATE])
+    s_ay = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+    u_er = abs(ds[S_VLP2]) * e_r
+    if u_er > ds[P_YAW_CROSS_EXC] * s_ay and abs(nu[AY]) * s_ay < ds[P_YAW_CROSS_SHARE] * u_er:
+        return ds[P_YAW_CROSS_GATE]
+    return ds[P_GATE]
+
+
+@njit(cache=True)
+def _smooth_three(v, t, prev, t_prev, prev2, t_prev2, width):
+    """Whether the reading v lies within ``width`` of the line through the two readings
+    before it (True where there are not two, or their time stamps do not advance).
+
+    A lateral ramp that bends moves the third reading off the line of the first two by its
+    second difference, a fraction of the gate in one sample; a spike among the three moves
+    it by the spike's size or twice it.
+    """
+    if not (math.isfinite(prev2) and math.isfinite(t_prev2) and t_prev > t_prev2 and t > t_prev):
+        return True
+    line = prev + (prev - prev2) * (t - t_prev) / (t_prev - t_prev2)
+    return abs(v - line) <= width
+
+
+@njit(cache=True)
+def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate):
     """Stuck check and innovation gate of channel i; return its flag bits.
 
     ``corroborated``: the jump is shared by the channels that see the same motion
     (:func:`_corroborated`), so it is accepted however large and the predictor re-locks
     on it. ``bound_min``: the gate is at least this wide, in the channel's unit
-    (:func:`_wheel_gate_floor`; 0 for the others).
+    (:func:`_wheel_gate_floor`; 0 for the others), and the variance learns nothing.
+    ``widen``: the gate is at least this wide, the variance learning as usual (a_y's
+    steer response, ``ay_steer_gate``; 0 for the others). ``gate``: the gate in innovation
+    stds (``gate``; the yaw rate's where a_y contradicts its jump, :func:`_yaw_gate`).
     """
     flags = 0
     if not usable:
@@ -1045,6 +1168,11 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
         ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
     t_prev = ds[S_TLAST + i]
+    lateral = ds[P_SLOPE + i] != 0.0
+    j2 = S_LAT2 + (0 if i == AY else 2)
+    if lateral:
+        prev2, t_prev2 = ds[j2], ds[j2 + 1]
+        ds[j2], ds[j2 + 1] = prev, t_prev
     ds[S_LAST + i] = v
     ds[S_TLAST + i] = t
     if stuck:
@@ -1063,11 +1191,15 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     # wheel's swing is motion, not the sensor's noise, and would open the gate for
     # ``tau_sigma`` after the wheel rolls again)
     learn = _gain(dt, ds[P_TAU_SIGMA]) if bound_min == 0.0 else 0.0
-    stat = ds[P_GATE] * sigma
-    # the lateral pair's innovations carry its steep ramps' lag, not noise: its variance
-    # learns up to the gate (``sigma_clip``: a_x and the wheels)
-    clip = (ds[P_SIGMA_CLIP] if ds[P_SLOPE + i] == 0.0 else ds[P_GATE]) * sigma
-    bound = max(stat, bound_min)
+    stat = gate * sigma
+    # a_y's innovations carry its steep ramps' lag at the limit, not noise: its variance
+    # learns up to the gate (``sigma_clip``: a_x and the wheels; ``yaw_sigma_clip``: the
+    # yaw rate, whose lag the steer input and the three-reading re-lock take up)
+    if ds[P_SLOPE + i] == 0.0:
+        clip = ds[P_SIGMA_CLIP] * sigma
+    else:
+        clip = (ds[P_YAW_CLIP] if i == YAW_RATE else ds[P_GATE]) * sigma
+    bound = max(stat, bound_min, widen)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
     if abs(e) > bound and warm and corroborated:
@@ -1093,6 +1225,14 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
+        if lateral and not _smooth_three(v, t, prev, t_prev, prev2, t_prev2, stat):
+            # one of the last three readings is off the others' line (a spike among the
+            # samples a steep ramp's lag had the gate reject): not re-locked on this one;
+            # the predictor goes on from the line of the two before
+            slope = (prev - prev2) / (t_prev - t_prev2)
+            ds[S_LEVEL + i] = prev + slope * (t - t_prev)
+            ds[S_TREND + i] = slope
+            return _SPIKE
         # a step, not a spike: re-lock. The lateral pair (``P_SLOPE``: yaw rate and a_y,
         # whose change per sample in a lane change is many times their noise) re-locks on
         # consecutive rejections that move together on the last two readings, level and
@@ -1101,9 +1241,11 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         # next samples (and let spikes riding on it through). The two-point slope of a_x
         # and the wheel speeds is mostly their noise over dt: there the trend starts at 0.
         ds[S_LEVEL + i] = v
-        slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
+        # (a lateral relock here is on three readings in line, or on the first two it has)
+        slope = (step or (lateral and math.isfinite(prev2))) and lateral and t > t_prev
         ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
-        ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
+        if i != YAW_RATE:  # (the yaw rate's lag is the steer input's and this re-lock's)
+            ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
     if rejecting and t - ds[S_REJECT + i] >= ds[P_SPIKE_MAX]:
@@ -1709,7 +1851,9 @@ def detector_kernel(z, t, ok, present, ds, work):
         if ringing and i == AX and not linked and ds[S_TRANS_AXSGN] * nu[i] < 0.0:
             ringing = False
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if i >= OMEGA and i < OMEGA + 4 else 0.0
-        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor)
+        widen = ds[P_AY_STEER_GATE] * abs(ds[S_FF_STEP]) if i == AY else 0.0
+        gate = _yaw_gate(nu, ok, ds) if i == YAW_RATE else ds[P_GATE]
+        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor, widen, gate)
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
