@@ -104,3 +104,22 @@ def test_a_steer_reading_that_jumps_moves_neither_ay_nor_the_yaw_rate(slalom):
 def test_batch_equals_step_through_steer_ramps(slalom):
     df, _ = slalom
     assert_batch_equals_step(resample(df, 50.0).iloc[:400].reset_index(drop=True))
+
+
+def test_the_lateral_pair_after_an_outage_is_no_spike():
+    """paper-mu-jump (the fault matrix's file) with a_y and the yaw rate NaN for 2 s while
+    the car corners: the readings after the outage are re-locked on, not judged on the line
+    of the two readings before it (2 s old); truth: the run is clean outside the outage,
+    so no a_y or yaw-rate spike flag may follow it."""
+    from tireforce.simulator import simulate
+
+    df = simulate("paper-mu-jump", seed=12, duration=20.0).data
+    t = df["t"].to_numpy()
+    out = (t >= 9.0) & (t < 11.0)
+    bad = df.copy()
+    bad.loc[out, ["ay", "yaw_rate"]] = np.nan
+    tt, flags, ok, z = guard_flags(bad)
+    after = (tt >= 11.0) & (tt < 12.0)
+    lost = after[:, None] & ~ok[:, [AY, YAW_RATE]] & np.isfinite(z[:, [AY, YAW_RATE]])
+    assert not lost.any(), tt[lost.any(axis=1)]
+    assert not np.any(flags[after] & SPIKE)

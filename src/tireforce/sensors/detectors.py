@@ -1112,20 +1112,30 @@ def _yaw_gate(nu, ok, ds):
     s_ay = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
     u_er = abs(ds[S_VLP2]) * e_r
     if u_er > ds[P_YAW_CROSS_EXC] * s_ay and abs(nu[AY]) * s_ay < ds[P_YAW_CROSS_SHARE] * u_er:
-        return ds[P_YAW_CROSS_GATE]
+        # in the variance's own std: learnt by an EMA from 0, it reads low by the factor
+        # sqrt(1 - exp(-t / tau_sigma)) for the first seconds of a stream
+        learnt = 1.0 - math.exp(-ds[S_N] * ds[S_DTNOM] / ds[P_TAU_SIGMA])
+        return min(ds[P_YAW_CROSS_GATE] / math.sqrt(max(learnt, 1e-12)), ds[P_GATE])
     return ds[P_GATE]
 
 
 @njit(cache=True)
-def _smooth_three(v, t, prev, t_prev, prev2, t_prev2, width):
+def _consecutive(t, t_prev, t_prev2, gap):
+    """Whether three time stamps advance by at most ``gap`` each (NaN: no)."""
+    return 0.0 < t - t_prev <= gap and 0.0 < t_prev - t_prev2 <= gap
+
+
+@njit(cache=True)
+def _smooth_three(v, t, prev, t_prev, prev2, t_prev2, width, gap):
     """Whether the reading v lies within ``width`` of the line through the two readings
-    before it (True where there are not two, or their time stamps do not advance).
+    before it (True where there are not two, or their time stamps do not advance, or lie
+    more than ``gap`` apart: after an outage the last readings say nothing of the line).
 
     A lateral ramp that bends moves the third reading off the line of the first two by its
     second difference, a fraction of the gate in one sample; a spike among the three moves
     it by the spike's size or twice it.
     """
-    if not (math.isfinite(prev2) and math.isfinite(t_prev2) and t_prev > t_prev2 and t > t_prev):
+    if not _consecutive(t, t_prev, t_prev2, gap):
         return True
     line = prev + (prev - prev2) * (t - t_prev) / (t_prev - t_prev2)
     return abs(v - line) <= width
@@ -1170,6 +1180,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
     t_prev = ds[S_TLAST + i]
     lateral = ds[P_SLOPE + i] != 0.0
     j2 = S_LAT2 + (0 if i == AY else 2)
+    prev2 = t_prev2 = math.nan
     if lateral:
         prev2, t_prev2 = ds[j2], ds[j2 + 1]
         ds[j2], ds[j2 + 1] = prev, t_prev
@@ -1225,7 +1236,8 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
-        if lateral and not _smooth_three(v, t, prev, t_prev, prev2, t_prev2, stat):
+        gap = 2.5 * ds[S_DTNOM]
+        if lateral and not _smooth_three(v, t, prev, t_prev, prev2, t_prev2, stat, gap):
             # one of the last three readings is off the others' line (a spike among the
             # samples a steep ramp's lag had the gate reject): not re-locked on this one;
             # the predictor goes on from the line of the two before
@@ -1241,8 +1253,8 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
         # next samples (and let spikes riding on it through). The two-point slope of a_x
         # and the wheel speeds is mostly their noise over dt: there the trend starts at 0.
         ds[S_LEVEL + i] = v
-        # (a lateral relock here is on three readings in line, or on the first two it has)
-        slope = (step or (lateral and math.isfinite(prev2))) and lateral and t > t_prev
+        # (a lateral relock here is on three readings in line, or on a step's two)
+        slope = lateral and (step or _consecutive(t, t_prev, t_prev2, gap)) and t > t_prev
         ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
         if i != YAW_RATE:  # (the yaw rate's lag is the steer input's and this re-lock's)
             ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
