@@ -348,7 +348,8 @@ S_FF_SXX = S_FF_DREL + 4
 # rate: :func:`_smooth_three`)
 S_LAT2 = S_FF_DREL + 5
 S_FF_STEP = S_LAT2 + 4  # a_y's linear response to this sample's steer input [m/s^2]
-N_DETECTOR = S_FF_STEP + 1
+S_FF_TLAST = S_FF_STEP + 1  # time stamp of the last steer reading taken as an input [s]
+N_DETECTOR = S_FF_TLAST + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -445,14 +446,18 @@ class DetectorSettings:
         about the wheel radius): the axle force follows the steer with the time constant
         sigma / u [-].
     hand_wheel_rate_max : float
-        Fastest hand-wheel rate a driver or a steering robot turns [rad/s] (1150 deg/s);
-        over the vehicle file's steering ratio it bounds the road-wheel angle's change
-        taken as an input per sample (a steer reading that jumps is no steer input).
+        Fastest hand-wheel rate a driver or a steering robot turns [rad/s] (2900 deg/s;
+        the validation runs' steering reaches 36 rad/s, 2.3 rad/s at the road wheel); over
+        the vehicle file's steering ratio it bounds the road-wheel angle's change taken
+        as an input (a steer reading that jumps faster is no steer input: 20 rad/s left
+        genuine readings out on the fastest validation runs).
     feedthrough_tau : float
         Time constant of the share of the linear steer response that a_y has shown (an
         EMA regression of its innovation without the input on the input,
         :func:`_steer_feedthrough`): at the limit the axle force follows the steer by less
-        than C_f [s].
+        than C_f. Validation (50/100/200 Hz, the other settings final): 0.15 against 0.3,
+        spikes on the steepest yaw rows missed 3/0/0 against 3/2/0 of 320, clean alarm
+        rows 648 against 654 (all families), 0.1 and 0.6 no better [s].
     lateral_corroboration : float
         1: a jump of the yaw rate and one of a_y beyond the gate, of one motion's size
         (:func:`_lateral_consistent`), corroborate each other (accepted, re-locked, and the
@@ -480,7 +485,10 @@ class DetectorSettings:
         of 320, random ones 43/0/1 -> 26/0/1 of 640; clean alarm rows: randomised 50 Hz
         0.90 -> 1.07 %, sedan-mf 0.55/0.30 -> 0.57/0.33 % at 50/100 Hz, the others alike
         (share 0.25 without the excitation bound: sedan-foreign-mf 1.74 -> 1.83 % at 50 Hz,
-        0.78 -> 0.92 % at 200 Hz; excitation 3: 1.90 % at 50 Hz) [-, -, -].
+        0.78 -> 0.92 % at 200 Hz; excitation 3: 1.90 % at 50 Hz). In the variance's own
+        std while its EMA still learns (the first seconds of a stream read it low): the
+        randomised family's 50 Hz alarm rows 1.07 -> 0.93 %, the steepest rows' spikes
+        missed 4 -> 3 [-, -, -].
     ay_steer_gate : float
         a_y's spike gate is at least this many times its linear response to this sample's
         steer input (C_f / m times the reading's change): at the limit a steer reversal
@@ -689,8 +697,8 @@ class DetectorSettings:
     long_share: float = 0.2
     steer_feedthrough: float = 1.0
     relaxation_radii: float = 1.0
-    hand_wheel_rate_max: float = 20.0
-    feedthrough_tau: float = 0.3
+    hand_wheel_rate_max: float = 50.0
+    feedthrough_tau: float = 0.15
     lateral_corroboration: float = 0.0
     yaw_sigma_clip: float = 4.0
     ay_steer_gate: float = 2.0
@@ -861,6 +869,7 @@ def reset_state(ds):
     ds[S_TRANS_Y] = -math.inf
     ds[S_STRAIGHT_T] = math.nan
     ds[S_FF_DLAST] = math.nan
+    ds[S_FF_TLAST] = math.nan
     for j in range(4):
         ds[S_LAT2 + j] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
@@ -913,7 +922,7 @@ def _steer_angle(z, ok, ds):
 
 
 @njit(cache=True)
-def _steer_feedthrough(z, ok, dt, ds):
+def _steer_feedthrough(z, ok, t, dt, ds):
     """The lateral pair's predictors take the steer's linear response as their input.
 
     A level + trend predictor lags where a_y or the yaw acceleration changes course, and
@@ -927,23 +936,30 @@ def _steer_feedthrough(z, ok, dt, ds):
     level and to the yaw rate's trend (half of it over this interval), and the predictors
     track what is left, which is smooth. Beyond the linear range the axle force responds
     by less than C_f: that share of the input is left for the predictor to track, as all
-    of it was before. A reading's change beyond the fastest steer rate (``P_FF_RATE``: a
-    spike or a unit switch of the steer sensor) counts only up to it; an unusable steer
-    reading adds nothing, and the next usable one restarts from itself.
+    of it was before. A reading that moved from the last one taken faster than the fastest
+    steer rate (``P_FF_RATE``: a spike or a unit switch of the steer sensor) is no input,
+    and the next is judged against that last one; unusable readings add nothing, and after
+    a few cycles without an input reading the next one restarts the input from itself.
     """
     if ds[P_FF_AY] == 0.0 and ds[P_FF_YAW] == 0.0:
         return
     delta = _steer_angle(z, ok, ds)
-    last = ds[S_FF_DLAST]
-    ds[S_FF_DLAST] = delta
     ds[S_FF_STEP] = 0.0
     if not math.isfinite(delta):
         return
-    if not math.isfinite(last) or ds[S_N] < 1.0:
+    last = ds[S_FF_DLAST]
+    elapsed = t - ds[S_FF_TLAST]
+    if not (math.isfinite(last) and 0.0 < elapsed <= 2.5 * ds[S_DTNOM]) or ds[S_N] < 1.0:
+        ds[S_FF_DLAST] = delta
+        ds[S_FF_TLAST] = t
         ds[S_FF_DREL] = ds[S_FF_DIN]
         return
-    lim = ds[P_FF_RATE] * dt
-    step = min(max(delta - last, -lim), lim)
+    step = delta - last
+    if abs(step) > ds[P_FF_RATE] * elapsed:
+        step = 0.0  # faster than any steer
+    else:
+        ds[S_FF_DLAST] = delta
+        ds[S_FF_TLAST] = t
     ds[S_FF_DIN] += step
     ds[S_FF_STEP] = ds[P_FF_AY] * step
     u = abs(ds[S_VLP2])
@@ -1830,7 +1846,7 @@ def detector_kernel(z, t, ok, present, ds, work):
     tt = t if math.isfinite(t) else ds[S_TPREV]
     # ---- spikes and stuck channels (the lateral pair's predictors first take the steer's
     # response as their input)
-    _steer_feedthrough(z, ok, dt, ds)
+    _steer_feedthrough(z, ok, tt, dt, ds)
     nu = work[W_NU : W_NU + C]
     nu_wheel = work[W_NU_WHEEL : W_NU_WHEEL + 4]
     for i in range(C):
