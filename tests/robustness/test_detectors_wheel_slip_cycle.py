@@ -85,8 +85,8 @@ def test_clean_limit_cycles_raise_spike_flags_on_at_most_2_percent_of_rows(rate)
     them a_x's) carried a spike flag at 100 Hz, 89 of 972 at 50 Hz, 206 of 3885 at 200 Hz,
     before one wheel's tire corroborated a_x (:func:`tireforce.sensors.detectors._tire_link`);
     37 / 41 / 47 after (a_x 9 / 8 / 8; a_y 23 / 25 / 22: the slalom's a_y ramps of ~30
-    m/s^3 at the limit, which the level + trend predictor lagged), 18 / 17 / 28 (a_y 2 / 0 /
-    4) since the lateral pair's predictors take the steer's linear response as their
+    m/s^3 at the limit, which the level + trend predictor lagged), 20 / 17 / 34 (a_y 4 / 0 /
+    10) since the lateral pair's predictors take the steer's linear response as their
     input and a_y's gate is at least twice that response
     (:func:`tireforce.sensors.detectors._steer_feedthrough`). The run is clean: every flag
     is a false alarm."""

@@ -180,10 +180,10 @@ def _transient_spikes_missed(clean):
 
 
 def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
-    """A regression floor, not the goal: 297 of the 300 spikes excluded (284 before the
+    """A regression floor, not the goal: 298 of the 300 spikes excluded (284 before the
     lateral pair's predictors took the steer's linear response as their input and a gyro
     jump that a_y does not follow met a tighter gate, 269 before they re-locked on their
-    slope; the misses on the MF sedan, the brush sedan and the randomised plant at 50 Hz);
+    slope; the misses on the MF sedan and the randomised plant at 50 Hz);
     the sine on CommonRoad's multi-body plant and the foreign-MF sedan lose none."""
     missed = _transient_spikes_missed(clean)
     assert sum(missed.values()) <= 0.02 * 20 * len(missed), missed
@@ -196,8 +196,8 @@ def test_yaw_spikes_in_the_fastest_yaw_transients_are_mostly_excluded(clean):
     strict=True,
     reason="issue 15's goal (every spike excluded) in the steepest yaw transients: the "
     "gyro's level + trend predictor lags the yaw acceleration there by several noise "
-    "stds; 3 of 300 spikes pass (one each on the MF sedan, the brush sedan and the "
-    "randomised plant at 50 Hz; 16 before the steer's linear single-track "
+    "stds; 2 of 300 spikes pass (one each on the MF sedan and the randomised plant at "
+    "50 Hz; 16 before the steer's linear single-track "
     "response became the lateral pair's input, re-locks asked for three readings in line "
     "and a gyro jump a_y does not follow met a tighter gate; 31 before the pair re-locked "
     "on its slope). Left, on validation: a predictor lagging a steep ramp by more than the "

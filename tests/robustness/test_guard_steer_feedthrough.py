@@ -50,7 +50,7 @@ def _ay_spike_rows(df, vehicle, **settings):
 
 def test_steer_input_lowers_the_ay_false_alarms_of_a_slalom_at_50_hz(slalom):
     """24 clean a_y readings excluded as spikes at 50 Hz without the steer input (which
-    also leaves a_y's gate unwidened), 14 with the input alone, none with the gate widened
+    also leaves a_y's gate unwidened), 18 with the input alone, none with the gate widened
     by a_y's steer response: the steer ramps' onsets and, at the limit, the bends of a_y's
     ramps where the front axle leaves saturation."""
     df, vehicle = slalom

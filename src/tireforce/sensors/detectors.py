@@ -455,9 +455,11 @@ class DetectorSettings:
         Time constant of the share of the linear steer response that a_y has shown (an
         EMA regression of its innovation without the input on the input,
         :func:`_steer_feedthrough`): at the limit the axle force follows the steer by less
-        than C_f. Validation (50/100/200 Hz, the other settings final): 0.15 against 0.3,
-        spikes on the steepest yaw rows missed 3/0/0 against 3/2/0 of 320, clean alarm
-        rows 648 against 654 (all families), 0.1 and 0.6 no better [s].
+        than C_f. Validation (50/100/200 Hz, the other settings final): 0.15 missed 3/0/0
+        of the spikes on the steepest yaw rows against 3/1/0 (0.3), clean alarm rows 648
+        against 654 (all families), but a_y switched to g in a brush sedan's steer
+        transient at 200 Hz went unflagged for 5.7 s (the share learnt the reading's 1/g
+        scale within the ratio-step test's three samples); 0.1 and 0.6 no better; 0.3 [s].
     lateral_corroboration : float
         1: a jump of the yaw rate and one of a_y beyond the gate, of one motion's size
         (:func:`_lateral_consistent`), corroborate each other (accepted, re-locked, and the
@@ -698,7 +700,7 @@ class DetectorSettings:
     steer_feedthrough: float = 1.0
     relaxation_radii: float = 1.0
     hand_wheel_rate_max: float = 50.0
-    feedthrough_tau: float = 0.15
+    feedthrough_tau: float = 0.3
     lateral_corroboration: float = 0.0
     yaw_sigma_clip: float = 4.0
     ay_steer_gate: float = 2.0
