@@ -24,9 +24,17 @@ Detectors (all windows and time constants in seconds; flag bits of
     size, :func:`_lateral_consistent`; a spike is one channel's). A rejection that lasts
     longer than ``spike_max``, or consecutive rejections that move together, are taken
     as a genuine step and the predictor re-locks (the yaw rate's and a_y's on the slope
-    of their last two readings: a steep yaw or lateral ramp is no step of the level). The
-    yaw rate's predictor is faster (``tau_level_yaw``): a slower one lags a lane change's
-    yaw acceleration by several gyro noise stds. A wheel that slips beyond the linear
+    of their last two readings, once the last three lie on a line: a steep yaw or lateral
+    ramp is no step of the level, and a spike among the rejected readings is not taken
+    into the slope, :func:`_smooth_three`). The yaw rate's predictor is faster
+    (``tau_level_yaw``): a slower one lags a lane change's yaw acceleration by several
+    gyro noise stds. The lateral pair's predictors take the steer's linear single-track
+    response as their input (:func:`_steer_feedthrough`: a_y by C_f / m, the yaw
+    acceleration by a C_f / I_z times the relaxed change of the road-wheel angle, scaled
+    by the share a_y has lately shown), and a_y's gate is at least twice its steer
+    response of the sample (``ay_steer_gate``); the pair corroborates no other channel by
+    default (``lateral_corroboration``). A yaw-rate jump that a_y does not follow (a_y
+    moves by u dr with a real one) meets a tighter gate (:func:`_yaw_gate`). A wheel that slips beyond the linear
     range of its force-slip curve (``slip_active``, held ``slip_hold``) swings in an ABS or
     traction-control cycle by far more than its noise: its gate is then at least its
     physical one-sample swing (:func:`_wheel_gate_floor`), its variance does not learn
@@ -227,7 +235,24 @@ P_FLOOR = 70  # innovation-std floor per channel (C)
 P_GATED = P_FLOOR + C  # 1.0 where the channel is gated (C)
 P_TAU_CH = P_GATED + C  # time constant of the channel's spike predictor [s] (C)
 P_SLOPE = P_TAU_CH + C  # 1.0 where a step re-locks on the last two readings' slope (C)
-N_PARAMS = P_SLOPE + C
+# the lateral pair's steer feedthrough (:func:`_steer_feedthrough`): a_y's and the yaw
+# acceleration's linear response to the relaxed road-wheel angle [m/s^2/rad, rad/s^2/rad],
+# the relaxation length [m], the largest road-wheel steer rate [rad/s]
+P_FF_AY = P_SLOPE + C
+P_FF_YAW = P_FF_AY + 1
+P_FF_RELAX = P_FF_AY + 2
+P_FF_RATE = P_FF_AY + 3
+P_FF_TAU = P_FF_AY + 4  # time constant of the learnt share of that response [s]
+P_LAT_CORROB = P_FF_AY + 5  # 1.0 where a_y and the yaw rate corroborate each other's jumps
+P_YAW_CLIP = P_FF_AY + 6  # the yaw rate's innovation clip of its variance learning [-]
+P_AY_STEER_GATE = P_FF_AY + 7  # a_y's gate widening per unit of its steer response [-]
+# the yaw rate's gate where a_y contradicts its jump (:func:`_yaw_gate`): the gate [-], the
+# share of u times the jump below which a_y's jump contradicts it [-], the least jump of
+# u times the yaw rate's in a_y's innovation stds for the test to say anything [-]
+P_YAW_CROSS_GATE = P_FF_AY + 8
+P_YAW_CROSS_SHARE = P_FF_AY + 9
+P_YAW_CROSS_EXC = P_FF_AY + 10
+N_PARAMS = P_FF_AY + 11
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -309,7 +334,22 @@ S_WSLIP = S_TLAST + C  # time the wheel's usable speed last slipped [s] (4)
 # a wheel's speed leads the body's a_x by up to a sample when its brake is applied or let go)
 S_NUW_PREV = S_WSLIP + 4
 S_TRANS_AXSGN = S_NUW_PREV + 4  # sign of the a_x jump a single wheel's tire linked, 0 if several
-N_DETECTOR = S_TRANS_AXSGN + 1
+# the steer feedthrough (:func:`_steer_feedthrough`): the relaxed road-wheel angle, the steer
+# input (the readings' changes, each at most the steer rate) and the last usable reading
+# (NaN while none) [rad]
+S_FF_DREL = S_TRANS_AXSGN + 1
+S_FF_DIN = S_FF_DREL + 1
+S_FF_DLAST = S_FF_DREL + 2
+# the share of the linear response a_y shows: EMAs of its innovation without the input
+# times the input, and of the input squared
+S_FF_SXY = S_FF_DREL + 3
+S_FF_SXX = S_FF_DREL + 4
+# the lateral pair's reading before the last one and its time stamp (a_y, then the yaw
+# rate: :func:`_smooth_three`)
+S_LAT2 = S_FF_DREL + 5
+S_FF_STEP = S_LAT2 + 4  # a_y's linear response to this sample's steer input [m/s^2]
+S_FF_TLAST = S_FF_STEP + 1  # time stamp of the last steer reading taken as an input [s]
+N_DETECTOR = S_FF_TLAST + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -380,7 +420,8 @@ class DetectorSettings:
         Hz): 3 left the most spikes out but raised clean alarms on the foreign-MF sedan
         above the gate's clip; 4 lowered both against 5. a_x and the wheels only: the
         lateral pair's innovations (``P_SLOPE``) carry its steep ramps' lag, and clipped
-        they let more yaw spikes in the steepest yaw transients through.
+        they let more yaw spikes in the steepest yaw transients through (the yaw rate's
+        own clip since the steer input: ``yaw_sigma_clip``).
     long_corroborate : float
         A jump of a_x and one wheel's speed (this sample or, for a_x, the one before) are
         one tire force's change when a_x's is at most this many times the linear
@@ -394,6 +435,70 @@ class DetectorSettings:
         a wheel moves no body, while a stability control's brake onset on ice moved a_x
         by about a third of it (sedan-foreign-mf-train-s0-003). Chosen on the validation
         and training runs: 0.1-0.3 alike in clean alarms and injected spikes; 0.2 [-].
+    steer_feedthrough : float
+        Share of the linear single-track response to the measured steer that the lateral
+        pair's spike predictors take as their input (:func:`_steer_feedthrough`): a steer
+        change moves a_y by C_f / m and the yaw acceleration by a C_f / I_z times the
+        relaxed change of the road-wheel angle at once, which a level + trend predictor
+        lags by several noise stds; 0 turns it off [-].
+    relaxation_radii : float
+        Lateral relaxation length of the tires in wheel radii (Pacejka 2012, ch. 7.2:
+        about the wheel radius): the axle force follows the steer with the time constant
+        sigma / u [-].
+    hand_wheel_rate_max : float
+        Fastest hand-wheel rate a driver or a steering robot turns [rad/s] (2900 deg/s;
+        the validation runs' steering reaches 36 rad/s, 2.3 rad/s at the road wheel); over
+        the vehicle file's steering ratio it bounds the road-wheel angle's change taken
+        as an input (a steer reading that jumps faster is no steer input: 20 rad/s left
+        genuine readings out on the fastest validation runs).
+    feedthrough_tau : float
+        Time constant of the share of the linear steer response that a_y has shown (an
+        EMA regression of its innovation without the input on the input,
+        :func:`_steer_feedthrough`): at the limit the axle force follows the steer by less
+        than C_f. Validation (50/100/200 Hz, the other settings final): 0.15 missed 3/0/0
+        of the spikes on the steepest yaw rows against 3/1/0 (0.3), clean alarm rows 648
+        against 654 (all families), but a_y switched to g in a brush sedan's steer
+        transient at 200 Hz went unflagged for 5.7 s (the share learnt the reading's 1/g
+        scale within the ratio-step test's three samples); 0.1 and 0.6 no better; 0.3 [s].
+    lateral_corroboration : float
+        1: a jump of the yaw rate and one of a_y beyond the gate, of one motion's size
+        (:func:`_lateral_consistent`), corroborate each other (accepted, re-locked, and the
+        pair left ungated for ``transient``); 0: never. With the steer input the pair's
+        steer-driven jumps are predicted, and in the steepest yaw transients a_y's lag at
+        the limit corroborated injected yaw spikes: validation (4 runs a family, 50/100/
+        200 Hz), spikes placed on the 20 steepest yaw-acceleration rows missed 20/5/3 of
+        320 with it, 15/2/0 without, clean alarm rows alike (sedan-mf 50 Hz 1.15 against
+        1.06 %) [-].
+    yaw_sigma_clip : float
+        The yaw rate's variance learns each accepted innovation clipped to this many stds
+        (a_y's up to the gate): at 50 Hz a 10-sigma gyro spike is ~5.4 innovation stds of
+        the fast predictor (its noise gain 1.86), and every one just inside the gate
+        widened it for the next (a noisy gyro's std grew threefold over one spike burst).
+        Validation: random yaw-rate spikes missed at 50 Hz 36 (gate) -> 31 (4) -> 26 (3)
+        of 640, clean alarm rows 1.06 / 1.12 / 1.18 % on sedan-mf at 50 Hz; 4. Nor does
+        it learn the clip from a re-lock (a_y does): spikes on the steepest yaw rows missed
+        at 50 Hz 15 -> 12 of 320, random ones 55 -> 43 of 640, clean alarm rows alike
+        (sedan-mf 50 Hz 0.49 -> 0.55 %) [-].
+    yaw_cross_gate, yaw_cross_share, yaw_cross_excitation : float
+        The yaw rate's gate [innovation stds] where a_y contradicts its jump
+        (:func:`_yaw_gate`): a_y's innovation below ``yaw_cross_share`` of u times the yaw
+        rate's, which is above ``yaw_cross_excitation`` of a_y's innovation stds.
+        Validation (50/100/200 Hz): spikes on the steepest yaw rows missed 12/2/0 -> 4/2/0
+        of 320, random ones 43/0/1 -> 26/0/1 of 640; clean alarm rows: randomised 50 Hz
+        0.90 -> 1.07 %, sedan-mf 0.55/0.30 -> 0.57/0.33 % at 50/100 Hz, the others alike
+        (share 0.25 without the excitation bound: sedan-foreign-mf 1.74 -> 1.83 % at 50 Hz,
+        0.78 -> 0.92 % at 200 Hz; excitation 3: 1.90 % at 50 Hz). In the variance's own
+        std while its EMA still learns (the first seconds of a stream read it low): the
+        randomised family's 50 Hz alarm rows 1.07 -> 0.93 %, the steepest rows' spikes
+        missed 4 -> 3 [-, -, -].
+    ay_steer_gate : float
+        a_y's spike gate is at least this many times its linear response to this sample's
+        steer input (C_f / m times the reading's change): at the limit a steer reversal
+        bends a_y's ramp by up to twice the linear response in one sample (the front axle
+        leaving saturation), which no share of it predicts. Validation: clean a_y spike
+        rows at 50/100/200 Hz (all families) 45/61/67 (0), 9/27/58 (2), 9/21/41 (4);
+        injected a_y spikes of 10 noise stds missed 171/36/107, 177/37/107, 189/72/106 of
+        640; 2 [-].
     slip_mu : float
         Road friction of the swing bound of a slipping wheel (a dry road's peak): its
         acceleration swings by at most the motor torque plus the tire's friction torque
@@ -592,6 +697,16 @@ class DetectorSettings:
     sigma_clip: float = 4.0
     long_corroborate: float = 1.0
     long_share: float = 0.2
+    steer_feedthrough: float = 1.0
+    relaxation_radii: float = 1.0
+    hand_wheel_rate_max: float = 50.0
+    feedthrough_tau: float = 0.3
+    lateral_corroboration: float = 0.0
+    yaw_sigma_clip: float = 4.0
+    ay_steer_gate: float = 2.0
+    yaw_cross_gate: float = 4.0
+    yaw_cross_share: float = 0.5
+    yaw_cross_excitation: float = 5.0
 
     def to_dict(self) -> dict[str, float]:
         """JSON-safe dict of the settings."""
@@ -659,6 +774,21 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_LONG_GAIN] = vehicle.longitudinal_stiffness * vehicle.wheel_radius / vehicle.mass
     ds[P_LONG_RATIO] = s.long_corroborate
     ds[P_LONG_SHARE] = s.long_share
+    # the steer feedthrough of the lateral pair (:func:`_steer_feedthrough`): the front axle
+    # force's change C_f d(delta) moves the CG's a_y by C_f / m and the yaw acceleration by
+    # a C_f / I_z; an IMU ahead of the CG reads x r_dot on top
+    cf = vehicle.cornering_stiffness_front * s.steer_feedthrough
+    ds[P_FF_YAW] = vehicle.a * cf / vehicle.yaw_inertia
+    ds[P_FF_AY] = cf / vehicle.mass + vehicle.imu_x * ds[P_FF_YAW]
+    ds[P_FF_RELAX] = s.relaxation_radii * vehicle.wheel_radius
+    ds[P_FF_RATE] = s.hand_wheel_rate_max / vehicle.steering_ratio
+    ds[P_FF_TAU] = s.feedthrough_tau
+    ds[P_LAT_CORROB] = s.lateral_corroboration
+    ds[P_AY_STEER_GATE] = s.ay_steer_gate
+    ds[P_YAW_CLIP] = s.yaw_sigma_clip
+    ds[P_YAW_CROSS_GATE] = s.yaw_cross_gate
+    ds[P_YAW_CROSS_SHARE] = s.yaw_cross_share
+    ds[P_YAW_CROSS_EXC] = s.yaw_cross_excitation
     ds[P_TAU_UNIT] = s.tau_unit
     ds[P_UNIT_LR] = s.unit_evidence
     ds[P_CORROB] = s.corroborate
@@ -740,6 +870,10 @@ def reset_state(ds):
     ds[S_TRANS_X] = -math.inf
     ds[S_TRANS_Y] = -math.inf
     ds[S_STRAIGHT_T] = math.nan
+    ds[S_FF_DLAST] = math.nan
+    ds[S_FF_TLAST] = math.nan
+    for j in range(4):
+        ds[S_LAT2 + j] = math.nan
     ds[S_DTNOM] = ds[P_DT0]
     ds[S_GAP_T] = -math.inf
 
@@ -772,6 +906,85 @@ def _sample_time(t, ds):
     if math.isfinite(t) and (not math.isfinite(t_prev) or t > t_prev):
         ds[S_TPREV] = t
     return dt, flags
+
+
+@njit(cache=True)
+def _steer_angle(z, ok, ds):
+    """Mean usable road-wheel steer angle [rad] (converted once the unit test has named
+    degrees, clipped to the guard's range, :func:`_wheel_geometry`); NaN where none is."""
+    degrees = ds[S_UNIT_ST] >= 2.0
+    total = 0.0
+    n = 0
+    for k in range(2):
+        i = DELTA_FL + k
+        if math.isfinite(z[i]) and (ok[i] or degrees):
+            total += _wheel_geometry(k, z, ok, ds)[2]
+            n += 1
+    return total / n if n else math.nan
+
+
+@njit(cache=True)
+def _steer_feedthrough(z, ok, t, dt, ds):
+    """The lateral pair's predictors take the steer's linear response as their input.
+
+    A level + trend predictor lags where a_y or the yaw acceleration changes course, and
+    they change course where the steer does: the front axle's force follows the road-wheel
+    angle delta through the tire's lateral relaxation (a first-order lag of time constant
+    sigma / u, Pacejka 2012 eq. 7.10), and in the linear single-track model a change of
+    that force C_f d(delta_r) moves a_y by C_f / m and the yaw acceleration by a C_f / I_z
+    at once (the sideslip and yaw rate, which the rest of the forces depend on, are
+    states: they move smoothly). So the relaxed angle's change this sample,
+    d(delta_r) = (1 - exp(-u dt / sigma)) (delta - delta_r), is added to a_y's predicted
+    level and to the yaw rate's trend (half of it over this interval), and the predictors
+    track what is left, which is smooth. Beyond the linear range the axle force responds
+    by less than C_f: that share of the input is left for the predictor to track, as all
+    of it was before. A reading that moved from the last one taken faster than the fastest
+    steer rate (``P_FF_RATE``: a spike or a unit switch of the steer sensor) is no input,
+    and the next is judged against that last one; unusable readings add nothing, and after
+    a few cycles without an input reading the next one restarts the input from itself.
+    """
+    if ds[P_FF_AY] == 0.0 and ds[P_FF_YAW] == 0.0:
+        return
+    delta = _steer_angle(z, ok, ds)
+    ds[S_FF_STEP] = 0.0
+    if not math.isfinite(delta):
+        return
+    last = ds[S_FF_DLAST]
+    elapsed = t - ds[S_FF_TLAST]
+    if not (math.isfinite(last) and 0.0 < elapsed <= 2.5 * ds[S_DTNOM]) or ds[S_N] < 1.0:
+        ds[S_FF_DLAST] = delta
+        ds[S_FF_TLAST] = t
+        ds[S_FF_DREL] = ds[S_FF_DIN]
+        return
+    step = delta - last
+    if abs(step) > ds[P_FF_RATE] * elapsed:
+        step = 0.0  # faster than any steer
+    else:
+        ds[S_FF_DLAST] = delta
+        ds[S_FF_TLAST] = t
+    ds[S_FF_DIN] += step
+    ds[S_FF_STEP] = ds[P_FF_AY] * step
+    u = abs(ds[S_VLP2])
+    g = 1.0 - math.exp(-u * dt / ds[P_FF_RELAX])
+    d_rel = g * (ds[S_FF_DIN] - ds[S_FF_DREL])
+    ds[S_FF_DREL] += d_rel
+    # the share of the linear response: learnt from the past samples only
+    lam = ds[P_FLOOR + AY] ** 2
+    share = 1.0
+    if ds[P_FF_TAU] > 0.0:
+        share = min(max((ds[S_FF_SXY] + lam) / (ds[S_FF_SXX] + lam), 0.0), 1.0)
+        x = ds[P_FF_AY] * d_rel
+        if ok[AY] and math.isfinite(z[AY]):
+            sigma = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+            c = ds[P_GATE] * sigma
+            e0 = min(max(z[AY] - (ds[S_LEVEL + AY] + ds[S_TREND + AY] * dt), -c), c)
+            a = _gain(dt, ds[P_FF_TAU])
+            ds[S_FF_SXY] += a * (e0 * x - ds[S_FF_SXY])
+            ds[S_FF_SXX] += a * (x * x - ds[S_FF_SXX])
+    d_rel *= share
+    ds[S_LEVEL + AY] += ds[P_FF_AY] * d_rel
+    ds[S_LEVEL + YAW_RATE] -= 0.5 * ds[P_FF_YAW] * d_rel * dt
+    ds[S_TREND + YAW_RATE] += ds[P_FF_YAW] * d_rel
 
 
 @njit(cache=True)
@@ -808,7 +1021,8 @@ def _corroborated(i, nu, nu_wheel, ds):
     input the yaw rate and a_y = u r + v_dot together. Corroborated: a_x by two wheel
     speeds, a wheel speed by two of a_x and the other wheels, each by more than
     ``corroborate`` of its own stds with the same sign; the yaw rate by a_y and a_y by
-    the yaw rate beyond the gate itself (forward driving: a_y and r share their sign).
+    the yaw rate beyond the gate itself (forward driving: a_y and r share their sign;
+    only with ``lateral_corroboration``, off by default).
 
     a_x is corroborated by the wheels' innovations in their own stds (``nu_wheel``), not
     widened by a slipping wheel's swing (:func:`_wheel_gate_floor`): a brake or ABS cycle
@@ -844,7 +1058,7 @@ def _corroborated(i, nu, nu_wheel, ds):
         return 1 if _tire_link(nu[AX], nu_wheel[k], k, ds[P_LONG_SHARE], ds) else 0
     # one corroborating channel alone must pass the gate itself (a clean a_y passes
     # ``corroborate`` stds in ~1 % of the samples: too often to excuse a spike)
-    if i == YAW_RATE or i == AY:
+    if (i == YAW_RATE or i == AY) and ds[P_LAT_CORROB] != 0.0:
         other = AY if i == YAW_RATE else YAW_RATE
         return 2 if _shared(nu, other, ds[P_GATE]) == sgn and _lateral_consistent(nu, ds) else 0
     return 0
@@ -897,13 +1111,65 @@ def _lateral_consistent(nu, ds):
 
 
 @njit(cache=True)
-def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
+def _yaw_gate(nu, ok, ds):
+    """The yaw rate's spike gate in innovation stds: ``yaw_cross_gate`` where a_y
+    contradicts its jump, else ``gate``.
+
+    a_y = u r + v_dot: a yaw change dr that the predictor did not foresee moves a_y with
+    it (by about u dr; a_y leads r after a steer input); a gyro spike moves a_y not at
+    all. Where the jump u |e_r| is large against a_y's noise (above
+    ``yaw_cross_excitation`` of a_y's innovation stds: a_y can tell) and a_y's innovation
+    is below ``yaw_cross_share`` of it, the jump is the gyro's alone and the tighter gate
+    applies. At 50 Hz a 10-sigma gyro spike is only ~5.4 stds of the fast predictor's
+    innovation (noise gain 1.86), at the gate itself. ``nu``: this sample's normalised
+    innovations (:func:`_innovation`), u the low-passed reference speed.
+    """
+    if ds[P_YAW_CROSS_GATE] <= 0.0 or not ok[AY]:
+        return ds[P_GATE]
+    e_r = abs(nu[YAW_RATE]) * max(math.sqrt(ds[S_VAR + YAW_RATE]), ds[P_FLOOR + YAW_RATE])
+    s_ay = max(math.sqrt(ds[S_VAR + AY]), ds[P_FLOOR + AY])
+    u_er = abs(ds[S_VLP2]) * e_r
+    if u_er > ds[P_YAW_CROSS_EXC] * s_ay and abs(nu[AY]) * s_ay < ds[P_YAW_CROSS_SHARE] * u_er:
+        # in the variance's own std: learnt by an EMA from 0, it reads low by the factor
+        # sqrt(1 - exp(-t / tau_sigma)) for the first seconds of a stream
+        learnt = 1.0 - math.exp(-ds[S_N] * ds[S_DTNOM] / ds[P_TAU_SIGMA])
+        return min(ds[P_YAW_CROSS_GATE] / math.sqrt(max(learnt, 1e-12)), ds[P_GATE])
+    return ds[P_GATE]
+
+
+@njit(cache=True)
+def _consecutive(t, t_prev, t_prev2, gap):
+    """Whether three time stamps advance by at most ``gap`` each (NaN: no)."""
+    return 0.0 < t - t_prev <= gap and 0.0 < t_prev - t_prev2 <= gap
+
+
+@njit(cache=True)
+def _smooth_three(v, t, prev, t_prev, prev2, t_prev2, width, gap):
+    """Whether the reading v lies within ``width`` of the line through the two readings
+    before it (True where there are not two, or their time stamps do not advance, or lie
+    more than ``gap`` apart: after an outage the last readings say nothing of the line).
+
+    A lateral ramp that bends moves the third reading off the line of the first two by its
+    second difference, a fraction of the gate in one sample; a spike among the three moves
+    it by the spike's size or twice it.
+    """
+    if not _consecutive(t, t_prev, t_prev2, gap):
+        return True
+    line = prev + (prev - prev2) * (t - t_prev) / (t_prev - t_prev2)
+    return abs(v - line) <= width
+
+
+@njit(cache=True)
+def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate):
     """Stuck check and innovation gate of channel i; return its flag bits.
 
     ``corroborated``: the jump is shared by the channels that see the same motion
     (:func:`_corroborated`), so it is accepted however large and the predictor re-locks
     on it. ``bound_min``: the gate is at least this wide, in the channel's unit
-    (:func:`_wheel_gate_floor`; 0 for the others).
+    (:func:`_wheel_gate_floor`; 0 for the others), and the variance learns nothing.
+    ``widen``: the gate is at least this wide, the variance learning as usual (a_y's
+    steer response, ``ay_steer_gate``; 0 for the others). ``gate``: the gate in innovation
+    stds (``gate``; the yaw rate's where a_y contradicts its jump, :func:`_yaw_gate`).
     """
     flags = 0
     if not usable:
@@ -930,6 +1196,12 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
         ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
     t_prev = ds[S_TLAST + i]
+    lateral = ds[P_SLOPE + i] != 0.0
+    j2 = S_LAT2 + (0 if i == AY else 2)
+    prev2 = t_prev2 = math.nan
+    if lateral:
+        prev2, t_prev2 = ds[j2], ds[j2 + 1]
+        ds[j2], ds[j2 + 1] = prev, t_prev
     ds[S_LAST + i] = v
     ds[S_TLAST + i] = t
     if stuck:
@@ -948,11 +1220,15 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
     # wheel's swing is motion, not the sensor's noise, and would open the gate for
     # ``tau_sigma`` after the wheel rolls again)
     learn = _gain(dt, ds[P_TAU_SIGMA]) if bound_min == 0.0 else 0.0
-    stat = ds[P_GATE] * sigma
-    # the lateral pair's innovations carry its steep ramps' lag, not noise: its variance
-    # learns up to the gate (``sigma_clip``: a_x and the wheels)
-    clip = (ds[P_SIGMA_CLIP] if ds[P_SLOPE + i] == 0.0 else ds[P_GATE]) * sigma
-    bound = max(stat, bound_min)
+    stat = gate * sigma
+    # a_y's innovations carry its steep ramps' lag at the limit, not noise: its variance
+    # learns up to the gate (``sigma_clip``: a_x and the wheels; ``yaw_sigma_clip``: the
+    # yaw rate, whose lag the steer input and the three-reading re-lock take up)
+    if ds[P_SLOPE + i] == 0.0:
+        clip = ds[P_SIGMA_CLIP] * sigma
+    else:
+        clip = (ds[P_YAW_CLIP] if i == YAW_RATE else ds[P_GATE]) * sigma
+    bound = max(stat, bound_min, widen)
     rejecting = math.isfinite(ds[S_REJECT + i])
     warm = ds[S_N] * ds[S_DTNOM] >= ds[P_WARMUP]
     if abs(e) > bound and warm and corroborated:
@@ -978,6 +1254,15 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         if t - ds[S_REJECT + i] < ds[P_SPIKE_MAX] and not step:
             ds[S_LEVEL + i] = pred
             return _SPIKE
+        gap = 2.5 * ds[S_DTNOM]
+        if lateral and not _smooth_three(v, t, prev, t_prev, prev2, t_prev2, stat, gap):
+            # one of the last three readings is off the others' line (a spike among the
+            # samples a steep ramp's lag had the gate reject): not re-locked on this one;
+            # the predictor goes on from the line of the two before
+            slope = (prev - prev2) / (t_prev - t_prev2)
+            ds[S_LEVEL + i] = prev + slope * (t - t_prev)
+            ds[S_TREND + i] = slope
+            return _SPIKE
         # a step, not a spike: re-lock. The lateral pair (``P_SLOPE``: yaw rate and a_y,
         # whose change per sample in a lane change is many times their noise) re-locks on
         # consecutive rejections that move together on the last two readings, level and
@@ -986,9 +1271,11 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min):
         # next samples (and let spikes riding on it through). The two-point slope of a_x
         # and the wheel speeds is mostly their noise over dt: there the trend starts at 0.
         ds[S_LEVEL + i] = v
-        slope = step and ds[P_SLOPE + i] != 0.0 and t > t_prev
+        # (a lateral relock here is on three readings in line, or on a step's two)
+        slope = lateral and (step or _consecutive(t, t_prev, t_prev2, gap)) and t > t_prev
         ds[S_TREND + i] = (v - prev) / (t - t_prev) if slope else 0.0
-        ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
+        if i != YAW_RATE:  # (the yaw rate's lag is the steer input's and this re-lock's)
+            ds[S_VAR + i] += learn * (clip * clip - ds[S_VAR + i])
         ds[S_REJECT + i] = math.nan
         return flags
     if rejecting and t - ds[S_REJECT + i] >= ds[P_SPIKE_MAX]:
@@ -1559,7 +1846,9 @@ def detector_kernel(z, t, ok, present, ds, work):
     if flags & _GAP:
         flags |= _MISSING
     tt = t if math.isfinite(t) else ds[S_TPREV]
-    # ---- spikes and stuck channels
+    # ---- spikes and stuck channels (the lateral pair's predictors first take the steer's
+    # response as their input)
+    _steer_feedthrough(z, ok, tt, dt, ds)
     nu = work[W_NU : W_NU + C]
     nu_wheel = work[W_NU_WHEEL : W_NU_WHEEL + 4]
     for i in range(C):
@@ -1592,7 +1881,9 @@ def detector_kernel(z, t, ok, present, ds, work):
         if ringing and i == AX and not linked and ds[S_TRANS_AXSGN] * nu[i] < 0.0:
             ringing = False
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if i >= OMEGA and i < OMEGA + 4 else 0.0
-        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor)
+        widen = ds[P_AY_STEER_GATE] * abs(ds[S_FF_STEP]) if i == AY else 0.0
+        gate = _yaw_gate(nu, ok, ds) if i == YAW_RATE else ds[P_GATE]
+        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor, widen, gate)
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
