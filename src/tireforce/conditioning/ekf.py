@@ -55,7 +55,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from tireforce.physics.kinematics import wheel_centre_velocity_one
+from tireforce.physics.kinematics import wheel_centre_velocity_cs, wheel_centre_velocity_one
 from tireforce.sensors.guard import AX, AY, OMEGA, U_GPS, YAW_RATE
 
 N_STATES = 7
@@ -165,10 +165,12 @@ def scalar_update(x, P, H, innovation, variance, work):
     """
     n = x.shape[0]
     s = variance
+    # P H by the non-zero entries of H (each sum in j order; a skipped term is an exact 0)
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += P[i, j] * H[j]
+            if H[j] != 0.0:
+                acc += P[i, j] * H[j]
         work[i] = acc
     for i in range(n):
         s += H[i] * work[i]
@@ -177,13 +179,15 @@ def scalar_update(x, P, H, innovation, variance, work):
     inv = 1.0 / s
     for i in range(n):
         x[i] += work[i] * inv * innovation
+    # P <- P - K (P H)^T, symmetrised, in one pass over the upper triangle (the same
+    # products as the full update followed by the symmetrisation)
     for i in range(n):
         ki = work[i] * inv
-        for j in range(n):
-            P[i, j] -= ki * work[j]
-    for i in range(n):
+        P[i, i] -= ki * work[i]
         for j in range(i + 1, n):
-            m = 0.5 * (P[i, j] + P[j, i])
+            a = P[i, j] - ki * work[j]
+            b = P[j, i] - (work[j] * inv) * work[i]
+            m = 0.5 * (a + b)
             P[i, j] = m
             P[j, i] = m
 
@@ -291,9 +295,16 @@ def update(x, P, z, ok, steer, prm, geo, H, work, slip, dt):
     n_ok = 0
     worst = -1
     worst_slip = -1.0
+    # cos and sin of the steer angles, once per sample (the rear wheels' are cos 0, sin 0)
+    c_fl, s_fl = math.cos(steer[0]), math.sin(steer[0])
+    c_fr, s_fr = math.cos(steer[1]), math.sin(steer[1])
+    c_rl, s_rl = math.cos(steer[2]), math.sin(steer[2])
+    c_rr, s_rr = math.cos(steer[3]), math.sin(steer[3])
     for k in range(4):
         if ok[OMEGA + k]:
-            vx = wheel_speed_model(x, steer, geo, k)
+            c = c_fl if k == 0 else (c_fr if k == 1 else (c_rl if k == 2 else c_rr))
+            s = s_fl if k == 0 else (s_fr if k == 1 else (s_rl if k == 2 else s_rr))
+            vx = wheel_centre_velocity_cs(x[U], x[V], x[R], c, s, geo[k], geo[4 + k])[0]
             sl = (z[OMEGA + k] * geo[8] - vx) / max(abs(vx), 1.0)
             slip[k] = sl
             n_ok += 1
@@ -303,9 +314,9 @@ def update(x, P, z, ok, steer, prm, geo, H, work, slip, dt):
     for k in range(4):
         if not ok[OMEGA + k] or (n_ok >= 3 and k == worst):
             continue
-        vx = wheel_speed_model(x, steer, geo, k)
-        c = math.cos(steer[k])
-        s = math.sin(steer[k])
+        c = c_fl if k == 0 else (c_fr if k == 1 else (c_rl if k == 2 else c_rr))
+        s = s_fl if k == 0 else (s_fr if k == 1 else (s_rl if k == 2 else s_rr))
+        vx = wheel_centre_velocity_cs(x[U], x[V], x[R], c, s, geo[k], geo[4 + k])[0]
         for i in range(n):
             H[i] = 0.0
         H[U] = c

@@ -82,6 +82,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
+from tireforce.nrt import borrowed
 from tireforce.observers.wheel_spin import offset_prior_sd
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, DELTA_FL, OMEGA, TORQUE, U_GPS, YAW_RATE
@@ -391,6 +392,9 @@ def theta_update(st, x, y, rk, traction):
 @njit(cache=True)
 def mass_run(st, p, T, FLAGS, Z, OK, has_u, has_torque, OUT):
     """:func:`mass_step` over every row (the batch path: the same kernel)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    st, p, T, FLAGS = borrowed(st), borrowed(p), borrowed(T), borrowed(FLAGS)
+    Z, OK, OUT = borrowed(Z), borrowed(OK), borrowed(OUT)
     for i in range(Z.shape[0]):
         mass_step(st, p, T[i, 0], FLAGS[i, 0], Z[i], OK[i], has_u, has_torque, OUT[i])
 

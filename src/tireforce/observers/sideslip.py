@@ -520,7 +520,14 @@ def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
     The scalar form of :func:`tireforce.physics.kinematics.wheel_centre_velocity` for the
     compiled kernel (the outputs use the physics function; a test checks they agree).
     """
-    return (u - r * y_i) * math.cos(steer) + (v + r * x_i) * math.sin(steer)
+    return heading_speed(u, v, r, math.cos(steer), math.sin(steer), x_i, y_i)
+
+
+@njit(cache=True)
+def heading_speed(u, v, r, c, s, x_i, y_i):
+    """:func:`wheel_speed_along_heading` from the steer angle's cosine ``c`` and sine ``s``
+    (the kernel takes them once per sample)."""
+    return (u - r * y_i) * c + (v + r * x_i) * s
 
 
 @njit(cache=True)
@@ -913,10 +920,14 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     worst = -1
     worst_slip = -1.0
     n_ok = 0
+    # cos and sin of the wheels' steer angles (the rear wheels': cos 0 = 1, sin 0 = 0)
+    c_fl, s_fl = math.cos(delta_fl), math.sin(delta_fl)
+    c_fr, s_fr = math.cos(delta_fr), math.sin(delta_fr)
     for k in range(4):
         if math.isfinite(z[OMEGA + k]):
-            sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
-            vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+            c = c_fl if k == 0 else (c_fr if k == 1 else 1.0)
+            s = s_fl if k == 0 else (s_fr if k == 1 else 0.0)
+            vx = heading_speed(x[U], x[V], x[R], c, s, prm[P_WX + k], prm[P_WY + k])
             sl = abs(z[OMEGA + k] * prm[P_RW] - vx) / max(abs(vx), 1.0)
             n_ok += 1
             if sl > worst_slip:
@@ -927,12 +938,13 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     for k in range(4):
         if not math.isfinite(z[OMEGA + k]) or (n_ok >= 3 and k == worst):
             continue
-        sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
-        vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+        c = c_fl if k == 0 else (c_fr if k == 1 else 1.0)
+        s = s_fl if k == 0 else (s_fr if k == 1 else 0.0)
+        vx = heading_speed(x[U], x[V], x[R], c, s, prm[P_WX + k], prm[P_WY + k])
         y = z[OMEGA + k] * prm[P_RW] - vx
         sl = y / max(abs(vx), 1.0)
         _clear(H)
-        H[U] = math.cos(sd)
+        H[U] = c
         infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
         st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_w, prm[P_SWHEEL] ** 2)
         nis = joseph_update(x, P, H, y, st[17] * infl, PH, K, D)

@@ -185,10 +185,15 @@ def slip_angle(v_x, v_y, v_min=V_MIN):
 def wheel_centre_velocity_one(u, v, yaw_rate, steer, x, y):
     """:func:`wheel_centre_velocity` of one wheel at (x, y) with steer angle ``steer``
     (compiled, scalars): returns (v_x, v_y) [m/s]."""
+    return wheel_centre_velocity_cs(u, v, yaw_rate, math.cos(steer), math.sin(steer), x, y)
+
+
+@njit(cache=True)
+def wheel_centre_velocity_cs(u, v, yaw_rate, c, s, x, y):
+    """:func:`wheel_centre_velocity_one` from the steer angle's cosine ``c`` and sine ``s``
+    (for a kernel that takes them once per sample): returns (v_x, v_y) [m/s]."""
     vxb = u - yaw_rate * y
     vyb = v + yaw_rate * x
-    c = math.cos(steer)
-    s = math.sin(steer)
     return vxb * c + vyb * s, -vxb * s + vyb * c
 
 
