@@ -233,6 +233,8 @@ class OnlineEstimator:
         est = self._estimate(s)
         if truth is not None and self.model_.config.online_learning:
             learn_sample(self.model_, self.stages_, s, truth)
+            # an update may replace a module's arrays: the chain holds the old ones
+            self._steps = compile_steps(self.stages_, self._s)
         return est
 
     # ------------------------------------------------------------------ batch

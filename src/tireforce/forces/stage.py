@@ -15,7 +15,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit, typeof
+from numba.core import types
 
+from tireforce.chain import Call
+from tireforce.forces.priors import _load_transfer_kernel
+from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
 from tireforce.stage import Stage
 
 DIRECTIONS = ("fx", "fy", "fz")
@@ -94,6 +99,166 @@ class ForceBank:
         return {d: mods[d].predict(self.features(r, BASE, d, mu_hat)) for d in directions}
 
 
+# ------------------------------------------------------------ the compiled per-sample path
+# ForceStage.step as one kernel call (tireforce.chain): the SOFNN modules' own per-sample
+# kernel (_predict_one_into, as their predict_one) and the Eq. 16 prior's, with the bank's
+# friction input and the cross-fade of ForceStage.step. Module m = 3 set + direction; its
+# arrays are the m-th entries of tuples (one numba type for all, so m is a run-time index).
+
+
+@njit(cache=True)
+def _mu_input(r, mu_hat, lo, hi, fixed, use_fixed):
+    """:meth:`ForceBank.mu_input` of one sample (Python's min(max(mu, lo), hi))."""
+    if use_fixed:
+        return fixed[r]
+    m = mu_hat
+    if lo[r] > m:
+        m = lo[r]
+    if hi[r] < m:
+        m = hi[r]
+    return m
+
+
+@njit(cache=True)
+def _gather(base, idx, mu_in, x):
+    """The module input: ``base[idx]`` and the friction input last."""
+    for j in range(idx.shape[0]):
+        x[j] = base[idx[j]]
+    x[idx.shape[0]] = mu_in
+
+
+@njit(cache=True)
+def _add_prior(x, prior, lt, po, out):
+    """``out`` += the Eq. 16 prior of ``x`` (``prior`` = [i_ax, i_ay], -1: none)."""
+    if prior[0] >= 0:
+        _load_transfer_kernel(x, prior[0], prior[1], lt, po)
+        for k in range(out.shape[0]):
+            out[k] = out[k] + po[k]
+
+
+@njit(cache=True)
+def _road_forces(r, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
+                 CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
+    """Forces of road r (constant consequents) into ``out`` (3, 4): fx, fy, fz."""
+    mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
+    for d in range(3):
+        m = 3 * set_of[r] + d
+        x = X[m]
+        _gather(base, IDX[m], mu_in, x)
+        _predict_one_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m], YSPAN[m],
+                          NORM[m], XS[m], H[m], out[d])  # fmt: skip
+        _add_prior(x, PRIOR[m], LT[m], PO[m], out[d])
+
+
+@njit(cache=True)
+def _road_forces_linear(r, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
+    """:func:`_road_forces` for linear consequents."""
+    mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
+    for d in range(3):
+        m = 3 * set_of[r] + d
+        x = X[m]
+        _gather(base, IDX[m], mu_in, x)
+        _predict_one_linear_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m],
+                                 YSPAN[m], NORM[m], XS[m], H[m], out[d])  # fmt: skip
+        _add_prior(x, PRIOR[m], LT[m], PO[m], out[d])
+
+
+@njit(cache=True)
+def _write_forces(road, cur_out, prev_out, faded, fx, fy, fz):
+    """The current road's forces, cross-faded with the previous road's (``faded``)."""
+    w = road[2]
+    for k in range(4):
+        if faded:
+            fx[k] = w * cur_out[0, k] + (1.0 - w) * prev_out[0, k]
+            fy[k] = w * cur_out[1, k] + (1.0 - w) * prev_out[1, k]
+            fz[k] = w * cur_out[2, k] + (1.0 - w) * prev_out[2, k]
+        else:
+            fx[k] = cur_out[0, k]
+            fy[k] = cur_out[1, k]
+            fz[k] = cur_out[2, k]
+
+
+@njit(cache=True)
+def force_step_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                      XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out,
+                      prev_out, fx, fy, fz):  # fmt: skip
+    """One sample of :class:`ForceStage` (constant consequents; module comment above)."""
+    cur, prev = int(road[0]), int(road[1])
+    mu_hat = friction[0]
+    _road_forces(cur, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
+                 CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out)  # fmt: skip
+    faded = road[2] < 1.0 and prev != cur
+    if faded:
+        _road_forces(prev, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                     XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                     prev_out)  # fmt: skip
+    _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
+
+
+@njit(cache=True)
+def force_step_linear_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, IDX, X, XS,
+                             XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                             cur_out, prev_out, fx, fy, fz):  # fmt: skip
+    """:func:`force_step_kernel` for linear consequents."""
+    cur, prev = int(road[0]), int(road[1])
+    mu_hat = friction[0]
+    _road_forces_linear(cur, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                        cur_out)  # fmt: skip
+    faded = road[2] < 1.0 and prev != cur
+    if faded:
+        _road_forces_linear(prev, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS,
+                            XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                            prev_out)  # fmt: skip
+    _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
+
+
+def _uniform(items):
+    """``items`` as a tuple of one numba type (a run-time index works), else None."""
+    tup = tuple(items)
+    return tup if isinstance(typeof(tup), types.UniTuple) else None
+
+
+def compiled_bank(bank: ForceBank):
+    """The kernel and bank arguments of the compiled per-sample path, or None where a
+    module is no SOFNN with 4 outputs, the consequents differ, or the arrays' types do."""
+    linear, cols = None, []
+    prior, lt = [], []
+    for mods in bank.modules:
+        for mod in mods:
+            args = getattr(mod.learner, "kernel_args", None)
+            if args is None:
+                return None
+            lin, arrays = args()
+            if arrays[4].shape[-1] != 4 or (linear is not None and lin != linear):
+                return None
+            linear = lin
+            cols.append(arrays)
+            p = mod.prior
+            if p is None:
+                prior.append(np.array([-1, -1], np.int64))
+                lt.append(np.zeros(1))
+            else:
+                prior.append(np.array([p._i_ax, p._i_ay], np.int64))
+                lt.append(p._prm)
+    idx = [bank.indices[d] for _ in bank.modules for d in DIRECTIONS]
+    X = [np.empty(len(i) + 1) for i in idx]
+    XS = [np.empty(len(i) + 1) for i in idx]
+    PO = [np.empty(4) for _ in idx]
+    parts = [idx, X, XS, *zip(*cols, strict=True), prior, lt, PO]
+    tuples = [_uniform(p) for p in parts]
+    if any(t is None for t in tuples):
+        return None
+    n_roads = bank.n_roads
+    use_fixed = bank.fixed_mu is not None
+    head = (np.asarray(bank.set_of, np.int64), bank.mu_range[:, 0].copy(),
+            bank.mu_range[:, 1].copy(), bank.fixed_mu.copy() if use_fixed
+            else np.zeros(n_roads), use_fixed)  # fmt: skip
+    kernel = force_step_linear_kernel if linear else force_step_kernel
+    return kernel, (*head, *tuples), (np.empty((3, 4)), np.empty((3, 4)))
+
+
 class ForceStage(Stage):
     """Fx, Fy, Fz of the four tires from the classified road's modules.
 
@@ -109,8 +274,20 @@ class ForceStage(Stage):
     def __init__(self, bank: ForceBank) -> None:
         self.bank = bank
 
+    def step_call(self, s) -> Call | None:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`; the modules' arrays as
+        they are now: rebuild after an online update), or None where the bank's modules
+        have no compiled form (:func:`compiled_bank`)."""
+        compiled = compiled_bank(self.bank)
+        if compiled is None:
+            return None
+        kernel, bank_args, (cur_out, prev_out) = compiled
+        return Call(kernel, (s["road"], s["base"], s["friction"], *bank_args, cur_out,
+                             prev_out, s["fx"], s["fy"], s["fz"]))  # fmt: skip
+
     def step(self, s) -> None:
-        """One sample."""
+        """One sample (the modules' ``predict_one``; :meth:`step_call` gives the same
+        numbers in one compiled call)."""
         cur_f, prev_f, w = s["road"].tolist()
         cur, prev = int(cur_f), int(prev_f)
         base = s["base"]

@@ -659,6 +659,17 @@ class SOFNNNetwork:
         )
         return float(out[0]) if self._y_1d else out.copy()
 
+    def kernel_args(self):
+        """What :meth:`predict_one` passes its kernel: ``(linear, arrays)``, ``arrays`` =
+        (x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, h), for a
+        caller that runs the same kernel in a compiled loop (the estimator's force stage);
+        valid until the next fit or online update (which may replace the arrays)."""
+        self._check_fitted()
+        arrays = (self._x_scale.low, self._x_scale.span, self.centres_, self._inv_w,
+                  self.weights_, self._y_scale.low, self._y_scale.span, bool(self.normalized),
+                  self._h)  # fmt: skip
+        return self.weights_.ndim == 3, arrays
+
     def predict_rows(self, X):
         """Every row through the per-sample kernel of :meth:`predict_one` (compiled loop).
 
