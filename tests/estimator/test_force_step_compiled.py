@@ -1,13 +1,14 @@
-"""The force stage's compiled step (one kernel call in the chain) gives the numbers of its
-Python step (the modules' ``predict_one``) and of its batch ``run``, sample by sample,
-through road switches and cross-fades, and after an online update of the modules."""
+"""The networks-mode stages' compiled steps (the force, friction, road and check stages as
+kernel calls in the chain) give the numbers of their Python steps (the modules'
+``predict_one``) and of their batch ``run``, sample by sample, through road switches and
+cross-fades, and after an online update of the modules."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from tireforce.assembly import run_recording
+from tireforce.assembly import run_recording, step_recording
 from tireforce.forces.stage import ForceStage, compiled_bank
 from tireforce.pipeline import OnlineEstimator
 
@@ -62,6 +63,25 @@ def test_chained_step_after_online_learning_equals_python_step(trained_networks,
     stage.step(s)
     for d, g in zip(("fx", "fy", "fz"), got, strict=True):
         np.testing.assert_array_equal(g, s[d])
+
+
+def test_networks_chain_equals_python_steps_and_predict(trained_networks, toy):
+    est, _ = trained_networks
+    df = toy(500, seed=31, mu=0.5)
+    fields = ("mu_raw", "friction", "road_physics", "road", "fx", "fy", "fz")
+    est.reset()
+    chained = {f: [] for f in fields}
+    for r in df.to_dict("records"):
+        est.step(r)
+        for f in fields:
+            chained[f].append(est._s[f].copy())
+    assert len(est._steps) == 1  # every stage in one compiled call
+    python = step_recording(est.stages_, df, fields)  # the stages' Python steps
+    batch = run_recording(est.stages_, df)
+    for f in fields:
+        np.testing.assert_array_equal(np.array(chained[f]), python[f])
+        np.testing.assert_allclose(np.array(chained[f]), batch[f], rtol=0, atol=1e-9)
+    assert len(np.unique(batch["road_physics"])) > 1  # the check ran and decided
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,10 +11,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numba.extending import overload
 
 from tireforce.errors import ModelFileError, TireforceError
 from tireforce.forces.priors import prior_from_dict
 from tireforce.learners import get_learner
+from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
 
 
 class Module:
@@ -140,3 +142,21 @@ class Module:
             f"Module({self.name!r}, n_in={len(self.inputs)}, n_out={len(self.outputs)}, "
             f"learner={self.learner_name!r}, rules={self.n_rules})"
         )
+
+
+def module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized,
+                        xs, h, out):  # fmt: skip
+    """A SOFNN module's per-sample kernel (constant or linear consequents, by the rank of
+    ``weights``): the compiled form of its ``predict_one`` into ``out``."""
+    raise NotImplementedError("compiled only (numba overload)")
+
+
+@overload(module_predict_into, jit_options={"cache": True})
+def _module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized,
+                         xs, h, out):  # fmt: skip
+    kernel = _predict_one_linear_into if weights.ndim == 3 else _predict_one_into
+
+    def impl(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, xs, h, out):
+        kernel(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, xs, h, out)
+
+    return impl

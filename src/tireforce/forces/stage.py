@@ -19,8 +19,8 @@ from numba import njit, typeof
 from numba.core import types
 
 from tireforce.chain import Call
+from tireforce.forces.modules import module_predict_into
 from tireforce.forces.priors import _load_transfer_kernel
-from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
 from tireforce.stage import Stage
 
 DIRECTIONS = ("fx", "fy", "fz")
@@ -137,30 +137,17 @@ def _add_prior(x, prior, lt, po, out):
 
 
 @njit(cache=True)
-def _road_forces(r, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
-                 CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
-    """Forces of road r (constant consequents) into ``out`` (3, 4): fx, fy, fz."""
+def road_forces(r, mu_hat, base, n_dir, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
+    """:meth:`ForceBank.one` compiled: road r's first ``n_dir`` of fx, fy, fz into the rows
+    of ``out`` (3, 4) [N] (the bank's arguments: :func:`compiled_bank`)."""
     mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
-    for d in range(3):
+    for d in range(n_dir):
         m = 3 * set_of[r] + d
         x = X[m]
         _gather(base, IDX[m], mu_in, x)
-        _predict_one_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m], YSPAN[m],
-                          NORM[m], XS[m], H[m], out[d])  # fmt: skip
-        _add_prior(x, PRIOR[m], LT[m], PO[m], out[d])
-
-
-@njit(cache=True)
-def _road_forces_linear(r, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
-    """:func:`_road_forces` for linear consequents."""
-    mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
-    for d in range(3):
-        m = 3 * set_of[r] + d
-        x = X[m]
-        _gather(base, IDX[m], mu_in, x)
-        _predict_one_linear_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m],
-                                 YSPAN[m], NORM[m], XS[m], H[m], out[d])  # fmt: skip
+        module_predict_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m], YSPAN[m],
+                            NORM[m], XS[m], H[m], out[d])  # fmt: skip
         _add_prior(x, PRIOR[m], LT[m], PO[m], out[d])
 
 
@@ -183,34 +170,16 @@ def _write_forces(road, cur_out, prev_out, faded, fx, fy, fz):
 def force_step_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
                       XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out,
                       prev_out, fx, fy, fz):  # fmt: skip
-    """One sample of :class:`ForceStage` (constant consequents; module comment above)."""
+    """One sample of :class:`ForceStage` (the comment above :func:`_mu_input`)."""
     cur, prev = int(road[0]), int(road[1])
     mu_hat = friction[0]
-    _road_forces(cur, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
-                 CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out)  # fmt: skip
+    road_forces(cur, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
+                CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out)  # fmt: skip
     faded = road[2] < 1.0 and prev != cur
     if faded:
-        _road_forces(prev, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                     XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
-                     prev_out)  # fmt: skip
-    _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
-
-
-@njit(cache=True)
-def force_step_linear_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, IDX, X, XS,
-                             XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
-                             cur_out, prev_out, fx, fy, fz):  # fmt: skip
-    """:func:`force_step_kernel` for linear consequents."""
-    cur, prev = int(road[0]), int(road[1])
-    mu_hat = friction[0]
-    _road_forces_linear(cur, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
-                        cur_out)  # fmt: skip
-    faded = road[2] < 1.0 and prev != cur
-    if faded:
-        _road_forces_linear(prev, mu_hat, base, set_of, lo, hi, fixed, use_fixed, IDX, X, XS,
-                            XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
-                            prev_out)  # fmt: skip
+        road_forces(prev, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                    XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                    prev_out)  # fmt: skip
     _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
 
 
@@ -221,8 +190,8 @@ def _uniform(items):
 
 
 def compiled_bank(bank: ForceBank):
-    """The kernel and bank arguments of the compiled per-sample path, or None where a
-    module is no SOFNN with 4 outputs, the consequents differ, or the arrays' types do."""
+    """The bank arguments of :func:`road_forces` (set_of ... PO), or None where a module is
+    no SOFNN with 4 outputs, the consequents differ, or the arrays' types do."""
     linear, cols = None, []
     prior, lt = [], []
     for mods in bank.modules:
@@ -255,8 +224,7 @@ def compiled_bank(bank: ForceBank):
     head = (np.asarray(bank.set_of, np.int64), bank.mu_range[:, 0].copy(),
             bank.mu_range[:, 1].copy(), bank.fixed_mu.copy() if use_fixed
             else np.zeros(n_roads), use_fixed)  # fmt: skip
-    kernel = force_step_linear_kernel if linear else force_step_kernel
-    return kernel, (*head, *tuples), (np.empty((3, 4)), np.empty((3, 4)))
+    return (*head, *tuples)
 
 
 class ForceStage(Stage):
@@ -278,12 +246,12 @@ class ForceStage(Stage):
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`; the modules' arrays as
         they are now: rebuild after an online update), or None where the bank's modules
         have no compiled form (:func:`compiled_bank`)."""
-        compiled = compiled_bank(self.bank)
-        if compiled is None:
+        bank_args = compiled_bank(self.bank)
+        if bank_args is None:
             return None
-        kernel, bank_args, (cur_out, prev_out) = compiled
-        return Call(kernel, (s["road"], s["base"], s["friction"], *bank_args, cur_out,
-                             prev_out, s["fx"], s["fy"], s["fz"]))  # fmt: skip
+        return Call(force_step_kernel, (s["road"], s["base"], s["friction"], *bank_args,
+                                        np.empty((3, 4)), np.empty((3, 4)), s["fx"], s["fy"],
+                                        s["fz"]))  # fmt: skip
 
     def step(self, s) -> None:
         """One sample (the modules' ``predict_one``; :meth:`step_call` gives the same

@@ -13,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call
 from tireforce.conditioning.conditioner import O_FLAGS, O_T
 from tireforce.forces.features import B_ACCEL_G, B_ALPHA, B_AX, B_AY, B_RDOT, B_U
+from tireforce.forces.modules import module_predict_into
 from tireforce.friction.gate import N_FRICTION_STATE, SIGMA_EDGES, friction_kernel
 from tireforce.friction.physics import N_SATURATION_STATE, S_HOLD, saturation_kernel
 from tireforce.nrt import borrowed
@@ -46,6 +48,20 @@ def friction_stage_kernel(mu_raw, base, cond, fst, fprm, edges, values, sst, spr
         out,
     )
     out[F_HELD] = 1.0 if sst[3] > 0.0 and t - sst[1] < sprm[S_HOLD] and sprm[0] > 0.5 else 0.0
+
+
+@njit(cache=True)
+def friction_step_kernel(base, cond, idx, x, x_low, x_span, centres, inv_w, weights, y_low,
+                         y_span, normalized, xs, h, y, fst, fprm, edges, values, sst, sprm,
+                         mu_raw, out):  # fmt: skip
+    """One sample of :class:`FrictionStage` in one call: the SOFNN mu module's per-sample
+    kernel on ``base[idx]`` (its ``predict_one``), then :func:`friction_stage_kernel`."""
+    for j in range(idx.shape[0]):
+        x[j] = base[idx[j]]
+    module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized,
+                        xs, h, y)  # fmt: skip
+    mu_raw[0] = y[0]
+    friction_stage_kernel(mu_raw[0], base, cond, fst, fprm, edges, values, sst, sprm, out)
 
 
 @njit(cache=True)
@@ -99,8 +115,22 @@ class FrictionStage(Stage):
     def _kernel_args(self):
         return self.fst, self.gate, SIGMA_EDGES, self.sigma_table, self.sst, self.saturation
 
+    def step_call(self, s) -> Call | None:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`; the module's arrays as
+        they are now), or None where the mu module is no SOFNN or has a prior."""
+        args = getattr(self.module.learner, "kernel_args", None)
+        if args is None or self.module.prior is not None:
+            return None
+        _, arrays = args()
+        n = len(self.indices)
+        return Call(friction_step_kernel, (s["base"], s["conditioned"], self.indices,
+                                           np.empty(n), *arrays[:8], np.empty(n), arrays[8],
+                                           np.empty(arrays[4].shape[-1]), *self._kernel_args(),
+                                           s["mu_raw"], s["friction"]))  # fmt: skip
+
     def step(self, s) -> None:
-        """One sample."""
+        """One sample (the module's ``predict_one``; :meth:`step_call` gives the same numbers
+        in one compiled call)."""
         base = s["base"]
         mu_raw = s["mu_raw"]
         mu_raw[0] = self._predict_one(base[self.indices])[0]

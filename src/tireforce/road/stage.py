@@ -25,7 +25,9 @@ import math
 import numpy as np
 from numba import njit
 
+from tireforce.chain import Call
 from tireforce.conditioning.conditioner import O_AX, O_AY, O_RDOT, O_STEER, O_T
+from tireforce.forces.stage import compiled_bank, road_forces
 from tireforce.nrt import borrowed
 from tireforce.road.classifier import N_ROAD_STATE, road_kernel
 from tireforce.road.crosscheck import ACCEL_SCALE, YAW_ACCEL_SCALE, planar_cost_kernel
@@ -46,6 +48,15 @@ def road_stage_kernel(mu_hat, observable, flags, t, best_prev, physics, protos, 
         st[1] = -1.0  # no candidate (road_kernel's state layout)
     m = protos[best_prev] if physics and best_prev >= 0 else mu_hat
     road_kernel(m, observable, t, protos, prm, st, out)
+
+
+@njit(cache=True)
+def road_step_kernel(fr, flags, cond, road_physics, physics, protos, prm, st, out):
+    """One sample of :class:`RoadStage` from its fields (``road_physics``: the previous
+    sample's check)."""
+    best = road_physics[0] if physics else -1
+    road_stage_kernel(fr[0], fr[2] > 0.5, flags[0], cond[O_T], best, physics, protos, prm, st,
+                      out)  # fmt: skip
 
 
 @njit(cache=True)
@@ -102,6 +113,13 @@ class RoadStage(Stage):
     def reset(self) -> None:
         """Classifier state of a new stream."""
         self.st = np.zeros(N_ROAD_STATE)
+
+    def step_call(self, s) -> Call:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
+        rp = s["road_physics"] if self.physics_decides else np.full(1, -1, np.int64)
+        return Call(road_step_kernel, (s["friction"], s["flags"], s["conditioned"], rp,
+                                       self.physics_decides, self.prototypes, self.settings,
+                                       self.st, s["road"]))  # fmt: skip
 
     def step(self, s) -> None:
         """One sample (``road_physics`` still holds the previous sample's check)."""
@@ -169,6 +187,27 @@ def check_kernel(FX, FY, cond, wx, wy, mass, yaw_inertia, a, cost, st, work):
 
 
 @njit(cache=True)
+def check_step_kernel(base, friction, cond, nb, check_every, set_of, lo, hi, fixed, use_fixed,
+                      IDX, X, XS, XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT,
+                      PO, buf, FX, FY, wx, wy, mass, yaw_inertia, a, cost, st, work, out):  # fmt: skip
+    """One sample of :class:`PhysicsCheckStage` in one call: every ``check_every``-th
+    sample each road's fx, fy (:func:`tireforce.forces.stage.road_forces`, the bank's
+    compiled form) into :func:`check_kernel`; ``nb`` = [samples seen, best road]."""
+    if nb[0] % check_every == 0:
+        mu_hat = friction[0]
+        for r in range(FX.shape[0]):
+            road_forces(r, mu_hat, base, 2, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
+                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+                        buf)  # fmt: skip
+            for k in range(4):
+                FX[r, k] = buf[0, k]
+                FY[r, k] = buf[1, k]
+        nb[1] = check_kernel(FX, FY, cond, wx, wy, mass, yaw_inertia, a, cost, st, work)
+    nb[0] += 1
+    out[0] = nb[1]
+
+
+@njit(cache=True)
 def check_run_kernel(FX, FY, COND, rows, wx, wy, mass, yaw_inertia, a, cost, st, work, best, BEST):
     """:func:`check_kernel` at the checked rows; every row gets the latest best road
     (``best`` before the first checked row)."""
@@ -225,26 +264,37 @@ class PhysicsCheckStage(Stage):
         """No check yet."""
         self.cost = np.zeros(self.bank.n_roads)
         self.st = np.zeros(1)
-        self.n = 0
-        self.best = -1
+        self.nb = np.array([0, -1], np.int64)  # samples seen, best road (-1: none yet)
 
     def _args(self):
         return self.wx, self.wy, self.mass, self.yaw_inertia, self.a, self.cost, self.st, self.work
 
+    def step_call(self, s) -> Call | None:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`; the modules' arrays as
+        they are now), or None where the bank has no compiled form."""
+        bank_args = compiled_bank(self.bank)
+        if bank_args is None:
+            return None
+        return Call(check_step_kernel, (s["base"], s["friction"], s["conditioned"], self.nb,
+                                        self.check_every, *bank_args, np.empty((3, 4)),
+                                        self._fx, self._fy, *self._args(),
+                                        s["road_physics"]))  # fmt: skip
+
     def step(self, s) -> None:
-        """One sample."""
-        if self.n % self.check_every == 0:
+        """One sample (the bank's ``one``; :meth:`step_call` gives the same numbers in one
+        compiled call)."""
+        if self.nb[0] % self.check_every == 0:
             base, mu_hat = s["base"], s["friction"][0]
             for r in range(self.bank.n_roads):
                 self._fx[r], self._fy[r] = self.bank.one(r, base, mu_hat, 2)
-            self.best = int(check_kernel(self._fx, self._fy, s["conditioned"], *self._args()))
-        self.n += 1
-        s["road_physics"][0] = self.best
+            self.nb[1] = check_kernel(self._fx, self._fy, s["conditioned"], *self._args())
+        self.nb[0] += 1
+        s["road_physics"][0] = self.nb[1]
 
     def run(self, S) -> None:
         """A recording: the modules at the checked rows only."""
         n = len(S["base"])
-        rows = np.flatnonzero((np.arange(n) + self.n) % self.check_every == 0)
+        rows = np.flatnonzero((np.arange(n) + self.nb[0]) % self.check_every == 0)
         FX = np.zeros((self.bank.n_roads, len(rows), 4))
         FY = np.zeros_like(FX)
         BASE, mu_hat = S["base"][rows], S["friction"][rows, 0]
@@ -252,9 +302,10 @@ class PhysicsCheckStage(Stage):
             F = self.bank.batch(r, BASE, mu_hat, ("fx", "fy"))
             FX[r], FY[r] = F["fx"], F["fy"]
         BEST = S["road_physics"]
-        check_run_kernel(FX, FY, S["conditioned"], rows, *self._args(), self.best, BEST)
-        self.n += n
-        self.best = int(BEST[-1, 0]) if n else self.best
+        check_run_kernel(FX, FY, S["conditioned"], rows, *self._args(), int(self.nb[1]), BEST)
+        self.nb[0] += n
+        if n:
+            self.nb[1] = BEST[-1, 0]
 
 
 __all__ = ["PhysicsCheckStage", "RoadStage", "check_kernel", "road_stage_kernel"]
