@@ -15,12 +15,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit, typeof
-from numba.core import types
+from numba import njit
 
 from tireforce.chain import Call
-from tireforce.forces.modules import module_predict_into
 from tireforce.forces.priors import _load_transfer_kernel
+from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
 from tireforce.stage import Stage
 
 DIRECTIONS = ("fx", "fy", "fz")
@@ -101,9 +100,15 @@ class ForceBank:
 
 # ------------------------------------------------------------ the compiled per-sample path
 # ForceStage.step as one kernel call (tireforce.chain): the SOFNN modules' own per-sample
-# kernel (_predict_one_into, as their predict_one) and the Eq. 16 prior's, with the bank's
-# friction input and the cross-fade of ForceStage.step. Module m = 3 set + direction; its
-# arrays are the m-th entries of tuples (one numba type for all, so m is a run-time index).
+# kernels (_predict_one_into / _predict_one_linear_into, as their predict_one) and the
+# Eq. 16 prior's, with the bank's friction input and the cross-fade of ForceStage.step.
+# The bank is packed into three arrays (compiled_bank): a table MT (one row per module
+# m = 3 set + direction, columns T_*: sizes and offsets), the input indices IX and every
+# float FLT (the modules' arrays, copied, and their work buffers), so that a kernel call
+# passes three arrays, whatever the number of roads.
+(T_NIN, T_L, T_MO, T_LIN, T_NORM, T_NIDX, T_IDX, T_XLOW, T_XSPAN, T_CENT, T_INVW, T_W, T_YLOW,
+ T_YSPAN, T_H, T_X, T_XS, T_PAX, T_PAY, T_LT, T_NLT, T_PO) = range(22)  # fmt: skip
+N_T = 22
 
 
 @njit(cache=True)
@@ -120,35 +125,47 @@ def _mu_input(r, mu_hat, lo, hi, fixed, use_fixed):
 
 
 @njit(cache=True)
-def _gather(base, idx, mu_in, x):
-    """The module input: ``base[idx]`` and the friction input last."""
-    for j in range(idx.shape[0]):
-        x[j] = base[idx[j]]
-    x[idx.shape[0]] = mu_in
-
-
-@njit(cache=True)
-def _add_prior(x, prior, lt, po, out):
-    """``out`` += the Eq. 16 prior of ``x`` (``prior`` = [i_ax, i_ay], -1: none)."""
-    if prior[0] >= 0:
-        _load_transfer_kernel(x, prior[0], prior[1], lt, po)
-        for k in range(out.shape[0]):
+def module_forces(m, base, mu_in, MT, IX, FLT, out):
+    """Module m of a packed bank on ``base[idx]`` and the friction input ``mu_in``: its
+    ``predict_one`` (plus its Eq. 16 prior) into ``out`` (4,) [N]."""
+    n, l, mo = MT[m, T_NIN], MT[m, T_L], MT[m, T_MO]
+    x = FLT[MT[m, T_X] : MT[m, T_X] + n]
+    ni, o = MT[m, T_NIDX], MT[m, T_IDX]
+    for j in range(ni):
+        x[j] = base[IX[o + j]]
+    x[ni] = mu_in
+    x_low = FLT[MT[m, T_XLOW] : MT[m, T_XLOW] + n]
+    x_span = FLT[MT[m, T_XSPAN] : MT[m, T_XSPAN] + n]
+    centres = FLT[MT[m, T_CENT] : MT[m, T_CENT] + l * n].reshape((l, n))
+    inv_w = FLT[MT[m, T_INVW] : MT[m, T_INVW] + l * n].reshape((l, n))
+    y_low = FLT[MT[m, T_YLOW] : MT[m, T_YLOW] + mo]
+    y_span = FLT[MT[m, T_YSPAN] : MT[m, T_YSPAN] + mo]
+    h = FLT[MT[m, T_H] : MT[m, T_H] + l]
+    xs = FLT[MT[m, T_XS] : MT[m, T_XS] + n]
+    normalized = MT[m, T_NORM] != 0
+    if MT[m, T_LIN] != 0:
+        w3 = FLT[MT[m, T_W] : MT[m, T_W] + l * (n + 1) * mo].reshape((l, n + 1, mo))
+        _predict_one_linear_into(x, x_low, x_span, centres, inv_w, w3, y_low, y_span,
+                                 normalized, xs, h, out)  # fmt: skip
+    else:
+        w2 = FLT[MT[m, T_W] : MT[m, T_W] + l * mo].reshape((l, mo))
+        _predict_one_into(x, x_low, x_span, centres, inv_w, w2, y_low, y_span, normalized, xs,
+                          h, out)  # fmt: skip
+    if MT[m, T_PAX] >= 0:  # out + the Eq. 16 prior, as Module.predict_one
+        po = FLT[MT[m, T_PO] : MT[m, T_PO] + 4]
+        lt = FLT[MT[m, T_LT] : MT[m, T_LT] + MT[m, T_NLT]]
+        _load_transfer_kernel(x, MT[m, T_PAX], MT[m, T_PAY], lt, po)
+        for k in range(mo):
             out[k] = out[k] + po[k]
 
 
 @njit(cache=True)
-def road_forces(r, mu_hat, base, n_dir, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, out):  # fmt: skip
+def road_forces(r, mu_hat, base, n_dir, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT, out):
     """:meth:`ForceBank.one` compiled: road r's first ``n_dir`` of fx, fy, fz into the rows
     of ``out`` (3, 4) [N] (the bank's arguments: :func:`compiled_bank`)."""
     mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
     for d in range(n_dir):
-        m = 3 * set_of[r] + d
-        x = X[m]
-        _gather(base, IDX[m], mu_in, x)
-        module_predict_into(x, XLOW[m], XSPAN[m], CENT[m], INVW[m], W[m], YLOW[m], YSPAN[m],
-                            NORM[m], XS[m], H[m], out[d])  # fmt: skip
-        _add_prior(x, PRIOR[m], LT[m], PO[m], out[d])
+        module_forces(3 * set_of[r] + d, base, mu_in, MT, IX, FLT, out[d])
 
 
 @njit(cache=True)
@@ -167,64 +184,63 @@ def _write_forces(road, cur_out, prev_out, faded, fx, fy, fz):
 
 
 @njit(cache=True)
-def force_step_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                      XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out,
-                      prev_out, fx, fy, fz):  # fmt: skip
-    """One sample of :class:`ForceStage` (the comment above :func:`_mu_input`)."""
+def force_step_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT,
+                      cur_out, prev_out, fx, fy, fz):  # fmt: skip
+    """One sample of :class:`ForceStage` (the comment above :data:`N_T`)."""
     cur, prev = int(road[0]), int(road[1])
     mu_hat = friction[0]
-    road_forces(cur, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW, XSPAN,
-                CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO, cur_out)  # fmt: skip
+    road_forces(cur, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT, cur_out)
     faded = road[2] < 1.0 and prev != cur
     if faded:
-        road_forces(prev, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                    XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
+        road_forces(prev, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT,
                     prev_out)  # fmt: skip
     _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
 
 
-def _uniform(items):
-    """``items`` as a tuple of one numba type (a run-time index works), else None."""
-    tup = tuple(items)
-    return tup if isinstance(typeof(tup), types.UniTuple) else None
-
-
 def compiled_bank(bank: ForceBank):
-    """The bank arguments of :func:`road_forces` (set_of ... PO), or None where a module is
-    no SOFNN with 4 outputs, the consequents differ, or the arrays' types do."""
-    linear, cols = None, []
-    prior, lt = [], []
+    """The bank arguments of :func:`road_forces` (set_of, lo, hi, fixed, use_fixed, MT, IX,
+    FLT; copies of the modules' arrays as they are now), or None where a module is no
+    SOFNN with 4 outputs and the bank's inputs."""
+    floats: list[np.ndarray] = []
+    ints: list[np.ndarray] = []
+    size = [0, 0]
+
+    def put(a, k=0):
+        a = np.ascontiguousarray(a, np.int64 if k else float).ravel()
+        (ints if k else floats).append(a)
+        size[k] += a.size
+        return size[k] - a.size
+
+    rows = []
     for mods in bank.modules:
-        for mod in mods:
+        for d, mod in zip(DIRECTIONS, mods, strict=True):
             args = getattr(mod.learner, "kernel_args", None)
             if args is None:
                 return None
-            lin, arrays = args()
-            if arrays[4].shape[-1] != 4 or (linear is not None and lin != linear):
+            linear, (x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, _h) = args()
+            l, n = centres.shape
+            mo = weights.shape[-1]
+            idx = bank.indices[d]
+            if mo != 4 or n != len(idx) + 1:
                 return None
-            linear = lin
-            cols.append(arrays)
+            t = np.full(N_T, -1, np.int64)
+            t[T_NIN], t[T_L], t[T_MO] = n, l, mo
+            t[T_LIN], t[T_NORM], t[T_NIDX] = int(linear), int(bool(normalized)), len(idx)
+            t[T_IDX] = put(idx, 1)
+            t[T_XLOW], t[T_XSPAN] = put(x_low), put(x_span)
+            t[T_CENT], t[T_INVW], t[T_W] = put(centres), put(inv_w), put(weights)
+            t[T_YLOW], t[T_YSPAN] = put(y_low), put(y_span)
+            t[T_H], t[T_X], t[T_XS] = put(np.zeros(l)), put(np.zeros(n)), put(np.zeros(n))
             p = mod.prior
-            if p is None:
-                prior.append(np.array([-1, -1], np.int64))
-                lt.append(np.zeros(1))
-            else:
-                prior.append(np.array([p._i_ax, p._i_ay], np.int64))
-                lt.append(p._prm)
-    idx = [bank.indices[d] for _ in bank.modules for d in DIRECTIONS]
-    X = [np.empty(len(i) + 1) for i in idx]
-    XS = [np.empty(len(i) + 1) for i in idx]
-    PO = [np.empty(4) for _ in idx]
-    parts = [idx, X, XS, *zip(*cols, strict=True), prior, lt, PO]
-    tuples = [_uniform(p) for p in parts]
-    if any(t is None for t in tuples):
-        return None
-    n_roads = bank.n_roads
+            if p is not None:
+                t[T_PAX], t[T_PAY] = p._i_ax, p._i_ay
+                t[T_LT], t[T_NLT], t[T_PO] = put(p._prm), len(p._prm), put(np.zeros(4))
+            rows.append(t)
     use_fixed = bank.fixed_mu is not None
-    head = (np.asarray(bank.set_of, np.int64), bank.mu_range[:, 0].copy(),
-            bank.mu_range[:, 1].copy(), bank.fixed_mu.copy() if use_fixed
-            else np.zeros(n_roads), use_fixed)  # fmt: skip
-    return (*head, *tuples)
+    fixed = bank.fixed_mu.copy() if use_fixed else np.zeros(bank.n_roads)
+    return (np.asarray(bank.set_of, np.int64), bank.mu_range[:, 0].copy(),
+            bank.mu_range[:, 1].copy(), fixed, use_fixed, np.array(rows, np.int64),
+            np.concatenate(ints), np.concatenate(floats))  # fmt: skip
 
 
 class ForceStage(Stage):

@@ -188,17 +188,15 @@ def check_kernel(FX, FY, cond, wx, wy, mass, yaw_inertia, a, cost, st, work):
 
 @njit(cache=True)
 def check_step_kernel(base, friction, cond, nb, check_every, set_of, lo, hi, fixed, use_fixed,
-                      IDX, X, XS, XLOW, XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT,
-                      PO, buf, FX, FY, wx, wy, mass, yaw_inertia, a, cost, st, work, out):  # fmt: skip
+                      MT, IX, FLT, buf, FX, FY, wx, wy, mass, yaw_inertia, a, cost, st, work,
+                      out):  # fmt: skip
     """One sample of :class:`PhysicsCheckStage` in one call: every ``check_every``-th
     sample each road's fx, fy (:func:`tireforce.forces.stage.road_forces`, the bank's
     compiled form) into :func:`check_kernel`; ``nb`` = [samples seen, best road]."""
     if nb[0] % check_every == 0:
         mu_hat = friction[0]
         for r in range(FX.shape[0]):
-            road_forces(r, mu_hat, base, 2, set_of, lo, hi, fixed, use_fixed, IDX, X, XS, XLOW,
-                        XSPAN, CENT, INVW, W, YLOW, YSPAN, NORM, H, PRIOR, LT, PO,
-                        buf)  # fmt: skip
+            road_forces(r, mu_hat, base, 2, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT, buf)
             for k in range(4):
                 FX[r, k] = buf[0, k]
                 FY[r, k] = buf[1, k]
