@@ -163,7 +163,7 @@ def scalar_update(x, P, H, innovation, variance, work):
     The covariance is symmetrised after the update; with a diagonal R the sequence of
     scalar updates equals the batch Kalman update.
     """
-    n = x.shape[0]
+    n = N_STATES  # a compile-time constant: the loops unroll
     s = variance
     # P H by the non-zero entries of H (each sum in j order; a skipped term is an exact 0)
     for i in range(n):
