@@ -86,7 +86,7 @@ from tireforce.friction.sources import (
     stiffness_sigma,
     stiffness_update,
 )
-from tireforce.observers._linalg import hph, joseph_update
+from tireforce.observers._linalg import hph, joseph_update_n
 from tireforce.params.vehicle import GRAVITY
 from tireforce.types import FLAG_BITS
 
@@ -155,6 +155,7 @@ N_LP = 16
 
 # state layout
 S_X, S_P, S_C, S_VC, S_T, S_TOBS, S_TOBSW, S_STARTED = 0, 4, 20, 26, 32, 33, 34, 38
+N_WHEELS = 4  # the state: mu of each wheel (S_X .. S_X + 3), P (4 x 4)
 S_LP, S_LPT = 39, 39 + N_LP
 S_TRANS = 39 + 2 * N_LP
 S_JMP = S_TRANS + 6
@@ -494,13 +495,13 @@ def _update(x, P, h, z, r, lo, hi, wk):
     of the measurement ``z`` = h x, the state then clipped to [lo, hi]; returns the
     innovation. ``wk`` (3 n) is a work array (P H^T, K, R K - c).
     """
-    n = x.shape[0]
+    n = N_WHEELS  # the four wheels' mu (a compile-time constant: the loops unroll)
     hx = 0.0
     for i in range(n):
         if h[i] != 0.0:
             hx += h[i] * x[i]
     innov = z - hx
-    joseph_update(x, P, h, innov, r, wk[0:n], wk[n : 2 * n], wk[2 * n : 3 * n])
+    joseph_update_n(x, P, h, innov, r, wk[0:n], wk[n : 2 * n], wk[2 * n : 3 * n], 0, n)
     for i in range(n):
         x[i] = min(max(x[i], lo), hi)
     return innov

@@ -45,6 +45,17 @@ def hph(P, H):
 def joseph_update(x, P, H, y, R, PH, K, D, hold=0):
     """Scalar Kalman update in Joseph form; returns the NIS y^2/S (NaN if skipped).
 
+    :func:`joseph_update_n` of the state's length (a filter of a fixed size calls that
+    with its size as a constant: the loops unroll).
+    """
+    return joseph_update_n(x, P, H, y, R, PH, K, D, hold, x.shape[0])
+
+
+@njit(cache=True, inline="always")
+def joseph_update_n(x, P, H, y, R, PH, K, D, hold, n):
+    """Scalar Kalman update in Joseph form of an ``n``-state filter; returns the NIS y^2/S
+    (NaN if skipped).
+
     The one implementation of the sideslip filter's update (E10) and the friction
     fusion's (F3, which clips the state after it).
 
@@ -60,7 +71,6 @@ def joseph_update(x, P, H, y, R, PH, K, D, hold=0):
     gain is set to 0 (bit i: state i), the Joseph form keeping P consistent with that
     gain (it holds for any K); 0 (default): the optimal gain for every state.
     """
-    n = x.shape[0]
     for i in range(n):
         PH[i] = 0.0
     for j in range(n):  # P H^T by the columns of H's non-zero entries (each sum in j order)
@@ -93,4 +103,4 @@ def joseph_update(x, P, H, y, R, PH, K, D, hold=0):
     return y * y / S
 
 
-__all__ = ["hph", "joseph_update"]
+__all__ = ["hph", "joseph_update", "joseph_update_n"]

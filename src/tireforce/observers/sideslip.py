@@ -122,7 +122,7 @@ from numba import njit
 
 from tireforce.contract import WHEELS
 from tireforce.errors import TireforceError
-from tireforce.observers._linalg import hph, joseph_update
+from tireforce.observers._linalg import hph, joseph_update_n
 from tireforce.observers.axle_tire import (
     FORMS,
     AxleTireModel,
@@ -544,6 +544,13 @@ def match_noise(r_hat, sample, gain, r_nominal):
 
 
 @njit(cache=True)
+def _joseph(x, P, H, y, R, PH, K, D, hold=0):
+    """:func:`tireforce.observers._linalg.joseph_update` of the filter's N_STATES (a
+    compile-time constant: the loops unroll)."""
+    return joseph_update_n(x, P, H, y, R, PH, K, D, hold, N_STATES)
+
+
+@njit(cache=True)
 def _clear(H):
     for i in range(H.shape[0]):
         H[i] = 0.0
@@ -686,7 +693,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var * corr / weight, PH, K, D, hold)
+    nis = _joseph(x, P, H, y, var * corr / weight, PH, K, D, hold)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
@@ -784,7 +791,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         + (prm[P_SALPHA0] * slope) ** 2
     )
     y = force - f_model
-    nis = joseph_update(x, P, H, y, var * corr / w, PH, K, D, hold)
+    nis = _joseph(x, P, H, y, var * corr / w, PH, K, D, hold)
     _clamp_friction(x)
     if math.isfinite(nis):
         st[9] += nis
@@ -909,7 +916,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = 1.0
         y = z[YAW_RATE] - x[R]
         st[16] = match_noise(st[16], y * y - P[R, R], g_r, prm[P_SGYRO] ** 2)
-        nis = joseph_update(x, P, H, y, st[16], PH, K, D)
+        nis = _joseph(x, P, H, y, st[16], PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -947,7 +954,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[U] = c
         infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
         st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_w, prm[P_SWHEEL] ** 2)
-        nis = joseph_update(x, P, H, y, st[17] * infl, PH, K, D)
+        nis = _joseph(x, P, H, y, st[17] * infl, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -955,7 +962,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     if has_u and math.isfinite(z[U_GPS]):
         _clear(H)
         H[U] = 1.0
-        nis = joseph_update(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, K, D)
+        nis = _joseph(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -980,7 +987,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D, hold_ss)
+        nis = _joseph(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D, hold_ss)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -993,7 +1000,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         _clear(H)
         H[V] = 1.0
         sv = 0.05 + 0.1 * max(x[U], 0.0)
-        nis = joseph_update(x, P, H, -x[V], sv * sv, PH, K, D)
+        nis = _joseph(x, P, H, -x[V], sv * sv, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -1004,7 +1011,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             _clear(H)
             H[MU] = 1.0
             ci = max(prm[P_MUINT] / dt, 1.0)
-            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, K, D)
+            nis = _joseph(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, K, D)
             _clamp_friction(x)
             if math.isfinite(nis):
                 st[9] += nis
