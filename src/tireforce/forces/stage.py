@@ -15,7 +15,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
+from tireforce.chain import Call
+from tireforce.forces.priors import _load_transfer_kernel
+from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
 from tireforce.stage import Stage
 
 DIRECTIONS = ("fx", "fy", "fz")
@@ -94,6 +98,151 @@ class ForceBank:
         return {d: mods[d].predict(self.features(r, BASE, d, mu_hat)) for d in directions}
 
 
+# ------------------------------------------------------------ the compiled per-sample path
+# ForceStage.step as one kernel call (tireforce.chain): the SOFNN modules' own per-sample
+# kernels (_predict_one_into / _predict_one_linear_into, as their predict_one) and the
+# Eq. 16 prior's, with the bank's friction input and the cross-fade of ForceStage.step.
+# The bank is packed into three arrays (compiled_bank): a table MT (one row per module
+# m = 3 set + direction, columns T_*: sizes and offsets), the input indices IX and every
+# float FLT (the modules' arrays, copied, and their work buffers), so that a kernel call
+# passes three arrays, whatever the number of roads.
+(T_NIN, T_L, T_MO, T_LIN, T_NORM, T_NIDX, T_IDX, T_XLOW, T_XSPAN, T_CENT, T_INVW, T_W, T_YLOW,
+ T_YSPAN, T_H, T_X, T_XS, T_PAX, T_PAY, T_LT, T_NLT, T_PO) = range(22)  # fmt: skip
+N_T = 22
+
+
+@njit(cache=True)
+def _mu_input(r, mu_hat, lo, hi, fixed, use_fixed):
+    """:meth:`ForceBank.mu_input` of one sample (Python's min(max(mu, lo), hi))."""
+    if use_fixed:
+        return fixed[r]
+    m = mu_hat
+    if lo[r] > m:
+        m = lo[r]
+    if hi[r] < m:
+        m = hi[r]
+    return m
+
+
+@njit(cache=True)
+def module_forces(m, base, mu_in, MT, IX, FLT, out):
+    """Module m of a packed bank on ``base[idx]`` and the friction input ``mu_in``: its
+    ``predict_one`` (plus its Eq. 16 prior) into ``out`` (4,) [N]."""
+    n, l, mo = MT[m, T_NIN], MT[m, T_L], MT[m, T_MO]
+    x = FLT[MT[m, T_X] : MT[m, T_X] + n]
+    ni, o = MT[m, T_NIDX], MT[m, T_IDX]
+    for j in range(ni):
+        x[j] = base[IX[o + j]]
+    x[ni] = mu_in
+    x_low = FLT[MT[m, T_XLOW] : MT[m, T_XLOW] + n]
+    x_span = FLT[MT[m, T_XSPAN] : MT[m, T_XSPAN] + n]
+    centres = FLT[MT[m, T_CENT] : MT[m, T_CENT] + l * n].reshape((l, n))
+    inv_w = FLT[MT[m, T_INVW] : MT[m, T_INVW] + l * n].reshape((l, n))
+    y_low = FLT[MT[m, T_YLOW] : MT[m, T_YLOW] + mo]
+    y_span = FLT[MT[m, T_YSPAN] : MT[m, T_YSPAN] + mo]
+    h = FLT[MT[m, T_H] : MT[m, T_H] + l]
+    xs = FLT[MT[m, T_XS] : MT[m, T_XS] + n]
+    normalized = MT[m, T_NORM] != 0
+    if MT[m, T_LIN] != 0:
+        w3 = FLT[MT[m, T_W] : MT[m, T_W] + l * (n + 1) * mo].reshape((l, n + 1, mo))
+        _predict_one_linear_into(x, x_low, x_span, centres, inv_w, w3, y_low, y_span,
+                                 normalized, xs, h, out)  # fmt: skip
+    else:
+        w2 = FLT[MT[m, T_W] : MT[m, T_W] + l * mo].reshape((l, mo))
+        _predict_one_into(x, x_low, x_span, centres, inv_w, w2, y_low, y_span, normalized, xs,
+                          h, out)  # fmt: skip
+    if MT[m, T_PAX] >= 0:  # out + the Eq. 16 prior, as Module.predict_one
+        po = FLT[MT[m, T_PO] : MT[m, T_PO] + 4]
+        lt = FLT[MT[m, T_LT] : MT[m, T_LT] + MT[m, T_NLT]]
+        _load_transfer_kernel(x, MT[m, T_PAX], MT[m, T_PAY], lt, po)
+        for k in range(mo):
+            out[k] = out[k] + po[k]
+
+
+@njit(cache=True)
+def road_forces(r, mu_hat, base, n_dir, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT, out):
+    """:meth:`ForceBank.one` compiled: road r's first ``n_dir`` of fx, fy, fz into the rows
+    of ``out`` (3, 4) [N] (the bank's arguments: :func:`compiled_bank`)."""
+    mu_in = _mu_input(r, mu_hat, lo, hi, fixed, use_fixed)
+    for d in range(n_dir):
+        module_forces(3 * set_of[r] + d, base, mu_in, MT, IX, FLT, out[d])
+
+
+@njit(cache=True)
+def _write_forces(road, cur_out, prev_out, faded, fx, fy, fz):
+    """The current road's forces, cross-faded with the previous road's (``faded``)."""
+    w = road[2]
+    for k in range(4):
+        if faded:
+            fx[k] = w * cur_out[0, k] + (1.0 - w) * prev_out[0, k]
+            fy[k] = w * cur_out[1, k] + (1.0 - w) * prev_out[1, k]
+            fz[k] = w * cur_out[2, k] + (1.0 - w) * prev_out[2, k]
+        else:
+            fx[k] = cur_out[0, k]
+            fy[k] = cur_out[1, k]
+            fz[k] = cur_out[2, k]
+
+
+@njit(cache=True)
+def force_step_kernel(road, base, friction, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT,
+                      cur_out, prev_out, fx, fy, fz):  # fmt: skip
+    """One sample of :class:`ForceStage` (the comment above :data:`N_T`)."""
+    cur, prev = int(road[0]), int(road[1])
+    mu_hat = friction[0]
+    road_forces(cur, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT, cur_out)
+    faded = road[2] < 1.0 and prev != cur
+    if faded:
+        road_forces(prev, mu_hat, base, 3, set_of, lo, hi, fixed, use_fixed, MT, IX, FLT,
+                    prev_out)  # fmt: skip
+    _write_forces(road, cur_out, prev_out, faded, fx, fy, fz)
+
+
+def compiled_bank(bank: ForceBank):
+    """The bank arguments of :func:`road_forces` (set_of, lo, hi, fixed, use_fixed, MT, IX,
+    FLT; copies of the modules' arrays as they are now), or None where a module is no
+    SOFNN with 4 outputs and the bank's inputs."""
+    floats: list[np.ndarray] = []
+    ints: list[np.ndarray] = []
+    size = [0, 0]
+
+    def put(a, k=0):
+        a = np.ascontiguousarray(a, np.int64 if k else float).ravel()
+        (ints if k else floats).append(a)
+        size[k] += a.size
+        return size[k] - a.size
+
+    rows = []
+    for mods in bank.modules:
+        for d, mod in zip(DIRECTIONS, mods, strict=True):
+            args = getattr(mod.learner, "kernel_args", None)
+            if args is None:
+                return None
+            linear, (x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, _h) = args()
+            l, n = centres.shape
+            mo = weights.shape[-1]
+            idx = bank.indices[d]
+            if mo != 4 or n != len(idx) + 1:
+                return None
+            t = np.full(N_T, -1, np.int64)
+            t[T_NIN], t[T_L], t[T_MO] = n, l, mo
+            t[T_LIN], t[T_NORM], t[T_NIDX] = int(linear), int(bool(normalized)), len(idx)
+            t[T_IDX] = put(idx, 1)
+            t[T_XLOW], t[T_XSPAN] = put(x_low), put(x_span)
+            t[T_CENT], t[T_INVW], t[T_W] = put(centres), put(inv_w), put(weights)
+            t[T_YLOW], t[T_YSPAN] = put(y_low), put(y_span)
+            t[T_H], t[T_X], t[T_XS] = put(np.zeros(l)), put(np.zeros(n)), put(np.zeros(n))
+            p = mod.prior
+            if p is not None:
+                t[T_PAX], t[T_PAY] = p._i_ax, p._i_ay
+                t[T_LT], t[T_NLT], t[T_PO] = put(p._prm), len(p._prm), put(np.zeros(4))
+            rows.append(t)
+    use_fixed = bank.fixed_mu is not None
+    fixed = bank.fixed_mu.copy() if use_fixed else np.zeros(bank.n_roads)
+    return (np.asarray(bank.set_of, np.int64), bank.mu_range[:, 0].copy(),
+            bank.mu_range[:, 1].copy(), fixed, use_fixed, np.array(rows, np.int64),
+            np.concatenate(ints), np.concatenate(floats))  # fmt: skip
+
+
 class ForceStage(Stage):
     """Fx, Fy, Fz of the four tires from the classified road's modules.
 
@@ -109,8 +258,20 @@ class ForceStage(Stage):
     def __init__(self, bank: ForceBank) -> None:
         self.bank = bank
 
+    def step_call(self, s) -> Call | None:
+        """:meth:`step` as one kernel call (:mod:`tireforce.chain`; the modules' arrays as
+        they are now: rebuild after an online update), or None where the bank's modules
+        have no compiled form (:func:`compiled_bank`)."""
+        bank_args = compiled_bank(self.bank)
+        if bank_args is None:
+            return None
+        return Call(force_step_kernel, (s["road"], s["base"], s["friction"], *bank_args,
+                                        np.empty((3, 4)), np.empty((3, 4)), s["fx"], s["fy"],
+                                        s["fz"]))  # fmt: skip
+
     def step(self, s) -> None:
-        """One sample."""
+        """One sample (the modules' ``predict_one``; :meth:`step_call` gives the same
+        numbers in one compiled call)."""
         cur_f, prev_f, w = s["road"].tolist()
         cur, prev = int(cur_f), int(prev_f)
         base = s["base"]

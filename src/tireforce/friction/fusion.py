@@ -32,7 +32,9 @@ Observations z = H x + v, v ~ N(0, R), each a scalar update in Joseph form::
   its slip angle, ``slope_window_lateral`` > 0): the axle's cornering stiffness identified
   online with the bend, so that a bend is read against the axle's own linear slope rather
   than the vehicle file's (a tire whose stiffness is 30 % below the file's reads as a bend,
-  a low mu, at a third of its grip); H = (e_l + e_r) / 2;
+  a low mu, at a third of its grip) where that slope shows the tire softer than the file's
+  (one-sided: a slope above the file's would read a linear tire as bent); by default it
+  gives no mu value of its own (``slope_lateral_values``), only the stiffness;
 * lateral source of axle a (axle Fy against the axle slip angle): H = (e_l + e_r) / 2;
 * friction-circle bound of axle a, sqrt(Fx_a^2 + Fy_a^2) / Fz_a <= mu_a, and of each
   wheel, |Fx_w| / Fz_w <= mu_w: one-sided, applied only while the estimate is below it;
@@ -86,7 +88,7 @@ from tireforce.friction.sources import (
     stiffness_sigma,
     stiffness_update,
 )
-from tireforce.observers._linalg import hph, joseph_update
+from tireforce.observers._linalg import hph, joseph_update_n
 from tireforce.params.vehicle import GRAVITY
 from tireforce.types import FLAG_BITS
 
@@ -155,6 +157,7 @@ N_LP = 16
 
 # state layout
 S_X, S_P, S_C, S_VC, S_T, S_TOBS, S_TOBSW, S_STARTED = 0, 4, 20, 26, 32, 33, 34, 38
+N_WHEELS = 4  # the state: mu of each wheel (S_X .. S_X + 3), P (4 x 4)
 S_LP, S_LPT = 39, 39 + N_LP
 S_TRANS = 39 + 2 * N_LP
 S_JMP = S_TRANS + 6
@@ -341,16 +344,69 @@ class FusionSettings:
         (the brush curve's shape error).
     slope_window_lateral : float
         Forgetting time constant of the axles' slip-slope regressions [s] (the S1 window on
-        F_y / F_z against tan(alpha), the same constants as the wheels'); 0 (the default):
-        off. While a window holds a slope, the axle's point source reads its bend against
-        that identified stiffness and its variance. On the cross-plant validation runs
-        (seeds 0-2, with the file's stiffness taken as exact) 0, 1, 2, 4, 8 s gave mu MAE
-        0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma coverage fell (0.924 -> 0.920 at
-        4 s), which the slope rule of benchmarks/bench_friction.py does not allow, and at
-        4 s a spike burst moved mu by more than 0.05 on 4.4 % of the samples of
-        tests/friction/test_friction_faults.py (2 % allowed): off. (On the test plants,
-        scored once after that decision, it was no better either: foreign-MF mu MAE 0.169
-        -> 0.167, brush 0.168 -> 0.179, CommonRoad 0.240 -> 0.285.)
+        F_y / F_z against tan(alpha), the same constants as the wheels'); 0: off. While a
+        window holds a slope that shows the axle's tires softer than the vehicle file's
+        (``slope_lateral_lower_only``, ``slope_lateral_nsigma``), the axle's point source
+        reads its bend against that identified stiffness and its variance; otherwise
+        against the file's. 4 s (the default, issue 14): the tire's own stiffness at small
+        slip in the same manoeuvre, where a tire softer than the file's read as a bend, a
+        low mu (the brush tire of sedan-brush: rear axle 8.9-10.8 against 12.5 per rad).
+        History: with the window's slope read as identified and its own mu values on, the
+        cross-plant validation runs (seeds 0-2, the file's stiffness taken as exact) gave
+        for 0, 1, 2, 4, 8 s mu MAE 0.191, 0.187, 0.186, 0.185, 0.185, but the 2-sigma
+        coverage fell (0.924 -> 0.920 at 4 s) and at 4 s a spike burst moved mu by more
+        than 0.05 on 4.4 % of the samples of tests/friction/test_friction_faults.py (2 %
+        allowed): off then. Measured again on 2026-12-20 in that form (the stage on the
+        pipeline's own inputs, validation splits, seeds 0-2; 0 / 2 / 4 s): sedan-mf mu MAE
+        over observable samples 0.043 / 0.034 / 0.037, observable share 0.200 / 0.212 /
+        0.261; but on the CommonRoad plant (cr-mb-brake-turn-70, seed 0, whose tires stay
+        linear) 4 s made 43 % of the samples observable with mu 0.45 off (none with the
+        window off; still 21 %, mu 0.51 off, with the window's own values off), and the
+        spike burst still moved mu on 4.5 % of the samples: the window's slope there lies
+        above the file's and reads a linear tire as bent. Hence the one-sided form below.
+    slope_lateral_values : float
+        1: an axle's slip-slope window gives mu values of its own (S4) beside the stiffness
+        its point source reads against; 0 (the default): it only identifies that
+        stiffness (with its values the CommonRoad run was 43 % observable against 21 %
+        without, the slope read as identified).
+    slope_lateral_lower_only : float
+        1 (the default): the window's stiffness is used only to lower the vehicle file's,
+        where it lies below it by ``slope_lateral_nsigma`` of its sigma (a tire shown to be
+        softer than the file's); a window slope above the file's, or not significantly
+        below it, reads against the file's (taken as exact, as with the window off). 0:
+        used as identified (within ``stiffness_band`` of the file's).
+    slope_lateral_nsigma : float
+        Significance of a window slope below the file's for it to be used [sigmas of the
+        slope]. Chosen on validation runs (2026-12-20; window 4 s, values off, points up to
+        theta 0.8): with 0 (any lower slope) the sedan-mf share fell 0.200 -> 0.160 (the
+        window's slope, read from estimated slips, lies a little below the own tire's: the
+        slip error's attenuation, and its variance entered every bend); with 0.5, 1, 2, 3
+        the sedan-mf validation runs (pipeline inputs, seeds 0-2) scored as with the window
+        off (mu MAE observable 0.043, share 0.200, mu MAE 0.179); on the truth-input brush
+        ice run (validation, tests/friction/test_friction_foreign.py) mu MAE observable
+        0.062 -> 0.040 at 0.5 and 1, 0.055 at 2. 1: the least significance that left the
+        own plant as it was.
+    slope_theta_max_lateral : float
+        ``slope_theta_max`` of the axles' windows: points whose brush theta (from the file's
+        stiffness) exceeds this are left out of the window [-]. 0.4 (the default): the
+        window fits the curve near its linear part, where the brush expansion (S1) and a
+        Magic Formula tire differ least. Chosen on validation runs (2026-12-20, window 4 s,
+        values off, nsigma 1; 0.3 / 0.4 / 0.6 / 0.8): truth-input brush ice run mu MAE
+        observable 0.058 / 0.012 / 0.044 / 0.040 (0.062 with the window off); the own
+        plant's truth-input validation table of benchmarks/bench_friction.py (Table 4 car,
+        shipped tire) 0.035 / 0.036 / 0.036 / 0.037 (share 0.448 / 0.468 / 0.471 / 0.470,
+        road right 0.906 / 0.912 / 0.913 / 0.883; 0.036, 0.471, 0.914 with the window
+        off). At 0.4 on the cross-plant validation runs (pipeline inputs, seeds 0-2):
+        sedan-mf mu MAE observable 0.043 -> 0.043, share 0.200 -> 0.200, mu MAE 0.179 ->
+        0.179; sedan-brush observable 0.081 -> 0.077; sedan-foreign-mf 0.117 -> 0.083;
+        the paper's mu jump (truth inputs) followed within 0.1 after 0.19 s as with the
+        window off; the CommonRoad brake-in-a-turn run (seed 0) stays unobservable; the
+        fault tests of tests/friction/test_friction_stiffness.py (a 5 s time jump
+        included) and test_friction_faults.py hold. But the bench's older honest chain
+        (PhysObs forces, EKF slips; its slip-angle error 0.0195 rad) reads worse on its
+        validation table: mu MAE observable 0.040 -> 0.047, share 0.023 -> 0.016 (its
+        window slopes, attenuated by that error, read as a softer tire). The cross-plant
+        decision ``friction_window_stiffness`` re-decides the window on validation.
     """
 
     mu_prior: float = 0.85
@@ -398,7 +454,11 @@ class FusionSettings:
     slope_prior_rel: float = 0.5
     slope_theta_max: float = 0.8
     slope_h_min: float = 0.15
-    slope_window_lateral: float = 0.0
+    slope_window_lateral: float = 4.0
+    slope_lateral_values: float = 0.0
+    slope_lateral_lower_only: float = 1.0
+    slope_lateral_nsigma: float = 1.0
+    slope_theta_max_lateral: float = 0.4
 
     def to_array(self) -> np.ndarray:
         """Parameter array of :func:`fusion_kernel` (field order)."""
@@ -457,6 +517,10 @@ P_SLPRIOR = _P["slope_prior_rel"]
 P_SLTHMAX = _P["slope_theta_max"]
 P_SLHMIN = _P["slope_h_min"]
 P_SLWINY = _P["slope_window_lateral"]
+P_SLOBSY = _P["slope_lateral_values"]
+P_SLLOWER = _P["slope_lateral_lower_only"]
+P_SLNSIG = _P["slope_lateral_nsigma"]
+P_SLTHMAXY = _P["slope_theta_max_lateral"]
 
 
 def stiffness_priors(vehicle) -> np.ndarray:
@@ -494,13 +558,13 @@ def _update(x, P, h, z, r, lo, hi, wk):
     of the measurement ``z`` = h x, the state then clipped to [lo, hi]; returns the
     innovation. ``wk`` (3 n) is a work array (P H^T, K, R K - c).
     """
-    n = x.shape[0]
+    n = N_WHEELS  # the four wheels' mu (a compile-time constant: the loops unroll)
     hx = 0.0
     for i in range(n):
         if h[i] != 0.0:
             hx += h[i] * x[i]
     innov = z - hx
-    joseph_update(x, P, h, innov, r, wk[0:n], wk[n : 2 * n], wk[2 * n : 3 * n])
+    joseph_update_n(x, P, h, innov, r, wk[0:n], wk[n : 2 * n], wk[2 * n : 3 * n], 0, n)
     for i in range(n):
         x[i] = min(max(x[i], lo), hi)
     return innov
@@ -740,18 +804,31 @@ def _stiffness_source(j, y, slip, mu_est, mu_pess, sig_y, sig_slip, t, dt, st, p
 
 
 @njit(cache=True)
+def _window_stiffness_used(a, var_a, c0, prm):
+    """Whether an axle's point source reads against its window's slope ``a`` (variance
+    ``var_a``) rather than the file's ``c0``: always, unless ``slope_lateral_lower_only``
+    is set; then only where ``a`` lies below ``c0`` by at least ``slope_lateral_nsigma``
+    of its sigma (a tire shown to be softer than the file's)."""
+    if prm[P_SLLOWER] <= 0.0:
+        return True
+    return c0 - a >= prm[P_SLNSIG] * math.sqrt(max(var_a, 0.0))
+
+
+@njit(cache=True)
 def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0, obs, out, lo,
-                  hi, wk):  # fmt: skip
+                  hi, wk, use):  # fmt: skip
     """Channel ``k``'s point into its slip-slope window, and the window's mu (S1-S3) into
     the filter: one independent observation per ``win`` seconds (the window's points
     overlap from one sample to the next). ``k`` 0-3: a wheel's slip ratio (H = e_k); 4, 5:
-    an axle's tan(alpha) (H = (e_l + e_r) / 2)."""
+    an axle's tan(alpha) (H = (e_l + e_r) / 2). ``use`` false: the window is fed and
+    solved (its slope read by the point source) but gives no value of its own."""
     sl = st[S_SLOPE + k * N_SLOPE_STATE : S_SLOPE + (k + 1) * N_SLOPE_STATE]
     cs = c0 * abs(slip)
     theta = brush_theta_from_ratio(abs(y) / cs) if cs > 0.0 else 0.0
     dt_w = t - sl[SL_T] if math.isfinite(sl[SL_T]) else 0.0
     slope_forget(sl, t, win)
-    if theta <= prm[P_SLTHMAX] and y * slip >= 0.0:
+    theta_max = prm[P_SLTHMAXY] if k >= 4 else prm[P_SLTHMAX]
+    if theta <= theta_max and y * slip >= 0.0:
         slope_update(sl, y, slip, dt_w, win, prm[P_SLFLOOR], c0)
     sol = st[S_SOL : S_SOL + 8]
     slope_solve(sl, c0, prm[P_SLPRIOR], prm[P_SLFLOOR], max(prm[P_TAUC] / dt, 1.0), sol)
@@ -762,7 +839,7 @@ def _slope_source(st, k, win, x, P, h, y, slip, y_perp, sig_slip, t, dt, prm, c0
     so = st[S_SO : S_SO + 5]
     slope_mu_observation(sol, y_perp, sig_slip, prm[P_MODEL], prm[P_SLHMIN], prm[P_YMIN],
                          prm[P_SLK], so)  # fmt: skip
-    if so[0] == OBS_VALUE:
+    if so[0] == OBS_VALUE and use:
         out[O_ZS + k] = so[1]
         out[O_SZS + k] = so[2]
         h[:] = 0.0
@@ -933,7 +1010,7 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
             # the slip-slope regression of the wheel (S1-S3)
             if prm[P_SLWIN] > 0.0:
                 _slope_source(st, w, prm[P_SLWIN], x, P, h, y, kap, y_perp, sig_kap, t, dt, prm,
-                              c_prior[w], obs, out, lo, hi, wk)  # fmt: skip
+                              c_prior[w], obs, out, lo, hi, wk, True)  # fmt: skip
             # stiffness where the tire is linear even for a pessimistic mu
             _stiffness_source(w, y, kap, x[w], x[w] - 2.0 * sig_w, sig_y, sig_kap, t, dt, st,
                               prm, c_prior[w])  # fmt: skip
@@ -967,9 +1044,15 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 c = st[S_C + 4 + a]
                 sig_c = stiffness_sigma(c, st[S_VC + 4 + a], c_prior[4 + a])
                 k_sl = S_SLOPE + (4 + a) * N_SLOPE_STATE
-                if prm[P_SLWINY] > 0.0 and st[k_sl + SL_THETA] > 0.0:
+                a_w = st[k_sl + SL_THETA]
+                if prm[P_SLWINY] > 0.0 and a_w > 0.0 and _window_stiffness_used(
+                        a_w, st[k_sl + SL_VAR_A], c_prior[4 + a], prm):  # fmt: skip
                     # the axle's own stiffness, identified by its slip-slope window
-                    c = st[k_sl + SL_THETA]
+                    # within stiffness_band of the file's
+                    band = prm[P_CBAND] * c_prior[4 + a]
+                    c = min(max(a_w, c_prior[4 + a] - band), c_prior[4 + a] + band)
+                    if prm[P_SLLOWER] > 0.0:  # it may only lower the file's stiffness
+                        c = min(c, c_prior[4 + a])
                     sig_c = math.sqrt(max(st[k_sl + SL_VAR_A], 0.0))
                 _brush_source(4 + a, y, slip, c, sig_c, y_perp, sig_y, sig_alp, inflate, t, st, x,
                               P, h, so, obs, out, O_ZY + a, O_SZY + a, prm, lo, hi, wk)  # fmt: skip
@@ -978,7 +1061,8 @@ def fusion_update(z, t, st, x, P, zf, fresh, jump, obs, h, so, wk, prm, c_prior,
                 # the axle's slip-slope regression: its own stiffness with the bend (S1-S3)
                 if prm[P_SLWINY] > 0.0:
                     _slope_source(st, 4 + a, prm[P_SLWINY], x, P, h, y, slip, y_perp, sig_alp, t,
-                                  dt, prm, c_prior[4 + a], obs, out, lo, hi, wk)  # fmt: skip
+                                  dt, prm, c_prior[4 + a], obs, out, lo, hi, wk,
+                                  prm[P_SLOBSY] > 0.0)  # fmt: skip
             # friction circle of the axle: mu_a >= sqrt(Fx_a^2 + Fy_a^2) / Fz_a
             util = math.sqrt(y * y + y_perp * y_perp)
             bound = util - prm[P_BOUNDK] * sig_y

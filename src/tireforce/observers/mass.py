@@ -82,6 +82,7 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call, First
+from tireforce.nrt import borrowed
 from tireforce.observers.wheel_spin import offset_prior_sd
 from tireforce.params.vehicle import GRAVITY
 from tireforce.sensors.guard import AX, AY, DELTA_FL, OMEGA, TORQUE, U_GPS, YAW_RATE
@@ -130,7 +131,19 @@ SPEED_MIN = 3.0
 #: mass is 9.1 % off on them on average): MODEL_ERROR 0.01 / 0.005 with 0.5 s gave a mean
 #: |error| of 4.1 / 3.2 % (worst 8.7 / 7.6 %) and an RMS of error / sigma of 0.91 / 1.15;
 #: 0.2 s or a prior sigma of 0.15 made sigma overconfident (RMS 1.1-1.7) and the worst
-#: run worse.
+#: run worse. Re-chosen against an unreported-torque gate (issue 12) on validation runs
+#: (sedan-mf, sedan-foreign-mf, sedan-brush of seeds 0-2 and randomised of seed 0: 40 runs),
+#: by a rule fixed before the grid: the worst movement of the estimate under CAN
+#: quantisation (:mod:`tireforce.report.quantisation`'s levels, 36 runs) below 0.5 % of m_0
+#: RMS, the validation NRMS within 0.5 % of this design's, then the lowest mean |error|
+#: against the plants' masses over the 40. MODEL_ERROR_TIME 0.5 / 1 / 2 / 4 s: worst
+#: movement 0.32 / 0.35 / 0.32 / 0.35 %, mean |error| 5.81 / 5.83 / 5.98 / 6.21 % (21 runs
+#: learn; the file's mass on the others). A gate on samples after a fast change of the
+#: front-rear difference of the axles' mean circumferential speeds (> 2 m/s^2, an
+#: unreported one-wheel brake torque) and 0.3 s settling moved it by up to 1.31 / 1.06 /
+#: 0.82 / 0.59 % (worst: a sedan-brush run; the gate is itself a threshold a quantised speed
+#: tips) for a mean |error| of 5.86 / 5.96 / 6.12 / 6.36 % (19 runs learn), so there is no
+#: such gate.
 MODEL_ERROR = 0.005
 MODEL_ERROR_TIME = 0.5
 #: Random walk of the mass: (fraction of m_0)^2 per second [1/s] (the payload does not
@@ -391,6 +404,9 @@ def theta_update(st, x, y, rk, traction):
 @njit(cache=True)
 def mass_run(st, p, T, FLAGS, Z, OK, has_u, has_torque, OUT):
     """:func:`mass_step` over every row (the batch path: the same kernel)."""
+    # borrowed views: no reference counting per row (tireforce.nrt)
+    st, p, T, FLAGS = borrowed(st), borrowed(p), borrowed(T), borrowed(FLAGS)
+    Z, OK, OUT = borrowed(Z), borrowed(OK), borrowed(OUT)
     for i in range(Z.shape[0]):
         mass_step(st, p, T[i, 0], FLAGS[i, 0], Z[i], OK[i], has_u, has_torque, OUT[i])
 

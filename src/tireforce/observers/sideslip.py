@@ -122,7 +122,7 @@ from numba import njit
 
 from tireforce.contract import WHEELS
 from tireforce.errors import TireforceError
-from tireforce.observers._linalg import hph, joseph_update
+from tireforce.observers._linalg import hph, joseph_update_n
 from tireforce.observers.axle_tire import (
     FORMS,
     AxleTireModel,
@@ -520,7 +520,14 @@ def wheel_speed_along_heading(u, v, r, steer, x_i, y_i):
     The scalar form of :func:`tireforce.physics.kinematics.wheel_centre_velocity` for the
     compiled kernel (the outputs use the physics function; a test checks they agree).
     """
-    return (u - r * y_i) * math.cos(steer) + (v + r * x_i) * math.sin(steer)
+    return heading_speed(u, v, r, math.cos(steer), math.sin(steer), x_i, y_i)
+
+
+@njit(cache=True)
+def heading_speed(u, v, r, c, s, x_i, y_i):
+    """:func:`wheel_speed_along_heading` from the steer angle's cosine ``c`` and sine ``s``
+    (the kernel takes them once per sample)."""
+    return (u - r * y_i) * c + (v + r * x_i) * s
 
 
 @njit(cache=True)
@@ -534,6 +541,13 @@ def match_noise(r_hat, sample, gain, r_nominal):
         return r_hat
     r = r_hat + gain * (sample - r_hat)
     return min(max(r, 0.01 * r_nominal), 100.0 * r_nominal)
+
+
+@njit(cache=True)
+def _joseph(x, P, H, y, R, PH, K, D, hold=0):
+    """:func:`tireforce.observers._linalg.joseph_update` of the filter's N_STATES (a
+    compile-time constant: the loops unroll)."""
+    return joseph_update_n(x, P, H, y, R, PH, K, D, hold, N_STATES)
 
 
 @njit(cache=True)
@@ -679,7 +693,7 @@ def axle_slip_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, mu, mu_
         + prm[P_SALPHA0] ** 2
     )
     y = alpha_meas - alpha
-    nis = joseph_update(x, P, H, y, var * corr / weight, PH, K, D, hold)
+    nis = _joseph(x, P, H, y, var * corr / weight, PH, K, D, hold)
     if math.isfinite(nis):
         st[9] += nis
         st[10] += 1.0
@@ -777,7 +791,7 @@ def axle_force_update(x, P, front, ay_c, c_y, ax_comp, delta, steer_rate, prm, H
         + (prm[P_SALPHA0] * slope) ** 2
     )
     y = force - f_model
-    nis = joseph_update(x, P, H, y, var * corr / w, PH, K, D, hold)
+    nis = _joseph(x, P, H, y, var * corr / w, PH, K, D, hold)
     _clamp_friction(x)
     if math.isfinite(nis):
         st[9] += nis
@@ -902,7 +916,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = 1.0
         y = z[YAW_RATE] - x[R]
         st[16] = match_noise(st[16], y * y - P[R, R], g_r, prm[P_SGYRO] ** 2)
-        nis = joseph_update(x, P, H, y, st[16], PH, K, D)
+        nis = _joseph(x, P, H, y, st[16], PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -913,10 +927,14 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     worst = -1
     worst_slip = -1.0
     n_ok = 0
+    # cos and sin of the wheels' steer angles (the rear wheels': cos 0 = 1, sin 0 = 0)
+    c_fl, s_fl = math.cos(delta_fl), math.sin(delta_fl)
+    c_fr, s_fr = math.cos(delta_fr), math.sin(delta_fr)
     for k in range(4):
         if math.isfinite(z[OMEGA + k]):
-            sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
-            vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+            c = c_fl if k == 0 else (c_fr if k == 1 else 1.0)
+            s = s_fl if k == 0 else (s_fr if k == 1 else 0.0)
+            vx = heading_speed(x[U], x[V], x[R], c, s, prm[P_WX + k], prm[P_WY + k])
             sl = abs(z[OMEGA + k] * prm[P_RW] - vx) / max(abs(vx), 1.0)
             n_ok += 1
             if sl > worst_slip:
@@ -927,15 +945,16 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     for k in range(4):
         if not math.isfinite(z[OMEGA + k]) or (n_ok >= 3 and k == worst):
             continue
-        sd = delta_fl if k == 0 else (delta_fr if k == 1 else 0.0)
-        vx = wheel_speed_along_heading(x[U], x[V], x[R], sd, prm[P_WX + k], prm[P_WY + k])
+        c = c_fl if k == 0 else (c_fr if k == 1 else 1.0)
+        s = s_fl if k == 0 else (s_fr if k == 1 else 0.0)
+        vx = heading_speed(x[U], x[V], x[R], c, s, prm[P_WX + k], prm[P_WY + k])
         y = z[OMEGA + k] * prm[P_RW] - vx
         sl = y / max(abs(vx), 1.0)
         _clear(H)
-        H[U] = math.cos(sd)
+        H[U] = c
         infl = 1.0 + (sl / prm[P_SLIP0]) ** 2
         st[17] = match_noise(st[17], (y * y - hph(P, H)) / infl, g_w, prm[P_SWHEEL] ** 2)
-        nis = joseph_update(x, P, H, y, st[17] * infl, PH, K, D)
+        nis = _joseph(x, P, H, y, st[17] * infl, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -943,7 +962,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
     if has_u and math.isfinite(z[U_GPS]):
         _clear(H)
         H[U] = 1.0
-        nis = joseph_update(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, K, D)
+        nis = _joseph(x, P, H, z[U_GPS] - x[U], prm[P_SUGPS] ** 2, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -968,7 +987,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         H[R] = -x[U]
         H[U] = -x[R]
         resid = -(ay_c - c_y * x[B_AY] - x[R] * x[U])
-        nis = joseph_update(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D, hold_ss)
+        nis = _joseph(x, P, H, resid, prm[P_SVDOT] ** 2 * infl2 * corr, PH, K, D, hold_ss)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -981,7 +1000,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
         _clear(H)
         H[V] = 1.0
         sv = 0.05 + 0.1 * max(x[U], 0.0)
-        nis = joseph_update(x, P, H, -x[V], sv * sv, PH, K, D)
+        nis = _joseph(x, P, H, -x[V], sv * sv, PH, K, D)
         if math.isfinite(nis):
             st[9] += nis
             st[10] += 1.0
@@ -992,7 +1011,7 @@ def sideslip_kernel(z, t, mu_in, mu_sigma_in, has_u, prm, fs, out):
             _clear(H)
             H[MU] = 1.0
             ci = max(prm[P_MUINT] / dt, 1.0)
-            nis = joseph_update(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, K, D)
+            nis = _joseph(x, P, H, mu_in - x[MU], mu_sigma_in**2 * ci, PH, K, D)
             _clamp_friction(x)
             if math.isfinite(nis):
                 st[9] += nis
