@@ -124,8 +124,10 @@ def view_scalars(doc: dict[str, Any], split: str) -> str:
 
 def view_decisions(doc: dict[str, Any], _arg: str = "") -> str:
     """The design choices decided on validation, with their scores."""
+    seeds = doc.get("decision_seeds", [0])  # files before 2026-12-20 decided on seed 0
+    which = f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]}"
     lines = [
-        "| choice | what | criterion (validation, seed 0) | scores | default | chosen "
+        f"| choice | what | criterion (validation, {which}) | scores | default | chosen "
         "(beats the default by the margin) |",
         "|---|---|---|---|---|---|",
     ]
