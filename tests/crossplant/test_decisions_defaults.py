@@ -32,3 +32,17 @@ def test_a_candidate_must_beat_the_default_by_the_margin():
     # a default that did not score (NaN) loses to any finite candidate
     assert choose({"a": float("nan"), "b": 5.0}, "a") == "b"
     assert choose({"a": 5.0, "b": float("nan")}, "a") == "a"
+
+
+def test_a_candidate_may_not_buy_its_criterion_with_the_forces():
+    from tireforce.report.crossplant import choose
+
+    # the friction_source decision of 2026-12-20 (mu MAE, seeds 0-2): the gate is 23 %
+    # better on its criterion; with the forces' validation mean NRMS 6 % worse it is not
+    # admissible, 1 % worse it is
+    scores = {"fusion": 0.190, "gate": 0.146}
+    assert choose(scores, "fusion") == "gate"
+    assert choose(scores, "fusion", headline={"fusion": 3.43, "gate": 3.65}) == "fusion"
+    assert choose(scores, "fusion", headline={"fusion": 3.43, "gate": 3.46}) == "gate"
+    # a candidate whose forces did not score is not admissible either
+    assert choose(scores, "fusion", headline={"fusion": 3.43, "gate": float("nan")}) == "fusion"

@@ -63,6 +63,10 @@ CHANNELS = tuple(metrics.paper_column(d, w) for d in metrics.DIRECTIONS for w in
 #: "single" won by 0.7 % on seed 0's validation (4.135 against 4.164) and lost on the
 #: CommonRoad plant: a rule made after seeing a test result, said so in the results file.
 DECISION_MARGIN = 0.02
+#: Nor may a candidate make the validation mean NRMS of the forces worse than the default's by
+#: more than that margin (:func:`choose`'s ``headline``), whatever its own criterion: decided on
+#: mu MAE alone, ``friction_source``'s "gate" was chosen on 2026-12-20 and the configuration
+#: with it scored 3.65 % on the validation runs against the default's 3.43 %.
 #: The decisions are scored on the validation runs of every seed of the protocol, not seed 0's
 #: four alone. Introduced on 2026-12-20 after ``friction_source``'s "gate" (the SOFNN mu
 #: module) went from 0.154 to 0.101 in mu MAE on seed 0's validation between two commits that
@@ -466,19 +470,33 @@ def _git() -> dict[str, Any]:
     return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "src"))}
 
 
-def choose(scores: dict[str, float], default: str, lower_is_better: bool = True) -> str:
+def choose(
+    scores: dict[str, float],
+    default: str,
+    lower_is_better: bool = True,
+    headline: dict[str, float] | None = None,
+) -> str:
     """The candidate kept: the best score, if it beats the default's by :data:`DECISION_MARGIN`.
 
-    A candidate whose score is not finite never wins.
+    A candidate whose score is not finite never wins. With ``headline`` (each candidate's
+    validation mean NRMS over the 12 force channels), a candidate that makes it worse than
+    the default's by more than the margin is not admissible: a choice decided on a narrower
+    criterion (mu MAE, Fx) does not buy it with the forces.
     """
     sign = 1.0 if lower_is_better else -1.0
 
+    def admissible(k):
+        if headline is None or k == default or not np.isfinite(headline.get(default, np.nan)):
+            return True
+        h = headline.get(k, np.nan)
+        return bool(np.isfinite(h) and h <= headline[default] * (1.0 + DECISION_MARGIN))
+
     def loss(k):
-        return sign * scores[k] if np.isfinite(scores[k]) else np.inf
+        return sign * scores[k] if np.isfinite(scores[k]) and admissible(k) else np.inf
 
     best = min(scores, key=loss)
     if not np.isfinite(loss(default)):
-        return best
+        return best if np.isfinite(loss(best)) else default
     if loss(best) < loss(default) - DECISION_MARGIN * abs(scores[default]):
         return best
     return default
@@ -510,7 +528,7 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
         decisions: dict[str, Any] = {}
         chosen: dict[str, Any] = {}
         for name, spec in DECISIONS.items():
-            scores = {}
+            scores, headline = {}, {}
             for cand in spec["candidates"]:
                 outs_c = (
                     [f.result() for f in variants[(name, cand)]]
@@ -522,15 +540,17 @@ def reproduce(quick: bool = False, workers: int = 2, log=print) -> dict[str, Any
                     [o["pooled"]["validation"]["tireforce"] for o in outs_c],
                 )
                 scores[cand] = criterion_value(summ, spec["criterion"])
+                headline[cand] = criterion_value(summ, "mean_nrms")
             default = next(
                 c for c, ch in spec["candidates"].items() if _config(ch, 0) == _config({}, 0)
             )
-            best = choose(scores, default, spec["lower_is_better"])
+            best = choose(scores, default, spec["lower_is_better"], headline)
             decisions[name] = {
                 "what": spec["what"],
                 "criterion": spec["criterion"],
                 "lower_is_better": spec["lower_is_better"],
                 "validation_scores": scores,
+                "validation_mean_nrms": headline,
                 "default": default,
                 "margin": DECISION_MARGIN,
                 "chosen": best,
