@@ -79,7 +79,11 @@ OBSERVER_SETTING_KEYS = (
 #: decided on validation runs without hub torques: the protocol's runs carry them).
 OBSERVER_DEFAULTS = {
     "load_exponent": "identified",
-    "relaxation_length": 0.15,
+    # the wheel-spin observer's longitudinal relaxation length [m] (decision
+    # ``spin_relaxation``): 0, the torque through the wheel-tire mode alone (2026-12-20, the
+    # validation runs of seeds 0-2: Fx NRMS 4.904 against 5.040 % with 0.15 m; seed 0 alone
+    # had kept 0.15 m, 5.677 against 5.825 %)
+    "relaxation_length": 0.0,
     "brake_deficit": True,
     "crr_prior": 5.0,
     "yaw_filter": "imm",
