@@ -112,8 +112,9 @@ def test_stuck_yaw_rate_flagged_from_the_noise_at_any_rate(runs, step):
 
 
 def test_stuck_threshold_follows_the_noise():
-    """A noisy float channel is stuck after a few repeats; a coarse-LSB quiet one may
-    repeat much longer before it is called stuck (but never past the guard's 0.5 s)."""
+    """A noisy float channel is stuck after a few repeats; a coarse-LSB quiet one repeats
+    for as long as its references (a_y / u, the rear wheel-speed difference) say the truth
+    stands still, and is never called stuck for it (issue 15: no fixed 0.5 s)."""
     rng = np.random.default_rng(3)
     n = 1500
     t = np.arange(n) * 0.01
@@ -130,14 +131,14 @@ def test_stuck_threshold_follows_the_noise():
     T, flags, ok = _detect(base)
     stuck_ax = ~ok[1000:1101, 0]
     assert stuck_ax[5:].all() and not (~ok[500:1000, 0]).any()
-    # runs of the quantised yaw rate: flagged only past n_needed, which is long here
+    # the quantised yaw rate holds its value for up to seconds (the truth is constant)
     yaw = base["yaw_rate"].to_numpy()
     run = np.zeros(n, int)
     for i in range(1, n):
         run[i] = run[i - 1] + 1 if yaw[i] == yaw[i - 1] else 0
-    stale = (~ok[:, 2]) & (run > 0)
-    assert stale.any()  # some runs are long enough
-    assert run[stale[:]][run[stale] > 0].min() > 10  # ... but never short ones (>0.1 s)
+    assert run.max() * 0.01 > 0.5  # longer than the old fixed cap
+    # ... and is excluded only where the spike gate rejects a two-LSB jump, never as stuck
+    assert not ((~ok[:, 2]) & ((flags & FLAG_BITS["spike"]) == 0)).any()
 
 
 @pytest.mark.parametrize("step", [2, 1])

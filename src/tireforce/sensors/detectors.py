@@ -157,6 +157,11 @@ AY_G_MAX = 1.5
 #: Channels gated for spikes and checked for stuck runs (CHANNELS indices).
 GATED = (AX, AY, YAW_RATE, OMEGA, OMEGA + 1, OMEGA + 2, OMEGA + 3)
 C = N_CHANNELS
+#: The channel each physical reference of the stuck check stands for
+#: (:func:`_stuck_references`): a_x (the wheels' mean rim acceleration), a_y (u r), the yaw
+#: rate (a_y / u, and the rear wheel-speed difference over the track), each wheel speed
+#: (the mean of the other wheels').
+REF_CHANNEL = (AX, AY, YAW_RATE, YAW_RATE, OMEGA, OMEGA + 1, OMEGA + 2, OMEGA + 3)
 
 # ----------------------------------------------------------------- parameter layout
 (
@@ -255,7 +260,14 @@ P_YAW_CROSS_EXC = P_FF_AY + 10
 # a wheel's rim acceleration apart from the body's beyond this slips (:func:`_wheel_departs`)
 P_WDEPART = P_FF_AY + 11
 P_WRATE_TAU = P_WDEPART + 1  # time constant of that rim acceleration's low-pass [s]
-N_PARAMS = P_WRATE_TAU + 1
+# the stuck check's references (:func:`_stuck_references`): the residual's low-pass [s], the
+# time constant of its mean and variance [s], the gate [stds], and the noise std per LSB
+# above which exact repeats are evidence on their own [-]
+P_REF_TAU = P_WRATE_TAU + 1
+P_REF_STAT_TAU = P_REF_TAU + 1
+P_REF_GATE = P_REF_TAU + 2
+P_RESOLVED = P_REF_TAU + 3
+N_PARAMS = P_RESOLVED + 1
 
 # ----------------------------------------------------------------- state layout
 S0 = N_PARAMS
@@ -355,7 +367,22 @@ S_FF_TLAST = S_FF_STEP + 1  # time stamp of the last steer reading taken as an i
 # the rate of each wheel's in-band speed, low-passed over ``slip_rate_tau``
 # (:func:`_wheel_departs`) [rad/s^2] (4)
 S_WRATE = S_FF_TLAST + 1
-N_DETECTOR = S_WRATE + 4
+# the stuck check (:func:`_gate_channel`, :func:`_stuck_references`): each channel's smallest
+# non-zero change seen (its LSB; inf while none) (C), whether its current run of repeats was
+# called stuck (C); per reference (``REF_CHANNEL``): the low-passed residual reference -
+# reading (NaN while none), its mean, its variance, the time learnt [s] and whether it moved
+# this sample beyond the channel's LSB plus its noise (N_REF each); the reference speed of
+# the previous sample [m/s]
+N_REF = 8
+S_QSTEP = S_WRATE + 4
+S_STUCK = S_QSTEP + C
+S_REF_E = S_STUCK + C
+S_REF_M = S_REF_E + N_REF
+S_REF_V = S_REF_M + N_REF
+S_REF_N = S_REF_V + N_REF
+S_REF_MOVED = S_REF_N + N_REF
+S_VREF_PREV = S_REF_MOVED + N_REF
+N_DETECTOR = S_VREF_PREV + 1
 #: Work array of :func:`detector_kernel`: wheel scratch (8), then the normalised
 #: innovation of every channel (C) for the spike gate's corroboration, then the wheels'
 #: innovations in their own stds, unwidened by a slipping wheel's swing (4), which
@@ -396,7 +423,22 @@ class DetectorSettings:
     stuck_pfa : float
         False-alarm probability of a run of exact repeats [-].
     stuck_max : float
-        A run of exact repeats this long is stuck whatever the noise model says [s].
+        A run of exact repeats this long is stuck whatever the noise model says, where none
+        of the channel's physical references is available (:func:`_gate_channel`) [s].
+    stuck_ref_tau : float
+        Low-pass of the residual of a channel against its physical reference
+        (:func:`_stuck_references`) [s].
+    stuck_ref_stat_tau : float
+        Time constant of that residual's mean (the IMU's mounting, the road's grade, the
+        wheels' radii) and variance (the reference's noise and model error) [s].
+    stuck_ref_gate : float
+        A reference moved while its channel repeated when its low-passed residual leaves
+        its mean by more than the channel's LSB plus this many of its stds [-].
+    stuck_resolved : float
+        Innovation std per LSB above which the channel's noise is resolved, and a run of
+        exact repeats improbable under its learnt repeat rate is stuck without a
+        reference (a quiet signal under a coarse LSB repeats in runs of seconds, and
+        its repeats tell nothing) [-].
     stuck_min : float
         Fewest repeats ever called stuck [-].
     tau_repeat : float
@@ -663,6 +705,10 @@ class DetectorSettings:
     warmup: float = 1.0
     stuck_pfa: float = 1e-7
     stuck_max: float = 0.5
+    stuck_ref_tau: float = 0.05
+    stuck_ref_stat_tau: float = 0.5
+    stuck_ref_gate: float = 5.0
+    stuck_resolved: float = 1.0
     stuck_min: float = 3.0
     tau_repeat: float = 10.0
     wheel_rel: float = 0.3
@@ -786,6 +832,10 @@ def detector_array(vehicle, settings: DetectorSettings | None = None) -> np.ndar
     ds[P_WSLIP_HOLD] = s.slip_hold
     ds[P_WDEPART] = s.slip_mu * GRAVITY
     ds[P_WRATE_TAU] = s.slip_rate_tau
+    ds[P_REF_TAU] = s.stuck_ref_tau
+    ds[P_REF_STAT_TAU] = s.stuck_ref_stat_tau
+    ds[P_REF_GATE] = s.stuck_ref_gate
+    ds[P_RESOLVED] = s.stuck_resolved
     ds[P_SIGMA_CLIP] = s.sigma_clip
     # the body's a_x change per unit of one wheel's speed change at speed u: the tire's
     # linear force-slip response C_x R d_omega / u over the mass (:func:`_corroborated`)
@@ -876,6 +926,10 @@ def reset_state(ds):
         ds[S_LAST + i] = math.nan
         ds[S_TLAST + i] = math.nan
         ds[S_PREP + i] = 0.2  # prior: a repeat is not rare until the channel shows it is
+        ds[S_QSTEP + i] = math.inf
+    for j in range(N_REF):
+        ds[S_REF_E + j] = math.nan
+    ds[S_VREF_PREV] = math.nan
     for k in range(4):
         ds[S_WSLIP + k] = -math.inf
         ds[S_WAGREE + k] = math.nan
@@ -1179,8 +1233,23 @@ def _smooth_three(v, t, prev, t_prev, prev2, t_prev2, width, gap):
 
 
 @njit(cache=True)
-def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate):
+def _gate_channel(
+    i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate, ref_known, ref_moved
+):
     """Stuck check and innovation gate of channel i; return its flag bits.
+
+    Stuck: a run of at least ``stuck_min`` exact repeats is stuck
+
+    * when the channel's noise is resolved by its LSB (its innovation std above
+      ``stuck_resolved`` times its smallest change seen) and the run is improbable under
+      its learnt repeat rate (p^k < ``stuck_pfa``);
+    * when one of its physical references is available (``ref_known``) and moved during
+      the run beyond the channel's LSB plus the reference's noise (``ref_moved``,
+      :func:`_stuck_references`; a run once called stuck stays stuck until the value
+      changes): a quiet channel under a coarse LSB that holds its value while its
+      references agree is not stuck (and a stuck one while the truth stands still is
+      harmless);
+    * where none is (``ref_known`` false), when it lasts ``stuck_max``.
 
     ``corroborated``: the jump is shared by the channels that see the same motion
     (:func:`_corroborated`), so it is accepted however large and the predictor re-locks
@@ -1198,6 +1267,7 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
             ds[S_REJECT + i] = t
         return -1
     # ---- stuck: a run of exact repeats the channel's own repeat rate makes implausible
+    # (where its noise is resolved), or one during which a physical reference moved
     prev = ds[S_LAST + i]
     same = v == prev
     p = ds[S_PREP + i]
@@ -1205,12 +1275,24 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
         ds[S_REPEATS + i] += 1.0
     else:
         ds[S_REPEATS + i] = 0.0
+        ds[S_STUCK + i] = 0.0
+        d = abs(v - prev)
+        if d > 0.0 and d < ds[S_QSTEP + i]:  # (NaN prev: no change learnt)
+            ds[S_QSTEP + i] = d
     k = ds[S_REPEATS + i]
     p_eff = min(max(p, 1e-6), 0.999)
     n_needed = max(ds[P_STUCK_MIN], math.log(ds[P_STUCK_PFA]) / math.log(p_eff))
     is_wheel_zero = i >= OMEGA and i < OMEGA + 4 and v == 0.0
-    stuck = (k >= n_needed or k * ds[S_DTNOM] >= ds[P_STUCK_MAX]) and not is_wheel_zero
-    if not stuck:
+    resolved = math.sqrt(ds[S_VAR + i]) > ds[P_RESOLVED] * ds[S_QSTEP + i]
+    stuck = resolved and k >= n_needed
+    if ref_known:
+        stuck = stuck or (k >= ds[P_STUCK_MIN] and (ref_moved or ds[S_STUCK + i] != 0.0))
+    else:
+        stuck = stuck or k * ds[S_DTNOM] >= ds[P_STUCK_MAX]
+    stuck = stuck and not is_wheel_zero
+    if stuck:
+        ds[S_STUCK + i] = 1.0
+    else:
         # a running mean at first, an EMA of tau_repeat once that much has been seen
         tau = min(ds[P_TAU_REPEAT], (ds[S_N] + 1.0) * ds[S_DTNOM])
         ds[S_PREP + i] = p + _gain(dt, tau) * ((1.0 if same else 0.0) - p)
@@ -1311,6 +1393,120 @@ def _gate_channel(i, v, usable, t, dt, ds, corroborated, bound_min, widen, gate)
     ee = min(e * e, clip * clip) if warm else e * e
     ds[S_VAR + i] += learn * (ee - ds[S_VAR + i])
     return flags
+
+
+@njit(cache=True)
+def _reference_value(j, z, ok, ds):
+    """Reference j of the stuck check (``REF_CHANNEL[j]``'s unit), NaN where unavailable.
+
+    Judged on this sample's readings the plausibility guard let through and the previous
+    sample's reference speed and wheel rates (causal):
+    0: a_x, the usable wheels' mean rim acceleration (:func:`_wheel_rate`; at least two);
+    1: a_y, u r; 2: the yaw rate, a_y / u (above ``bias_speed``); 3: the yaw rate, the rear
+    wheel-speed difference over the track (Eq. 10); 4..7: a wheel speed, the mean of the
+    other usable wheels' (at least two).
+    """
+    v = ds[S_VREF_PREV]
+    if j == 0:
+        acc = 0.0
+        n = 0
+        for k in range(4):
+            if ok[OMEGA + k]:
+                acc += ds[S_WRATE + k] * ds[P_RADIUS]
+                n += 1
+        return acc / n if n >= 2 else math.nan
+    if j == 1:
+        return v * z[YAW_RATE] if ok[YAW_RATE] and math.isfinite(v) else math.nan
+    if j == 2:
+        ok_v = math.isfinite(v) and v > ds[P_BIAS_SPEED]
+        return z[AY] / v if ok[AY] and ok_v else math.nan
+    if j == 3:
+        if ok[OMEGA + 2] and ok[OMEGA + 3]:
+            return ds[P_RADIUS] * (z[OMEGA + 3] - z[OMEGA + 2]) / ds[P_TRACK_R]
+        return math.nan
+    acc = 0.0
+    n = 0
+    for k in range(4):
+        if k != j - 4 and ok[OMEGA + k]:
+            acc += z[OMEGA + k]
+            n += 1
+    return acc / n if n >= 2 else math.nan
+
+
+@njit(cache=True)
+def _stuck_references(z, ok, dt, ds):
+    """Whether each physical reference of the stuck check moved in this sample.
+
+    The residual of reference j (:func:`_reference_value`) against its channel's reading,
+    low-passed over ``stuck_ref_tau``, moved when it leaves its learnt mean (the mounting,
+    grade, radii and geometry between the two) by more than the channel's LSB (its
+    smallest non-zero change seen, 0 while none) plus ``stuck_ref_gate`` of its learnt
+    stds (the reference's noise and model error), once that has been learnt for
+    ``warmup``. A channel that repeats one value while the truth moves falls behind its
+    reference by the truth's motion; one that holds a value because its LSB hides a quiet
+    signal stays within an LSB of it. Learnt by :func:`_learn_references`.
+    """
+    for j in range(N_REF):
+        i = REF_CHANNEL[j]
+        ds[S_REF_MOVED + j] = 0.0
+        r = _reference_value(j, z, ok, ds)
+        if not (ok[i] and math.isfinite(r)):
+            ds[S_REF_E + j] = math.nan
+            continue
+        e = r - z[i]
+        if not math.isfinite(ds[S_REF_E + j]):
+            ds[S_REF_E + j] = e
+        else:
+            ds[S_REF_E + j] += _gain(dt, ds[P_REF_TAU]) * (e - ds[S_REF_E + j])
+        if ds[S_REF_N + j] < ds[P_WARMUP]:
+            continue
+        q = ds[S_QSTEP + i] if math.isfinite(ds[S_QSTEP + i]) else 0.0
+        dev = abs(ds[S_REF_E + j] - ds[S_REF_M + j])
+        if dev > q + ds[P_REF_GATE] * math.sqrt(ds[S_REF_V + j]):
+            ds[S_REF_MOVED + j] = 1.0
+
+
+@njit(cache=True)
+def _reference_moved(i, ds):
+    """(some reference of channel i is available, one of them moved).
+
+    A reference still learning (its first ``warmup`` seconds) counts as available and
+    unmoved: the stream's first second is the gates' warm-up too.
+    """
+    known = False
+    moved = False
+    for j in range(N_REF):
+        if REF_CHANNEL[j] == i and math.isfinite(ds[S_REF_E + j]):
+            known = True
+            moved = moved or ds[S_REF_MOVED + j] != 0.0
+    return known, moved
+
+
+@njit(cache=True)
+def _learn_references(ok, dt, ds):
+    """Learn the mean and variance of each reference's low-passed residual
+    (:func:`_stuck_references`) on the samples its channel passed the gate (not stuck, no
+    spike): a running mean at first, an EMA of ``stuck_ref_stat_tau`` once that much has
+    been seen; the deviations clipped to ``sigma_clip`` stds once learnt (the first samples
+    of a stuck run, before it is called stuck, barely widen the band).
+    """
+    for j in range(N_REF):
+        i = REF_CHANNEL[j]
+        e = ds[S_REF_E + j]
+        if not (ok[i] and math.isfinite(e)) or ds[S_REPEATS + i] >= ds[P_STUCK_MIN]:
+            continue
+        n = ds[S_REF_N + j] + dt
+        ds[S_REF_N + j] = n
+        a = _gain(dt, min(ds[P_REF_STAT_TAU], n))
+        if n <= dt:
+            ds[S_REF_M + j] = e
+            continue
+        dev = e - ds[S_REF_M + j]
+        ds[S_REF_M + j] += a * dev
+        dd = dev * dev
+        if n >= ds[P_WARMUP]:
+            dd = min(dd, ds[P_SIGMA_CLIP] ** 2 * ds[S_REF_V + j])
+        ds[S_REF_V + j] += a * (dd - ds[S_REF_V + j])
 
 
 @njit(cache=True)
@@ -1911,6 +2107,7 @@ def detector_kernel(z, t, ok, present, ds, work):
     # ---- spikes and stuck channels (the lateral pair's predictors first take the steer's
     # response as their input)
     _steer_feedthrough(z, ok, tt, dt, ds)
+    _stuck_references(z, ok, dt, ds)
     nu = work[W_NU : W_NU + C]
     nu_wheel = work[W_NU_WHEEL : W_NU_WHEEL + 4]
     for i in range(C):
@@ -1945,12 +2142,16 @@ def detector_kernel(z, t, ok, present, ds, work):
         floor = _wheel_gate_floor(i - OMEGA, tt, dt, ds) if i >= OMEGA and i < OMEGA + 4 else 0.0
         widen = ds[P_AY_STEER_GATE] * abs(ds[S_FF_STEP]) if i == AY else 0.0
         gate = _yaw_gate(nu, ok, ds) if i == YAW_RATE else ds[P_GATE]
-        f = _gate_channel(i, z[i], ok[i], tt, dt, ds, linked or ringing, floor, widen, gate)
+        known, moved = _reference_moved(i, ds)
+        f = _gate_channel(
+            i, z[i], ok[i], tt, dt, ds, linked or ringing, floor, widen, gate, known, moved
+        )
         if f > 0:
             ok[i] = False
             flags |= f | _IMPLAUSIBLE
     for k in range(4):
         ds[S_NUW_PREV + k] = nu_wheel[k]
+    _learn_references(ok, dt, ds)
     # ---- filtered a_x (for the brake evidence of the wheel check)
     if ok[AX]:
         if ds[S_N] < 1.0:
@@ -1958,6 +2159,7 @@ def detector_kernel(z, t, ok, present, ds, work):
         else:
             ds[S_AXLP] += _gain(dt, ds[P_TAU_RES]) * (z[AX] - ds[S_AXLP])
     wf, v_ref, n_ok = _wheels(z, ok, present, tt, dt, ds[S_AXLP], ds, work)
+    ds[S_VREF_PREV] = v_ref
     # ---- a_y read in g, from its noise scale (what a straight can tell)
     ur_now = v_ref * z[YAW_RATE] if ok[YAW_RATE] else math.nan
     ay_scale = _ay_noise_scale(z[AY], z[AX], ok[AY], ok[AX], ur_now, tt, dt, ds)

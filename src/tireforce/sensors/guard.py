@@ -8,8 +8,13 @@ A channel of a sample is *not usable* when it is
   (``FLAG_BITS["implausible_input"]``), e.g. a wheel speed of 1000 rad/s;
 * **stale**: exactly the same non-zero value for at least ``stale_time`` seconds, the
   signature of a CAN dropout that repeats the last frame (``FLAG_BITS["stale_input"]``).
-  Exact zeros are not called stale (a car at rest reads exactly 0); steer angles and
-  torques are never called stale (constant steer is normal driving).
+  Off by default (``stale_time`` inf): a quiet accelerometer under a production CAN LSB
+  (0.035 m/s^2) holds one value for seconds, so a fixed timeout calls clean data stale;
+  the fault detectors' stuck check (:func:`tireforce.sensors.detectors._gate_channel`)
+  judges a run of repeats of a_x, a_y, the yaw rate and the wheel speeds against their
+  physical references instead (and falls back to its own ``stuck_max`` where none is
+  available). Exact zeros are not called stale (a car at rest reads exactly 0); steer
+  angles and torques are never called stale (constant steer is normal driving).
 
 Unusable channels are never passed on: the conditioning stage (``tireforce.conditioning``)
 skips their measurement update and bridges them with the filter's prediction (wheel
@@ -84,7 +89,8 @@ class GuardSettings:
     torque_limit : float
         Largest plausible |hub torque| [N m].
     stale_time : float
-        A non-zero value repeated exactly for this long is stale [s].
+        A non-zero value repeated exactly for this long is stale [s]; inf (off) by default
+        (the module docstring).
     """
 
     accel_limit: float = 25.0
@@ -94,7 +100,7 @@ class GuardSettings:
     wheel_speed_min: float = -60.0
     speed_max: float = 100.0
     torque_limit: float = 6000.0
-    stale_time: float = 0.5
+    stale_time: float = math.inf
 
     def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower limits, upper limits and stale-check mask per channel (``CHANNELS`` order)."""
@@ -119,9 +125,12 @@ class GuardSettings:
                 lo[i], hi[i] = -self.torque_limit, self.torque_limit
         return lo, hi, stale
 
-    def to_dict(self) -> dict[str, float]:
-        """JSON-safe dict of the settings."""
-        return asdict(self)
+    def to_dict(self) -> dict[str, float | None]:
+        """JSON-safe dict of the settings (an infinite ``stale_time`` as None)."""
+        d = asdict(self)
+        if not math.isfinite(d["stale_time"]):
+            d["stale_time"] = None
+        return d
 
 
 @njit(cache=True)
