@@ -17,12 +17,10 @@ three levels, the quantised count of alarm rows other than ``stale_input`` is be
 clean one in 84 of 576 comparisons and above it in 128), and a spike the gate rejects costs
 up to two rows (the spike and a neighbour the predictor held back).
 
-Not covered here (not met, issue 12/15): on runs with a nearly noiseless accelerometer
-(per-sample change ~0.004 m/s^2, sedan-mf and randomised validation runs) a_x and a_y
-quantised at 0.035 m/s^2 hold one value for 1-2 s, and the stuck check of
-:func:`tireforce.sensors.detectors._gate_channel` calls them stale (hundreds of rows a run);
-and on 28 of the 576 comparisons the quantised run still raises more than ``TOLERANCE``
-extra non-stale rows (28 on main too).
+Not covered here: stale a_x / a_y on runs with a nearly noiseless accelerometer, which
+quantised at 0.035 m/s^2 hold one value for 1-2 s (``test_guard_stuck_quantised``: the
+stuck check now asks a physical reference); and on 28 of the 576 comparisons the quantised
+run still raises more than ``TOLERANCE`` extra non-stale rows (28 on main too; not met).
 """
 
 from __future__ import annotations

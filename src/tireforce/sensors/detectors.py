@@ -46,8 +46,18 @@ Detectors (all windows and time constants in seconds; flag bits of
 ``stale_input`` (stuck channel)
     The probability p that a sample repeats the previous value exactly is learnt from
     the channel itself (an EMA of the repeat indicator: high for a quantised, quiet
-    signal, ~0 for a noisy float). A run of k repeats is stuck when p^k < ``stuck_pfa``
-    (capped at ``stuck_max`` seconds). Exact zeros of wheel speeds are not stuck
+    signal, ~0 for a noisy float). Where the channel's noise is resolved by its LSB (its
+    innovation std above ``stuck_resolved`` times its smallest change seen), a run of k
+    repeats is stuck when p^k < ``stuck_pfa``. A quiet signal under a coarse LSB (an
+    accelerometer of ~0.004 m/s^2 noise on a 0.035 m/s^2 CAN LSB) repeats in runs of
+    seconds, and its repeats say nothing: a run is then stuck only while a physical
+    reference moves by more than the channel's LSB plus the reference's noise
+    (:func:`_stuck_references`: a_x against the wheels' mean rim acceleration, a_y
+    against u r, the yaw rate against a_y / u and the rear wheel-speed difference over
+    the track, a wheel speed against the mean of the others); a stuck value while the
+    truth stands still is harmless and cannot be told. The fixed ``stuck_max`` is kept
+    only for a channel none of whose references is available (no usable wheels for
+    a_x, no yaw rate or speed for a_y, ...). Exact zeros of wheel speeds are not stuck
     (standstill).
 ``wheel_speed_fault``
     Each wheel speed is compared with the speed its centre has along its own heading
@@ -430,7 +440,11 @@ class DetectorSettings:
         (:func:`_stuck_references`) [s].
     stuck_ref_stat_tau : float
         Time constant of that residual's mean (the IMU's mounting, the road's grade, the
-        wheels' radii) and variance (the reference's noise and model error) [s].
+        wheels' radii) and variance (the reference's noise and model error: a_y - u r is
+        the sideslip rate, which a transient's steer raises for a second), learnt on the
+        samples outside runs of repeats. Chosen on the validation runs (four families, 3
+        runs each, seed 0, 50/100/200 Hz, CAN-quantised): stale rows 730 at 5 s, 68 at
+        1 s, 47 at 0.5 s (51 with the deviations clipped to ``sigma_clip``) [s].
     stuck_ref_gate : float
         A reference moved while its channel repeated when its low-passed residual leaves
         its mean by more than the channel's LSB plus this many of its stds [-].
