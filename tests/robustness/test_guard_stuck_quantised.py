@@ -123,9 +123,8 @@ def test_stuck_quantised_yaw_rate_flagged_in_a_slalom(slalom, rate):
 
 @pytest.mark.xfail(reason="measured 2026-12-20 (not met, issue 15): a quantised yaw rate frozen "
                    "as it unwinds in a braking turn (sedan-mf-validation-s0-002, from 9.52 s) is "
-                   "not flagged within 0.2 s at 50 and 200 Hz (main: at 200 Hz it is, by the "
-                   "gyro's repeat rate learnt lower there): a_y / u lags the yaw rate there (a_y = u (r + "
-                   "beta_dot)), and the rear wheels' slips differ by 5 %, so their speed difference "
+                   "not flagged within 0.2 s at 50 and 200 Hz (main: at 50 Hz not either): "
+                   "a_y / u lags the yaw rate there (a_y = u (r + beta_dot)), and the rear wheels' slips differ by 5 %, so their speed difference "
                    "reads 0.9 rad/s against the gyro's 0.15; at 100 Hz the gyro's own repeat rate "
                    "flags it", strict=False)  # fmt: skip
 @pytest.mark.parametrize("rate", (50.0, 200.0))
