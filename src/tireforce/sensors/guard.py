@@ -8,13 +8,14 @@ A channel of a sample is *not usable* when it is
   (``FLAG_BITS["implausible_input"]``), e.g. a wheel speed of 1000 rad/s;
 * **stale**: exactly the same non-zero value for at least ``stale_time`` seconds, the
   signature of a CAN dropout that repeats the last frame (``FLAG_BITS["stale_input"]``).
-  Off by default (``stale_time`` inf): a quiet accelerometer under a production CAN LSB
-  (0.035 m/s^2) holds one value for seconds, so a fixed timeout calls clean data stale;
-  the fault detectors' stuck check (:func:`tireforce.sensors.detectors._gate_channel`)
-  judges a run of repeats of a_x, a_y, the yaw rate and the wheel speeds against their
-  physical references instead (and falls back to its own ``stuck_max`` where none is
-  available). Exact zeros are not called stale (a car at rest reads exactly 0); steer
-  angles and torques are never called stale (constant steer is normal driving).
+  This fixed timeout is for a guard on its own (:class:`InputGuard`): the input-guard
+  stage (:class:`tireforce.sensors.stage.InputGuardStage`) leaves a_x, a_y, the yaw rate
+  and the wheel speeds to the fault detectors' stuck check
+  (:func:`tireforce.sensors.detectors._gate_channel`), which judges a run of repeats
+  against their physical references (a quiet accelerometer under a production CAN LSB of
+  0.035 m/s^2 holds one value for seconds: a fixed timeout calls clean data stale). Exact
+  zeros are not called stale (a car at rest reads exactly 0); steer angles and torques
+  are never called stale (constant steer is normal driving).
 
 Unusable channels are never passed on: the conditioning stage (``tireforce.conditioning``)
 skips their measurement update and bridges them with the filter's prediction (wheel
@@ -89,8 +90,8 @@ class GuardSettings:
     torque_limit : float
         Largest plausible |hub torque| [N m].
     stale_time : float
-        A non-zero value repeated exactly for this long is stale [s]; inf (off) by default
-        (the module docstring).
+        A non-zero value repeated exactly for this long is stale [s] (the guard on its own;
+        the module docstring).
     """
 
     accel_limit: float = 25.0
@@ -100,7 +101,7 @@ class GuardSettings:
     wheel_speed_min: float = -60.0
     speed_max: float = 100.0
     torque_limit: float = 6000.0
-    stale_time: float = math.inf
+    stale_time: float = 0.5
 
     def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower limits, upper limits and stale-check mask per channel (``CHANNELS`` order)."""
@@ -125,12 +126,9 @@ class GuardSettings:
                 lo[i], hi[i] = -self.torque_limit, self.torque_limit
         return lo, hi, stale
 
-    def to_dict(self) -> dict[str, float | None]:
-        """JSON-safe dict of the settings (an infinite ``stale_time`` as None)."""
-        d = asdict(self)
-        if not math.isfinite(d["stale_time"]):
-            d["stale_time"] = None
-        return d
+    def to_dict(self) -> dict[str, float]:
+        """JSON-safe dict of the settings."""
+        return asdict(self)
 
 
 @njit(cache=True)

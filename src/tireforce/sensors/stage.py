@@ -22,6 +22,7 @@ from numba import njit
 from tireforce.chain import Call, First
 from tireforce.nrt import borrowed
 from tireforce.sensors.detectors import (
+    GATED,
     N_DETECTOR_WORK,
     DetectorSettings,
     detector_array,
@@ -124,6 +125,11 @@ class InputGuardStage(Stage):
     def reset(self) -> None:
         """Forget the stream's history (last values, stale timers, previous time)."""
         lo, hi, stale = self.settings.limits()
+        # the detectors' stuck check judges these channels' runs of repeats against their
+        # physical references (:func:`tireforce.sensors.detectors._gate_channel`); the
+        # guard's fixed ``stale_time`` is left to the others (none of the stale-checked
+        # channels today)
+        stale[list(GATED)] = False
         gf = np.zeros(N_GUARD_FLOAT)
         gf[G_LAST : G_LAST + C] = np.nan
         gf[G_LO : G_LO + C] = lo
