@@ -8,8 +8,14 @@ A channel of a sample is *not usable* when it is
   (``FLAG_BITS["implausible_input"]``), e.g. a wheel speed of 1000 rad/s;
 * **stale**: exactly the same non-zero value for at least ``stale_time`` seconds, the
   signature of a CAN dropout that repeats the last frame (``FLAG_BITS["stale_input"]``).
-  Exact zeros are not called stale (a car at rest reads exactly 0); steer angles and
-  torques are never called stale (constant steer is normal driving).
+  This fixed timeout is for a guard on its own (:class:`InputGuard`): the input-guard
+  stage (:class:`tireforce.sensors.stage.InputGuardStage`) leaves a_x, a_y, the yaw rate
+  and the wheel speeds to the fault detectors' stuck check
+  (:func:`tireforce.sensors.detectors._gate_channel`), which judges a run of repeats
+  against their physical references (a quiet accelerometer under a production CAN LSB of
+  0.035 m/s^2 holds one value for seconds: a fixed timeout calls clean data stale). Exact
+  zeros are not called stale (a car at rest reads exactly 0); steer angles and torques
+  are never called stale (constant steer is normal driving).
 
 Unusable channels are never passed on: the conditioning stage (``tireforce.conditioning``)
 skips their measurement update and bridges them with the filter's prediction (wheel
@@ -84,7 +90,8 @@ class GuardSettings:
     torque_limit : float
         Largest plausible |hub torque| [N m].
     stale_time : float
-        A non-zero value repeated exactly for this long is stale [s].
+        A non-zero value repeated exactly for this long is stale [s] (the guard on its own;
+        the module docstring).
     """
 
     accel_limit: float = 25.0
