@@ -76,10 +76,12 @@ _REINIT = FLAG_BITS["reinitialise"]
 #: 0.0136 to 0.0033 rad), and again after the guard's wheel-slip gate and the first-order
 #: hold of the torque lag (slip ratio 0.0048 -> 0.0043, scale 1.0 -> 0.95), and after the
 #: loaded-mass observer (fx 41 -> 36 N, fy 65 -> 61 N, slip
-#: ratio 0.0043 -> 0.0040, scale 0.95 -> 1.0); a test holds these to the committed
-#: calibration.
+#: ratio 0.0043 -> 0.0040, scale 0.95 -> 1.0), and after the wheel-spin observer's relaxation
+#: length went to 0 and the guard's stuck check changed (2026-12-20: fx 35.5 N, fy 59.6 N,
+#: slip ratio 0.0040, slip angle 0.0031, all within 4 % of these; scale 1.0 -> 0.95); a test
+#: holds these to the committed calibration.
 INPUT_SIGMAS = {"fx": 36.0, "fy": 61.0, "slip_ratio": 0.0040, "slip_angle": 0.0031}
-SIGMA_SCALE = 1.0
+SIGMA_SCALE = 0.95
 
 
 @njit(cache=True)
