@@ -16,7 +16,7 @@ from numba.extending import overload
 from tireforce.errors import ModelFileError, TireforceError
 from tireforce.forces.priors import prior_from_dict
 from tireforce.learners import get_learner
-from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
+from tireforce.sofnn import predict_one_into, predict_one_linear_into
 
 
 class Module:
@@ -154,7 +154,7 @@ def module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span
 @overload(module_predict_into, jit_options={"cache": True})
 def _module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized,
                          xs, h, out):  # fmt: skip
-    kernel = _predict_one_linear_into if weights.ndim == 3 else _predict_one_into
+    kernel = predict_one_linear_into if weights.ndim == 3 else predict_one_into
 
     def impl(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, xs, h, out):
         kernel(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, xs, h, out)

@@ -35,7 +35,7 @@ _VEHICLE_KEYS = ("mass", "a", "b", "cg_height", "track_front", "track_rear")
 
 
 @njit(cache=True)
-def _load_transfer_kernel(x, i_ax, i_ay, prm, out):  # pragma: no cover - numba
+def load_transfer_kernel(x, i_ax, i_ay, prm, out):  # pragma: no cover - numba
     """Eq. (16) vertical loads [N] of one module input ``x`` into ``out`` (4,)."""
     vertical_loads_one(x[i_ax], x[i_ay], prm, out)
 
@@ -43,7 +43,7 @@ def _load_transfer_kernel(x, i_ax, i_ay, prm, out):  # pragma: no cover - numba
 @njit(cache=True)
 def _load_transfer_rows(X, i_ax, i_ay, prm, out):  # pragma: no cover - numba
     for k in range(X.shape[0]):
-        _load_transfer_kernel(X[k], i_ax, i_ay, prm, out[k])
+        load_transfer_kernel(X[k], i_ax, i_ay, prm, out[k])
 
 
 class LoadTransferPrior:
@@ -75,7 +75,7 @@ class LoadTransferPrior:
 
     def one(self, x: np.ndarray) -> np.ndarray:
         """Prior of one sample, shape (4,) [N] (a reused buffer: copy to keep it)."""
-        _load_transfer_kernel(x, self._i_ax, self._i_ay, self._prm, self._out)
+        load_transfer_kernel(x, self._i_ax, self._i_ay, self._prm, self._out)
         return self._out
 
     def batch(self, X: np.ndarray) -> np.ndarray:
@@ -84,6 +84,12 @@ class LoadTransferPrior:
         out = np.empty((len(X), 4))
         _load_transfer_rows(X, self._i_ax, self._i_ay, self._prm, out)
         return out
+
+    def kernel_args(self) -> tuple[int, int, np.ndarray]:
+        """What the compiled kernels of :meth:`one` take besides the sample: the module-input
+        indices of a_x and a_y and the Eq. (16) parameter array (the force stage's compiled
+        step calls the same kernel)."""
+        return self._i_ax, self._i_ay, self._prm
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe description (inverse of :func:`prior_from_dict`)."""

@@ -18,8 +18,8 @@ import numpy as np
 from numba import njit
 
 from tireforce.chain import Call
-from tireforce.forces.priors import _load_transfer_kernel
-from tireforce.sofnn._network import _predict_one_into, _predict_one_linear_into
+from tireforce.forces.priors import load_transfer_kernel
+from tireforce.sofnn import predict_one_into, predict_one_linear_into
 from tireforce.stage import Stage
 
 DIRECTIONS = ("fx", "fy", "fz")
@@ -100,7 +100,7 @@ class ForceBank:
 
 # ------------------------------------------------------------ the compiled per-sample path
 # ForceStage.step as one kernel call (tireforce.chain): the SOFNN modules' own per-sample
-# kernels (_predict_one_into / _predict_one_linear_into, as their predict_one) and the
+# kernels (predict_one_into / predict_one_linear_into, as their predict_one) and the
 # Eq. 16 prior's, with the bank's friction input and the cross-fade of ForceStage.step.
 # The bank is packed into three arrays (compiled_bank): a table MT (one row per module
 # m = 3 set + direction, columns T_*: sizes and offsets), the input indices IX and every
@@ -145,16 +145,16 @@ def module_forces(m, base, mu_in, MT, IX, FLT, out):
     normalized = MT[m, T_NORM] != 0
     if MT[m, T_LIN] != 0:
         w3 = FLT[MT[m, T_W] : MT[m, T_W] + l * (n + 1) * mo].reshape((l, n + 1, mo))
-        _predict_one_linear_into(x, x_low, x_span, centres, inv_w, w3, y_low, y_span,
+        predict_one_linear_into(x, x_low, x_span, centres, inv_w, w3, y_low, y_span,
                                  normalized, xs, h, out)  # fmt: skip
     else:
         w2 = FLT[MT[m, T_W] : MT[m, T_W] + l * mo].reshape((l, mo))
-        _predict_one_into(x, x_low, x_span, centres, inv_w, w2, y_low, y_span, normalized, xs,
+        predict_one_into(x, x_low, x_span, centres, inv_w, w2, y_low, y_span, normalized, xs,
                           h, out)  # fmt: skip
     if MT[m, T_PAX] >= 0:  # out + the Eq. 16 prior, as Module.predict_one
         po = FLT[MT[m, T_PO] : MT[m, T_PO] + 4]
         lt = FLT[MT[m, T_LT] : MT[m, T_LT] + MT[m, T_NLT]]
-        _load_transfer_kernel(x, MT[m, T_PAX], MT[m, T_PAY], lt, po)
+        load_transfer_kernel(x, MT[m, T_PAX], MT[m, T_PAY], lt, po)
         for k in range(mo):
             out[k] = out[k] + po[k]
 
@@ -233,8 +233,8 @@ def compiled_bank(bank: ForceBank):
             t[T_H], t[T_X], t[T_XS] = put(np.zeros(l)), put(np.zeros(n)), put(np.zeros(n))
             p = mod.prior
             if p is not None:
-                t[T_PAX], t[T_PAY] = p._i_ax, p._i_ay
-                t[T_LT], t[T_NLT], t[T_PO] = put(p._prm), len(p._prm), put(np.zeros(4))
+                t[T_PAX], t[T_PAY], prm = p.kernel_args()
+                t[T_LT], t[T_NLT], t[T_PO] = put(prm), len(prm), put(np.zeros(4))
             rows.append(t)
     use_fixed = bank.fixed_mu is not None
     fixed = bank.fixed_mu.copy() if use_fixed else np.zeros(bank.n_roads)

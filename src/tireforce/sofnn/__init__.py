@@ -6,9 +6,13 @@ force stages. See ``docs/sofnn.md``.
 
 :class:`SOFNNNetwork` (the network, online learning and prediction, the saved form) imports
 no scikit-learn or SciPy; :class:`SOFNNRegressor` (the network with the scikit-learn
-estimator API) is imported on first use, with scikit-learn.
+estimator API) is imported on first use, with scikit-learn. :func:`predict_one_into` and
+:func:`predict_one_linear_into` are the per-sample compiled kernels (Gaussian and linear
+consequents) for compiled callers (the force stage's step), with the arguments of
+``SOFNNNetwork.kernel_args``.
 """
 
+from tireforce.sofnn._network import predict_one_into, predict_one_linear_into
 from tireforce.sofnn._online import FORMAT_VERSION, NotFittedError, SOFNNNetwork
 from tireforce.sofnn._structure import FixedPolicy, GatedPolicy, PaperPolicy
 
@@ -20,6 +24,8 @@ __all__ = [
     "NotFittedError",
     "PaperPolicy",
     "FixedPolicy",
+    "predict_one_into",
+    "predict_one_linear_into",
 ]
 
 

@@ -335,7 +335,7 @@ def _scaled_input(x, x_low, x_span, n_inputs, xs):  # pragma: no cover - jit
 
 
 @numba.njit(cache=True, nogil=True)
-def _predict_one_into(
+def predict_one_into(
     x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
 ):  # pragma: no cover - jit
     """:func:`predict_one_kernel` with the scaled input's work array ``xs``."""
@@ -351,7 +351,7 @@ def _predict_one_into(
 
 
 @numba.njit(cache=True, nogil=True)
-def _predict_one_linear_into(
+def predict_one_linear_into(
     x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
 ):  # pragma: no cover - jit
     """:func:`predict_one_linear_kernel` with the scaled input's work array ``xs``."""
@@ -381,7 +381,7 @@ def predict_one_kernel(
     """Raw sample → raw prediction (scaling, S1–S4, unscaling), no allocation but ``out``
     and the scaled input."""
     xs = np.empty(x.shape[0])
-    return _predict_one_into(
+    return predict_one_into(
         x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
     )
 
@@ -392,7 +392,7 @@ def predict_one_linear_kernel(
 ):  # pragma: no cover - jit
     """As :func:`predict_one_kernel` for linear consequents, ``weights`` (l, n+1, m)."""
     xs = np.empty(x.shape[0])
-    return _predict_one_linear_into(
+    return predict_one_linear_into(
         x, x_low, x_span, centres, inv_widths, weights, y_low, y_span, normalized, xs, h, out
     )
 
@@ -408,7 +408,7 @@ def predict_rows_kernel(
     y_span, h, OUT = borrowed(y_span), borrowed(h), borrowed(OUT)
     xs = np.empty(X.shape[1])
     for i in range(X.shape[0]):
-        _predict_one_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span,
+        predict_one_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low, y_span,
                           normalized, xs, h, OUT[i])  # fmt: skip
 
 
@@ -423,5 +423,5 @@ def predict_rows_linear_kernel(
     y_span, h, OUT = borrowed(y_span), borrowed(h), borrowed(OUT)
     xs = np.empty(X.shape[1])
     for i in range(X.shape[0]):
-        _predict_one_linear_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low,
+        predict_one_linear_into(X[i], x_low, x_span, centres, inv_widths, weights, y_low,
                                  y_span, normalized, xs, h, OUT[i])  # fmt: skip
