@@ -158,8 +158,9 @@ _TIME_JUMP_XFAIL = pytest.mark.xfail(
     strict=True,
     reason="measured 2026-12-20: with the errors-in-variables learned stiffness (not the "
     "default) and the inputs' sigmas re-calibrated after the mass observer (sigma scale 1.0), "
-    "a 5 s time jump moves mu by 0.175 after it (0.05 allowed); at scale 0.90 it moved < 0.05 "
-    "(issue 14, 15). The shipped design (the window's stiffness, lower only) holds it",
+    "a 5 s time jump moves mu by 0.175 after it (0.05 allowed); at scale 0.90 it moved < 0.05; "
+    "it still fails at the scale 0.95 shipped since (issue 14, 15). The shipped design (the "
+    "window's stiffness, lower only) holds it",
 )
 _FAULT_CASES = [
     *(pytest.param(n, SHIPPED, id=f"shipped-{n}")

@@ -111,9 +111,10 @@ def test_model_with_torques_runs_without_them(model, test_run):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 2026-12-20: no-torque recovery 2.55x (Fx fl NRMS 6.9 % against 2.7 % "
-    "with the hub torques); the accelerometer's noise and bias in m a_x, common to the four "
-    "wheels, are what the torque-free split lacks (issue 15's goal 1.5x)",
+    reason="measured 2026-12-20 (results/faults.json on 904ef66): no-torque recovery "
+    "2.01x / 2.12x on the two files (2.38x / 2.55x before the relaxation length 0); the "
+    "accelerometer's noise and bias in m a_x, common to the four wheels, are what the "
+    "torque-free split lacks (issue 15's goal 1.5x)",
 )
 def test_no_torque_recovery_within_goal(model, test_run):
     s = _score(model, test_run, "no_torque")

@@ -101,7 +101,9 @@ def _stuck_flagged(run, rate, channel, truth):
     q.loc[rows, channel] = q[channel].iloc[first]
     # the truth moves by far more than an LSB in the fault's first 0.2 s
     moved = np.abs(df[truth].to_numpy()[rows & (t < t0 + LATENCY)] - df[truth].iloc[first])
-    assert moved.max() > 5 * column_steps(next(iter(LEVELS.values())), vehicle.wheel_radius)[channel]
+    assert (
+        moved.max() > 5 * column_steps(next(iter(LEVELS.values())), vehicle.wheel_radius)[channel]
+    )
     _, flags, ok, _ = guard_flags(q, vehicle)
     stale = (flags & STALE) != 0
     late = rows & (t >= t0 + LATENCY)

@@ -147,8 +147,10 @@ class Module:
 def module_predict_into(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized,
                         xs, h, out):  # fmt: skip
     """A SOFNN module's per-sample kernel (constant or linear consequents, by the rank of
-    ``weights``): the compiled form of its ``predict_one`` into ``out``."""
-    raise NotImplementedError("compiled only (numba overload)")
+    ``weights``): the compiled form of its ``predict_one`` into ``out``; called from Python
+    it runs the same compiled kernel."""
+    kernel = predict_one_linear_into if weights.ndim == 3 else predict_one_into
+    kernel(x, x_low, x_span, centres, inv_w, weights, y_low, y_span, normalized, xs, h, out)
 
 
 @overload(module_predict_into, jit_options={"cache": True})

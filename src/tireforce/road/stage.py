@@ -50,6 +50,10 @@ def road_stage_kernel(mu_hat, observable, flags, t, best_prev, physics, protos, 
     road_kernel(m, observable, t, protos, prm, st, out)
 
 
+#: The physics check's road when no check decides (:func:`road_step_kernel`; read only).
+_NO_CHECK = np.full(1, -1, np.int64)
+
+
 @njit(cache=True)
 def road_step_kernel(fr, flags, cond, road_physics, physics, protos, prm, st, out):
     """One sample of :class:`RoadStage` from its fields (``road_physics``: the previous
@@ -114,29 +118,19 @@ class RoadStage(Stage):
         """Classifier state of a new stream."""
         self.st = np.zeros(N_ROAD_STATE)
 
+    def _step_args(self, s) -> tuple:
+        """The arguments of :func:`road_step_kernel` on the fields ``s``."""
+        rp = s["road_physics"] if self.physics_decides else _NO_CHECK
+        return (s["friction"], s["flags"], s["conditioned"], rp, self.physics_decides,
+                self.prototypes, self.settings, self.st, s["road"])  # fmt: skip
+
     def step_call(self, s) -> Call:
         """:meth:`step` as one kernel call (:mod:`tireforce.chain`)."""
-        rp = s["road_physics"] if self.physics_decides else np.full(1, -1, np.int64)
-        return Call(road_step_kernel, (s["friction"], s["flags"], s["conditioned"], rp,
-                                       self.physics_decides, self.prototypes, self.settings,
-                                       self.st, s["road"]))  # fmt: skip
+        return Call(road_step_kernel, self._step_args(s))
 
     def step(self, s) -> None:
         """One sample (``road_physics`` still holds the previous sample's check)."""
-        fr = s["friction"]
-        best = int(s["road_physics"][0]) if self.physics_decides else -1
-        road_stage_kernel(
-            fr[0],
-            fr[2] > 0.5,
-            s["flags"][0],
-            s["conditioned"][O_T],
-            best,
-            self.physics_decides,
-            self.prototypes,
-            self.settings,
-            self.st,
-            s["road"],
-        )
+        road_step_kernel(*self._step_args(s))
 
     def run(self, S) -> None:
         """A recording (after the check's run when the physics decides)."""
